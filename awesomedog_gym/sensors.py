@@ -1,0 +1,102 @@
+"""Sensors: the ray-cast depth camera of the course's dog.
+
+The camera is the MJCF camera ``depth_camera`` on the trunk (0.25 m ahead of
+the body centre, pitched 10 degrees down, course.md). Depth is cast with
+``mujoco.mj_multiRay``, so it needs no OpenGL, and it ignores the robot's own
+geoms (geom group 1).
+
+Image convention (as a ROS depth camera, REP 118): float32 metres of *z-depth*
+along the optical axis (not ray length); pixel (u, v) = (column, row), row 0
+at the top; pinhole intrinsics fx = fy = (height / 2) / tan(fovy / 2),
+cx = width / 2, cy = height / 2. The optical frame is z forward, x right,
+y down. Pixels whose ray hits nothing within ``max_range`` hold ``NO_HIT``
+(+inf, "no return").
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from awesomedog_gym.world import GROUP_CONES, GROUP_WORLD
+
+NO_HIT = np.float32(np.inf)
+
+
+@dataclass(frozen=True)
+class CameraIntrinsics:
+    """Pinhole intrinsics in pixels; ``max_range`` in metres."""
+
+    width: int
+    height: int
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    max_range: float = 10.0
+
+    @classmethod
+    def from_fovy(cls, width: int, height: int, fovy_deg: float = 90.0, max_range: float = 10.0) -> "CameraIntrinsics":
+        if width <= 0 or height <= 0:
+            raise ValueError(f"camera resolution must be positive, got {width}x{height}")
+        f = (height / 2) / math.tan(math.radians(fovy_deg) / 2)
+        return cls(int(width), int(height), f, f, width / 2, height / 2, float(max_range))
+
+    def pixel_rays(self) -> np.ndarray:
+        """(H*W, 3) ray directions in the optical frame with unit z (so ray length x = z-depth)."""
+        u, v = np.meshgrid(np.arange(self.width, dtype=float), np.arange(self.height, dtype=float))
+        return np.stack([(u - self.cx) / self.fx, (v - self.cy) / self.fy, np.ones_like(u)], axis=-1).reshape(-1, 3)
+
+
+# MuJoCo cameras look along their -z with y up; the optical frame looks along +z with y down.
+OPTICAL_TO_MUJOCO_CAMERA = np.diag([1.0, -1.0, -1.0])
+
+
+class DepthCamera:
+    """Casts a depth image from an ``MjModel`` camera with ``mj_multiRay``."""
+
+    def __init__(self, model: mujoco.MjModel, camera_name: str = "depth_camera", width: int = 320, height: int = 240,
+                 max_range: float = 10.0) -> None:
+        self.model = model
+        self.camera_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera_name)
+        if self.camera_id < 0:
+            raise ValueError(f"model has no camera named {camera_name!r}")
+        fovy = float(model.cam_fovy[self.camera_id])
+        self.intrinsics = CameraIntrinsics.from_fovy(width, height, fovy, max_range)
+        rays_optical = self.intrinsics.pixel_rays()
+        self._rays_cam = rays_optical @ OPTICAL_TO_MUJOCO_CAMERA  # rows in the MuJoCo camera frame
+        self._norms = np.linalg.norm(rays_optical, axis=1)
+        self._unit_cam = self._rays_cam / self._norms[:, None]
+        n = len(rays_optical)
+        self._vec = np.empty(n * 3)
+        self._geomid = np.empty(n, dtype=np.int32)
+        self._dist = np.empty(n)
+        self._groups = np.zeros(6, dtype=np.uint8)
+        self._groups[[GROUP_WORLD, GROUP_CONES]] = 1
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return (self.intrinsics.height, self.intrinsics.width)
+
+    def pose(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
+        """World position (3,) and rotation (3, 3) of the *optical* frame (columns: x right, y down, z forward)."""
+        pos = data.cam_xpos[self.camera_id].copy()
+        rot = data.cam_xmat[self.camera_id].reshape(3, 3) @ OPTICAL_TO_MUJOCO_CAMERA
+        return pos, rot
+
+    def render(self, data: mujoco.MjData) -> np.ndarray:
+        """(height, width) float32 z-depth in metres; ``NO_HIT`` (+inf) where nothing is hit in range.
+
+        Needs ``mj_forward`` (or ``mj_step``) to have run on ``data`` (it reads the camera pose).
+        """
+        pnt = data.cam_xpos[self.camera_id]
+        rot = data.cam_xmat[self.camera_id].reshape(3, 3)
+        np.matmul(self._unit_cam, rot.T, out=self._vec.reshape(-1, 3))
+        mujoco.mj_multiRay(self.model, data, pnt, self._vec, self._groups, 1, -1, self._geomid, self._dist, None,
+                           len(self._dist), self.intrinsics.max_range)
+        depth = self._dist / self._norms  # ray length -> z-depth
+        depth[(self._geomid < 0) | (self._dist < 0) | (depth > self.intrinsics.max_range)] = np.inf
+        return depth.astype(np.float32).reshape(self.shape)
