@@ -1,0 +1,26 @@
+"""AwesomeDog Gym: a MuJoCo quadruped on a cone-lined parkour, a classical autonomy stack as
+the expert, and tools to train and compare reinforcement-learning agents.
+
+Importing the package registers the Gymnasium environments:
+
+- ``AwesomeDog/Parkour-v0``: action = gait command (speed, turn, amplitude);
+- ``AwesomeDog/ParkourJoint-v0``: action = 8 joint-target offsets in [-1, 1];
+- ``AwesomeDog/Walk-v0``: command tracking on random terrain, for learning gaits.
+"""
+
+from __future__ import annotations
+
+from gymnasium.envs.registration import register, registry
+
+__version__ = "0.1.0"
+
+LAP_LIMIT_STEPS = 9000  # 180 s of sim time at 50 Hz
+
+_ENVS = {
+    "AwesomeDog/Parkour-v0": ("awesomedog_gym.envs.parkour:ParkourEnv", LAP_LIMIT_STEPS),
+    "AwesomeDog/ParkourJoint-v0": ("awesomedog_gym.envs.parkour_joint:ParkourJointEnv", LAP_LIMIT_STEPS),
+}
+
+for _env_id, (_entry_point, _limit) in _ENVS.items():
+    if _env_id not in registry:
+        register(id=_env_id, entry_point=_entry_point, max_episode_steps=_limit)

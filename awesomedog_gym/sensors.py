@@ -9,8 +9,8 @@ Image convention (as a ROS depth camera, REP 118): float32 metres of *z-depth*
 along the optical axis (not ray length); pixel (u, v) = (column, row), row 0
 at the top; pinhole intrinsics fx = fy = (height / 2) / tan(fovy / 2),
 cx = width / 2, cy = height / 2. The optical frame is z forward, x right,
-y down. Pixels whose ray hits nothing within ``max_range`` hold ``NO_HIT``
-(+inf, "no return").
+y down. Pixels whose ray hits nothing within ``max_range`` (ray length, m) hold ``NO_HIT``
+(0.0, "no return", as RealSense and Kinect drivers report it; finite, so RL pipelines take it).
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ import numpy as np
 
 from awesomedog_gym.world import GROUP_CONES, GROUP_WORLD
 
-NO_HIT = np.float32(np.inf)
+NO_HIT = np.float32(0.0)
 
 
 @dataclass(frozen=True)
@@ -88,7 +88,7 @@ class DepthCamera:
         return pos, rot
 
     def render(self, data: mujoco.MjData) -> np.ndarray:
-        """(height, width) float32 z-depth in metres; ``NO_HIT`` (+inf) where nothing is hit in range.
+        """(height, width) float32 z-depth in metres; ``NO_HIT`` (0.0) where nothing is hit in range.
 
         Needs ``mj_forward`` (or ``mj_step``) to have run on ``data`` (it reads the camera pose).
         """
@@ -98,5 +98,5 @@ class DepthCamera:
         mujoco.mj_multiRay(self.model, data, pnt, self._vec, self._groups, 1, -1, self._geomid, self._dist, None,
                            len(self._dist), self.intrinsics.max_range)
         depth = self._dist / self._norms  # ray length -> z-depth
-        depth[(self._geomid < 0) | (self._dist < 0) | (depth > self.intrinsics.max_range)] = np.inf
+        depth[(self._geomid < 0) | (self._dist < 0) | (self._dist > self.intrinsics.max_range)] = NO_HIT
         return depth.astype(np.float32).reshape(self.shape)

@@ -1,0 +1,31 @@
+# Two commands do everything on a fresh machine: `make run` (the main job) and `make test`.
+# Both create the virtual environment and install the package first.
+VENV ?= .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed-stamp
+export MUJOCO_GL ?= egl
+
+.PHONY: setup run test bench clean
+
+setup: $(STAMP)
+
+$(STAMP): pyproject.toml
+	python3 -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	@echo "Installing torch 2.13.0 (the CPU build on this machine's disk; any other torch release pulls a multi-GB CUDA build)"
+	$(PY) -m pip install --quiet torch==2.13.0
+	$(PY) -m pip install --quiet -e ".[train,octomap,video,dev]"
+	touch $(STAMP)
+
+run: setup
+	$(VENV)/bin/awesomedog evaluate --policy expert --track course --episodes 1 --seed 0
+
+test: setup
+	$(PY) -m pytest -q
+
+bench: setup
+	$(PY) benchmarks/env_throughput.py
+	$(PY) benchmarks/mapping.py
+
+clean:
+	rm -rf $(VENV) build *.egg-info

@@ -1,0 +1,179 @@
+"""The ``awesomedog`` command line.
+
+Verbs: ``evaluate`` (laps of a policy: the expert or a saved SB3 model), ``drive`` (a fixed
+command script over the course, no autonomy), ``map`` (drive and build the two maps as PNG),
+``render`` (a picture of the dog on the course), ``train`` and ``compare`` (RL agents).
+The verbs that need the expert or the training tools import them when they run, so the core
+package imports neither.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+# A fixed command script (seconds, speed, turn, amplitude) for the start of the course:
+# up the start corridor, a right turn into the eastward corridor, along it.
+DRIVE_SCRIPT: tuple[tuple[float, float, float, float], ...] = (
+    (3.5, 1.0, 0.0, 1.0),
+    (2.0, 0.3, 4.0, 1.0),
+    (4.0, 1.0, 0.0, 1.0),
+)
+
+
+def _progress(iterable, total: int, desc: str, enabled: bool = True):
+    from tqdm import tqdm
+
+    return tqdm(iterable, total=total, desc=desc, disable=not enabled, leave=False, file=sys.stderr)
+
+
+def cmd_drive(args: argparse.Namespace) -> int:
+    import gymnasium as gym
+
+    import awesomedog_gym  # noqa: F401
+
+    env = gym.make("AwesomeDog/Parkour-v0", track=args.track, depth=False)
+    obs, info = env.reset(seed=args.seed)
+    dt = env.unwrapped.dt
+    print(f"{'t[s]':>6} {'command (speed, turn, amp)':>28} {'x':>6} {'y':>6} {'yaw[deg]':>8} {'progress':>8} {'cones':>5}")
+    steps_total = sum(int(round(d / dt)) for d, *_ in DRIVE_SCRIPT)
+    done = False
+    for duration, speed, turn, amp in DRIVE_SCRIPT:
+        for _ in range(int(round(duration / dt))):
+            obs, _, terminated, truncated, info = env.step(np.array([speed, turn, amp], dtype=np.float32))
+            if terminated or truncated:
+                done = True
+                break
+        x, y, _, yaw = info["true_pose"]
+        print(f"{info['sim_time']:6.2f} {f'({speed:+.1f}, {turn:+.1f}, {amp:.1f})':>28} {x:6.2f} {y:6.2f} {math.degrees(yaw):8.1f} {info['progress']:8.2f} {info['cones_hit']:5d}")
+        if done:
+            break
+    print(f"drove {steps_total * dt:.1f} s of sim time: progress {info['progress']:.2f} m of {info['progress'] + info['distance_to_finish']:.2f} m, "
+          f"cones hit {info['cones_hit']}, fell {info['fallen']}")
+    return 0
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    import gymnasium as gym
+    import matplotlib.image
+
+    import awesomedog_gym  # noqa: F401
+
+    env = gym.make("AwesomeDog/Parkour-v0", track=args.track, depth=False, render_mode="rgb_array", width=args.width, height=args.height,
+                   camera_name=args.camera)
+    env.reset(seed=args.seed)
+    for _ in range(int(args.seconds / env.unwrapped.dt)):
+        env.step(np.array([1.0, 0.0, 1.0], dtype=np.float32))
+    frame = env.render()
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    matplotlib.image.imsave(out, frame)
+    print(f"wrote {out} ({frame.shape[1]}x{frame.shape[0]})")
+    return 0
+
+
+def make_policy(spec: str, env: Any, gait: str | None = None) -> Any:
+    """``expert`` -> the classical stack; a path -> a saved stable-baselines3 model."""
+    if spec == "expert":
+        from awesomedog_gym.experts.expert_policy import ExpertPolicy
+
+        gait_obj = None
+        if gait is not None:
+            from awesomedog_gym.train.gaits import load_gait
+
+            gait_obj = load_gait(gait)
+        return ExpertPolicy.for_env(env, gait=gait_obj)
+    path = Path(spec)
+    if not (path.exists() or path.with_suffix(".zip").exists()):
+        raise SystemExit(f"--policy must be 'expert' or the path of a saved SB3 model; {spec!r} is neither")
+    from awesomedog_gym.train.loading import load_sb3_policy
+
+    return load_sb3_policy(path, env)
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    import gymnasium as gym
+
+    import awesomedog_gym  # noqa: F401
+    from awesomedog_gym.metrics import format_table, run_episode, summarise, write_json
+
+    env_kwargs: dict[str, Any] = {"track": args.track, "odometry_noise": args.odometry_noise,
+                                  "start_jitter": (args.start_jitter, math.radians(args.start_jitter_deg))}
+    if args.video:
+        env_kwargs.update(render_mode="rgb_array", width=640, height=480)
+    env = gym.make(args.env, **env_kwargs)
+    policy = make_policy(args.policy, env, args.gait)
+    results = []
+    recorder = None
+    for i in _progress(range(args.episodes), args.episodes, "episodes", not args.quiet):
+        on_step = None
+        if args.video and i == 0:
+            from awesomedog_gym.experts.visualise import LapRecorder
+
+            recorder = LapRecorder(env, policy, every=args.video_every)
+            on_step = recorder.on_step
+        results.append(run_episode(env, policy, seed=args.seed + i, on_step=on_step))
+        if args.plot and i == 0 and hasattr(policy, "plot_lap"):
+            policy.plot_lap(args.plot)
+            print(f"wrote {args.plot}")
+    print(format_table(results))
+    if recorder is not None:
+        recorder.save(args.video)
+        print(f"wrote {args.video}")
+    if args.json:
+        write_json(args.json, results, meta={"policy": args.policy, "track": args.track, "env": args.env, "seed": args.seed})
+        print(f"wrote {args.json}")
+    s = summarise(results)
+    return 0 if s["episodes"] else 1
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="awesomedog", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = p.add_subparsers(dest="verb", required=True)
+
+    d = sub.add_parser("drive", help="drive the start of the course with a fixed command script and print what happened")
+    d.add_argument("--track", default="course")
+    d.add_argument("--seed", type=int, default=0)
+    d.set_defaults(func=cmd_drive)
+
+    r = sub.add_parser("render", help="write a PNG of the dog on the course")
+    r.add_argument("--track", default="course")
+    r.add_argument("--out", default="docs/dog.png")
+    r.add_argument("--seconds", type=float, default=1.0, help="walk this long before the picture")
+    r.add_argument("--camera", default="follow")
+    r.add_argument("--width", type=int, default=800)
+    r.add_argument("--height", type=int, default=500)
+    r.add_argument("--seed", type=int, default=0)
+    r.set_defaults(func=cmd_render)
+
+    e = sub.add_parser("evaluate", help="run laps with a policy and report lap time, cones hit, falls")
+    e.add_argument("--policy", default="expert", help="'expert' or the path of a saved stable-baselines3 model")
+    e.add_argument("--gait", default=None, help="with --policy expert: a saved learned/residual gait to drive with")
+    e.add_argument("--env", default="AwesomeDog/Parkour-v0")
+    e.add_argument("--track", default="course")
+    e.add_argument("--episodes", type=int, default=1)
+    e.add_argument("--seed", type=int, default=0)
+    e.add_argument("--odometry-noise", type=float, default=0.0, help="pose drift, metres per metre travelled")
+    e.add_argument("--start-jitter", type=float, default=0.0, help="uniform spawn jitter, metres")
+    e.add_argument("--start-jitter-deg", type=float, default=0.0, help="uniform spawn yaw jitter, degrees")
+    e.add_argument("--json", default=None, help="write the results as JSON")
+    e.add_argument("--video", default=None, help="write an MP4 of the first lap with the plan and trajectory drawn in")
+    e.add_argument("--video-every", type=int, default=2, help="render every N-th control step into the video")
+    e.add_argument("--plot", default=None, help="write a top-down PNG of the first lap (maps, plans, trajectory by state)")
+    e.add_argument("--quiet", action="store_true", help="no progress bar")
+    e.set_defaults(func=cmd_evaluate)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    return int(args.func(args) or 0)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,380 @@
+"""``AwesomeDog/Parkour-v0``: the course's dog runs the cone-lined parkour under gait commands.
+
+## Description
+The quadruped of the "Autonomous Quadruped" course (course.md) on the course track: a
+start corridor, a diagonal dip, a northward corridor holding a 0.054 m step, a ±10°
+slope hump and a two-tier stair, and a narrow final corridor to the finish line. 110
+traffic cones line the track. The agent sends the course's gait command; a scripted
+gait (:class:`awesomedog_gym.gait.ScriptedGait`) turns it into joint targets at 50 Hz.
+``AwesomeDog/ParkourJoint-v0`` (``envs/parkour_joint.py``) is the same task with joint
+targets as the action.
+
+## Action space
+``Box(low=[-1, -6, 0.5], high=[1, 6, 2], float32)``: ``(speed, turn, amplitude)``.
+speed in [-1, 1] (1 is about 1 m/s, negative walks backwards), turn positive =
+clockwise (about ±4 nominal, ±6 to turn on the spot), amplitude 1 nominal (raise it to
+climb). Actions outside the box are clipped; NaN/inf or a wrong shape raise ``ValueError``.
+
+## Observation space
+``Dict``:
+- ``proprio``: float32, layout in :mod:`awesomedog_gym.observation` (joint positions and
+  velocities, body velocity, body angular velocity, gravity in the body frame, foot
+  contacts, height over ground, previous action).
+- ``pose``: float32 ``(x, y, z, yaw)`` of the trunk in the world frame (x east, y north,
+  z up, m; yaw rad, 0 along +x, counter-clockwise), as the seed's stack used. With
+  ``odometry_noise > 0`` it drifts: per metre travelled the position error grows by
+  ``odometry_noise`` metres along a slowly turning random direction and the yaw error
+  by ``odometry_noise`` rad (a random walk), re-drawn at each reset.
+- ``depth`` (unless ``depth=False``): float32 ``(H, W)`` z-depth in metres from the
+  ray-cast camera on the head (:class:`awesomedog_gym.sensors.DepthCamera`); ``0.0``
+  where nothing is hit within 10 m. Cast every ``depth_every`` control steps (the
+  last image is repeated in between).
+
+## Rewards
+``progress_weight * Δs`` (metres gained along the track's centre line) ``-
+cone_hit_weight`` per newly hit cone ``- fall_weight`` on a fall. Each term is in
+``info`` as ``reward_progress``, ``reward_cones``, ``reward_fall``.
+
+## Episode end
+``terminated`` on a fall (trunk lower than ``fall_height`` over the *local* ground, or
+tilted more than 60°), at the finish line, or on a physics error
+(``info["physics_error"]``). Truncation by the registered ``max_episode_steps``
+(9000 steps = 180 s of sim time).
+
+## Info (every step)
+``lap_time`` (sim s since reset, frozen once finished), ``finished``, ``cones_hit``,
+``fallen``, ``progress`` (m along the centre line), ``distance_to_finish`` (m along the
+centre line), ``physics_error``, ``true_pose`` (noise-free x, y, z, yaw), ``sim_time``.
+
+## Keywords
+``track`` (name or path), ``dynamic_cones`` (free cones that can be knocked over),
+``depth`` (True, False or ``(width, height)``), ``depth_every``, ``odometry_noise``,
+``reset_noise_scale`` (joint-angle noise at reset, rad), ``start_jitter`` ((metres, rad)
+uniform spawn jitter), ``frame_skip`` (physics steps per action), ``timestep``,
+``render_mode``, ``width``/``height``/``camera_name`` (rendering), ``*_weight``,
+``fall_height``, ``gait`` (Parkour-v0 only).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+from gymnasium import spaces
+
+from awesomedog_gym.observation import STATE_DIM, pack_proprio
+from awesomedog_gym.progress import CenterlineProgress
+from awesomedog_gym.robot import DEFAULT_POSE, N_JOINTS, NOMINAL_HEIGHT, RobotReader, RobotState
+from awesomedog_gym.sensors import DepthCamera
+from awesomedog_gym.track import Track
+from awesomedog_gym.world import build_world
+
+COMMAND_LOW = np.array([-1.0, -6.0, 0.5], dtype=np.float32)
+COMMAND_HIGH = np.array([1.0, 6.0, 2.0], dtype=np.float32)
+DEFAULT_DEPTH_SIZE = (320, 240)
+MAX_TILT_COS = math.cos(math.radians(60.0))
+
+
+def yaw_of(quat: np.ndarray) -> float:
+    """Yaw (rad) of a (w, x, y, z) quaternion."""
+    w, x, y, z = quat
+    return math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+
+
+class ParkourEnv(gym.Env):
+    """The parkour task with the course's command interface (see the module docstring)."""
+
+    metadata = {"render_modes": ["human", "rgb_array", "depth_array"], "render_fps": 50}
+    action_kind = "command"
+
+    def __init__(
+        self,
+        track: str | Track = "course",
+        render_mode: str | None = None,
+        frame_skip: int = 10,
+        timestep: float = 0.002,
+        depth: bool | tuple[int, int] = True,
+        depth_every: int = 1,
+        odometry_noise: float = 0.0,
+        reset_noise_scale: float = 0.0,
+        start_jitter: tuple[float, float] = (0.0, 0.0),
+        dynamic_cones: bool = False,
+        progress_weight: float = 1.0,
+        cone_hit_weight: float = 1.0,
+        fall_weight: float = 10.0,
+        fall_height: float = 0.12,
+        width: int = 640,
+        height: int = 480,
+        camera_name: str = "follow",
+        gait: Any = None,
+    ) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}")
+        if frame_skip < 1 or depth_every < 1:
+            raise ValueError("frame_skip and depth_every must be >= 1")
+        if odometry_noise < 0 or reset_noise_scale < 0:
+            raise ValueError("odometry_noise and reset_noise_scale must be >= 0")
+        self.track = track if isinstance(track, Track) else Track.load(track)
+        self.model, self.ids = build_world(self.track, dynamic_cones=dynamic_cones, timestep=timestep)
+        self.data = mujoco.MjData(self.model)
+        self.frame_skip = int(frame_skip)
+        self.dt = self.model.opt.timestep * self.frame_skip
+        self.metadata = {**self.metadata, "render_fps": int(round(1.0 / self.dt))}
+        self.reader = RobotReader(self.model)
+        self.progress_tracker = CenterlineProgress(self.track.centerline)
+        self.finish_s = self.progress_tracker.project(self.track.finish_point)
+        self.odometry_noise = float(odometry_noise)
+        self.reset_noise_scale = float(reset_noise_scale)
+        self.start_jitter = (float(start_jitter[0]), float(start_jitter[1]))
+        self.progress_weight = progress_weight
+        self.cone_hit_weight = cone_hit_weight
+        self.fall_weight = fall_weight
+        self.fall_height = fall_height
+        self.dynamic_cones = dynamic_cones
+        self.render_mode = render_mode
+        self.width, self.height, self.camera_name = width, height, camera_name
+        self._renderer: mujoco.Renderer | None = None
+        self._viewer = None
+
+        self._init_action(gait)
+        self.depth_every = int(depth_every)
+        self.camera: DepthCamera | None = None
+        obs_spaces: dict[str, spaces.Space] = {
+            "proprio": spaces.Box(-np.inf, np.inf, (STATE_DIM + self.action_space.shape[0],), np.float32),
+            "pose": spaces.Box(-np.inf, np.inf, (4,), np.float32),
+        }
+        if depth:
+            w, h = DEFAULT_DEPTH_SIZE if depth is True else depth
+            self.camera = DepthCamera(self.model, "depth_camera", int(w), int(h))
+            obs_spaces["depth"] = spaces.Box(0.0, self.camera.intrinsics.max_range, (int(h), int(w)), np.float32)
+        self.observation_space = spaces.Dict(obs_spaces)
+
+        # Lookups for cone hits: geom id -> cone index (-1 if not a cone), geom id -> is robot.
+        self._cone_of_geom = np.full(self.model.ngeom, -1, dtype=np.int64)
+        self._cone_of_geom[self.ids.cone_geoms] = np.arange(len(self.ids.cone_geoms))
+        self._is_robot_geom = np.zeros(self.model.ngeom, dtype=bool)
+        self._is_robot_geom[self.ids.robot_geoms] = True
+        self._cone_hit = np.zeros(len(self.ids.cone_geoms), dtype=bool)
+        self._root_qpos = self.model.jnt_qposadr[mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, "root")]
+        self._proprio = np.zeros(STATE_DIM + self.action_space.shape[0], dtype=np.float32)
+        self._depth_image: np.ndarray | None = None
+        self._steps = 0
+
+    # ------------------------------------------------------------ actions
+    def _init_action(self, gait: Any) -> None:
+        """Command interface: the scripted gait (or ``gait``) turns commands into joint targets."""
+        if gait is None:
+            from awesomedog_gym.gait import ScriptedGait
+
+            gait = ScriptedGait()
+        self.gait = gait
+        self.action_space = spaces.Box(COMMAND_LOW, COMMAND_HIGH, dtype=np.float32)
+
+    def _joint_targets(self, action: np.ndarray, state: RobotState) -> np.ndarray:
+        return self.gait.targets(action, state)
+
+    def _reset_action(self) -> None:
+        self.gait.reset()
+
+    def _validate(self, action: Any) -> np.ndarray:
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != self.action_space.shape:
+            raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"action must be finite, got {a.tolist()}")
+        return np.clip(a, self.action_space.low, self.action_space.high)
+
+    # ------------------------------------------------------------- gym API
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        rng = self.np_random
+        mujoco.mj_resetData(self.model, self.data)
+        spawn = self.track.spawn
+        jx, jyaw = self.start_jitter
+        x = spawn.x + rng.uniform(-jx, jx)
+        y = spawn.y + rng.uniform(-jx, jx)
+        yaw = spawn.yaw + rng.uniform(-jyaw, jyaw)
+        q = self.data.qpos
+        r = self._root_qpos
+        q[r : r + 3] = (x, y, NOMINAL_HEIGHT + float(self.track.ground_height(x, y)))
+        q[r + 3 : r + 7] = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
+        q[self.reader.qpos_adr] = DEFAULT_POSE + rng.uniform(-self.reset_noise_scale, self.reset_noise_scale, N_JOINTS)
+        self.data.ctrl[:] = DEFAULT_POSE
+        mujoco.mj_forward(self.model, self.data)
+        self._reset_action()
+
+        self._cone_hit[:] = False
+        self._steps = 0
+        self._finished = False
+        self._fallen = False
+        self._lap_time = 0.0
+        self._progress = self.progress_tracker.project(q[r : r + 2])
+        self._prev_xy = q[r : r + 2].copy()
+        self._prev_action = np.zeros(self.action_space.shape, dtype=np.float32)
+        self._odom_offset = np.zeros(3)  # x, y, yaw errors of the pose observation
+        self._odom_dir = rng.uniform(-math.pi, math.pi)
+        self._depth_image = None
+        self._state = self.reader.read(self.data, float(self.track.ground_height(x, y)))
+        obs = self._observation()
+        info = self._info(physics_error=False)
+        if self.render_mode == "human":
+            self.render()
+        return obs, info
+
+    def step(self, action: Any):
+        a = self._validate(action)
+        targets = self._joint_targets(a, self._state)
+        self.data.ctrl[:] = targets
+        physics_error = self._physics(self.frame_skip)
+        self._steps += 1
+        r = self._root_qpos
+        xy = self.data.qpos[r : r + 2].copy()
+        ground = float(self.track.ground_height(xy[0], xy[1])) if not physics_error else 0.0
+        self._state = self.reader.read(self.data, ground)
+
+        new_hits = self._update_cone_hits()
+        new_s = self.progress_tracker.project(xy, self._progress) if not physics_error else self._progress
+        delta_s = new_s - self._progress
+        self._progress = new_s
+        if not self._finished:
+            self._lap_time = float(self.data.time)
+            if self.track.finish.crossed(self._prev_xy, xy):
+                self._finished = True
+        up_z = self.reader.rotation(self.data)[2, 2]
+        fell = (not physics_error) and (self._state.height < self.fall_height or up_z < MAX_TILT_COS)
+        self._fallen = self._fallen or fell
+        self._update_odometry(xy)
+        self._prev_xy = xy
+        self._prev_action = a.astype(np.float32)
+
+        reward_progress = self.progress_weight * delta_s
+        reward_cones = -self.cone_hit_weight * new_hits
+        reward_fall = -self.fall_weight if fell else 0.0
+        reward = reward_progress + reward_cones + reward_fall
+        terminated = bool(fell or self._finished or physics_error)
+        obs = self._observation()
+        info = self._info(physics_error=physics_error)
+        info.update(reward_progress=reward_progress, reward_cones=reward_cones, reward_fall=reward_fall)
+        if self.render_mode == "human":
+            self.render()
+        return obs, float(reward), terminated, False, info
+
+    # ----------------------------------------------------------- internals
+    def _physics(self, nstep: int) -> bool:
+        """Advance the physics; True if it diverged (the state is then reset to keep obs finite)."""
+        warnings_before = self._divergence_warnings()
+        mujoco.mj_step(self.model, self.data, nstep=nstep)
+        bad = self._divergence_warnings() != warnings_before
+        if bad or not (np.all(np.isfinite(self.data.qpos)) and np.all(np.isfinite(self.data.qvel))):
+            time = self.data.time
+            mujoco.mj_resetData(self.model, self.data)
+            self.data.time = time
+            mujoco.mj_forward(self.model, self.data)
+            return True
+        return False
+
+    def _divergence_warnings(self) -> int:
+        """How often MuJoCo has flagged (and reset) a bad position, velocity or acceleration."""
+        w = self.data.warning
+        return w[mujoco.mjtWarning.mjWARN_BADQPOS].number + w[mujoco.mjtWarning.mjWARN_BADQVEL].number + w[mujoco.mjtWarning.mjWARN_BADQACC].number
+
+    def _update_cone_hits(self) -> int:
+        ncon = self.data.ncon
+        if ncon == 0:
+            return 0
+        g = self.data.contact.geom[:ncon]
+        cone = np.where(self._is_robot_geom[g[:, 1]], self._cone_of_geom[g[:, 0]], -1)
+        cone = np.where(self._is_robot_geom[g[:, 0]], np.maximum(cone, self._cone_of_geom[g[:, 1]]), cone)
+        cone = cone[cone >= 0]
+        if cone.size == 0:
+            return 0
+        new = cone[~self._cone_hit[cone]]
+        self._cone_hit[new] = True
+        return int(np.unique(new).size)
+
+    def _update_odometry(self, xy: np.ndarray) -> None:
+        if self.odometry_noise <= 0:
+            return
+        step = float(np.linalg.norm(xy - self._prev_xy))
+        rng = self.np_random
+        self._odom_dir += rng.normal(0.0, 0.3) * math.sqrt(step)
+        self._odom_offset[0] += self.odometry_noise * step * math.cos(self._odom_dir)
+        self._odom_offset[1] += self.odometry_noise * step * math.sin(self._odom_dir)
+        self._odom_offset[2] += self.odometry_noise * math.sqrt(step) * rng.normal()
+
+    def true_pose(self) -> np.ndarray:
+        """Noise-free (x, y, z, yaw) of the trunk, world frame."""
+        r = self._root_qpos
+        q = self.data.qpos
+        return np.array([q[r], q[r + 1], q[r + 2], yaw_of(q[r + 3 : r + 7])])
+
+    def _observation(self) -> dict[str, np.ndarray]:
+        pose = self.true_pose()
+        pose[[0, 1, 3]] += self._odom_offset
+        pose[3] = (pose[3] + math.pi) % (2 * math.pi) - math.pi
+        obs = {"proprio": pack_proprio(self._state, self._prev_action, self._proprio).copy(), "pose": pose.astype(np.float32)}
+        if self.camera is not None:
+            if self._depth_image is None or self._steps % self.depth_every == 0:
+                self._depth_image = self.camera.render(self.data)
+            obs["depth"] = self._depth_image.copy()
+        return obs
+
+    def _info(self, physics_error: bool) -> dict[str, Any]:
+        return {
+            "lap_time": self._lap_time,
+            "finished": self._finished,
+            "cones_hit": int(self._cone_hit.sum()),
+            "fallen": self._fallen,
+            "progress": self._progress,
+            "distance_to_finish": max(0.0, self.finish_s - self._progress),
+            "physics_error": physics_error,
+            "true_pose": self.true_pose(),
+            "sim_time": float(self.data.time),
+        }
+
+    @property
+    def cones_hit_mask(self) -> np.ndarray:
+        """(N,) bool: which cones of ``track.cones`` were hit this episode."""
+        return self._cone_hit.copy()
+
+    # ------------------------------------------------------------ rendering
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' to gym.make")
+            return None
+        if self.render_mode == "human":
+            return self._render_human()
+        if self._renderer is None:
+            self._renderer = mujoco.Renderer(self.model, self.height, self.width)
+        self._renderer.update_scene(self.data, camera=self.camera_name)
+        if self.render_mode == "depth_array":
+            self._renderer.enable_depth_rendering()
+            img = self._renderer.render()
+            self._renderer.disable_depth_rendering()
+            return img
+        return self._renderer.render()
+
+    def _render_human(self) -> None:
+        if self._viewer is None:
+            import mujoco.viewer
+
+            self._viewer = mujoco.viewer.launch_passive(self.model, self.data)
+        self._viewer.sync()
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        if self._viewer is not None:
+            self._viewer.close()
+            self._viewer = None
+
+    def __getstate__(self) -> dict[str, Any]:
+        # Renderers and viewers hold OpenGL contexts: never pickle them (subprocess vector envs).
+        state = self.__dict__.copy()
+        state["_renderer"] = None
+        state["_viewer"] = None
+        return state
