@@ -17,16 +17,32 @@ class CenterlineProgress:
         self.s0 = np.concatenate([[0.0], np.cumsum(self.seg_len)[:-1]])
         self.length = float(self.seg_len.sum())
         self.window = window
+        # Plain-float copies for the per-step scalar path.
+        self._segments = [
+            (float(a[0]), float(a[1]), float(d[0]), float(d[1]), float(l), float(s0))
+            for a, d, l, s0 in zip(self.start, self.seg, self.seg_len, self.s0)
+        ]
 
     def project(self, xy: np.ndarray, last_s: float | None = None) -> float:
         """Arc length (m) of the closest centre-line point, within ``window`` of ``last_s`` if given."""
+        if last_s is not None:
+            return self._project_near(float(xy[0]), float(xy[1]), last_s)
         rel = np.asarray(xy, dtype=float)[:2] - self.start
         t = np.clip(np.einsum("ij,ij->i", rel, self.seg) / self.seg_len**2, 0.0, 1.0)
         d2 = np.sum((rel - t[:, None] * self.seg) ** 2, axis=1)
         s = self.s0 + t * self.seg_len
-        if last_s is not None:
-            seg_end = self.s0 + self.seg_len
-            far = (seg_end < last_s - self.window) | (self.s0 > last_s + self.window)
-            d2 = np.where(far, np.inf, d2)
-            s = np.clip(s, last_s - self.window, last_s + self.window)
         return float(s[int(np.argmin(d2))])
+
+    def _project_near(self, x: float, y: float, last_s: float) -> float:
+        lo, hi = last_s - self.window, last_s + self.window
+        best_d2, best_s = float("inf"), last_s
+        for ax, ay, dx, dy, length, s0 in self._segments:
+            if s0 + length < lo or s0 > hi:
+                continue
+            t = ((x - ax) * dx + (y - ay) * dy) / (length * length)
+            t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+            ex, ey = x - ax - t * dx, y - ay - t * dy
+            d2 = ex * ex + ey * ey
+            if d2 < best_d2:
+                best_d2, best_s = d2, min(max(s0 + t * length, lo), hi)
+        return best_s

@@ -203,6 +203,18 @@ class Track:
             z = np.where(inside, np.maximum(z, h), z)
         return z
 
+    def ground_height_at(self, x: float, y: float) -> float:
+        """Scalar :meth:`ground_height` for one point (no numpy: it runs every env step)."""
+        z = 0.0
+        for b in self.boxes:
+            if b.x_min <= x <= b.x_max and b.y_min <= y <= b.y_max and b.height > z:
+                z = b.height
+        for r in self.ramps:
+            if r.x_min <= x <= r.x_max and min(r.y_start, r.y_end) <= y <= max(r.y_start, r.y_end):
+                h = r.height_start + (y - r.y_start) / (r.y_end - r.y_start) * (r.height_end - r.height_start)
+                z = max(z, h)
+        return z
+
     @property
     def centerline_length(self) -> float:
         return float(np.sum(np.linalg.norm(np.diff(self.centerline, axis=0), axis=1)))

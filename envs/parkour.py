@@ -76,6 +76,8 @@ COMMAND_LOW = np.array([-1.0, -6.0, 0.5], dtype=np.float32)
 COMMAND_HIGH = np.array([1.0, 6.0, 2.0], dtype=np.float32)
 DEFAULT_DEPTH_SIZE = (320, 240)
 MAX_TILT_COS = math.cos(math.radians(60.0))
+# Trunk centre to the farthest robot point (a swinging front foot, 0.42 m) plus a cone's base radius.
+CONE_REACH = 0.55
 
 
 def yaw_of(quat: np.ndarray) -> float:
@@ -140,6 +142,8 @@ class ParkourEnv(gym.Env):
         self._viewer = None
 
         self._init_action(gait)
+        self._act_low = self.action_space.low.astype(np.float64)
+        self._act_high = self.action_space.high.astype(np.float64)
         self.depth_every = int(depth_every)
         self.camera: DepthCamera | None = None
         obs_spaces: dict[str, spaces.Space] = {
@@ -158,6 +162,12 @@ class ParkourEnv(gym.Env):
         self._is_robot_geom = np.zeros(self.model.ngeom, dtype=bool)
         self._is_robot_geom[self.ids.robot_geoms] = True
         self._cone_hit = np.zeros(len(self.ids.cone_geoms), dtype=bool)
+        # Cones listed in every 1 m bucket within CONE_REACH of them, for a cheap "any cone near?".
+        self._cone_buckets: dict[tuple[int, int], list[tuple[float, float]]] = {}
+        for cx, cy, _ in self.track.cones:
+            for bx in range(math.floor(cx - CONE_REACH), math.floor(cx + CONE_REACH) + 1):
+                for by in range(math.floor(cy - CONE_REACH), math.floor(cy + CONE_REACH) + 1):
+                    self._cone_buckets.setdefault((bx, by), []).append((float(cx), float(cy)))
         self._root_qpos = self.model.jnt_qposadr[mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, "root")]
         self._proprio = np.zeros(STATE_DIM + self.action_space.shape[0], dtype=np.float32)
         self._depth_image: np.ndarray | None = None
@@ -183,9 +193,9 @@ class ParkourEnv(gym.Env):
         a = np.asarray(action, dtype=np.float64)
         if a.shape != self.action_space.shape:
             raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
-        if not np.all(np.isfinite(a)):
+        if not math.isfinite(a.sum()):
             raise ValueError(f"action must be finite, got {a.tolist()}")
-        return np.clip(a, self.action_space.low, self.action_space.high)
+        return np.minimum(np.maximum(a, self._act_low), self._act_high)
 
     # ------------------------------------------------------------- gym API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -199,7 +209,7 @@ class ParkourEnv(gym.Env):
         yaw = spawn.yaw + rng.uniform(-jyaw, jyaw)
         q = self.data.qpos
         r = self._root_qpos
-        q[r : r + 3] = (x, y, NOMINAL_HEIGHT + float(self.track.ground_height(x, y)))
+        q[r : r + 3] = (x, y, NOMINAL_HEIGHT + self.track.ground_height_at(x, y))
         q[r + 3 : r + 7] = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
         q[self.reader.qpos_adr] = DEFAULT_POSE + rng.uniform(-self.reset_noise_scale, self.reset_noise_scale, N_JOINTS)
         self.data.ctrl[:] = DEFAULT_POSE
@@ -217,7 +227,7 @@ class ParkourEnv(gym.Env):
         self._odom_offset = np.zeros(3)  # x, y, yaw errors of the pose observation
         self._odom_dir = rng.uniform(-math.pi, math.pi)
         self._depth_image = None
-        self._state = self.reader.read(self.data, float(self.track.ground_height(x, y)))
+        self._state = self.reader.read(self.data, self.track.ground_height_at(x, y))
         obs = self._observation()
         info = self._info(physics_error=False)
         if self.render_mode == "human":
@@ -232,10 +242,10 @@ class ParkourEnv(gym.Env):
         self._steps += 1
         r = self._root_qpos
         xy = self.data.qpos[r : r + 2].copy()
-        ground = float(self.track.ground_height(xy[0], xy[1])) if not physics_error else 0.0
+        ground = self.track.ground_height_at(xy[0], xy[1]) if not physics_error else 0.0
         self._state = self.reader.read(self.data, ground)
 
-        new_hits = self._update_cone_hits()
+        new_hits = self._update_cone_hits(xy)
         new_s = self.progress_tracker.project(xy, self._progress) if not physics_error else self._progress
         delta_s = new_s - self._progress
         self._progress = new_s
@@ -264,26 +274,35 @@ class ParkourEnv(gym.Env):
 
     # ----------------------------------------------------------- internals
     def _physics(self, nstep: int) -> bool:
-        """Advance the physics; True if it diverged (the state is then reset to keep obs finite)."""
-        warnings_before = self._divergence_warnings()
+        """Advance the physics; True if it diverged.
+
+        MuJoCo resets ``MjData`` itself when a position, velocity or acceleration goes bad
+        (and warns), which sets the clock back to 0: that, or a non-finite state, is a
+        divergence (a reset in the very first substep of an episode goes unseen: the clock
+        then reads the same). The state is then left reset, so observations stay finite.
+        """
+        t_before = self.data.time
         mujoco.mj_step(self.model, self.data, nstep=nstep)
-        bad = self._divergence_warnings() != warnings_before
-        if bad or not (np.all(np.isfinite(self.data.qpos)) and np.all(np.isfinite(self.data.qvel))):
-            time = self.data.time
+        reset_by_mujoco = abs(self.data.time - (t_before + nstep * self.model.opt.timestep)) > 0.5 * self.model.opt.timestep
+        if reset_by_mujoco or not math.isfinite(float(self.data.qvel.sum() + self.data.qpos.sum())):
             mujoco.mj_resetData(self.model, self.data)
-            self.data.time = time
+            self.data.time = t_before + nstep * self.model.opt.timestep
             mujoco.mj_forward(self.model, self.data)
             return True
         return False
 
-    def _divergence_warnings(self) -> int:
-        """How often MuJoCo has flagged (and reset) a bad position, velocity or acceleration."""
-        w = self.data.warning
-        return w[mujoco.mjtWarning.mjWARN_BADQPOS].number + w[mujoco.mjtWarning.mjWARN_BADQVEL].number + w[mujoco.mjtWarning.mjWARN_BADQACC].number
+    def _cones_nearby(self, xy: np.ndarray) -> bool:
+        """Whether a static cone stands within the robot's reach (1 m buckets, then exact distances)."""
+        x, y = float(xy[0]), float(xy[1])
+        r2 = CONE_REACH * CONE_REACH
+        for cx, cy in self._cone_buckets.get((math.floor(x), math.floor(y)), ()):
+            if (cx - x) * (cx - x) + (cy - y) * (cy - y) < r2:
+                return True
+        return False
 
-    def _update_cone_hits(self) -> int:
+    def _update_cone_hits(self, xy: np.ndarray) -> int:
         ncon = self.data.ncon
-        if ncon == 0:
+        if ncon == 0 or not (self.dynamic_cones or self._cones_nearby(xy)):
             return 0
         g = self.data.contact.geom[:ncon]
         cone = np.where(self._is_robot_geom[g[:, 1]], self._cone_of_geom[g[:, 0]], -1)

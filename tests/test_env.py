@@ -117,6 +117,7 @@ def test_odometry_noise_drifts_with_distance():
 def test_physics_error_ends_the_episode_and_reset_recovers():
     env = _make()
     env.reset(seed=0)
+    env.step(np.zeros(8))
     env.unwrapped.data.qvel[:] = 1e12
     obs, reward, terminated, truncated, info = env.step(np.zeros(8))
     assert info["physics_error"] and terminated
