@@ -61,14 +61,16 @@ def build_spec(track: Track, dynamic_cones: bool = False, timestep: float | None
             raise ValueError(f"timestep must be within [0.0005, 0.01] s, got {timestep}")
         spec.option.timestep = timestep
     spec.modelname = f"awesomedog_{track.name}"
-    spec.visual.global_.offwidth = 640
-    spec.visual.global_.offheight = 480
+    spec.visual.global_.offwidth = 1920  # offscreen framebuffer: renders up to 1920x1080
+    spec.visual.global_.offheight = 1080
     spec.stat.center = [3.0, 4.5, 0.0]
     spec.stat.extent = 6.0
 
     tex = spec.add_texture(name="grid", type=mujoco.mjtTexture.mjTEXTURE_2D, builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
                            rgb1=[0.32, 0.36, 0.40], rgb2=[0.26, 0.30, 0.34], width=300, height=300)
     spec.add_material(name="floor", textures=["", "grid"], texrepeat=[2, 2], texuniform=True)
+    spec.add_texture(name="sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX, builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
+                     rgb1=[0.55, 0.7, 0.9], rgb2=[0.1, 0.12, 0.18], width=256, height=256)
     world = spec.worldbody
     light = world.add_light(pos=[3.0, 4.0, 8.0], dir=[0.0, 0.0, -1.0], castshadow=False)
     light.diffuse = [0.8, 0.8, 0.8]
