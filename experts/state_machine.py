@@ -1,0 +1,395 @@
+"""The seed's 7-state machine (stack.md section 6) with an explicit transition table.
+
+World frame: x east, y north, metres; yaw in radians, 0 along +x,
+counter-clockwise positive.
+
+States and controller modes carry the seed's names. ``TRANSITIONS`` maps
+(state, condition) to a :class:`Transition`; it is the single source of truth
+of the machine's behaviour. SET_YAW is entered with a target yaw and a pending
+``next_state`` (the seed's variable) that the table names in ``Transition.then``;
+``(SET_YAW, YAW_REACHED)`` has ``to=None``: "continue with the pending next
+state".
+
+Per step the machine evaluates the conditions of its current state in
+:class:`Condition` order (that order is the priority) and takes the first one
+the table has an entry for; up to ``max_chain`` transitions are taken in one
+step, so zero-length states (DOWN_STAIR with ``down_stair_distance=0``, a
+SET_YAW already at its target) do not cost a control tick.
+
+``climb_backwards=False`` uses ``TRANSITIONS_FORWARD_CLIMB`` (no turn-around:
+UPSTAIR walks forwards with the raised amplitude, mode ``UPSTAIR_FORWARD``,
+an addition to the seed's 6 modes).
+
+Detection: ``detection="seed"`` counts detections of the seed's occupancy rule
+(``FsmInputs.obstacle_ahead``) and takes their kind from ``seed_sequence`` by
+order (the seed: first = step, second = slope; later ones are ignored);
+``detection="classify"`` uses ``FsmInputs.obstacle_kind`` (STEP / STAIR ->
+climb, SLOPE -> slope). Detections count only in FOLLOW_PATH, when
+``FsmInputs.detection_enabled`` (the seed ran it only in the obstacle corridor)
+and after ``detection_cooldown`` m of travel in FOLLOW_PATH (map 2 still shows
+the step's top right after climbing it).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from enum import Enum, IntEnum
+from typing import Literal
+
+import numpy as np
+
+from awesomedog_gym.experts.detection import ObstacleKind
+
+
+class State(IntEnum):
+    """The seed's states (the integer is what the seed's waypoint carried in z)."""
+
+    SET_YAW = 0
+    END = 1
+    INITIAL = 2
+    FOLLOW_PATH = 3
+    UPSTAIR = 4
+    DOWN_STAIR = 5
+    SLOPE = 6
+
+
+class Mode(IntEnum):
+    """Controller modes: the seed's six, plus UPSTAIR_FORWARD (``climb_backwards=False``)."""
+
+    DEFAULT = 0
+    CLOCKWISE_TURN = 1
+    COUNTERCLOCKWISE_TURN = 2
+    UPSTAIR = 3
+    SLOPE = 4
+    STOP = 5
+    UPSTAIR_FORWARD = 6
+
+
+class Condition(Enum):
+    """Transition conditions; declaration order = priority within a state."""
+
+    NEAR_GOAL = "near_goal"  # distance to goal <= goal_radius
+    YAW_REACHED = "yaw_reached"  # |wrap(target_yaw - yaw)| <= yaw_tolerance
+    INITIAL_DONE = "initial_done"  # travelled >= initial_distance in INITIAL
+    OBSTACLE_STEP = "obstacle_step"  # a step or stair detected ahead
+    OBSTACLE_SLOPE = "obstacle_slope"  # a slope detected ahead
+    PAST_OBSTACLE = "past_obstacle"  # UPSTAIR: travelled >= upstair_distance; SLOPE: >= slope_distance
+    DOWN_DONE = "down_done"  # DOWN_STAIR: travelled >= down_stair_distance
+
+
+class YawGoal(Enum):
+    """How SET_YAW's target yaw is chosen when it is entered."""
+
+    INITIAL = "initial"  # the configured initial heading
+    FACE_AWAY = "face_away"  # the path's heading + pi (climb backwards)
+    APPROACH = "approach"  # the heading saved when the obstacle was detected (turn back)
+
+
+@dataclass(frozen=True)
+class Transition:
+    """Where a (state, condition) leads.
+
+    ``to``: the new state; None only for SET_YAW's exit: the pending next state.
+    ``then``: when ``to`` is SET_YAW, the state that follows the turn.
+    ``yaw``: when ``to`` is SET_YAW, how its target yaw is chosen.
+    """
+
+    to: State | None
+    then: State | None = None
+    yaw: YawGoal | None = None
+
+
+S, C = State, Condition
+
+#: The machine's start: turn to the initial heading, then INITIAL.
+START = Transition(S.SET_YAW, then=S.INITIAL, yaw=YawGoal.INITIAL)
+
+#: The seed's machine (climbing the step backwards).
+TRANSITIONS: dict[tuple[State, Condition], Transition] = {
+    (S.SET_YAW, C.YAW_REACHED): Transition(None),  # -> the pending next_state
+    (S.INITIAL, C.INITIAL_DONE): Transition(S.FOLLOW_PATH),
+    (S.FOLLOW_PATH, C.NEAR_GOAL): Transition(S.END),
+    (S.FOLLOW_PATH, C.OBSTACLE_STEP): Transition(S.SET_YAW, then=S.UPSTAIR, yaw=YawGoal.FACE_AWAY),
+    (S.FOLLOW_PATH, C.OBSTACLE_SLOPE): Transition(S.SLOPE),
+    (S.UPSTAIR, C.PAST_OBSTACLE): Transition(S.DOWN_STAIR),
+    (S.DOWN_STAIR, C.DOWN_DONE): Transition(S.SET_YAW, then=S.FOLLOW_PATH, yaw=YawGoal.APPROACH),
+    (S.SLOPE, C.PAST_OBSTACLE): Transition(S.FOLLOW_PATH),
+}
+
+#: ``climb_backwards=False``: climb forwards, no turn-around, no DOWN_STAIR.
+TRANSITIONS_FORWARD_CLIMB: dict[tuple[State, Condition], Transition] = {
+    **{k: v for k, v in TRANSITIONS.items() if k[0] is not S.DOWN_STAIR},
+    (S.FOLLOW_PATH, C.OBSTACLE_STEP): Transition(S.UPSTAIR),
+    (S.UPSTAIR, C.PAST_OBSTACLE): Transition(S.FOLLOW_PATH),
+}
+
+del S, C
+
+
+def wrap_angle(a: float) -> float:
+    """Angle wrapped to [-pi, pi)."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def turn_mode(yaw_error: float) -> Mode:
+    """Turn-on-the-spot mode for a yaw error (target - current, rad): positive -> counter-clockwise."""
+    return Mode.COUNTERCLOCKWISE_TURN if yaw_error > 0 else Mode.CLOCKWISE_TURN
+
+
+def path_heading(path: np.ndarray | None, lookahead: float = 0.5) -> float | None:
+    """Heading (rad) from the path's first point to its point ``lookahead`` m along it (None without a path)."""
+    if path is None or len(path) < 2:
+        return None
+    p = np.asarray(path, dtype=float)
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
+    k = int(min(np.searchsorted(arc, lookahead), len(p) - 1))
+    d = p[k] - p[0]
+    if not np.any(d):
+        return None
+    return float(math.atan2(d[1], d[0]))
+
+
+@dataclass
+class FsmInputs:
+    """One step's inputs (world frame, m, rad).
+
+    ``distance_to_goal``: m (None: never near). ``travelled``: m since entering
+    the current state (None: the machine measures the straight-line distance
+    from where it entered). ``past_obstacle``: override of the distance rule
+    for leaving UPSTAIR / SLOPE (None: distance rule).
+    """
+
+    x: float
+    y: float
+    yaw: float
+    path: np.ndarray | None = None
+    obstacle_ahead: bool = False  # the seed's rule (detection="seed")
+    obstacle_kind: ObstacleKind = ObstacleKind.NONE  # the classifier (detection="classify")
+    distance_to_goal: float | None = None
+    travelled: float | None = None
+    past_obstacle: bool | None = None
+    detection_enabled: bool = True
+
+
+@dataclass
+class FsmOutput:
+    """One step's result.
+
+    ``target_yaw``: SET_YAW's target (rad), else None. ``next_state``: SET_YAW's
+    pending state. ``target_xy``: INITIAL's target (m): ``initial_distance + 0.5`` m from
+    where INITIAL was entered along ``initial_yaw``; else None.
+    ``transitions``: (from, condition, to) taken this step.
+    """
+
+    state: State
+    mode: Mode
+    target_yaw: float | None = None
+    next_state: State | None = None
+    target_xy: np.ndarray | None = None
+    travelled: float = 0.0
+    transitions: list[tuple[State, Condition, State]] = field(default_factory=list)
+
+
+_STATE_MODES: dict[State, Mode] = {
+    State.END: Mode.STOP,
+    State.INITIAL: Mode.DEFAULT,
+    State.FOLLOW_PATH: Mode.DEFAULT,
+    State.UPSTAIR: Mode.UPSTAIR,
+    State.DOWN_STAIR: Mode.UPSTAIR,
+    State.SLOPE: Mode.SLOPE,
+}
+
+
+class StateMachine:
+    """The seed's state machine; see the module docstring.
+
+    Distances in metres, angles in radians (world yaw).
+    """
+
+    def __init__(
+        self,
+        detection: Literal["seed", "classify"] = "seed",
+        climb_backwards: bool = True,
+        initial_yaw: float = math.pi / 2,  # the course's spawn faces north (+y)
+        yaw_tolerance: float = 0.05,
+        initial_distance: float = 0.3,
+        upstair_distance: float = 1.0,
+        down_stair_distance: float = 0.0,
+        slope_distance: float = 1.2,
+        goal_radius: float = 0.3,
+        detection_cooldown: float = 0.5,
+        seed_sequence: tuple[ObstacleKind, ...] = (ObstacleKind.STEP, ObstacleKind.SLOPE),
+        max_chain: int = 4,
+    ) -> None:
+        if detection not in ("seed", "classify"):
+            raise ValueError(f"detection must be 'seed' or 'classify', got {detection!r}")
+        self.detection = detection
+        self.climb_backwards = climb_backwards
+        self.transitions = TRANSITIONS if climb_backwards else TRANSITIONS_FORWARD_CLIMB
+        self.initial_yaw = float(initial_yaw)
+        self.yaw_tolerance = float(yaw_tolerance)
+        self.initial_distance = float(initial_distance)
+        self.upstair_distance = float(upstair_distance)
+        self.down_stair_distance = float(down_stair_distance)
+        self.slope_distance = float(slope_distance)
+        self.goal_radius = float(goal_radius)
+        self.detection_cooldown = float(detection_cooldown)
+        self.seed_sequence = tuple(seed_sequence)
+        self.max_chain = int(max_chain)
+        self.reset()
+
+    # ------------------------------------------------------------------ state
+    def reset(self) -> None:
+        """Back to the start: SET_YAW to the initial heading, then INITIAL (entered on the next step's pose)."""
+        self.state: State = State.SET_YAW
+        self.next_state: State | None = None
+        self.target_yaw: float | None = None
+        self.approach_yaw: float | None = None
+        self.detections = 0
+        self._entry_xy: np.ndarray | None = None
+        self._entry_yaw: float = 0.0
+        self._pending_start = True
+
+    def force(
+        self,
+        state: State,
+        x: float,
+        y: float,
+        yaw: float,
+        next_state: State | None = None,
+        target_yaw: float | None = None,
+    ) -> None:
+        """Put the machine into ``state`` as if it had just entered it at pose (x, y, yaw) (tests, resuming).
+
+        SET_YAW needs ``next_state`` and ``target_yaw``.
+        """
+        if state is State.SET_YAW and (next_state is None or target_yaw is None):
+            raise ValueError("SET_YAW needs next_state and target_yaw")
+        self._pending_start = False
+        self.state = state
+        self.next_state = next_state if state is State.SET_YAW else None
+        self.target_yaw = wrap_angle(target_yaw) if state is State.SET_YAW and target_yaw is not None else None
+        self._entry_xy = np.array([x, y], dtype=float)
+        self._entry_yaw = float(yaw)
+
+    def _enter(self, tr: Transition, inp: FsmInputs) -> State:
+        to = tr.to if tr.to is not None else self.next_state
+        if to is None:
+            raise RuntimeError("SET_YAW left without a pending next state")
+        if to is State.SET_YAW:
+            if tr.then is None or tr.yaw is None:
+                raise ValueError(f"transition into SET_YAW needs 'then' and 'yaw': {tr}")
+            self.next_state = tr.then
+            self.target_yaw = self._yaw_for(tr.yaw, inp)
+        else:
+            self.next_state = None
+            self.target_yaw = None
+        self.state = to
+        self._entry_xy = np.array([inp.x, inp.y], dtype=float)
+        self._entry_yaw = float(inp.yaw)
+        return to
+
+    def _yaw_for(self, goal: YawGoal, inp: FsmInputs) -> float:
+        if goal is YawGoal.INITIAL:
+            return wrap_angle(self.initial_yaw)
+        heading = path_heading(inp.path)
+        heading = float(inp.yaw) if heading is None else heading
+        if goal is YawGoal.FACE_AWAY:
+            self.approach_yaw = heading
+            return wrap_angle(heading + math.pi)
+        if goal is YawGoal.APPROACH:
+            return wrap_angle(self.approach_yaw if self.approach_yaw is not None else heading)
+        raise ValueError(goal)
+
+    def _travelled(self, inp: FsmInputs) -> float:
+        if inp.travelled is not None:
+            return float(inp.travelled)
+        if self._entry_xy is None:
+            return 0.0
+        return float(math.hypot(inp.x - self._entry_xy[0], inp.y - self._entry_xy[1]))
+
+    # ------------------------------------------------------------- conditions
+    def _detected_kind(self, inp: FsmInputs) -> ObstacleKind:
+        if self.detection == "seed":
+            if not inp.obstacle_ahead or self.detections >= len(self.seed_sequence):
+                return ObstacleKind.NONE
+            return self.seed_sequence[self.detections]
+        return inp.obstacle_kind
+
+    def conditions(self, inp: FsmInputs, travelled: float) -> set[Condition]:
+        """Conditions true for the current state and these inputs."""
+        st = self.state
+        out: set[Condition] = set()
+        if inp.distance_to_goal is not None and inp.distance_to_goal <= self.goal_radius:
+            out.add(Condition.NEAR_GOAL)
+        if st is State.SET_YAW and self.target_yaw is not None:
+            if abs(wrap_angle(self.target_yaw - inp.yaw)) <= self.yaw_tolerance:
+                out.add(Condition.YAW_REACHED)
+        if st is State.INITIAL and travelled >= self.initial_distance:
+            out.add(Condition.INITIAL_DONE)
+        if st is State.FOLLOW_PATH and inp.detection_enabled and travelled >= self.detection_cooldown:
+            kind = self._detected_kind(inp)
+            if kind in (ObstacleKind.STEP, ObstacleKind.STAIR):
+                out.add(Condition.OBSTACLE_STEP)
+            elif kind is ObstacleKind.SLOPE:
+                out.add(Condition.OBSTACLE_SLOPE)
+        if st in (State.UPSTAIR, State.SLOPE):
+            if inp.past_obstacle is not None:
+                past = bool(inp.past_obstacle)
+            else:
+                past = travelled >= (self.upstair_distance if st is State.UPSTAIR else self.slope_distance)
+            if past:
+                out.add(Condition.PAST_OBSTACLE)
+        if st is State.DOWN_STAIR and travelled >= self.down_stair_distance:
+            out.add(Condition.DOWN_DONE)
+        return out
+
+    # ------------------------------------------------------------------- step
+    def step(self, inp: FsmInputs) -> FsmOutput:
+        """Advance the machine by one control tick."""
+        taken: list[tuple[State, Condition, State]] = []
+        if self._pending_start:
+            self._pending_start = False
+            self._enter(START, inp)
+        for _ in range(self.max_chain):
+            travelled = self._travelled(inp)
+            conds = self.conditions(inp, travelled)
+            tr_cond = next((c for c in Condition if c in conds and (self.state, c) in self.transitions), None)
+            if tr_cond is None:
+                break
+            before = self.state
+            if tr_cond in (Condition.OBSTACLE_STEP, Condition.OBSTACLE_SLOPE):
+                self.detections += 1
+            after = self._enter(self.transitions[(before, tr_cond)], inp)
+            if inp.travelled is not None:  # it measured the old state: the new one starts at 0 (entry pose)
+                inp = replace(inp, travelled=None)
+            taken.append((before, tr_cond, after))
+        return self._output(inp, taken)
+
+    def _output(self, inp: FsmInputs, taken: list[tuple[State, Condition, State]]) -> FsmOutput:
+        st = self.state
+        travelled = self._travelled(inp)
+        target_xy = None
+        if st is State.SET_YAW:
+            assert self.target_yaw is not None
+            mode = turn_mode(wrap_angle(self.target_yaw - inp.yaw))
+        elif st is State.FOLLOW_PATH and (inp.path is None or len(inp.path) == 0):
+            mode = Mode.STOP  # no path: hold still until the planner has one
+        elif st in (State.UPSTAIR, State.DOWN_STAIR) and not self.climb_backwards:
+            mode = Mode.UPSTAIR_FORWARD
+        else:
+            mode = _STATE_MODES[st]
+        if st is State.INITIAL:
+            h = self.initial_yaw  # the heading SET_YAW turned to
+            assert self._entry_xy is not None
+            target_xy = self._entry_xy + (self.initial_distance + 0.5) * np.array([math.cos(h), math.sin(h)])
+        return FsmOutput(
+            state=st,
+            mode=mode,
+            target_yaw=self.target_yaw if st is State.SET_YAW else None,
+            next_state=self.next_state if st is State.SET_YAW else None,
+            target_xy=target_xy,
+            travelled=travelled,
+            transitions=taken,
+        )
