@@ -37,7 +37,9 @@ cone_hit_weight`` per newly hit cone ``- fall_weight`` on a fall. Each term is i
 
 ## Episode end
 ``terminated`` on a fall (trunk lower than ``fall_height`` over the *local* ground, or
-tilted more than 60°), at the finish line, or on a physics error
+tilted more than 60°), at the finish line (crossed northwards, with the progress along the
+centre line within 1.5 m of the finish: a lap around the outside of the cones does not
+count), or on a physics error
 (``info["physics_error"]``). Truncation by the registered ``max_episode_steps``
 (9000 steps = 180 s of sim time).
 
@@ -76,6 +78,9 @@ COMMAND_LOW = np.array([-1.0, -6.0, 0.5], dtype=np.float32)
 COMMAND_HIGH = np.array([1.0, 6.0, 2.0], dtype=np.float32)
 DEFAULT_DEPTH_SIZE = (320, 240)
 MAX_TILT_COS = math.cos(math.radians(60.0))
+# A lap counts only if it was driven along the course: progress (windowed along the centre
+# line, so a shortcut outside the cones gains none) within this many metres of the finish.
+FINISH_PROGRESS_SLACK = 1.5
 # Trunk centre to the farthest robot point (a swinging front foot, 0.42 m) plus a cone's base radius.
 CONE_REACH = 0.55
 
@@ -251,7 +256,7 @@ class ParkourEnv(gym.Env):
         self._progress = new_s
         if not self._finished:
             self._lap_time = float(self.data.time)
-            if self.track.finish.crossed(self._prev_xy, xy):
+            if self.track.finish.crossed(self._prev_xy, xy) and self._progress >= self.finish_s - FINISH_PROGRESS_SLACK:
                 self._finished = True
         up_z = self.reader.rotation(self.data)[2, 2]
         fell = (not physics_error) and (self._state.height < self.fall_height or up_z < MAX_TILT_COS)

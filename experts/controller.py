@@ -18,6 +18,16 @@ the yaw's unit vector by default, ``"yaw"``):
   straight behind (cross 0) turns counter-clockwise.
 
 The fixed modes send constant commands (``FIXED_COMMANDS``).
+
+``law="tuned"`` (ours, measured on our dog's gait, whose yaw rate saturates near 0.9
+rad/s at |turn| 6 and whose turning radius at full speed is over 1.5 m) replaces the
+DEFAULT-mode law by a heading P-law that slows down in turns, so the dog does not run
+wide into the cone walls at corners:
+
+* theta = signed angle from the heading to the target (positive = target to the left);
+* turn = clamp(-turn_gain * theta, -max_turn, max_turn);
+* speed = max_speed * clamp((cos theta - slow_cos) / (1 - slow_cos), 0, 1), at least
+  ``min_speed`` when the target is within 60 degrees of the heading, else 0 (turn on the spot).
 """
 
 from __future__ import annotations
@@ -72,7 +82,15 @@ class Controller:
         amplitude: float = 1.0,
         min_velocity: float = 0.02,
         fixed_commands: dict[Mode, Command] | None = None,
+        law: Literal["seed", "tuned"] = "seed",
+        turn_gain: float = 8.0,
+        max_turn: float = 6.0,
     ) -> None:
+        if law not in ("seed", "tuned"):
+            raise ValueError(f"law must be 'seed' or 'tuned', got {law!r}")
+        self.law = law
+        self.turn_gain = float(turn_gain)
+        self.max_turn = float(max_turn)
         if heading_source not in ("yaw", "velocity"):
             raise ValueError(f"heading_source must be 'yaw' or 'velocity', got {heading_source!r}")
         self.heading_source = heading_source
@@ -135,6 +153,8 @@ class Controller:
             return Command(speed, 0.0, self.amplitude)
         cos_t = float(np.clip((v @ d) / (vn * dist), -1.0, 1.0))
         cross = float(v[0] * d[1] - v[1] * d[0])
+        if self.law == "tuned":
+            return self._track_tuned(cos_t, cross, dist)
         direction = float(np.sign(cross))
         if direction == 0.0 and cos_t < 0.0:
             direction = 1.0  # straight behind: turn counter-clockwise
@@ -144,6 +164,17 @@ class Controller:
             if self.hard_turn is not None:
                 magnitude = max(magnitude, float(self.hard_turn))
         return Command(speed, -direction * magnitude, self.amplitude)
+
+    def _track_tuned(self, cos_t: float, cross: float, dist: float) -> Command:
+        theta = math.atan2(cross, cos_t)  # from the heading to the target, counter-clockwise positive
+        turn = float(np.clip(-self.turn_gain * theta, -self.max_turn, self.max_turn))
+        gain = (cos_t - self.slow_cos) / (1.0 - self.slow_cos)
+        speed = self.max_speed * min(max(gain, 0.0), 1.0) * min(1.0, self.speed_for(dist) / max(self.max_speed, 1e-9))
+        if cos_t > 0.5:
+            speed = max(speed, self.min_speed)
+        else:
+            speed = 0.0
+        return Command(speed, turn, self.amplitude)
 
     def command(
         self,

@@ -128,3 +128,17 @@ def test_waypoint_near_goal_is_last_point_and_reached():
     assert wp.z == int(State.SLOPE)
     assert Waypoint(1.0, 1.0).reached((1.1, 1.15))
     assert not Waypoint(1.0, 1.0).reached((1.2, 1.1))
+
+
+def test_tuned_law_slows_in_turns_and_turns_towards_the_target():
+    ctl = Controller(law="tuned", max_speed=0.8, slow_cos=0.8, turn_gain=8.0)
+    ahead = ctl.command(Mode.DEFAULT, (0.0, 0.0), (1.0, 0.0), yaw=0.0)
+    assert ahead.speed == pytest.approx(0.8) and ahead.turn == pytest.approx(0.0)
+    left = ctl.command(Mode.DEFAULT, (0.0, 0.0), (math.cos(0.3), math.sin(0.3)), yaw=0.0)
+    right = ctl.command(Mode.DEFAULT, (0.0, 0.0), (math.cos(-0.3), math.sin(-0.3)), yaw=0.0)
+    assert left.turn == pytest.approx(-2.4) and right.turn == pytest.approx(2.4)  # CCW is negative
+    assert 0.2 <= left.speed < 0.8  # cos 0.3 = 0.955: slowed, not stopped
+    behind = ctl.command(Mode.DEFAULT, (0.0, 0.0), (-1.0, 0.1), yaw=0.0)
+    assert behind.speed == 0.0 and behind.turn == pytest.approx(-6.0)  # turn on the spot, left
+    with pytest.raises(ValueError, match="law"):
+        Controller(law="fast")

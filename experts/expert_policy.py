@@ -1,0 +1,316 @@
+"""The whole classical stack as one policy: mapping -> costmap -> Dijkstra -> detection -> FSM
+-> waypoint -> controller (-> gait, in ParkourJoint-v0).
+
+``ExpertPolicy.predict`` has stable-baselines3's signature, so ``evaluate_policy``, our CLI and
+``awesomedog_gym.metrics.run_episode`` take it like any agent. It reads only what a robot has:
+the ``pose`` observation (x, y, z, yaw, possibly drifting), ``proprio`` (gravity in the body
+frame for roll and pitch; body velocity for the gait) and the ``depth`` image; of the track
+it knows the map bounds and the route (the track's centre line, a mission of the kind a
+navigation benchmark gives), never the cones or obstacles. The planner's goal is a carrot
+``route_lookahead`` m ahead of the dog along the route (the last one past the finish line):
+with one fixed goal past the finish, as the seed had on its shorter course, the shortest
+path on this course runs outside the cones.
+
+Rates (sim time): mapping every ``map_every`` control steps (the env should cast depth at
+the same rate: :meth:`ExpertPolicy.env_kwargs`), planning at 5 Hz (``plan_every``).
+World frame: x east, y north, metres; yaw rad, 0 along +x, counter-clockwise.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+
+from awesomedog_gym.experts.controller import Command, Controller
+from awesomedog_gym.experts.costmap import build_costmap
+from awesomedog_gym.experts.detection import ObstacleKind, classify_obstacle, height_profile, seed_obstacle_ahead
+from awesomedog_gym.experts.mapper import Mapper
+from awesomedog_gym.experts.occupancy_grid import OccupancyGrid
+from awesomedog_gym.experts.planner import PlanResult, plan_path
+from awesomedog_gym.experts.pointcloud import CameraMount, body_rotation_from_yaw_gravity, depth_to_world
+from awesomedog_gym.experts.state_machine import FsmInputs, Mode, State, StateMachine
+from awesomedog_gym.experts.trajectory import select_waypoint
+from awesomedog_gym.observation import SLICES, unpack_proprio
+from awesomedog_gym.progress import CenterlineProgress
+from awesomedog_gym.sensors import CameraIntrinsics
+from awesomedog_gym.track import Track
+
+
+@dataclass
+class ExpertConfig:
+    """The expert's knobs; the seed's values where the seed had one.
+
+    ``depth_size`` (width, height) px and ``map_every`` (control steps) set the perception
+    rate; ``plan_every`` control steps between replans (10 = 5 Hz at 50 Hz control);
+    ``map1_min_z``/``map2_min_z``/``max_z`` the projection bands (m); ``inflation_radius``
+    and ``cost_scaling_factor`` as costmap_2d; ``detection`` "seed" (the seed's occupancy
+    rule, kinds by order) or "classify" (step/slope/stair from the height profile);
+    ``climb_backwards`` the seed's UPSTAIR trick; ``heading_source`` "velocity" (the seed)
+    or "yaw"; ``goal_offset`` m past the finish line's middle (north) for the final goal;
+    ``route_lookahead`` m along the route for the planner's goal; ``inscribed_radius`` m
+    (None: the seed footprint's 0.1 m; our dog with legs is 0.38 m wide, so a cone gap
+    needs 0.19 m plus a cone's base radius on each side).
+    """
+
+    depth_size: tuple[int, int] = (160, 120)
+    map_every: int = 5
+    plan_every: int = 10
+    map_resolution: float = 0.05
+    map1_min_z: float = 0.10
+    map2_min_z: float = 0.0
+    max_z: float = 5.0
+    backend: Literal["numpy", "octomap"] = "numpy"
+    inflation_radius: float = 0.352
+    cost_scaling_factor: float = 0.0
+    inscribed_radius: float | None = 0.25  # None: from the seed's footprint (0.1 m)
+    detection: Literal["seed", "classify"] = "classify"
+    climb_backwards: bool = False
+    heading_source: Literal["yaw", "velocity"] = "yaw"
+    goal_offset: float = 0.5
+    route_lookahead: float = 4.0
+    detection_region: tuple[float, float, float, float] | None = None  # x_min, x_max, y_min, y_max; None: everywhere
+    controller: dict[str, Any] = field(default_factory=lambda: {"law": "tuned", "max_speed": 0.8, "slow_cos": 0.5})
+    fsm: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class ExpertTelemetry:
+    """What happened, for plots and videos: world-frame trajectory, states, plans."""
+
+    positions: list[tuple[float, float]] = field(default_factory=list)
+    states: list[int] = field(default_factory=list)
+    targets: list[tuple[float, float]] = field(default_factory=list)
+    plans: list[np.ndarray] = field(default_factory=list)
+    commands: list[tuple[float, float, float]] = field(default_factory=list)
+    detections: list[tuple[float, float, str]] = field(default_factory=list)
+
+
+class ExpertPolicy:
+    """The classical expert. Build it with :meth:`for_env`, or from a track and camera intrinsics."""
+
+    def __init__(
+        self,
+        track: Track,
+        intrinsics: CameraIntrinsics,
+        mount: CameraMount = CameraMount(),
+        config: ExpertConfig | None = None,
+        gait: Any = None,
+        action_kind: Literal["command", "joint"] = "command",
+        control_dt: float = 0.02,
+        joint_action_scale: float = 0.6,
+    ) -> None:
+        self.config = config or ExpertConfig()
+        c = self.config
+        self.track = track
+        self.intrinsics = intrinsics
+        self.mount = mount
+        self.action_kind = action_kind
+        self.control_dt = control_dt
+        self.joint_action_scale = joint_action_scale
+        if action_kind == "joint" and gait is None:
+            from awesomedog_gym.gait import ScriptedGait
+
+            gait = ScriptedGait()
+        self.gait = gait
+        b = track.bounds
+        self.mapper = Mapper(
+            bounds=track.bounds,
+            resolution=c.map_resolution,
+            backend=c.backend,
+            map1_z=(c.map1_min_z, c.max_z),
+            map2_z=(c.map2_min_z, c.max_z),
+            mount=mount,
+        )
+        self.final_goal = track.finish_point + np.array([0.0, c.goal_offset])
+        route = np.vstack([track.centerline, self.final_goal])
+        self.route = CenterlineProgress(route)
+        self._route_points = route
+        self.controller = Controller(heading_source=c.heading_source, **c.controller)
+        self.fsm = StateMachine(detection=c.detection, climb_backwards=c.climb_backwards, initial_yaw=track.spawn.yaw, **c.fsm)
+        self.reset()
+
+    @classmethod
+    def for_env(cls, env: Any, gait: Any = None, config: ExpertConfig | None = None) -> "ExpertPolicy":
+        """An expert for a (wrapped) Parkour-v0 / ParkourJoint-v0 env: track, camera and interface from it."""
+        u = env.unwrapped
+        if getattr(u, "camera", None) is None:
+            raise ValueError("the expert needs the depth camera: make the env with depth=True or depth=(width, height)")
+        if u.action_kind == "command" and gait is not None:
+            raise ValueError("in Parkour-v0 the env's gait walks the dog: pass gait= to gym.make, or use ParkourJoint-v0")
+        config = config or ExpertConfig(depth_size=(u.camera.intrinsics.width, u.camera.intrinsics.height), map_every=u.depth_every)
+        return cls(
+            u.track, u.camera.intrinsics, CameraMount.from_model(u.model), config=config, gait=gait,
+            action_kind=u.action_kind, control_dt=u.dt, joint_action_scale=getattr(u, "action_scale", 0.6),
+        )
+
+    @staticmethod
+    def env_kwargs(config: ExpertConfig | None = None) -> dict[str, Any]:
+        """The env keywords that give the expert the camera it expects (resolution and rate)."""
+        c = config or ExpertConfig()
+        return {"depth": tuple(c.depth_size), "depth_every": c.map_every}
+
+    # ------------------------------------------------------------------ API
+    def reset(self) -> None:
+        """Clear maps, plan, state machine, gait and telemetry."""
+        self.mapper.reset()
+        self.fsm.reset()
+        if self.gait is not None:
+            self.gait.reset()
+        self.plan: PlanResult | None = None
+        self.route_s: float | None = None
+        self.goal = self.final_goal.copy()
+        self.step_count = 0
+        self.state = State.SET_YAW
+        self.mode = Mode.STOP
+        self.no_path = False
+        self.last_points: np.ndarray | None = None
+        self._kind = ObstacleKind.NONE
+        self._kind_frame = -1
+        self.telemetry = ExpertTelemetry()
+        self._last_command = Command(0.0, 0.0, 1.0)
+
+    def predict(
+        self,
+        observation: dict[str, np.ndarray],
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, Any]:
+        """One control step: the command (Parkour-v0) or joint action (ParkourJoint-v0)."""
+        if episode_start is not None and bool(np.asarray(episode_start).reshape(-1)[0]) and self.step_count > 0:
+            self.reset()
+        if "depth" not in observation:
+            raise ValueError("the expert needs observation['depth']: make the env with depth=True or depth=(width, height)")
+        pose = np.asarray(observation["pose"], dtype=float)
+        proprio = np.asarray(observation["proprio"], dtype=float)
+        if not (np.all(np.isfinite(pose)) and np.all(np.isfinite(proprio))):
+            raise ValueError("observation has non-finite pose or proprio")
+        x, y, z, yaw = pose
+        gravity = proprio[SLICES["gravity"]]
+        rot = body_rotation_from_yaw_gravity(yaw, gravity)
+        position = np.array([x, y, z])
+        c = self.config
+
+        if self.step_count % c.map_every == 0:
+            points, origin = depth_to_world(np.asarray(observation["depth"]), self.intrinsics, position, rot, self.mount)
+            self.mapper.insert_points(points, origin)
+            self.last_points = points
+        if self.plan is None or self.step_count % c.plan_every == 0:
+            self._replan(x, y)
+
+        path = self.plan.path if (self.plan is not None and self.plan.found) else None
+        inputs = FsmInputs(
+            x=x, y=y, yaw=yaw, path=path,
+            distance_to_goal=float(np.hypot(*(self.final_goal - (x, y)))),
+            detection_enabled=self._detection_enabled(x, y),
+        )
+        if path is not None and inputs.detection_enabled:
+            # The seed's occupancy rule on map 2 triggers; "classify" then tells step, stair or
+            # slope from the height profile of the latest point cloud along the path.
+            inputs.obstacle_ahead = seed_obstacle_ahead(self.mapper.map2, path)
+            if c.detection == "classify" and inputs.obstacle_ahead:
+                inputs.obstacle_kind = self._classify(path)
+        out = self.fsm.step(inputs)
+        self.state, self.mode = out.state, out.mode
+        for before, cond, after in out.transitions:
+            if cond.name.startswith("OBSTACLE"):
+                self.telemetry.detections.append((x, y, cond.name))
+
+        target = None
+        if out.state is State.SET_YAW:
+            command = self.controller.set_yaw_command(yaw, out.target_yaw)
+        elif out.mode is Mode.DEFAULT:
+            if out.target_xy is not None:
+                target = out.target_xy
+            elif path is not None:
+                target = select_waypoint(path, (x, y), (math.cos(yaw), math.sin(yaw)), state=out.state).xy
+            command = self.controller.command(Mode.DEFAULT, (x, y), target, yaw=yaw,
+                                              velocity_xy=self._velocity_world(proprio, rot))
+            if target is None:
+                command = self.controller.command(Mode.STOP)
+        else:
+            command = self.controller.command(out.mode)
+        self._last_command = command
+        self._record(x, y, target, command)
+        self.step_count += 1
+        action = command.as_array().astype(np.float32)
+        if self.action_kind == "joint":
+            robot_state = unpack_proprio(proprio, time=self.step_count * self.control_dt)
+            targets = self.gait.targets(action, robot_state)
+            from awesomedog_gym.robot import DEFAULT_POSE
+
+            action = np.clip((targets - DEFAULT_POSE) / self.joint_action_scale, -1.0, 1.0).astype(np.float32)
+        return action, state
+
+    # ------------------------------------------------------------ internals
+    def _route_goal(self, x: float, y: float) -> np.ndarray:
+        """The carrot ``route_lookahead`` m ahead of the dog's projection on the route."""
+        self.route_s = self.route.project(np.array([x, y]), self.route_s)
+        s_goal = min(self.route_s + self.config.route_lookahead, self.route.length)
+        if s_goal >= self.route.length - 1e-9:
+            return self.final_goal.copy()
+        k = int(np.searchsorted(self.route.s0, s_goal, side="right") - 1)
+        t = (s_goal - self.route.s0[k]) / self.route.seg_len[k]
+        return self.route.start[k] + t * self.route.seg[k]
+
+    def _replan(self, x: float, y: float) -> None:
+        self.goal = self._route_goal(x, y)
+        costmap = build_costmap(self.mapper.map1, inflation_radius=self.config.inflation_radius,
+                                cost_scaling_factor=self.config.cost_scaling_factor,
+                                inscribed_radius=self.config.inscribed_radius)
+        try:
+            self.plan = plan_path(costmap, (x, y), self.goal, goal_snap_radius=0.5)
+        except ValueError as exc:  # the dog (by its drifting odometry) left the map
+            self.plan = PlanResult(False, np.zeros((0, 2)), float("inf"), str(exc))
+        self.no_path = not self.plan.found
+        if self.plan.found:
+            self.telemetry.plans.append(self.plan.path.copy())
+
+    def _detection_enabled(self, x: float, y: float) -> bool:
+        r = self.config.detection_region
+        return r is None or (r[0] <= x <= r[1] and r[2] <= y <= r[3])
+
+    def _classify(self, path: np.ndarray) -> ObstacleKind:
+        """The obstacle kind along the path from the latest point cloud (cached per frame)."""
+        if self._kind_frame == self.mapper.frames_inserted:
+            return self._kind
+        self._kind_frame = self.mapper.frames_inserted
+        if self.last_points is None or len(self.last_points) == 0:
+            self._kind = ObstacleKind.NONE
+        else:
+            s, zprof = height_profile(self.last_points, path)
+            self._kind = classify_obstacle(s, zprof)
+        return self._kind
+
+    @staticmethod
+    def _velocity_world(proprio: np.ndarray, rot: np.ndarray) -> np.ndarray:
+        return (rot @ proprio[SLICES["lin_vel"]])[:2]
+
+    def _record(self, x: float, y: float, target: np.ndarray | None, command: Command) -> None:
+        t = self.telemetry
+        t.positions.append((float(x), float(y)))
+        t.states.append(int(self.state))
+        t.targets.append((float(target[0]), float(target[1])) if target is not None else (math.nan, math.nan))
+        t.commands.append((command.speed, command.turn, command.amplitude))
+
+    @property
+    def info(self) -> dict[str, Any]:
+        """The expert's current state, mode and whether it has a path (for ``info``-like logging)."""
+        return {"expert_state": self.state.name, "expert_mode": self.mode.name, "no_path": self.no_path}
+
+    @property
+    def map1(self) -> OccupancyGrid:
+        return self.mapper.map1
+
+    @property
+    def map2(self) -> OccupancyGrid:
+        return self.mapper.map2
+
+    def plot_lap(self, path: str) -> None:
+        """Top-down figure of the last lap: map 1 and map 2, cones, plans, trajectory by FSM state."""
+        from awesomedog_gym.experts.visualise import plot_lap
+
+        plot_lap(self, path)
