@@ -132,6 +132,33 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     return 0 if s["episodes"] else 1
 
 
+def cmd_map(args: argparse.Namespace) -> int:
+    """Drive a lap with the expert and write its two maps as PNG, with the true course drawn over them."""
+    import gymnasium as gym
+
+    import awesomedog_gym  # noqa: F401
+    from awesomedog_gym.experts.expert_policy import ExpertConfig, ExpertPolicy
+    from awesomedog_gym.experts.map_plot import plot_maps
+    from awesomedog_gym.metrics import run_episode
+
+    config = ExpertConfig(backend=args.backend)
+    env = gym.make("AwesomeDog/Parkour-v0", track=args.track, **ExpertPolicy.env_kwargs(config))
+    expert = ExpertPolicy.for_env(env, config=config)
+    max_steps = int(args.seconds / env.unwrapped.dt)
+    limited = gym.wrappers.TimeLimit(env.unwrapped, max_episode_steps=max_steps) if max_steps > 0 else env
+    result = run_episode(limited, expert, seed=args.seed)
+    out = Path(args.out)
+    expert.map1.save_png(out / "map1.png")
+    expert.map2.save_png(out / "map2.png")
+    c = config
+    plot_maps(expert.map1, expert.map2, expert.track, out / "maps.png", trajectory=np.asarray(expert.telemetry.positions),
+              paths=expert.telemetry.plans[-1:] or None,
+              titles=(f"map 1: z {c.map1_min_z}-{c.max_z} m (planning: cones)", f"map 2: z {c.map2_min_z}-{c.max_z} m, ground filtered (step, slope, stair)"))
+    print(f"drove {result.sim_time:.1f} s (finished {result.finished}, cones hit {result.cones_hit}); "
+          f"wrote {out / 'map1.png'}, {out / 'map2.png'} and {out / 'maps.png'} (maps with the true course drawn over them)")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="awesomedog", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="verb", required=True)
@@ -150,6 +177,14 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--height", type=int, default=500)
     r.add_argument("--seed", type=int, default=0)
     r.set_defaults(func=cmd_render)
+
+    m = sub.add_parser("map", help="drive a lap with the expert and write map 1 and map 2 as PNG")
+    m.add_argument("--track", default="course")
+    m.add_argument("--out", default="maps")
+    m.add_argument("--seconds", type=float, default=0.0, help="stop after this much sim time (0: the whole lap)")
+    m.add_argument("--backend", choices=("numpy", "octomap"), default="numpy")
+    m.add_argument("--seed", type=int, default=0)
+    m.set_defaults(func=cmd_map)
 
     e = sub.add_parser("evaluate", help="run laps with a policy and report lap time, cones hit, falls")
     e.add_argument("--policy", default="expert", help="'expert' or the path of a saved stable-baselines3 model")

@@ -50,9 +50,20 @@ class ExpertConfig:
     rule, kinds by order) or "classify" (step/slope/stair from the height profile);
     ``climb_backwards`` the seed's UPSTAIR trick; ``heading_source`` "velocity" (the seed)
     or "yaw"; ``goal_offset`` m past the finish line's middle (north) for the final goal;
-    ``route_lookahead`` m along the route for the planner's goal; ``inscribed_radius`` m
+    ``route_lookahead`` m along the route for the planner's goal; ``plan_margin`` m around
+    the box of dog and goal that the costmap and Dijkstra cover (None: the whole map; the
+    window makes a replan several times cheaper); ``detection_offset`` m of
+    the path skipped before the seed's 10 detection points (the seed started at the body
+    centre; our dog's front feet are 0.25 m ahead of it and reached the step's riser
+    before the rule fired); ``steer_climb``: in the forward climbing modes (SLOPE,
+    UPSTAIR_FORWARD) keep the mode's speed and amplitude but steer along the path (turn
+    limited to ``climb_max_turn``) instead of the seed's fixed zero turn, under which our
+    dog drifted off the side of the hump; ``inscribed_radius`` m
     (None: the seed footprint's 0.1 m; our dog with legs is 0.38 m wide, so a cone gap
-    needs 0.19 m plus a cone's base radius on each side).
+    needs 0.19 m plus a cone's base radius on each side); ``fsm`` keywords of the state
+    machine (the seed's 1.2 m of SLOPE and our 1.0 m default of UPSTAIR end on the obstacle
+    when detection fires ~0.55 m before it: 1.2 m long step and stair need 2.0 m, the
+    1.0 m hump 1.6 m).
     """
 
     depth_size: tuple[int, int] = (160, 120)
@@ -71,9 +82,13 @@ class ExpertConfig:
     heading_source: Literal["yaw", "velocity"] = "yaw"
     goal_offset: float = 0.5
     route_lookahead: float = 4.0
+    plan_margin: float | None = 1.5
+    detection_offset: float = 0.3
+    steer_climb: bool = True
+    climb_max_turn: float = 3.0
     detection_region: tuple[float, float, float, float] | None = None  # x_min, x_max, y_min, y_max; None: everywhere
     controller: dict[str, Any] = field(default_factory=lambda: {"law": "tuned", "max_speed": 0.8, "slow_cos": 0.5})
-    fsm: dict[str, Any] = field(default_factory=dict)
+    fsm: dict[str, Any] = field(default_factory=lambda: {"upstair_distance": 2.0, "slope_distance": 1.6})
 
 
 @dataclass
@@ -86,6 +101,7 @@ class ExpertTelemetry:
     plans: list[np.ndarray] = field(default_factory=list)
     commands: list[tuple[float, float, float]] = field(default_factory=list)
     detections: list[tuple[float, float, str]] = field(default_factory=list)
+    unclassified: int = 0  # rule firings the height profile could not classify
 
 
 class ExpertPolicy:
@@ -179,7 +195,17 @@ class ExpertPolicy:
         episode_start: np.ndarray | None = None,
         deterministic: bool = True,
     ) -> tuple[np.ndarray, Any]:
-        """One control step: the command (Parkour-v0) or joint action (ParkourJoint-v0)."""
+        """One control step: the command (Parkour-v0) or joint action (ParkourJoint-v0).
+
+        Takes one observation, or a batch of one as a ``DummyVecEnv`` gives it (SB3's
+        ``evaluate_policy``); the action comes back batched alike.
+        """
+        if np.ndim(observation["pose"]) == 2:
+            if np.shape(observation["pose"])[0] != 1:
+                raise ValueError("ExpertPolicy drives one robot: use a vector env with n_envs=1")
+            single = {k: np.asarray(v)[0] for k, v in observation.items()}
+            action, state = self.predict(single, state, episode_start, deterministic)
+            return action[None], state
         if episode_start is not None and bool(np.asarray(episode_start).reshape(-1)[0]) and self.step_count > 0:
             self.reset()
         if "depth" not in observation:
@@ -210,7 +236,8 @@ class ExpertPolicy:
         if path is not None and inputs.detection_enabled:
             # The seed's occupancy rule on map 2 triggers; "classify" then tells step, stair or
             # slope from the height profile of the latest point cloud along the path.
-            inputs.obstacle_ahead = seed_obstacle_ahead(self.mapper.map2, path)
+            ahead = self._path_ahead(path, c.detection_offset)
+            inputs.obstacle_ahead = seed_obstacle_ahead(self.mapper.map2, ahead)
             if c.detection == "classify" and inputs.obstacle_ahead:
                 inputs.obstacle_kind = self._classify(path)
         out = self.fsm.step(inputs)
@@ -233,6 +260,11 @@ class ExpertPolicy:
                 command = self.controller.command(Mode.STOP)
         else:
             command = self.controller.command(out.mode)
+            if c.steer_climb and out.mode in (Mode.SLOPE, Mode.UPSTAIR_FORWARD) and path is not None:
+                target = select_waypoint(path, (x, y), (math.cos(yaw), math.sin(yaw)), state=out.state).xy
+                steer = self.controller.command(Mode.DEFAULT, (x, y), target, yaw=yaw)
+                turn = float(np.clip(steer.turn, -c.climb_max_turn, c.climb_max_turn))
+                command = Command(command.speed, turn, command.amplitude)
         self._last_command = command
         self._record(x, y, target, command)
         self.step_count += 1
@@ -256,9 +288,17 @@ class ExpertPolicy:
         t = (s_goal - self.route.s0[k]) / self.route.seg_len[k]
         return self.route.start[k] + t * self.route.seg[k]
 
+    def _planning_window(self, x: float, y: float) -> OccupancyGrid:
+        """Map 1 cropped to the box around the dog and the goal, ``plan_margin`` m wider."""
+        m = self.config.plan_margin
+        if m is None:
+            return self.mapper.map1
+        gx, gy = self.goal
+        return self.mapper.map1.crop(min(x, gx) - m, min(y, gy) - m, max(x, gx) + m, max(y, gy) + m)
+
     def _replan(self, x: float, y: float) -> None:
         self.goal = self._route_goal(x, y)
-        costmap = build_costmap(self.mapper.map1, inflation_radius=self.config.inflation_radius,
+        costmap = build_costmap(self._planning_window(x, y), inflation_radius=self.config.inflation_radius,
                                 cost_scaling_factor=self.config.cost_scaling_factor,
                                 inscribed_radius=self.config.inscribed_radius)
         try:
@@ -268,6 +308,14 @@ class ExpertPolicy:
         self.no_path = not self.plan.found
         if self.plan.found:
             self.telemetry.plans.append(self.plan.path.copy())
+
+    @staticmethod
+    def _path_ahead(path: np.ndarray, offset: float) -> np.ndarray:
+        """The path without its first ``offset`` metres."""
+        if offset <= 0 or len(path) < 2:
+            return path
+        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
+        return path[arc >= offset]
 
     def _detection_enabled(self, x: float, y: float) -> bool:
         r = self.config.detection_region
@@ -283,6 +331,11 @@ class ExpertPolicy:
         else:
             s, zprof = height_profile(self.last_points, path)
             self._kind = classify_obstacle(s, zprof)
+        if self._kind is ObstacleKind.NONE:
+            # The seed's rule saw something the profile cannot name (it may lie beyond the
+            # latest frame): climb it as a step, the mode that also gets over a slope.
+            self._kind = ObstacleKind.STEP
+            self.telemetry.unclassified += 1
         return self._kind
 
     @staticmethod

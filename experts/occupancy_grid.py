@@ -69,6 +69,18 @@ class OccupancyGrid:
         grid.data[:] = fill
         return grid
 
+    def crop(self, x_min: float, y_min: float, x_max: float, y_max: float) -> "OccupancyGrid":
+        """The sub-grid of whole cells covering [x_min, x_max] x [y_min, y_max], clipped to the map."""
+        c0, r0 = (int(v) for v in self.world_to_cell(x_min, y_min))
+        c1, r1 = (int(v) for v in self.world_to_cell(x_max, y_max))
+        c0, r0 = max(c0, 0), max(r0, 0)
+        c1, r1 = min(c1, self.width - 1), min(r1, self.height - 1)
+        if c1 < c0 or r1 < r0:
+            raise ValueError(f"crop [{x_min}, {x_max}] x [{y_min}, {y_max}] lies outside the map")
+        sub = self.grid[r0 : r1 + 1, c0 : c1 + 1]
+        origin = (self.origin[0] + c0 * self.resolution, self.origin[1] + r0 * self.resolution)
+        return OccupancyGrid(self.resolution, sub.shape[1], sub.shape[0], origin, sub.copy())
+
     def copy(self) -> "OccupancyGrid":
         return OccupancyGrid(self.resolution, self.width, self.height, self.origin, self.data.copy())
 

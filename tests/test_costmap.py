@@ -109,3 +109,14 @@ def test_costmap_geometry_and_lookup():
     assert cm.cost_at(x, y) == LETHAL_OBSTACLE
     assert cm.cost_at(-2.0, 0.0) == NO_INFORMATION  # off the map
     assert cm.contains(x, y) and not cm.contains(-1.01, 2.0)
+
+
+def test_occupancy_grid_crop_keeps_world_coordinates():
+    grid = OccupancyGrid.from_bounds(-1.0, -2.0, 3.0, 2.0, 0.05, fill=0)
+    grid.data[grid.index(1.02, 0.51)] = 100
+    sub = grid.crop(0.5, 0.0, 1.5, 1.0)
+    assert sub.width == 21 and sub.height == 21
+    assert sub.value_at(1.02, 0.51) == 100 and sub.value_at(0.7, 0.2) == 0
+    assert sub.value_at(2.0, 0.5) == -1  # outside the crop: unknown
+    with pytest.raises(ValueError, match="outside the map"):
+        grid.crop(10.0, 10.0, 11.0, 11.0)
