@@ -58,24 +58,34 @@ class ExpertConfig:
     before the rule fired); ``steer_climb``: in the forward climbing modes (SLOPE,
     UPSTAIR_FORWARD) keep the mode's speed and amplitude but steer along the path (turn
     limited to ``climb_max_turn``) instead of the seed's fixed zero turn, under which our
-    dog drifted off the side of the hump; ``inscribed_radius`` m
+    dog drifted off the side of the hump; ``waypoint_ahead`` (min, max) m of the waypoint
+    ahead on the path (the seed: 0.4..1.0 m; nearer cuts corners less with our dog's wide
+    turns); ``corner_speed`` (at a 90 degree bend, straight) speed limits interpolated by
+    the path's heading change over the next ``corner_lookahead`` m (None: off; the narrow
+    0.76-0.78 m corridors at the north end need the dog slow in their bends);
+    ``stuck_time``/``backup_time`` s: following the path without moving 5 cm for
+    ``stuck_time`` (a leg caught on a cone) backs the dog up for ``backup_time`` (0 turns it
+    off; not in the seed); ``clear_ahead``/``min_climb`` m: a climbing state ends, after at
+    least ``min_climb``, once map 2 is clear from 0.35 m behind the trunk centre (the rear
+    feet) to ``clear_ahead`` ahead (None: the distance rule alone); ``inscribed_radius`` m
     (None: the seed footprint's 0.1 m; our dog with legs is 0.38 m wide, so a cone gap
     needs 0.19 m plus a cone's base radius on each side); ``fsm`` keywords of the state
     machine (the seed's 1.2 m of SLOPE and our 1.0 m default of UPSTAIR end on the obstacle
     when detection fires ~0.55 m before it: 1.2 m long step and stair need 2.0 m, the
-    1.0 m hump 1.6 m).
+    1.0 m hump 1.6 m; detection looks ``detection_offset`` m ahead on the path, so the
+    seed's cooldown after a climb is not needed and would miss the hump 0.74 m after the step).
     """
 
-    depth_size: tuple[int, int] = (160, 120)
-    map_every: int = 5
+    depth_size: tuple[int, int] = (120, 90)
+    map_every: int = 10
     plan_every: int = 10
     map_resolution: float = 0.05
     map1_min_z: float = 0.10
     map2_min_z: float = 0.0
     max_z: float = 5.0
     backend: Literal["numpy", "octomap"] = "numpy"
-    inflation_radius: float = 0.352
-    cost_scaling_factor: float = 0.0
+    inflation_radius: float = 0.5
+    cost_scaling_factor: float = 2.0
     inscribed_radius: float | None = 0.25  # None: from the seed's footprint (0.1 m)
     detection: Literal["seed", "classify"] = "classify"
     climb_backwards: bool = False
@@ -85,10 +95,17 @@ class ExpertConfig:
     plan_margin: float | None = 1.5
     detection_offset: float = 0.3
     steer_climb: bool = True
-    climb_max_turn: float = 3.0
+    waypoint_ahead: tuple[float, float] = (0.3, 0.6)
+    corner_speed: tuple[float, float] | None = (0.25, 0.8)
+    corner_lookahead: float = 1.0
+    stuck_time: float = 2.0
+    clear_ahead: float | None = 0.4
+    min_climb: float = 0.8
+    backup_time: float = 1.0
+    climb_max_turn: float = 2.0
     detection_region: tuple[float, float, float, float] | None = None  # x_min, x_max, y_min, y_max; None: everywhere
-    controller: dict[str, Any] = field(default_factory=lambda: {"law": "tuned", "max_speed": 0.8, "slow_cos": 0.5})
-    fsm: dict[str, Any] = field(default_factory=lambda: {"upstair_distance": 2.0, "slope_distance": 1.6})
+    controller: dict[str, Any] = field(default_factory=lambda: {"law": "tuned", "max_speed": 0.8, "slow_cos": 0.6, "turn_gain": 12.0})
+    fsm: dict[str, Any] = field(default_factory=lambda: {"upstair_distance": 2.0, "slope_distance": 1.6, "detection_cooldown": 0.0})
 
 
 @dataclass
@@ -102,6 +119,7 @@ class ExpertTelemetry:
     commands: list[tuple[float, float, float]] = field(default_factory=list)
     detections: list[tuple[float, float, str]] = field(default_factory=list)
     unclassified: int = 0  # rule firings the height profile could not classify
+    recoveries: int = 0  # times the dog was stuck and backed up
 
 
 class ExpertPolicy:
@@ -185,6 +203,8 @@ class ExpertPolicy:
         self.last_points: np.ndarray | None = None
         self._kind = ObstacleKind.NONE
         self._kind_frame = -1
+        self._stuck_anchor = (0.0, 0.0, 0)
+        self._backup_left = 0
         self.telemetry = ExpertTelemetry()
         self._last_command = Command(0.0, 0.0, 1.0)
 
@@ -240,6 +260,8 @@ class ExpertPolicy:
             inputs.obstacle_ahead = seed_obstacle_ahead(self.mapper.map2, ahead)
             if c.detection == "classify" and inputs.obstacle_ahead:
                 inputs.obstacle_kind = self._classify(path)
+        if self.fsm.state in (State.UPSTAIR, State.SLOPE):
+            inputs.past_obstacle = self._past_obstacle(x, y, yaw, path)
         out = self.fsm.step(inputs)
         self.state, self.mode = out.state, out.mode
         for before, cond, after in out.transitions:
@@ -253,18 +275,22 @@ class ExpertPolicy:
             if out.target_xy is not None:
                 target = out.target_xy
             elif path is not None:
-                target = select_waypoint(path, (x, y), (math.cos(yaw), math.sin(yaw)), state=out.state).xy
+                target = self._waypoint(path, x, y, yaw, out.state)
             command = self.controller.command(Mode.DEFAULT, (x, y), target, yaw=yaw,
                                               velocity_xy=self._velocity_world(proprio, rot))
             if target is None:
                 command = self.controller.command(Mode.STOP)
+            elif path is not None and c.corner_speed is not None:
+                command = Command(min(command.speed, self._corner_speed_limit(path, x, y)), command.turn, command.amplitude)
         else:
             command = self.controller.command(out.mode)
             if c.steer_climb and out.mode in (Mode.SLOPE, Mode.UPSTAIR_FORWARD) and path is not None:
-                target = select_waypoint(path, (x, y), (math.cos(yaw), math.sin(yaw)), state=out.state).xy
+                target = self._waypoint(path, x, y, yaw, out.state)
                 steer = self.controller.command(Mode.DEFAULT, (x, y), target, yaw=yaw)
                 turn = float(np.clip(steer.turn, -c.climb_max_turn, c.climb_max_turn))
                 command = Command(command.speed, turn, command.amplitude)
+        if out.mode is Mode.DEFAULT:
+            command = self._stuck_check(x, y, command)
         self._last_command = command
         self._record(x, y, target, command)
         self.step_count += 1
@@ -308,6 +334,69 @@ class ExpertPolicy:
         self.no_path = not self.plan.found
         if self.plan.found:
             self.telemetry.plans.append(self.plan.path.copy())
+
+    def _waypoint(self, path: np.ndarray, x: float, y: float, yaw: float, state: State) -> np.ndarray:
+        c = self.config
+        return select_waypoint(path, (x, y), (math.cos(yaw), math.sin(yaw)), min_ahead=c.waypoint_ahead[0],
+                               max_ahead=c.waypoint_ahead[1], state=state).xy
+
+    def _corner_speed_limit(self, path: np.ndarray, x: float, y: float) -> float:
+        """Speed limit before a bend: from the path's heading change over the next ``corner_lookahead`` m."""
+        c = self.config
+        rel = path - (x, y)
+        k0 = int(np.argmin(np.einsum("ij,ij->i", rel, rel)))
+        seg = path[k0:]
+        if len(seg) < 3:
+            return 1.0
+        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(seg, axis=0), axis=1))])
+        seg = seg[arc <= c.corner_lookahead]
+        if len(seg) < 3:
+            return 1.0
+        d = np.diff(seg, axis=0)
+        headings = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
+        bend = float(np.ptp(headings))
+        lo, hi = c.corner_speed
+        return float(hi - (hi - lo) * min(1.0, bend / (math.pi / 2)))
+
+    def _stuck_check(self, x: float, y: float, command: Command) -> Command:
+        """Back up for ``backup_time`` s when forward commands moved the dog under 5 cm in ``stuck_time`` s."""
+        c = self.config
+        if self._backup_left > 0:
+            self._backup_left -= 1
+            return Command(-0.5, 0.0, command.amplitude)
+        if command.speed <= 0.05 or c.stuck_time <= 0:
+            self._stuck_anchor = (x, y, self.step_count)
+            return command
+        ax, ay, k = self._stuck_anchor
+        if math.hypot(x - ax, y - ay) > 0.05:
+            self._stuck_anchor = (x, y, self.step_count)
+        elif (self.step_count - k) * self.control_dt >= c.stuck_time:
+            self._backup_left = int(c.backup_time / self.control_dt)
+            self._stuck_anchor = (x, y, self.step_count + self._backup_left)
+            self.telemetry.recoveries += 1
+        return command
+
+    def _past_obstacle(self, x: float, y: float, yaw: float, path: np.ndarray | None) -> bool | None:
+        """Leave a climbing state when map 2 is clear under the dog (rear feet included) and
+        ``clear_ahead`` m ahead, after at least ``min_climb`` m; the state machine's distance
+        rule (``fsm`` upstair/slope distance) stays as the upper bound."""
+        c = self.config
+        if c.clear_ahead is None:
+            return None
+        travelled = self.fsm._travelled(FsmInputs(x=x, y=y, yaw=yaw))
+        limit = self.fsm.upstair_distance if self.fsm.state is State.UPSTAIR else self.fsm.slope_distance
+        if travelled >= limit:
+            return True
+        if travelled < c.min_climb:
+            return False
+        h = np.array([math.cos(yaw), math.sin(yaw)])
+        s = np.arange(-0.35, c.clear_ahead + 1e-9, self.config.map_resolution)
+        pts = np.array([x, y]) + s[:, None] * h
+        if path is not None and len(path):
+            ahead = self._path_ahead(path, 0.0)[:: 1]
+            arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(ahead, axis=0), axis=1))])
+            pts = np.vstack([pts, ahead[arc <= c.clear_ahead]])
+        return bool(np.all(self.mapper.map2.value_at(pts[:, 0], pts[:, 1]) != 100))
 
     @staticmethod
     def _path_ahead(path: np.ndarray, offset: float) -> np.ndarray:
