@@ -104,8 +104,10 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
     env_kwargs: dict[str, Any] = {"track": args.track, "odometry_noise": args.odometry_noise,
                                   "start_jitter": (args.start_jitter, math.radians(args.start_jitter_deg))}
-    if args.video:
-        env_kwargs.update(render_mode="rgb_array", width=640, height=480)
+    if args.policy == "expert":
+        from awesomedog_gym.experts.expert_policy import ExpertPolicy
+
+        env_kwargs.update(ExpertPolicy.env_kwargs())  # the camera resolution and rate the expert is tuned for
     env = gym.make(args.env, **env_kwargs)
     policy = make_policy(args.policy, env, args.gait)
     results = []
@@ -115,7 +117,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         if args.video and i == 0:
             from awesomedog_gym.experts.visualise import LapRecorder
 
-            recorder = LapRecorder(env, policy, every=args.video_every)
+            recorder = LapRecorder(env, policy, every=args.video_every)  # its own renderer: the env renders nothing
             on_step = recorder.on_step
         results.append(run_episode(env, policy, seed=args.seed + i, on_step=on_step))
         if args.plot and i == 0 and hasattr(policy, "plot_lap"):

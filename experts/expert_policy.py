@@ -96,7 +96,7 @@ class ExpertConfig:
     detection_offset: float = 0.3
     steer_climb: bool = True
     waypoint_ahead: tuple[float, float] = (0.3, 0.6)
-    corner_speed: tuple[float, float] | None = (0.25, 0.8)
+    corner_speed: tuple[float, float] | None = (0.2, 0.7)
     corner_lookahead: float = 1.0
     stuck_time: float = 2.0
     clear_ahead: float | None = 0.4
@@ -104,7 +104,7 @@ class ExpertConfig:
     backup_time: float = 1.0
     climb_max_turn: float = 2.0
     detection_region: tuple[float, float, float, float] | None = None  # x_min, x_max, y_min, y_max; None: everywhere
-    controller: dict[str, Any] = field(default_factory=lambda: {"law": "tuned", "max_speed": 0.8, "slow_cos": 0.6, "turn_gain": 12.0})
+    controller: dict[str, Any] = field(default_factory=lambda: {"law": "tuned", "max_speed": 0.7, "slow_cos": 0.6, "turn_gain": 12.0})
     fsm: dict[str, Any] = field(default_factory=lambda: {"upstair_distance": 2.0, "slope_distance": 1.6, "detection_cooldown": 0.0})
 
 

@@ -177,7 +177,7 @@ def test_progress_reward_follows_the_centre_line():
     env = _make("AwesomeDog/Parkour-v0")
     env.reset(seed=0)
     total = 0.0
-    for _ in range(150):  # 3 s walking north up the start corridor
+    for _ in range(100):  # 2 s walking north up the start corridor (it turns east at y = 1.77)
         _, reward, _, _, info = env.step(np.array([1.0, 0.0, 1.0]))
         total += info["reward_progress"]
     walked = info["true_pose"][1] - (-0.72)
