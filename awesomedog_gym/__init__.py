@@ -15,10 +15,12 @@ from gymnasium.envs.registration import register, registry
 __version__ = "0.1.0"
 
 LAP_LIMIT_STEPS = 9000  # 180 s of sim time at 50 Hz
+WALK_LIMIT_STEPS = 1000  # 20 s of command tracking
 
 _ENVS = {
     "AwesomeDog/Parkour-v0": ("awesomedog_gym.envs.parkour:ParkourEnv", LAP_LIMIT_STEPS),
     "AwesomeDog/ParkourJoint-v0": ("awesomedog_gym.envs.parkour_joint:ParkourJointEnv", LAP_LIMIT_STEPS),
+    "AwesomeDog/Walk-v0": ("awesomedog_gym.envs.walk:WalkEnv", WALK_LIMIT_STEPS),
 }
 
 for _env_id, (_entry_point, _limit) in _ENVS.items():

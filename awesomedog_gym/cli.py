@@ -204,6 +204,12 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--plot", default=None, help="write a top-down PNG of the first lap (maps, plans, trajectory by state)")
     e.add_argument("--quiet", action="store_true", help="no progress bar")
     e.set_defaults(func=cmd_evaluate)
+
+    # train / compare: plumbing in awesomedog_gym.train (torch and SB3 load only when they run).
+    from awesomedog_gym.train.cli import add_compare_parser, add_train_parser
+
+    add_train_parser(sub)
+    add_compare_parser(sub)
     return p
 
 

@@ -23,8 +23,9 @@ climb). Actions outside the box are clipped; NaN/inf or a wrong shape raise ``Va
 - ``pose``: float32 ``(x, y, z, yaw)`` of the trunk in the world frame (x east, y north,
   z up, m; yaw rad, 0 along +x, counter-clockwise), as the seed's stack used. With
   ``odometry_noise > 0`` it drifts: per metre travelled the position error grows by
-  ``odometry_noise`` metres along a slowly turning random direction and the yaw error
-  by ``odometry_noise`` rad (a random walk), re-drawn at each reset.
+  ``odometry_noise`` metres along a slowly turning random direction, and with
+  ``odometry_yaw_noise > 0`` the yaw error random-walks by that many rad per sqrt(metre);
+  both re-drawn at each reset.
 - ``depth`` (unless ``depth=False``): float32 ``(H, W)`` z-depth in metres from the
   ray-cast camera on the head (:class:`awesomedog_gym.sensors.DepthCamera`); ``0.0``
   where nothing is hit within 10 m. Cast every ``depth_every`` control steps (the
@@ -51,6 +52,7 @@ centre line), ``physics_error``, ``true_pose`` (noise-free x, y, z, yaw), ``sim_
 ## Keywords
 ``track`` (name or path), ``dynamic_cones`` (free cones that can be knocked over),
 ``depth`` (True, False or ``(width, height)``), ``depth_every``, ``odometry_noise``,
+``odometry_yaw_noise``,
 ``reset_noise_scale`` (joint-angle noise at reset, rad), ``start_jitter`` ((metres, rad)
 uniform spawn jitter), ``frame_skip`` (physics steps per action), ``timestep``,
 ``render_mode``, ``width``/``height``/``camera_name`` (rendering), ``*_weight``,
@@ -106,6 +108,7 @@ class ParkourEnv(gym.Env):
         depth: bool | tuple[int, int] = True,
         depth_every: int = 1,
         odometry_noise: float = 0.0,
+        odometry_yaw_noise: float = 0.0,
         reset_noise_scale: float = 0.0,
         start_jitter: tuple[float, float] = (0.0, 0.0),
         dynamic_cones: bool = False,
@@ -122,8 +125,8 @@ class ParkourEnv(gym.Env):
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}")
         if frame_skip < 1 or depth_every < 1:
             raise ValueError("frame_skip and depth_every must be >= 1")
-        if odometry_noise < 0 or reset_noise_scale < 0:
-            raise ValueError("odometry_noise and reset_noise_scale must be >= 0")
+        if min(odometry_noise, odometry_yaw_noise, reset_noise_scale) < 0:
+            raise ValueError("odometry_noise, odometry_yaw_noise and reset_noise_scale must be >= 0")
         self.track = track if isinstance(track, Track) else Track.load(track)
         self.model, self.ids = build_world(self.track, dynamic_cones=dynamic_cones, timestep=timestep)
         self.data = mujoco.MjData(self.model)
@@ -134,6 +137,7 @@ class ParkourEnv(gym.Env):
         self.progress_tracker = CenterlineProgress(self.track.centerline)
         self.finish_s = self.progress_tracker.project(self.track.finish_point)
         self.odometry_noise = float(odometry_noise)
+        self.odometry_yaw_noise = float(odometry_yaw_noise)
         self.reset_noise_scale = float(reset_noise_scale)
         self.start_jitter = (float(start_jitter[0]), float(start_jitter[1]))
         self.progress_weight = progress_weight
@@ -320,14 +324,14 @@ class ParkourEnv(gym.Env):
         return int(np.unique(new).size)
 
     def _update_odometry(self, xy: np.ndarray) -> None:
-        if self.odometry_noise <= 0:
+        if self.odometry_noise <= 0 and self.odometry_yaw_noise <= 0:
             return
         step = float(np.linalg.norm(xy - self._prev_xy))
         rng = self.np_random
         self._odom_dir += rng.normal(0.0, 0.3) * math.sqrt(step)
         self._odom_offset[0] += self.odometry_noise * step * math.cos(self._odom_dir)
         self._odom_offset[1] += self.odometry_noise * step * math.sin(self._odom_dir)
-        self._odom_offset[2] += self.odometry_noise * math.sqrt(step) * rng.normal()
+        self._odom_offset[2] += self.odometry_yaw_noise * math.sqrt(step) * rng.normal()
 
     def true_pose(self) -> np.ndarray:
         """Noise-free (x, y, z, yaw) of the trunk, world frame."""

@@ -50,7 +50,8 @@ class ExpertConfig:
     rule, kinds by order) or "classify" (step/slope/stair from the height profile);
     ``climb_backwards`` the seed's UPSTAIR trick; ``heading_source`` "velocity" (the seed)
     or "yaw"; ``goal_offset`` m past the finish line's middle (north) for the final goal;
-    ``route_lookahead`` m along the route for the planner's goal; ``plan_margin`` m around
+    ``route_lookahead`` m along the route for the planner's goal; ``allow_unknown`` lets
+    paths cross unknown cells as navfn does by default; ``plan_margin`` m around
     the box of dog and goal that the costmap and Dijkstra cover (None: the whole map; the
     window makes a replan several times cheaper); ``detection_offset`` m of
     the path skipped before the seed's 10 detection points (the seed started at the body
@@ -87,11 +88,13 @@ class ExpertConfig:
     inflation_radius: float = 0.5
     cost_scaling_factor: float = 2.0
     inscribed_radius: float | None = 0.25  # None: from the seed's footprint (0.1 m)
+    relaxed_inscribed_radius: float | None = 0.12  # the retry when no path is found (None: no retry)
     detection: Literal["seed", "classify"] = "classify"
     climb_backwards: bool = False
     heading_source: Literal["yaw", "velocity"] = "yaw"
     goal_offset: float = 0.5
     route_lookahead: float = 4.0
+    allow_unknown: bool = True
     plan_margin: float | None = 1.5
     detection_offset: float = 0.3
     steer_climb: bool = True
@@ -120,6 +123,7 @@ class ExpertTelemetry:
     detections: list[tuple[float, float, str]] = field(default_factory=list)
     unclassified: int = 0  # rule firings the height profile could not classify
     recoveries: int = 0  # times the dog was stuck and backed up
+    relaxed_plans: int = 0  # plans found only with the relaxed inscribed radius
 
 
 class ExpertPolicy:
@@ -323,14 +327,29 @@ class ExpertPolicy:
         return self.mapper.map1.crop(min(x, gx) - m, min(y, gy) - m, max(x, gx) + m, max(y, gy) + m)
 
     def _replan(self, x: float, y: float) -> None:
+        """Plan to the route carrot; with no path, retry once with the lethal radius relaxed.
+
+        The relaxed retry is our recovery (move_base would clear its costmap): cones seen
+        from a drifting pose smear over a few cells and can close a 0.78 m corridor at the
+        full inscribed radius. Both attempts failing is reported as no path.
+        """
         self.goal = self._route_goal(x, y)
-        costmap = build_costmap(self._planning_window(x, y), inflation_radius=self.config.inflation_radius,
-                                cost_scaling_factor=self.config.cost_scaling_factor,
-                                inscribed_radius=self.config.inscribed_radius)
-        try:
-            self.plan = plan_path(costmap, (x, y), self.goal, goal_snap_radius=0.5)
-        except ValueError as exc:  # the dog (by its drifting odometry) left the map
-            self.plan = PlanResult(False, np.zeros((0, 2)), float("inf"), str(exc))
+        window = self._planning_window(x, y)
+        c = self.config
+        radii = [c.inscribed_radius]
+        if c.relaxed_inscribed_radius is not None:
+            radii.append(c.relaxed_inscribed_radius)
+        for k, radius in enumerate(radii):
+            costmap = build_costmap(window, inflation_radius=c.inflation_radius, cost_scaling_factor=c.cost_scaling_factor,
+                                    inscribed_radius=radius)
+            try:
+                self.plan = plan_path(costmap, (x, y), self.goal, allow_unknown=c.allow_unknown, goal_snap_radius=0.5)
+            except ValueError as exc:  # the dog (by its drifting odometry) left the map
+                self.plan = PlanResult(False, np.zeros((0, 2)), float("inf"), str(exc))
+            if self.plan.found:
+                if k:
+                    self.telemetry.relaxed_plans += 1
+                break
         self.no_path = not self.plan.found
         if self.plan.found:
             self.telemetry.plans.append(self.plan.path.copy())

@@ -1,0 +1,115 @@
+"""The expert end to end: it finishes the course cleanly, reports when it has no path,
+works in both envs and through SB3's evaluate_policy, and resets cleanly."""
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import awesomedog_gym  # noqa: F401
+from awesomedog_gym.experts.expert_policy import ExpertConfig, ExpertPolicy
+from awesomedog_gym.experts.state_machine import State
+from awesomedog_gym.metrics import run_episode
+
+from conftest import flat_track
+
+
+@pytest.fixture(scope="module")
+def course_lap():
+    """One full expert lap of the course (shared by the assertions below)."""
+    env = gym.make("AwesomeDog/Parkour-v0", **ExpertPolicy.env_kwargs())
+    expert = ExpertPolicy.for_env(env)
+    result = run_episode(env, expert, seed=0)
+    return result, expert
+
+
+def test_expert_finishes_the_course_with_no_cone_hit(course_lap):
+    result, expert = course_lap
+    assert result.finished and not result.fell
+    assert result.cones_hit == 0
+    assert result.lap_time < 60.0
+    # It climbed: the state machine went through its climbing states on the way.
+    visited = set(expert.telemetry.states)
+    assert int(State.UPSTAIR) in visited
+
+
+def test_expert_maps_show_the_course(course_lap):
+    _, expert = course_lap
+    track = expert.track
+    occupied = expert.map1.value_at(track.cones[:, 0], track.cones[:, 1]) == 100
+    # Cones next to the driven route are in map 1 (within a cell: check the 3x3 neighbourhood).
+    near = np.zeros(len(track.cones), dtype=bool)
+    for dx in (-0.05, 0.0, 0.05):
+        for dy in (-0.05, 0.0, 0.05):
+            near |= expert.map1.value_at(track.cones[:, 0] + dx, track.cones[:, 1] + dy) == 100
+    assert near.mean() > 0.9 and occupied.sum() > 0
+    step = track.boxes[0]
+    xs, ys = np.meshgrid(np.linspace(step.x_min + 0.3, step.x_max - 0.3, 10), np.linspace(step.y_min + 0.1, step.y_max - 0.1, 10))
+    assert np.mean(expert.map2.value_at(xs.ravel(), ys.ravel()) == 100) > 0.5
+    assert np.mean(expert.map1.value_at(xs.ravel(), ys.ravel()) == 100) < 0.05
+
+
+def _ring_track():
+    angles = np.linspace(0, 2 * math.pi, 60, endpoint=False)
+    cones = np.column_stack([1.0 * np.cos(angles), 1.0 * np.sin(angles), np.zeros(60)])
+    return flat_track(cones=cones)
+
+
+def test_no_path_is_reported_and_the_dog_stops():
+    """Inside a ring of cones, with unknown space not crossable, there is no way out."""
+    config = ExpertConfig(allow_unknown=False)
+    env = gym.make("AwesomeDog/Parkour-v0", track=_ring_track(), **ExpertPolicy.env_kwargs(config))
+    expert = ExpertPolicy.for_env(env, config=config)
+    obs, _ = env.reset(seed=0)
+    commands = []
+    for _ in range(100):
+        action, _ = expert.predict(obs)
+        obs, _, terminated, _, info = env.step(action)
+        commands.append(action)
+    assert expert.no_path and expert.info["no_path"]
+    assert not expert.plan.found and expert.plan.reason
+    assert np.all(np.asarray(commands[-20:])[:, 0] == 0.0)  # it does not drive blind
+    # It walked the seed's INITIAL stretch (0.3 m, with run-out) and then held still inside the ring.
+    assert np.hypot(*(info["true_pose"][:2])) < 0.75 and info["cones_hit"] == 0
+
+
+def test_expert_drives_parkour_joint_with_the_scripted_gait():
+    env = gym.make("AwesomeDog/ParkourJoint-v0", **ExpertPolicy.env_kwargs())
+    expert = ExpertPolicy.for_env(env)
+    assert expert.gait is not None
+    obs, _ = env.reset(seed=0)
+    for _ in range(250):
+        action, _ = expert.predict(obs)
+        assert action.shape == (8,) and np.all(np.abs(action) <= 1.0)
+        obs, _, terminated, _, info = env.step(action)
+        if terminated:
+            break
+    assert not info["fallen"] and info["progress"] > 1.5
+
+
+def test_sb3_evaluate_policy_takes_the_expert():
+    evaluation = pytest.importorskip("stable_baselines3.common.evaluation")
+    env = gym.make("AwesomeDog/Parkour-v0", max_episode_steps=100, **ExpertPolicy.env_kwargs())
+    expert = ExpertPolicy.for_env(env)
+    mean_reward, _ = evaluation.evaluate_policy(expert, env, n_eval_episodes=1, warn=False)
+    assert mean_reward > 0.5  # 2 s of progress up the start corridor
+
+
+def test_reset_clears_maps_plan_and_state():
+    env = gym.make("AwesomeDog/Parkour-v0", **ExpertPolicy.env_kwargs())
+    expert = ExpertPolicy.for_env(env)
+    obs, _ = env.reset(seed=0)
+    for _ in range(30):
+        obs, *_ = env.step(expert.predict(obs)[0])
+    assert np.any(expert.map1.data != -1) and expert.plan is not None
+    expert.reset()
+    assert np.all(expert.map1.data == -1) and expert.plan is None and expert.step_count == 0
+    assert not expert.telemetry.positions
+
+
+def test_expert_needs_depth_and_rejects_gait_in_command_env():
+    with pytest.raises(ValueError, match="depth"):
+        ExpertPolicy.for_env(gym.make("AwesomeDog/Parkour-v0", depth=False))
+    with pytest.raises(ValueError, match="gait"):
+        ExpertPolicy.for_env(gym.make("AwesomeDog/Parkour-v0", depth=(40, 30)), gait=object())
