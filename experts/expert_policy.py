@@ -24,7 +24,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from awesomedog_gym.experts.controller import Command, Controller
+from awesomedog_gym.experts.controller import FIXED_COMMANDS, Command, Controller
 from awesomedog_gym.experts.costmap import build_costmap
 from awesomedog_gym.experts.detection import ObstacleKind, classify_obstacle, height_profile, seed_obstacle_ahead
 from awesomedog_gym.experts.mapper import Mapper
@@ -37,6 +37,11 @@ from awesomedog_gym.observation import SLICES, unpack_proprio
 from awesomedog_gym.progress import CenterlineProgress
 from awesomedog_gym.sensors import CameraIntrinsics
 from awesomedog_gym.track import Track
+
+
+#: The seed's fixed modes, but the SLOPE mode at speed 0.6 (the seed's 1.0 at amplitude 1.2 fell
+#: on the hump in our measurements).
+OUR_FIXED_COMMANDS = {**FIXED_COMMANDS, Mode.SLOPE: Command(0.6, 0.0, 1.2)}
 
 
 @dataclass
@@ -64,6 +69,8 @@ class ExpertConfig:
     turns); ``corner_speed`` (at a 90 degree bend, straight) speed limits interpolated by
     the path's heading change over the next ``corner_lookahead`` m (None: off; the narrow
     0.76-0.78 m corridors at the north end need the dog slow in their bends);
+    ``slew_rates`` (speed, turn) per second: the most the command may change (None: off;
+    the trot pitched over when the turn command flipped sign within a few steps at 0.7 m/s);
     ``stuck_time``/``backup_time`` s: following the path without moving 5 cm for
     ``stuck_time`` (a leg caught on a cone) backs the dog up for ``backup_time`` (0 turns it
     off; not in the seed); ``clear_ahead``/``min_climb`` m: a climbing state ends, after at
@@ -102,12 +109,14 @@ class ExpertConfig:
     corner_speed: tuple[float, float] | None = (0.2, 0.7)
     corner_lookahead: float = 1.0
     stuck_time: float = 2.0
+    slew_rates: tuple[float, float] | None = (2.0, 15.0)
     clear_ahead: float | None = 0.4
     min_climb: float = 0.8
     backup_time: float = 1.0
     climb_max_turn: float = 2.0
     detection_region: tuple[float, float, float, float] | None = None  # x_min, x_max, y_min, y_max; None: everywhere
-    controller: dict[str, Any] = field(default_factory=lambda: {"law": "tuned", "max_speed": 0.7, "slow_cos": 0.6, "turn_gain": 12.0})
+    controller: dict[str, Any] = field(default_factory=lambda: {"law": "tuned", "max_speed": 0.7, "slow_cos": 0.6, "turn_gain": 12.0,
+                                                               "fixed_commands": OUR_FIXED_COMMANDS})
     fsm: dict[str, Any] = field(default_factory=lambda: {"upstair_distance": 2.0, "slope_distance": 1.6, "detection_cooldown": 0.0})
 
 
@@ -295,6 +304,7 @@ class ExpertPolicy:
                 command = Command(command.speed, turn, command.amplitude)
         if out.mode is Mode.DEFAULT:
             command = self._stuck_check(x, y, command)
+        command = self._slew(command)
         self._last_command = command
         self._record(x, y, target, command)
         self.step_count += 1
@@ -376,6 +386,16 @@ class ExpertPolicy:
         bend = float(np.ptp(headings))
         lo, hi = c.corner_speed
         return float(hi - (hi - lo) * min(1.0, bend / (math.pi / 2)))
+
+    def _slew(self, command: Command) -> Command:
+        """Limit how fast speed and turn may change (per second: ``slew_rates``)."""
+        if self.config.slew_rates is None:
+            return command
+        ds, dt = (r * self.control_dt for r in self.config.slew_rates)
+        last = self._last_command
+        speed = last.speed + float(np.clip(command.speed - last.speed, -ds, ds))
+        turn = last.turn + float(np.clip(command.turn - last.turn, -dt, dt))
+        return Command(speed, turn, command.amplitude)
 
     def _stuck_check(self, x: float, y: float, command: Command) -> Command:
         """Back up for ``backup_time`` s when forward commands moved the dog under 5 cm in ``stuck_time`` s."""
