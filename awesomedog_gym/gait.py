@@ -1,0 +1,378 @@
+"""Scripted gaits: the command -> joint-target layer under every policy and expert.
+
+Interface (fixed; :class:`Gait`)::
+
+    gait.reset()
+    targets = gait.targets(command, state)   # (8,) joint position targets, rad, actuator order
+
+called at 50 Hz (``CONTROL_DT``); the env writes ``data.ctrl[:] = targets`` and steps the
+physics 10 x 0.002 s. ``command = (speed, turn, amplitude)`` as in the course (course.md):
+
+- ``speed`` in [-1, 1]: 1 asks for ``max_speed`` (1 m/s) forward, negative walks backwards;
+- ``turn``: positive turns CLOCKWISE (negative yaw rate); +-4 nominal, +-6 the maximum
+  (turning on the spot); the yaw rate asked for is ``-turn * yaw_rate_per_turn`` (0.2 rad/s
+  per unit); measured on the spot: about 0.9-1.0 rad/s at +-6;
+- ``amplitude``: 1 nominal; raised (1.2 slope, 1.4 climb) lifts the feet higher (apex 0.045 m
+  at 1, 0.11 m at 1.4) with a lift-then-move swing and slows the walk (x0.5 at 1.4); below 1
+  the apex shrinks.
+
+Commands are sanitised by :func:`clip_command`: speed to [-1, 1], turn to [-6, 6],
+amplitude to [0.5, 1.6]; NaN/inf entries become 0 (speed, turn) or 1 (amplitude); a short
+command is padded with those values. A zero command (|speed| <= 0.02, |turn| <= 0.05)
+brings the dog to a standstill with all feet down.
+
+:class:`ScriptedGait` is a trot in Cartesian foot space (diagonal pairs FL+RR / FR+RL half a
+period apart, period 0.4 s, duty 0.6): stance feet sweep backwards at the body speed, swing
+feet lift, advance to the next touchdown point (half a stance stride ahead) and come down.
+Outer loops on the measured state: an integral speed loop on the body-frame forward
+velocity (the open-loop stride already tracks within a few %; a proportional term made the
+trot fall at 0.75-1 m/s), a yaw-rate PI on the gyro (its integral holds the heading at turn
+0), and attitude handling from the gravity direction (the foot pattern is turned back
+towards the vertical by half the trunk's fast pitch and 0.35 of its slow part; roll: 0.5
+and 0.25).
+Turning, with no hip abduction, is a stride differential left vs right, overdriven x2
+because the feet must slip sideways; turning takes its share of a per-foot speed budget
+first. At raised amplitude a stance foot that finds no ground reaches down (stepping off).
+
+:class:`SinusoidalGait` is the course's literal open-loop law (``offset + A sin(w t + phi)``
+per joint, degrees) as a reference baseline; it barely moves our dog (about -0.02 m/s).
+
+See ``awesomedog_gym/gait_sim.py`` for the simulation harness the tests use.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields, replace
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from awesomedog_gym.robot import FOOT_RADIUS, HIP_X, HIP_Y, NOMINAL_HEIGHT, SHANK_LENGTH, THIGH_LENGTH, RobotState, leg_ik
+
+CONTROL_DT = 0.02  # s, the env's control period (50 Hz)
+SPEED_RANGE = (-1.0, 1.0)
+TURN_RANGE = (-6.0, 6.0)
+AMPLITUDE_RANGE = (0.5, 1.6)
+
+# Leg geometry in LEGS order (FL, FR, RL, RR).
+LEG_X = np.array([HIP_X, HIP_X, -HIP_X, -HIP_X])
+LEG_Y = np.array([HIP_Y, -HIP_Y, HIP_Y, -HIP_Y])
+LEG_LENGTH = THIGH_LENGTH + SHANK_LENGTH
+HIP_RANGE = 1.6  # joint and ctrl ranges of robot.xml
+KNEE_RANGE = (-2.7, -0.1)
+
+
+@runtime_checkable
+class Gait(Protocol):
+    def reset(self) -> None: ...
+
+    def targets(self, command: np.ndarray, state: RobotState) -> np.ndarray: ...
+
+
+def clip_command(command) -> np.ndarray:
+    """(speed, turn, amplitude) clipped to the sane ranges; NaN/inf -> neutral values."""
+    c = np.asarray(command, dtype=float).reshape(-1)
+    out = np.array([0.0, 0.0, 1.0])
+    out[: min(3, c.size)] = c[:3]
+    neutral = np.array([0.0, 0.0, 1.0])
+    out = np.where(np.isfinite(out), out, neutral)
+    out[0] = np.clip(out[0], *SPEED_RANGE)
+    out[1] = np.clip(out[1], *TURN_RANGE)
+    out[2] = np.clip(out[2], *AMPLITUDE_RANGE)
+    return out
+
+
+def _smoothstep(u: np.ndarray) -> np.ndarray:
+    u = np.clip(u, 0.0, 1.0)
+    return u * u * (3.0 - 2.0 * u)
+
+
+def joints_from_feet(x: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """(8,) joint targets, actuator order, from per-leg foot-centre positions relative to the hips.
+
+    ``x`` forward, ``z`` up (body frame), metres, shape (4,) in LEGS order. Clipped to the joint ranges.
+    """
+    hip, knee = leg_ik(x, z)
+    out = np.empty(8)
+    out[0::2] = np.clip(hip, -HIP_RANGE, HIP_RANGE)
+    out[1::2] = np.clip(knee, *KNEE_RANGE)
+    return out
+
+
+def tilt_vector(gravity: np.ndarray) -> np.ndarray:
+    """Rotation vector (body frame, axis * angle) taking body-down (0, 0, -1) onto ``gravity``: the trunk's roll/pitch."""
+    g = np.asarray(gravity, dtype=float)
+    g = g / max(float(np.linalg.norm(g)), 1e-9)
+    axis = np.cross([0.0, 0.0, -1.0], g)
+    sn = float(np.linalg.norm(axis))
+    if sn < 1e-12:
+        return np.zeros(3) if g[2] < 0 else np.array([math.pi, 0.0, 0.0])
+    return axis / sn * math.atan2(sn, -g[2])
+
+
+def rotation_from_vector(r: np.ndarray) -> np.ndarray:
+    """Rotation matrix of a rotation vector (Rodrigues)."""
+    angle = float(np.linalg.norm(r))
+    if angle < 1e-12:
+        return np.eye(3)
+    k = np.asarray(r, dtype=float) / angle
+    K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    return np.eye(3) + math.sin(angle) * K + (1.0 - math.cos(angle)) * (K @ K)
+
+
+def partial_tilt(gravity: np.ndarray, fraction: float) -> np.ndarray:
+    """Rotation matrix (body frame) by ``fraction`` of the rotation taking body-down (0, 0, -1) onto ``gravity``.
+
+    Applied to foot positions expressed as if the trunk were level, it turns them by that
+    fraction of the trunk's roll and pitch back towards the world vertical.
+    """
+    return rotation_from_vector(fraction * tilt_vector(gravity))
+
+
+@dataclass
+class ScriptedGaitConfig:
+    """Parameters of :class:`ScriptedGait` (SI units: s, m, m/s, rad/s)."""
+
+    # trot timing and posture
+    period: float = 0.4  # trot cycle, s
+    duty: float = 0.6  # stance fraction of the cycle (0.5 = no double support)
+    height: float = NOMINAL_HEIGHT  # trunk centre over the feet, m
+    step_height: float = 0.045  # swing apex at amplitude 1, m (scaled down below amplitude 1)
+    climb_step_height: float = 0.11  # swing apex at amplitude 1.4, m (linear from amplitude 1, extrapolated to 1.6)
+    max_foot_x: float = 0.14  # |foot x| limit relative to the hip, m
+    # swing timing as fractions of the swing: (lift end, advance start, advance end, descent start, touchdown);
+    # interpolated from swing_flat at amplitude 1 to swing_climb at amplitude >= 1.4 (lift, then move)
+    swing_flat: tuple[float, float, float, float, float] = (0.3, 0.15, 0.7, 0.65, 1.0)
+    swing_climb: tuple[float, float, float, float, float] = (0.3, 0.25, 0.7, 0.6, 1.0)
+    # command scaling
+    max_speed: float = 1.0  # m/s asked for at speed 1
+    climb_speed_scale: float = 0.5  # speed multiplier at amplitude >= 1.4 (shorter, careful strides)
+    yaw_rate_per_turn: float = 0.2  # rad/s per unit of turn (turn 6 -> 1.2 rad/s)
+    # speed loop (PI on the body-frame forward velocity)
+    kp_speed: float = 0.0  # a proportional term made the trot pitch and fall at 0.75-1 m/s; the stride already tracks
+    ki_speed: float = 0.5
+    speed_i_clamp: float = 0.5  # m/s
+    max_accel: float = 1.0  # rate limit of the commanded body speed, m/s^2
+    # yaw loop (PI on the gyro yaw rate; the integral holds the heading)
+    kp_yaw: float = 1.0
+    ki_yaw: float = 5.0
+    yaw_i_clamp: float = 1.0  # rad/s
+    max_yaw_accel: float = 3.0  # rate limit of that yaw rate, rad/s^2
+    max_yaw_cmd: float = 1.5  # cap on the yaw rate the stride differential is computed for, rad/s
+    max_yaw_cmd_back: float = 0.8  # the same while walking backwards (hard backward turns went unstable)
+    turn_slip_gain: float = 2.0  # stride differential per unit of kinematic yaw: the feet must slip sideways to turn
+    max_leg_speed: float = 1.3  # cap on a stance foot's speed; turning takes its share first, m/s
+    # attitude: the foot pattern (feet relative to the trunk centre) is turned back towards the world
+    # vertical by level_gain of the trunk's fast pitch (its deviation from a low-pass) and by
+    # level_gain_slow of the slow pitch; roll likewise. Positive = the legs keep the feet under the hips
+    # and yield to the tilt (high side longer), which trots far better than rigid legs; the smaller slow
+    # share limits how much a step or a slope pitches the trunk (with 0.5 it pitched twice the terrain
+    # angle). Negative (active levelling) was tried and fell much more often. The values were chosen on
+    # stair/step/slope runs from 16 start offsets x 4 speeds and on flat command grids.
+    level_gain: float = 0.5
+    level_gain_slow: float = 0.35
+    roll_gain: float = 0.5
+    roll_gain_slow: float = 0.25
+    tilt_filter: float = 0.4  # time constant separating fast and slow tilt, s
+    # search down in stance for a foot without contact (after search_delay of the cycle); scaled by the climb
+    # fraction (amplitude 1 -> off: on flat ground at speed it made the trot bounce)
+    search_rate: float = 0.5  # m/s
+    search_max: float = 0.07  # m
+    search_delay: float = 0.1  # cycle fraction
+    # filters
+    velocity_filter: float = 0.15  # measured velocities, s
+    command_filter: float = 0.1  # incoming command, s
+    activity_filter: float = 0.15  # starting / stopping the foot lift, s
+    dt: float = CONTROL_DT  # control period, s
+
+
+class ScriptedGait:
+    """Closed-loop Cartesian trot (see the module docstring).
+
+    ``ScriptedGait(**overrides)`` or ``ScriptedGait(ScriptedGaitConfig(...), **overrides)``;
+    the keywords are the fields of :class:`ScriptedGaitConfig`.
+    """
+
+    def __init__(self, config: ScriptedGaitConfig | None = None, **overrides) -> None:
+        base = config or ScriptedGaitConfig()
+        known = {f.name for f in fields(ScriptedGaitConfig)}
+        bad = set(overrides) - known
+        if bad:
+            raise TypeError(f"unknown ScriptedGait parameters: {', '.join(sorted(bad))}")
+        self.cfg = replace(base, **overrides)
+        c = self.cfg
+        if not (0.1 <= c.period <= 2.0 and 0.3 <= c.duty <= 0.9 and c.dt > 0):
+            raise ValueError(f"implausible gait timing: period {c.period}, duty {c.duty}, dt {c.dt}")
+        self.phase_offset = np.array([0.0, 0.5, 0.5, 0.0])  # diagonal pairs FL+RR and FR+RL
+        self._swing_flat = np.asarray(c.swing_flat, dtype=float)
+        self._swing_climb = np.asarray(c.swing_climb, dtype=float)
+        self.reset()
+
+    def reset(self) -> None:
+        self.phase = 0.0
+        self.cmd = np.array([0.0, 0.0, 1.0])  # filtered command
+        self.v_meas = 0.0
+        self.w_meas = 0.0
+        self.speed_i = 0.0
+        self.yaw_i = 0.0
+        self.activity = 0.0  # 0 standing .. 1 stepping
+        self.v_cmd = 0.0  # body speed the strides are computed for, m/s
+        self.w_cmd = 0.0  # yaw rate the stride differential is computed for, rad/s
+        self.foot_x = np.zeros(4)  # foot x targets relative to the hips, m
+        self.liftoff_x = np.zeros(4)
+        self.in_swing = np.zeros(4, dtype=bool)
+        self.tilt_slow = np.zeros(3)
+        self.found = np.zeros(4, dtype=bool)  # stance foot has touched the ground this stance
+        self.search = np.zeros(4)  # search-down leg extension, m
+
+    def _lowpass(self, old, new, tau: float):
+        a = self.cfg.dt / (tau + self.cfg.dt)
+        return old + a * (new - old)
+
+    def targets(self, command: np.ndarray, state: RobotState) -> np.ndarray:
+        c = self.cfg
+        dt = c.dt
+        raw = clip_command(command)
+        self.cmd = self._lowpass(self.cmd, raw, c.command_filter)
+        speed, turn, amp = self.cmd
+        climb = float(np.clip((amp - 1.0) / 0.4, 0.0, 1.5))  # 0 at amplitude 1, 1 at 1.4
+        k = min(climb, 1.0)
+
+        self.v_meas = self._lowpass(self.v_meas, float(state.lin_vel[0]), c.velocity_filter)
+        self.w_meas = self._lowpass(self.w_meas, float(state.ang_vel[2]), c.velocity_filter)
+
+        # outer loops -> the body speed and yaw rate the foot pattern is computed for
+        v_des = speed * c.max_speed * (1.0 - (1.0 - c.climb_speed_scale) * k)
+        w_des = -turn * c.yaw_rate_per_turn  # turn positive = clockwise = negative yaw rate
+        commanded = abs(raw[0]) > 0.02 or abs(raw[1]) > 0.05
+        if commanded:
+            ev = v_des - self.v_meas
+            ew = w_des - self.w_meas
+            self.speed_i = float(np.clip(self.speed_i + c.ki_speed * ev * dt, -c.speed_i_clamp, c.speed_i_clamp))
+            self.yaw_i = float(np.clip(self.yaw_i + c.ki_yaw * ew * dt, -c.yaw_i_clamp, c.yaw_i_clamp))
+            v_cmd = v_des + c.kp_speed * ev + self.speed_i
+            back = min(max(-v_des, 0.0) / 0.3, 1.0)  # 0 forwards .. 1 backwards at 0.3 m/s or more
+            w_max = c.max_yaw_cmd + back * (c.max_yaw_cmd_back - c.max_yaw_cmd)
+            w_cmd = float(np.clip(w_des + c.kp_yaw * ew + self.yaw_i, -w_max, w_max))
+        else:
+            self.speed_i *= 0.95
+            self.yaw_i *= 0.95
+            v_cmd = w_cmd = 0.0
+        dv = c.max_accel * dt
+        self.v_cmd = float(np.clip(v_cmd, self.v_cmd - dv, self.v_cmd + dv))
+        dw = c.max_yaw_accel * dt
+        self.w_cmd = float(np.clip(w_cmd, self.w_cmd - dw, self.w_cmd + dw))
+        moving = commanded or abs(self.v_cmd) > 0.05 or abs(self.w_cmd) > 0.1
+        self.activity = self._lowpass(self.activity, 1.0 if moving else 0.0, c.activity_filter)
+
+        # stride per leg: the stance foot moves at -(v - w y); turning takes its share of the speed budget
+        w_eff = c.turn_slip_gain * self.w_cmd
+        v_max = max(c.max_leg_speed - abs(w_eff) * HIP_Y, 0.0)
+        v_leg = float(np.clip(self.v_cmd, -v_max, v_max)) - w_eff * LEG_Y
+
+        # phase clock
+        self.phase = (self.phase + dt / c.period) % 1.0
+        p = (self.phase + self.phase_offset) % 1.0
+        stance = p < c.duty
+        t_stance = c.duty * c.period
+        s = np.where(stance, 0.0, (p - c.duty) / (1.0 - c.duty))  # swing progress 0..1
+
+        # fore-aft: stance feet sweep back at the leg speed; swing feet go from liftoff to the next touchdown
+        x_lim = c.max_foot_x
+        x_td = np.clip(0.5 * v_leg * t_stance, -x_lim, x_lim)
+        fx_stance = np.clip(self.foot_x - v_leg * dt, -x_lim, x_lim)
+        self.liftoff_x = np.where(~stance & ~self.in_swing, self.foot_x, self.liftoff_x)
+        lift_end, x0, x1, down, td = self._swing_flat + k * (self._swing_climb - self._swing_flat)
+        u = _smoothstep((s - x0) / (x1 - x0))
+        fx = np.where(stance, fx_stance, self.liftoff_x + (x_td - self.liftoff_x) * u)
+        self.foot_x = fx
+        self.in_swing = ~stance
+
+        # vertical: lift over [0, lift_end], hold, lower over [down, td]
+        if amp <= 1.0:
+            apex = c.step_height * amp
+        else:
+            apex = c.step_height + (c.climb_step_height - c.step_height) * climb
+        lift = np.where(s < lift_end, _smoothstep(s / lift_end),
+                        np.where(s > down, 1.0 - _smoothstep((s - down) / (td - down)), 1.0))
+        lift = np.where(stance, 0.0, lift) * apex * self.activity
+        z = -(c.height - FOOT_RADIUS) + lift
+
+        # attitude: turn the pattern by level_gain of the trunk's roll/pitch back to the vertical
+        tilt = tilt_vector(state.gravity)
+        self.tilt_slow = self._lowpass(self.tilt_slow, tilt, c.tilt_filter)
+        fast, slow = tilt - self.tilt_slow, self.tilt_slow
+        r = np.array([c.roll_gain * fast[0] + c.roll_gain_slow * slow[0],
+                      c.level_gain * fast[1] + c.level_gain_slow * slow[1], 0.0])
+        A = rotation_from_vector(r)
+        P = A @ np.stack([LEG_X + fx, LEG_Y, z])  # feet from the trunk centre
+        fx, z = P[0] - LEG_X, P[2]
+
+        # search down: a stance foot that has not found the ground extends its leg (stepping down)
+        contact = np.asarray(state.foot_contact, dtype=bool)
+        self.found = np.where(stance, self.found | contact, False)
+        searching = stance & ~self.found & (p > c.search_delay)
+        self.search = np.where(searching, np.minimum(self.search + c.search_rate * dt, c.search_max * k),
+                               np.where(stance, self.search, 0.0))
+        z = z - self.search
+
+        # keep the targets within reach
+        r_max = 0.98 * LEG_LENGTH
+        z = np.maximum(z, -np.sqrt(np.maximum(r_max**2 - fx**2, 1e-6)))
+        return joints_from_feet(fx, z)
+
+
+# ---------------------------------------------------------------------------- the course's law
+@dataclass
+class SinusoidalGaitConfig:
+    """The course's five gait parameters (degrees, rad/s) and how commands map onto them."""
+
+    phase: float = 0.0  # P
+    skew: float = 90.0  # S at turn 0
+    skew_per_turn: float = 7.5  # S = skew - skew_per_turn * turn (turn 6 -> 45 deg, -6 -> 135 = -45 shifted by half a cycle)
+    frequency: float = 7.0  # w, rad/s
+    back_per_amplitude: float = 50.0  # Ab = back_per_amplitude * (amplitude - 1) (1.4 -> 20)
+
+
+class SinusoidalGait:
+    """The course's open-loop law ``offset + A sin(w t + phi)`` (course.md), on our joint conventions.
+
+    Mapping: the course's thigh angle is our hip angle (positive = thigh back), its shank
+    angle our knee angle (negative = bent), both in degrees; with these signs the
+    offsets (thigh 15, shank -35) put the trunk at the course's spawn height 0.285 m.
+    Command mapping (ours; the original's is unknown): |speed| (and |turn| / 4) scale the
+    amplitudes; negative speed plays the law backwards in time; turn skews the phases
+    (S = 90 - 7.5 turn); amplitude above 1 adds the back-leg change Ab. Open loop: ``state``
+    is used only for the clock.
+    """
+
+    def __init__(self, config: SinusoidalGaitConfig | None = None, **overrides) -> None:
+        cfg = config or SinusoidalGaitConfig()
+        self.cfg = replace(cfg, **overrides)
+        self.reset()
+
+    def reset(self) -> None:
+        self.t = 0.0
+
+    def targets(self, command: np.ndarray, state: RobotState) -> np.ndarray:
+        c = self.cfg
+        speed, turn, amp = clip_command(command)
+        direction = -1.0 if speed < 0 else 1.0
+        self.t += direction * CONTROL_DT
+        scale = float(np.clip(abs(speed) + abs(turn) / 4.0, 0.0, 1.0))
+        P, S = c.phase, c.skew - c.skew_per_turn * turn
+        Ac, Ab = 0.0, c.back_per_amplitude * max(amp - 1.0, 0.0)
+        # LEGS order FL, FR, RL, RR
+        phi = np.radians([-(P + S), -(P - S), P + S, P - S])
+        back = np.array([0.0, 0.0, 1.0, 1.0])
+        thigh_amp = 10.0 + Ac + Ab * back
+        shank_amp = np.where(back > 0, -18.0 - Ac + Ab, -25.0 - Ac)
+        thigh_off = 15.0 + 1.5 * Ac + Ab / 2 * back
+        shank_off = -35.0 - 1.5 * Ac + Ab / 2 * back
+        wave = np.sin(c.frequency * self.t + phi) * scale
+        out = np.empty(8)
+        out[0::2] = np.radians(thigh_off + thigh_amp * wave)
+        out[1::2] = np.radians(shank_off + shank_amp * wave)
+        out[1::2] = np.minimum(out[1::2], -0.1)  # knee range
+        return out
