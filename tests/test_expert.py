@@ -45,7 +45,8 @@ def test_expert_maps_show_the_course(course_lap):
             near |= expert.map1.value_at(track.cones[:, 0] + dx, track.cones[:, 1] + dy) == 100
     assert near.mean() > 0.9 and occupied.sum() > 0
     step = track.boxes[0]
-    xs, ys = np.meshgrid(np.linspace(step.x_min + 0.3, step.x_max - 0.3, 10), np.linspace(step.y_min + 0.1, step.y_max - 0.1, 10))
+    # The corridor part of the step (its box runs under the edge cones at x 4.66 and 6.42).
+    xs, ys = np.meshgrid(np.linspace(4.9, 6.2, 10), np.linspace(step.y_min + 0.1, step.y_max - 0.1, 10))
     assert np.mean(expert.map2.value_at(xs.ravel(), ys.ravel()) == 100) > 0.5
     assert np.mean(expert.map1.value_at(xs.ravel(), ys.ravel()) == 100) < 0.05
 
