@@ -1,0 +1,705 @@
+"""``AwesomeDog/Walk-v0``: follow random gait commands on random terrain, for learning gaits.
+
+## Description
+The course's dog (course.md) on an open floor, optionally with steps or slopes, told to
+follow a gait command ``(speed, turn, amplitude)`` that is re-drawn every few seconds.
+It is the training ground for the learned and residual gaits of
+:mod:`awesomedog_gym.train.gaits`, which plug in wherever the scripted gait
+(:class:`awesomedog_gym.gait.ScriptedGait`) does. The dog spawns at the origin facing
+north (+y, with a small random yaw); terrain runs along y (every box and ramp spans the
+whole floor in x), so the ground under a point depends on its y only.
+
+Terrain (``terrain``):
+- ``"flat"``: the bare floor;
+- ``"steps"``: platforms 0.6-1.6 m long in y on both sides of the spawn, whose heights
+  change by 0.02 m to ``max_step_height`` (0.1 m) up or down from one to the next
+  (heights kept within [0, 0.3] m);
+- ``"slopes"``: humps of a ramp up, a plateau and a ramp down, ramps tilted 3° to
+  ``max_slope_deg`` (10°), peaks up to 0.3 m;
+- ``"mix"``: each pre-built variant is one of the three.
+``n_terrains`` variants (``terrain_seed`` fixes them) are compiled at construction;
+each reset picks one at random.
+
+## Commands
+speed (1 = 1 m/s forward along the body x axis, negative backwards), turn (positive =
+clockwise; yaw rate asked for ``-turn * yaw_rate_per_turn`` = -0.2 turn rad/s, as the
+scripted gait reads it), amplitude (1 nominal; higher lifts the feet higher). Each
+``command_interval`` seconds a new command is drawn uniformly from ``speed_range``
+(-0.5, 1.0), ``turn_range`` (-4, 4), ``amplitude_range`` (1.0, 1.3); with probability
+``p_zero_speed`` (0.1) the speed is 0 and with ``p_zero_turn`` (0.3) the turn is 0.
+Commands come from a generator of their own seeded at reset, so an episode's command
+schedule and terrain depend on the reset seed only, not on the mode or the policy.
+
+## Action space
+``Box(-1, 1, (8,), float32)`` in actuator order FL_hip, FL_knee, FR_hip, FR_knee, RL_hip,
+RL_knee, RR_hip, RR_knee, then clipped to the joint ranges:
+- default: joint targets as offsets from :data:`~awesomedog_gym.robot.DEFAULT_POSE`,
+  ``target = DEFAULT_POSE + action_scale * action`` (0.6 rad per unit, as ParkourJoint-v0);
+- ``residual=True``: ``target = gait_targets + residual_scale * action`` (0.15 rad per
+  unit), ``gait_targets`` being the scripted gait's (``gait``, a ScriptedGait by default)
+  targets for the same command and state. A zero action reproduces the scripted gait bit
+  for bit.
+Actions outside the box are clipped; NaN/inf or a wrong shape raise ``ValueError``.
+
+## Observation space
+A flat ``Box(-inf, inf, (N,), float32)``, laid out by :func:`observation_layout` (N = 38,
+or 46 with ``residual=True``), each field scaled to order 1:
+``joint_pos - DEFAULT_POSE`` (8, rad) | ``0.1 * joint_vel`` (8, rad/s) | ``lin_vel`` (3,
+body frame, m/s) | ``0.25 * ang_vel`` (3, body rad/s) | ``gravity`` (3, unit vector in the
+body frame) | command ``(speed, turn / 6, amplitude - 1)`` (3) | phase clock ``(sin 2πφ,
+cos 2πφ)`` (2; φ advances by ``dt / phase_period`` per step; ``phase_period`` defaults to
+the scripted trot's period, so in residual mode φ is the phase the gait uses in the coming step) | previous action
+(8) | residual only: ``gait_targets - DEFAULT_POSE`` (8, rad). :func:`build_observation`
+builds it from a :class:`~awesomedog_gym.robot.RobotState`, so a gait can rebuild it
+outside the env.
+
+## Rewards
+``reward = sum of the terms``, each in ``info`` as ``reward_<term>``:
+- ``tracking_lin``: ``tracking_lin_weight * exp(-((v_x - v_cmd)² + v_y²) / tracking_sigma_lin²)``
+  (1.0, σ 0.25 m/s; body-frame velocities, ``v_cmd = speed`` m/s);
+- ``tracking_yaw``: ``tracking_yaw_weight * exp(-(ω_z - ω_cmd)² / tracking_sigma_yaw²)`` (0.5, σ 0.3 rad/s);
+- ``orientation``: ``-orientation_weight * (g_x² + g_y²)`` (1.0; body-frame gravity tilt);
+- ``action_rate``: ``-action_rate_weight * |a - a_prev|²`` (0.01);
+- ``energy``: ``-energy_weight * Σ|τ q̇|`` (1e-3 per W);
+- ``foot_slip``: ``-foot_slip_weight * Σ v_foot,xy²`` over feet in contact (0.1);
+- ``fall``: ``-fall_weight`` on the step the dog falls (2.0).
+
+## Episode end
+``terminated`` on a fall (trunk lower than ``fall_height`` 0.12 m over the local ground,
+or tilted more than 60°) or a physics error (``info["physics_error"]``). Truncation by
+the registered ``max_episode_steps`` (1000 steps = 20 s).
+
+## Info (every step)
+``command`` (speed, turn, amplitude), ``speed_error`` ``|v_x - v_cmd|`` (m/s),
+``yaw_rate_error`` ``|ω_z - ω_cmd|`` (rad/s), ``v_x``, ``yaw_rate``, ``terrain`` (kind of
+the variant), ``terrain_index``, ``fallen``, ``physics_error``, ``true_pose`` (x, y, z,
+yaw), ``sim_time``, the ``reward_*`` terms, and for :func:`awesomedog_gym.metrics.run_episode`:
+``finished`` (False), ``lap_time`` (sim s), ``cones_hit`` (0), ``progress`` (m walked
+along the path).
+
+## Domain randomisation (``domain_randomization``)
+``True`` uses :data:`DR_DEFAULTS`; a dict overrides some of them; each reset draws
+uniformly: ``friction`` (0.6, 1.25) × the sliding friction of the floor and terrain,
+``mass`` (0.85, 1.15) × the trunk mass, ``kp`` (0.85, 1.15) × every actuator's position
+gain, and ``sensor_noise`` (1.0) × Gaussian noise on what the policy (and in residual
+mode the scripted gait) reads: σ = 0.01 rad joint positions, 0.2 rad/s joint velocities,
+0.05 m/s body velocity, 0.05 rad/s body rates, 0.02 gravity direction. Off by default.
+
+## Keywords
+``terrain``, ``n_terrains`` (4), ``terrain_seed`` (0), ``max_step_height``,
+``max_slope_deg``, ``residual``, ``action_scale``, ``residual_scale``, ``gait``,
+``command_interval`` (4 s), ``speed_range``, ``turn_range``, ``amplitude_range``,
+``p_zero_speed``, ``p_zero_turn``, ``yaw_rate_per_turn``, ``phase_period`` (s; default the gait's period),
+``start_yaw_jitter`` (0.3 rad), ``reset_noise_scale`` (0.02 rad), ``domain_randomization``,
+``frame_skip`` (10), ``timestep`` (0.002), the reward weights and sigmas above,
+``fall_height``, ``render_mode``, ``width``/``height``/``camera_name`` (rendering).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+from gymnasium import spaces
+from gymnasium.envs.registration import register, registry
+
+from awesomedog_gym.robot import DEFAULT_POSE, LEGS, N_JOINTS, NOMINAL_HEIGHT, RobotReader, RobotState
+from awesomedog_gym.track import Bounds, Box, FinishLine, Pose2D, Ramp, Track
+from awesomedog_gym.world import build_world
+
+WALK_ENV_ID = "AwesomeDog/Walk-v0"
+WALK_MAX_EPISODE_STEPS = 1000  # 20 s at 50 Hz
+TERRAINS = ("flat", "steps", "slopes", "mix")
+DEFAULT_ACTION_SCALE = 0.6  # rad per unit action (as ParkourJoint-v0)
+DEFAULT_RESIDUAL_SCALE = 0.15  # rad per unit action on top of the scripted gait
+DEFAULT_PHASE_PERIOD = 0.4  # s, fallback clock period (the scripted trot's period is used when there is one)
+DEFAULT_YAW_RATE_PER_TURN = 0.2  # rad/s per unit of turn (the scripted gait's reading)
+MAX_TILT_COS = math.cos(math.radians(60.0))
+TURN_SCALE = 6.0
+
+# Observation fields in order: (name, size, scale). "gait_targets" only in residual mode.
+OBS_FIELDS: tuple[tuple[str, int, float], ...] = (
+    ("joint_pos", N_JOINTS, 1.0),  # minus DEFAULT_POSE
+    ("joint_vel", N_JOINTS, 0.1),
+    ("lin_vel", 3, 1.0),
+    ("ang_vel", 3, 0.25),
+    ("gravity", 3, 1.0),
+    ("command", 3, 1.0),  # speed, turn / 6, amplitude - 1
+    ("phase", 2, 1.0),  # sin, cos
+    ("prev_action", N_JOINTS, 1.0),
+)
+RESIDUAL_FIELD = ("gait_targets", N_JOINTS, 1.0)  # minus DEFAULT_POSE
+
+DR_DEFAULTS: dict[str, Any] = {
+    "friction": (0.6, 1.25),
+    "mass": (0.85, 1.15),
+    "kp": (0.85, 1.15),
+    "sensor_noise": 1.0,
+}
+NOISE_STD = {"joint_pos": 0.01, "joint_vel": 0.2, "lin_vel": 0.05, "ang_vel": 0.05, "gravity": 0.02}
+
+
+def observation_layout(residual: bool) -> list[tuple[str, int, float]]:
+    """The observation's fields ``(name, size, scale)`` in order."""
+    return list(OBS_FIELDS) + ([RESIDUAL_FIELD] if residual else [])
+
+
+def observation_dim(residual: bool) -> int:
+    return sum(n for _, n, _ in observation_layout(residual))
+
+
+def default_phase_period(gait: Any = None) -> float:
+    """The clock period: the gait's trot period (``gait.cfg.period``), else the scripted gait's default."""
+    period = getattr(getattr(gait, "cfg", None), "period", None)
+    if period is None:
+        try:
+            from awesomedog_gym.gait import ScriptedGaitConfig
+
+            period = ScriptedGaitConfig().period
+        except (ImportError, AttributeError):
+            period = DEFAULT_PHASE_PERIOD
+    return float(period)
+
+
+def phase_features(phase: float) -> tuple[float, float]:
+    return math.sin(2 * math.pi * phase), math.cos(2 * math.pi * phase)
+
+
+def build_observation(state: RobotState, command: np.ndarray, phase: float, prev_action: np.ndarray,
+                      gait_targets: np.ndarray | None = None, out: np.ndarray | None = None) -> np.ndarray:
+    """The Walk-v0 observation (layout in the module docstring) of a state, command, phase and previous action."""
+    n = observation_dim(gait_targets is not None)
+    if out is None:
+        out = np.empty(n, dtype=np.float32)
+    out[0:8] = state.joint_pos - DEFAULT_POSE
+    out[8:16] = 0.1 * state.joint_vel
+    out[16:19] = state.lin_vel
+    out[19:22] = 0.25 * state.ang_vel
+    out[22:25] = state.gravity
+    out[25] = command[0]
+    out[26] = command[1] / TURN_SCALE
+    out[27] = command[2] - 1.0
+    out[28], out[29] = phase_features(phase)
+    out[30:38] = prev_action
+    if gait_targets is not None:
+        out[38:46] = gait_targets - DEFAULT_POSE
+    return out
+
+
+# ----------------------------------------------------------------------------- terrain
+def _profile_track(name: str, boxes: list[Box], ramps: list[Ramp], y_lo: float, y_hi: float, half_x: float) -> Track:
+    return Track(
+        name=name,
+        cones=np.zeros((0, 3)),
+        boxes=tuple(boxes),
+        ramps=tuple(ramps),
+        spawn=Pose2D(0.0, 0.0, math.pi / 2),
+        finish=FinishLine(-half_x, half_x, y_hi + 100.0),  # never reached
+        bounds=Bounds(-half_x, half_x, y_lo, y_hi),
+        centerline=np.array([[0.0, y_lo], [0.0, y_hi]]),
+        description=f"Walk-v0 terrain ({name})",
+    )
+
+
+def make_terrain(kind: str, rng: np.random.Generator, max_step_height: float = 0.1, max_slope_deg: float = 10.0,
+                 half_x: float = 16.0, y_lo: float = -16.0, y_hi: float = 28.0) -> tuple[Track, np.ndarray, np.ndarray]:
+    """A terrain track of ``kind`` ("flat", "steps", "slopes") and its height profile ``(ys, zs)`` along y."""
+    boxes: list[Box] = []
+    ramps: list[Ramp] = []
+    # profile points (y, z), increasing y; a step is two points at the same y
+    prof_pos: list[tuple[float, float]] = [(0.0, 0.0)]
+    prof_neg: list[tuple[float, float]] = [(0.0, 0.0)]
+    for direction, limit, prof in ((1.0, y_hi - 1.0, prof_pos), (-1.0, -y_lo - 1.0, prof_neg)):
+        d = float(rng.uniform(1.0, 2.0))  # distance of the first obstacle from the spawn
+        prof.append((d, 0.0))
+        if kind == "steps":
+            h = 0.0
+            while d < limit:
+                length = float(rng.uniform(0.6, 1.6))
+                dh = float(rng.uniform(0.02, max_step_height))
+                up = (h + dh <= 0.3) and (h - dh < 0.0 or rng.random() < 0.6)
+                h = h + dh if up else h - dh
+                a, b = d, min(d + length, limit)
+                if h > 1e-6:
+                    lo, hi = sorted((direction * a, direction * b))
+                    boxes.append(Box(f"step{len(boxes)}", -half_x, half_x, lo, hi, h))
+                prof.append((a, prof[-1][1]))
+                prof.append((a, h))
+                prof.append((b, h))
+                d = b
+            prof.append((d, 0.0))
+        elif kind == "slopes":
+            while d + 4.0 < limit:
+                up_ang = math.radians(float(rng.uniform(3.0, max_slope_deg)))
+                down_ang = math.radians(float(rng.uniform(3.0, max_slope_deg)))
+                peak = float(rng.uniform(0.05, 0.3))
+                run_up, run_down = peak / math.tan(up_ang), peak / math.tan(down_ang)
+                plateau = float(rng.uniform(0.3, 1.5))
+                y0, y1 = d, d + run_up
+                y2, y3 = y1 + plateau, y1 + plateau + run_down
+                if y3 > limit:
+                    break
+                s = direction
+                ramps.append(Ramp(f"ramp{len(ramps)}", -half_x, half_x, s * y0, s * y1, 0.0, peak) if s > 0
+                             else Ramp(f"ramp{len(ramps)}", -half_x, half_x, s * y1, s * y0, peak, 0.0))
+                lo, hi = sorted((s * y1, s * y2))
+                boxes.append(Box(f"plateau{len(boxes)}", -half_x, half_x, lo, hi, peak))
+                ramps.append(Ramp(f"ramp{len(ramps)}", -half_x, half_x, s * y2, s * y3, peak, 0.0) if s > 0
+                             else Ramp(f"ramp{len(ramps)}", -half_x, half_x, s * y3, s * y2, 0.0, peak))
+                prof += [(y0, 0.0), (y1, peak), (y2, peak), (y3, 0.0)]
+                gap = float(rng.uniform(0.5, 1.5))
+                prof.append((y3 + gap, 0.0))
+                d = y3 + gap
+        elif kind != "flat":
+            raise ValueError(f"terrain kind must be one of flat, steps, slopes, got {kind!r}")
+    pts = [(-y, z) for y, z in reversed(prof_neg)] + prof_pos[1:]
+    ys = np.array([p[0] for p in pts], dtype=float)
+    zs = np.array([p[1] for p in pts], dtype=float)
+    return _profile_track(kind, boxes, ramps, y_lo, y_hi, half_x), ys, zs
+
+
+class _Variant:
+    """One compiled terrain: model, data, reader and the nominal values domain randomisation scales."""
+
+    def __init__(self, kind: str, track: Track, ys: np.ndarray, zs: np.ndarray, timestep: float) -> None:
+        self.kind = kind
+        self.track = track
+        self.ys, self.zs = ys, zs
+        self.model, self.ids = build_world(track, timestep=timestep)
+        self.data = mujoco.MjData(self.model)
+        self.reader = RobotReader(self.model)
+        m = self.model
+        robot = set(self.ids.robot_geoms.tolist())
+        self.terrain_geoms = np.array([g for g in range(m.ngeom) if g not in robot], dtype=np.int64)
+        self.friction0 = m.geom_friction[self.terrain_geoms, 0].copy()
+        self.mass0 = float(m.body_mass[self.ids.trunk_body])
+        self.inertia0 = m.body_inertia[self.ids.trunk_body].copy()
+        self.kp0 = m.actuator_gainprm[:, 0].copy()
+        self.foot_sites = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, f"{leg}_foot") for leg in LEGS])
+        root = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "root")
+        self.root_qpos = int(m.jnt_qposadr[root])
+        self.root_dof = int(m.jnt_dofadr[root])
+        self.ctrl_low, self.ctrl_high = m.actuator_ctrlrange.T.copy()
+
+    def ground(self, y: float) -> float:
+        return float(np.interp(y, self.ys, self.zs))
+
+    def randomise(self, friction: float, mass: float, kp: float) -> None:
+        m = self.model
+        m.geom_friction[self.terrain_geoms, 0] = self.friction0 * friction
+        m.body_mass[self.ids.trunk_body] = self.mass0 * mass
+        m.body_inertia[self.ids.trunk_body] = self.inertia0 * mass
+        m.actuator_gainprm[:, 0] = self.kp0 * kp
+        m.actuator_biasprm[:, 1] = -self.kp0 * kp
+
+
+# ----------------------------------------------------------------------------- env
+class WalkEnv(gym.Env):
+    """Command tracking on random terrain (see the module docstring)."""
+
+    metadata = {"render_modes": ["human", "rgb_array", "depth_array"], "render_fps": 50}
+
+    def __init__(
+        self,
+        terrain: str = "flat",
+        residual: bool = False,
+        render_mode: str | None = None,
+        n_terrains: int = 4,
+        terrain_seed: int = 0,
+        max_step_height: float = 0.1,
+        max_slope_deg: float = 10.0,
+        action_scale: float = DEFAULT_ACTION_SCALE,
+        residual_scale: float = DEFAULT_RESIDUAL_SCALE,
+        gait: Any = None,
+        command_interval: float = 4.0,
+        speed_range: tuple[float, float] = (-0.5, 1.0),
+        turn_range: tuple[float, float] = (-4.0, 4.0),
+        amplitude_range: tuple[float, float] = (1.0, 1.3),
+        p_zero_speed: float = 0.1,
+        p_zero_turn: float = 0.3,
+        yaw_rate_per_turn: float = DEFAULT_YAW_RATE_PER_TURN,
+        phase_period: float | None = None,
+        start_yaw_jitter: float = 0.3,
+        reset_noise_scale: float = 0.02,
+        domain_randomization: bool | dict[str, Any] = False,
+        frame_skip: int = 10,
+        timestep: float = 0.002,
+        tracking_lin_weight: float = 1.0,
+        tracking_yaw_weight: float = 0.5,
+        tracking_sigma_lin: float = 0.25,
+        tracking_sigma_yaw: float = 0.3,
+        orientation_weight: float = 1.0,
+        action_rate_weight: float = 0.01,
+        energy_weight: float = 1e-3,
+        foot_slip_weight: float = 0.1,
+        fall_weight: float = 2.0,
+        fall_height: float = 0.12,
+        width: int = 640,
+        height: int = 480,
+        camera_name: str = "follow",
+    ) -> None:
+        if terrain not in TERRAINS:
+            raise ValueError(f"terrain must be one of {', '.join(TERRAINS)}, got {terrain!r}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}")
+        if n_terrains < 1 or frame_skip < 1:
+            raise ValueError("n_terrains and frame_skip must be >= 1")
+        if action_scale <= 0 or residual_scale <= 0:
+            raise ValueError(f"action_scale and residual_scale must be > 0, got {action_scale}, {residual_scale}")
+        if command_interval <= 0 or (phase_period is not None and phase_period <= 0):
+            raise ValueError("command_interval and phase_period must be > 0")
+        if gait is not None and not residual:
+            raise ValueError("gait= is the base of the residual: pass residual=True with it")
+        for name, (lo, hi) in (("speed_range", speed_range), ("turn_range", turn_range), ("amplitude_range", amplitude_range)):
+            if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
+                raise ValueError(f"{name} must be a finite (low, high) with low <= high, got {(lo, hi)}")
+        if not (0 <= max_step_height <= 0.2) or not (0 <= max_slope_deg <= 20):
+            raise ValueError("max_step_height must be within [0, 0.2] m and max_slope_deg within [0, 20]")
+        if reset_noise_scale < 0 or start_yaw_jitter < 0:
+            raise ValueError("reset_noise_scale and start_yaw_jitter must be >= 0")
+        self.dr = self._parse_dr(domain_randomization)
+
+        self.terrain = terrain
+        self.residual = bool(residual)
+        self.render_mode = render_mode
+        self.frame_skip = int(frame_skip)
+        rng = np.random.default_rng(terrain_seed)
+        kinds = ["flat", "steps", "slopes"]
+        self.variants: list[_Variant] = []
+        n = 1 if terrain == "flat" else int(n_terrains)
+        for i in range(n):
+            kind = terrain if terrain != "mix" else kinds[i % 3]
+            track, ys, zs = make_terrain(kind, rng, max_step_height, max_slope_deg)
+            self.variants.append(_Variant(kind, track, ys, zs, timestep))
+        self._variant_index = 0
+        self._v = self.variants[0]
+        self.dt = self._v.model.opt.timestep * self.frame_skip
+        self.metadata = {**self.metadata, "render_fps": int(round(1.0 / self.dt))}
+
+        self.action_scale = float(action_scale)
+        self.residual_scale = float(residual_scale)
+        if self.residual and gait is None:
+            from awesomedog_gym.gait import ScriptedGait
+
+            gait = ScriptedGait()
+        self.gait = gait if self.residual else None
+        self.command_interval = float(command_interval)
+        self.speed_range, self.turn_range, self.amplitude_range = tuple(speed_range), tuple(turn_range), tuple(amplitude_range)
+        self.p_zero_speed, self.p_zero_turn = float(p_zero_speed), float(p_zero_turn)
+        self.yaw_rate_per_turn = float(yaw_rate_per_turn)
+        self.phase_period = float(phase_period) if phase_period is not None else default_phase_period(self.gait)
+        self.start_yaw_jitter = float(start_yaw_jitter)
+        self.reset_noise_scale = float(reset_noise_scale)
+        self.w = dict(tracking_lin=tracking_lin_weight, tracking_yaw=tracking_yaw_weight, orientation=orientation_weight,
+                      action_rate=action_rate_weight, energy=energy_weight, foot_slip=foot_slip_weight, fall=fall_weight)
+        self.sigma_lin, self.sigma_yaw = float(tracking_sigma_lin), float(tracking_sigma_yaw)
+        self.fall_height = float(fall_height)
+        self.width, self.height, self.camera_name = width, height, camera_name
+        self._renderer: mujoco.Renderer | None = None
+        self._renderer_model: mujoco.MjModel | None = None
+        self._viewer = None
+        self._viewer_model: mujoco.MjModel | None = None
+
+        self.action_space = spaces.Box(-1.0, 1.0, (N_JOINTS,), dtype=np.float32)
+        self.obs_dim = observation_dim(self.residual)
+        self.observation_space = spaces.Box(-np.inf, np.inf, (self.obs_dim,), dtype=np.float32)
+        self._obs = np.zeros(self.obs_dim, dtype=np.float32)
+        self.command = np.array([0.0, 0.0, 1.0])
+        self._gait_targets = DEFAULT_POSE.copy()
+        self._noise_scale = 0.0
+        self._steps = 0
+
+    # ------------------------------------------------------------------ helpers
+    @staticmethod
+    def _parse_dr(dr: bool | dict[str, Any]) -> dict[str, Any] | None:
+        if dr is False or dr is None:
+            return None
+        if dr is True:
+            return dict(DR_DEFAULTS)
+        if not isinstance(dr, dict):
+            raise ValueError(f"domain_randomization must be True, False or a dict, got {dr!r}")
+        bad = set(dr) - set(DR_DEFAULTS)
+        if bad:
+            raise ValueError(f"unknown domain_randomization keys {sorted(bad)}; known: {sorted(DR_DEFAULTS)}")
+        out = {**DR_DEFAULTS, **dr}
+        for k in ("friction", "mass", "kp"):
+            lo, hi = out[k]
+            if not (0 < lo <= hi):
+                raise ValueError(f"domain_randomization[{k!r}] must be (low, high) with 0 < low <= high, got {out[k]}")
+        if not out["sensor_noise"] >= 0:
+            raise ValueError(f"domain_randomization['sensor_noise'] must be >= 0, got {out['sensor_noise']}")
+        return out
+
+    @property
+    def model(self) -> mujoco.MjModel:
+        return self._v.model
+
+    @property
+    def data(self) -> mujoco.MjData:
+        return self._v.data
+
+    @property
+    def track(self) -> Track:
+        return self._v.track
+
+    def ground_height(self, y: float) -> float:
+        """Terrain height (m) at world y for the current variant."""
+        return self._v.ground(y)
+
+    def _sample_command(self) -> np.ndarray:
+        r = self._cmd_rng
+        speed = r.uniform(*self.speed_range)
+        turn = r.uniform(*self.turn_range)
+        amp = r.uniform(*self.amplitude_range)
+        if r.random() < self.p_zero_speed:
+            speed = 0.0
+        if r.random() < self.p_zero_turn:
+            turn = 0.0
+        return np.array([speed, turn, amp])
+
+    def _read_state(self) -> RobotState:
+        v = self._v
+        ground = v.ground(float(v.data.qpos[v.root_qpos + 1]))
+        state = v.reader.read(v.data, ground)
+        if self._noise_scale > 0:
+            r, s = self._noise_rng, self._noise_scale
+            state.joint_pos = state.joint_pos + r.normal(0.0, s * NOISE_STD["joint_pos"], N_JOINTS)
+            state.joint_vel = state.joint_vel + r.normal(0.0, s * NOISE_STD["joint_vel"], N_JOINTS)
+            state.lin_vel = state.lin_vel + r.normal(0.0, s * NOISE_STD["lin_vel"], 3)
+            state.ang_vel = state.ang_vel + r.normal(0.0, s * NOISE_STD["ang_vel"], 3)
+            g = state.gravity + r.normal(0.0, s * NOISE_STD["gravity"], 3)
+            state.gravity = g / np.linalg.norm(g)
+        return state
+
+    def _phase(self) -> float:
+        """Phase of the coming step (the scripted gait advances its clock before using it)."""
+        return ((self._steps + 1) * self.dt / self.phase_period) % 1.0
+
+    def _observation(self) -> np.ndarray:
+        if self.residual:
+            self._gait_targets = np.asarray(self.gait.targets(self.command, self._state), dtype=float)
+        build_observation(self._state, self.command, self._phase(), self._prev_action,
+                          self._gait_targets if self.residual else None, self._obs)
+        return self._obs.copy()
+
+    def _validate(self, action: Any) -> np.ndarray:
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != self.action_space.shape:
+            raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"action must be finite, got {a.tolist()}")
+        return np.clip(a, -1.0, 1.0)
+
+    # ------------------------------------------------------------------ gym API
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        rng = self.np_random
+        # Every draw here is independent of the mode, so a seed gives the same terrain and commands.
+        self._variant_index = int(rng.integers(len(self.variants)))
+        self._v = v = self.variants[self._variant_index]
+        self._cmd_rng = np.random.default_rng(int(rng.integers(2**63)))
+        self._noise_rng = np.random.default_rng(int(rng.integers(2**63)))
+        yaw = math.pi / 2 + rng.uniform(-self.start_yaw_jitter, self.start_yaw_jitter)
+        joint_noise = rng.uniform(-self.reset_noise_scale, self.reset_noise_scale, N_JOINTS)
+        dr = rng.uniform(0.0, 1.0, 3)
+        if self.dr is not None:
+            lo = np.array([self.dr[k][0] for k in ("friction", "mass", "kp")])
+            hi = np.array([self.dr[k][1] for k in ("friction", "mass", "kp")])
+            v.randomise(*(lo + dr * (hi - lo)))
+            self._noise_scale = float(self.dr["sensor_noise"])
+        else:
+            v.randomise(1.0, 1.0, 1.0)
+            self._noise_scale = 0.0
+
+        m, d = v.model, v.data
+        mujoco.mj_resetData(m, d)
+        r = v.root_qpos
+        d.qpos[r : r + 3] = (0.0, 0.0, NOMINAL_HEIGHT + v.ground(0.0))
+        d.qpos[r + 3 : r + 7] = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
+        d.qpos[v.reader.qpos_adr] = DEFAULT_POSE + joint_noise
+        d.ctrl[:] = DEFAULT_POSE
+        mujoco.mj_forward(m, d)
+        if self.gait is not None:
+            self.gait.reset()
+
+        self._steps = 0
+        self._fallen = False
+        self._path = 0.0
+        self._prev_xy = d.qpos[r : r + 2].copy()
+        self._prev_action = np.zeros(N_JOINTS, dtype=np.float32)
+        self._prev_feet = d.site_xpos[v.foot_sites, :2].copy()
+        self.command = self._sample_command()
+        self._next_command_time = self.command_interval
+        self._state = self._read_state()
+        obs = self._observation()
+        info = self._info(physics_error=False)
+        if self.render_mode == "human":
+            self.render()
+        return obs, info
+
+    def step(self, action: Any):
+        a = self._validate(action)
+        v = self._v
+        m, d = v.model, v.data
+        if self.residual:
+            targets = self._gait_targets + self.residual_scale * a
+        else:
+            targets = DEFAULT_POSE + self.action_scale * a
+        d.ctrl[:] = np.clip(targets, v.ctrl_low, v.ctrl_high)
+        command = self.command
+        physics_error = self._physics(self.frame_skip)
+        self._steps += 1
+
+        r, r_dof = v.root_qpos, v.root_dof
+        rot = d.xmat[v.ids.trunk_body].reshape(3, 3)
+        lin_vel = rot.T @ d.qvel[r_dof : r_dof + 3]
+        yaw_rate = float(d.qvel[r_dof + 5])  # free-joint angular velocity is in the body frame
+        v_cmd = float(command[0])
+        w_cmd = -float(command[1]) * self.yaw_rate_per_turn
+        ev = float(lin_vel[0]) - v_cmd
+        ew = yaw_rate - w_cmd
+        xy = d.qpos[r : r + 2].copy()
+        self._path += float(np.linalg.norm(xy - self._prev_xy))
+        self._prev_xy = xy
+
+        feet = d.site_xpos[v.foot_sites, :2]
+        foot_vel = (feet - self._prev_feet) / self.dt
+        self._prev_feet = feet.copy()
+        true_state = v.reader.read(d, v.ground(float(xy[1])))
+        slip = float(np.sum(np.sum(foot_vel**2, axis=1) * true_state.foot_contact))
+        power = float(np.sum(np.abs(d.actuator_force * true_state.joint_vel)))
+        up_z = rot[2, 2]
+        fell = (not physics_error) and (true_state.height < self.fall_height or up_z < MAX_TILT_COS)
+        self._fallen = self._fallen or fell
+
+        w = self.w
+        terms = {
+            "tracking_lin": w["tracking_lin"] * math.exp(-(ev * ev + float(lin_vel[1]) ** 2) / self.sigma_lin**2),
+            "tracking_yaw": w["tracking_yaw"] * math.exp(-(ew * ew) / self.sigma_yaw**2),
+            "orientation": -w["orientation"] * float(rot[2, 0] ** 2 + rot[2, 1] ** 2),
+            "action_rate": -w["action_rate"] * float(np.sum((a - self._prev_action) ** 2)),
+            "energy": -w["energy"] * power,
+            "foot_slip": -w["foot_slip"] * slip,
+            "fall": -w["fall"] if fell else 0.0,
+        }
+        if physics_error:
+            terms = {k: 0.0 for k in terms}
+        reward = float(sum(terms.values()))
+        self._prev_action = a.astype(np.float32)
+
+        # New command for the coming steps (the observation carries it).
+        if d.time >= self._next_command_time - 1e-9:
+            self.command = self._sample_command()
+            self._next_command_time += self.command_interval
+        self._state = self._read_state()
+        terminated = bool(fell or physics_error)
+        obs = self._observation()
+        info = self._info(physics_error=physics_error)
+        info.update({f"reward_{k}": val for k, val in terms.items()})
+        info.update(command=np.asarray(command, dtype=float).copy(), speed_error=abs(ev), yaw_rate_error=abs(ew),
+                    v_x=float(lin_vel[0]), yaw_rate=yaw_rate, next_command=self.command.copy())
+        if self.render_mode == "human":
+            self.render()
+        return obs, reward, terminated, False, info
+
+    # ------------------------------------------------------------------ internals
+    def _physics(self, nstep: int) -> bool:
+        """Advance the physics; True if it diverged (the state is then reset to keep obs finite)."""
+        m, d = self._v.model, self._v.data
+        before = self._divergence_warnings()
+        mujoco.mj_step(m, d, nstep=nstep)
+        bad = self._divergence_warnings() != before
+        if bad or not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
+            time = d.time
+            mujoco.mj_resetData(m, d)
+            d.time = time
+            mujoco.mj_forward(m, d)
+            return True
+        return False
+
+    def _divergence_warnings(self) -> int:
+        w = self._v.data.warning
+        return w[mujoco.mjtWarning.mjWARN_BADQPOS].number + w[mujoco.mjtWarning.mjWARN_BADQVEL].number + w[mujoco.mjtWarning.mjWARN_BADQACC].number
+
+    def true_pose(self) -> np.ndarray:
+        """(x, y, z, yaw) of the trunk, world frame."""
+        v = self._v
+        q = v.data.qpos[v.root_qpos : v.root_qpos + 7]
+        w, x, y, z = q[3:7]
+        return np.array([q[0], q[1], q[2], math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))])
+
+    def _info(self, physics_error: bool) -> dict[str, Any]:
+        t = float(self._v.data.time)
+        return {
+            "command": self.command.copy(),
+            "terrain": self._v.kind,
+            "terrain_index": self._variant_index,
+            "fallen": self._fallen,
+            "physics_error": physics_error,
+            "true_pose": self.true_pose(),
+            "sim_time": t,
+            "finished": False,
+            "lap_time": t,
+            "cones_hit": 0,
+            "progress": self._path,
+        }
+
+    # ------------------------------------------------------------------ rendering
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' to gym.make")
+            return None
+        if self.render_mode == "human":
+            return self._render_human()
+        if self._renderer is not None and self._renderer_model is not self.model:
+            self._renderer.close()
+            self._renderer = None
+        if self._renderer is None:
+            self._renderer = mujoco.Renderer(self.model, self.height, self.width)
+            self._renderer_model = self.model
+        self._renderer.update_scene(self.data, camera=self.camera_name)
+        if self.render_mode == "depth_array":
+            self._renderer.enable_depth_rendering()
+            img = self._renderer.render()
+            self._renderer.disable_depth_rendering()
+            return img
+        return self._renderer.render()
+
+    def _render_human(self) -> None:
+        if self._viewer is not None and self._viewer_model is not self.model:
+            self._viewer.close()
+            self._viewer = None
+        if self._viewer is None:
+            import mujoco.viewer
+
+            self._viewer = mujoco.viewer.launch_passive(self.model, self.data)
+            self._viewer_model = self.model
+        self._viewer.sync()
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        if self._viewer is not None:
+            self._viewer.close()
+            self._viewer = None
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state["_renderer"] = None
+        state["_renderer_model"] = None
+        state["_viewer"] = None
+        state["_viewer_model"] = None
+        return state
+
+
+def register_walk() -> None:
+    """Register ``AwesomeDog/Walk-v0`` if the package has not (importing this module does it)."""
+    if WALK_ENV_ID not in registry:
+        register(id=WALK_ENV_ID, entry_point="awesomedog_gym.envs.walk:WalkEnv", max_episode_steps=WALK_MAX_EPISODE_STEPS)
+
+
+register_walk()

@@ -1,0 +1,289 @@
+"""Training smoke tests (PPO on Walk-v0: train, save, load, same actions), the drop-in gaits
+driving Parkour-v0, the observation the gaits rebuild, loading errors, compare and configs."""
+
+import argparse
+import json
+import zipfile
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+import awesomedog_gym  # noqa: E402,F401
+from awesomedog_gym.envs.walk import WALK_ENV_ID, WalkEnv  # noqa: E402
+from awesomedog_gym.train.gaits import LearnedGait, ResidualGait, load_gait  # noqa: E402
+from awesomedog_gym.train.loading import load_sb3_policy  # noqa: E402
+from awesomedog_gym.train.metadata import META_MEMBER, ModelFileError, load_sb3_model, read_metadata  # noqa: E402
+from awesomedog_gym.train.trainer import load_config, train  # noqa: E402
+
+TINY = {
+    "hyperparams": {"n_steps": 256, "batch_size": 64, "n_epochs": 2, "learning_rate": 3e-4},
+    "eval": {"freq": 512, "episodes": 1, "max_steps": 100},
+    "checkpoint_freq": 512,
+    "final_eval": {"terrains": ["flat"], "episodes": 1, "seed": 100, "max_steps": 60},
+}
+
+
+def _tiny_config(tmp_path, task):
+    cfg = load_config(task, "ppo")
+    cfg.update(TINY)
+    cfg["eval_env"] = {**cfg["eval_env"], "command_interval": 1.0}
+    path = tmp_path / f"{task}_tiny.json"
+    path.write_text(json.dumps({k: v for k, v in cfg.items() if k != "source"}))
+    return path
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    """A residual and a gait model, a few hundred PPO steps each (kept tiny for the test budget)."""
+    root = tmp_path_factory.mktemp("train")
+    out = {}
+    for task, steps in (("residual", 1024), ("gait", 512)):
+        res = train(task, "ppo", timesteps=steps, seed=0, n_envs=1, out=root / task, config=_tiny_config(root, task),
+                    progress_bar=False, final_eval=task == "residual")
+        out[task] = res
+    return out
+
+
+def test_training_writes_the_run_and_the_loaded_model_acts_the_same(trained):
+    res = trained["residual"]
+    run = res["model_path"].rsplit("/", 1)[0]
+    from pathlib import Path
+
+    run = Path(run)
+    for rel in ("model.zip", "config.json", "evaluation.json", "eval/evaluations.npz", "best/best_model.zip"):
+        assert (run / rel).is_file(), rel
+    assert list((run / "checkpoints").glob("residual_*_steps.zip"))
+    assert list((run / "tb").rglob("events.out.tfevents.*"))
+    assert list((run / "monitor").glob("*.monitor.csv"))
+    evaluation = json.loads((run / "evaluation.json").read_text())
+    assert evaluation["overall"]["scripted"]["speed_error"] > 0 and evaluation["overall"]["speed_error_ratio"] > 0
+
+    loaded, meta, _ = load_sb3_model(run / "model.zip")
+    assert meta["task"] == "residual" and meta["obs_dim"] == 46 and meta["residual_scale"] == 0.15
+    env = WalkEnv(terrain="steps", residual=True, n_terrains=2)
+    obs, _ = env.reset(seed=1)
+    batch = []
+    for _ in range(20):
+        obs, *_ = env.step(env.action_space.sample())
+        batch.append(obs)
+    batch = np.array(batch)
+    a_saved, _ = res["model"].predict(batch, deterministic=True)
+    a_loaded, _ = loaded.predict(batch, deterministic=True)
+    np.testing.assert_array_equal(a_saved, a_loaded)
+    assert not np.allclose(a_loaded, a_loaded[0])  # the policy reacts to its input
+
+
+def test_load_gait_tells_the_kinds_apart(trained):
+    assert isinstance(load_gait(trained["residual"]["model_path"]), ResidualGait)
+    assert isinstance(load_gait(trained["gait"]["model_path"]), LearnedGait)
+    with pytest.raises(ModelFileError, match="not a 'residual' gait"):
+        ResidualGait.load(trained["gait"]["model_path"])
+
+
+@pytest.mark.parametrize("task, seconds", [("residual", 3.0), ("gait", 1.5)])
+def test_gaits_drive_parkour_without_falling(trained, task, seconds):
+    gait = load_gait(trained[task]["model_path"])
+    env = gym.make("AwesomeDog/Parkour-v0", gait=gait, depth=False)
+    obs, info = env.reset(seed=0)
+    for _ in range(int(seconds / env.unwrapped.dt)):
+        obs, _, terminated, _, info = env.step(np.array([0.5, 0.0, 1.0], dtype=np.float32))
+        assert not terminated
+    assert not info["fallen"] and np.all(np.isfinite(obs["proprio"]))
+    if task == "residual":
+        assert info["progress"] > 0.5  # the scripted gait underneath walks
+
+
+class _Recorder:
+    """Wraps an SB3 model and records the observations it is asked about."""
+
+    def __init__(self, model):
+        self.model, self.seen = model, []
+        self.observation_space, self.action_space = model.observation_space, model.action_space
+
+    def predict(self, obs, deterministic=True):
+        self.seen.append(np.array(obs, copy=True))
+        return self.model.predict(obs, deterministic=deterministic)
+
+
+def test_residual_gait_rebuilds_the_walk_observation(trained):
+    model, meta, path = load_sb3_model(trained["residual"]["model_path"])
+    rec = _Recorder(model)
+    gait = ResidualGait(rec, meta, path)
+    env = WalkEnv(terrain="flat", residual=True, command_interval=0.5)
+    obs, _ = env.reset(seed=4)
+    gait.reset()
+    for k in range(60):
+        targets = gait.targets(env.command, env._state)
+        np.testing.assert_allclose(rec.seen[-1], obs, atol=1e-6, err_msg=f"step {k}")
+        expected = np.clip(env._gait_targets + 0.15 * gait.last_action, env._v.ctrl_low, env._v.ctrl_high)
+        np.testing.assert_allclose(targets, expected, atol=1e-9)
+        obs, *_ = env.step(gait.last_action)
+
+
+# ----------------------------------------------------------------------------- bad input
+def test_missing_file(tmp_path):
+    missing = tmp_path / "nope.zip"
+    for load in (load_gait, lambda p: load_sb3_policy(p, WalkEnv())):
+        with pytest.raises(ModelFileError, match="nope.zip does not exist"):
+            load(missing)
+
+
+@pytest.mark.parametrize("content", [b"not a zip at all", b"PK\x03\x04garbage"])
+def test_corrupt_file(tmp_path, content):
+    bad = tmp_path / "corrupt.zip"
+    bad.write_bytes(content)
+    with pytest.raises(ModelFileError, match=r"corrupt.zip.*(not a stable-baselines3 model|corrupt)"):
+        load_gait(bad)
+    with pytest.raises(ModelFileError, match="corrupt.zip"):
+        load_sb3_policy(bad, WalkEnv())
+
+
+def test_truncated_model_file(tmp_path, trained):
+    data = open(trained["residual"]["model_path"], "rb").read()
+    bad = tmp_path / "truncated.zip"
+    bad.write_bytes(data[: len(data) // 2])
+    with pytest.raises(ModelFileError, match="truncated.zip"):
+        load_gait(bad)
+
+
+@pytest.fixture(scope="module")
+def pendulum_model(tmp_path_factory):
+    from stable_baselines3 import PPO
+
+    path = tmp_path_factory.mktemp("pend") / "pendulum_ppo.zip"
+    PPO("MlpPolicy", gym.make("Pendulum-v1"), n_steps=64, batch_size=32, device="cpu").save(path)
+    return path
+
+
+def test_model_for_another_observation_space(pendulum_model, trained):
+    env = gym.make("AwesomeDog/ParkourJoint-v0", depth=False)
+    with pytest.raises(ModelFileError, match=r"pendulum_ppo.zip was trained for observations Box\(3,\), but this env gives Dict\(.*proprio: Box\(38,\)"):
+        load_sb3_policy(pendulum_model, env)
+    with pytest.raises(ModelFileError, match="pendulum_ppo.zip has no awesomedog gait metadata"):
+        load_gait(pendulum_model)
+    # a Walk-v0 gait used as a parkour agent: named, with the hint to use it as a gait
+    with pytest.raises(ModelFileError, match=r"Box\(46,\).*residual gait"):
+        load_sb3_policy(trained["residual"]["model_path"], env)
+    with pytest.raises(ModelFileError, match=r"Box\(38,\)"):
+        load_sb3_policy(trained["gait"]["model_path"], WalkEnv(residual=True))
+
+
+def test_gait_with_another_observation_layout(tmp_path, trained):
+    from awesomedog_gym.train.metadata import write_metadata
+
+    src = trained["residual"]["model_path"]
+    bad = tmp_path / "old_layout.zip"
+    bad.write_bytes(open(src, "rb").read())
+    meta = read_metadata(bad)
+    meta["observation_layout"] = meta["observation_layout"][:-1]
+    meta.pop("format"), meta.pop("version")
+    write_metadata(bad, meta)
+    with zipfile.ZipFile(bad) as z:
+        assert z.namelist().count(META_MEMBER) == 1
+    with pytest.raises(ModelFileError, match=r"old_layout.zip: observation layout .* does not match .*gait_targets:8"):
+        load_gait(bad)
+
+
+def test_load_sb3_policy_for_a_parkour_agent(tmp_path):
+    from stable_baselines3 import PPO
+
+    env = gym.make("AwesomeDog/ParkourJoint-v0", depth=False)
+    path = tmp_path / "joint_agent"
+    PPO("MultiInputPolicy", env, n_steps=64, batch_size=32, device="cpu").save(path)
+    policy = load_sb3_policy(path, env)  # ".zip" added as SB3 does
+    obs, _ = env.reset(seed=0)
+    action, _ = policy.predict(obs)
+    assert action.shape == (8,)
+    with pytest.raises(ModelFileError, match=r"joint_agent.zip was trained for observations .*proprio: Box\(38,\).*proprio: Box\(33,\)"):
+        load_sb3_policy(path, gym.make("AwesomeDog/Parkour-v0", depth=False))
+
+
+# ----------------------------------------------------------------------------- compare, configs
+def test_compare_walk_table_and_plots(trained, tmp_path, capsys):
+    from awesomedog_gym.train.compare import compare_main
+
+    run_dir = str(tmp_path.parent)  # not a run: curves come from the trained run below
+    run = trained["residual"]["model_path"].rsplit("/", 1)[0]
+    args = argparse.Namespace(policies=["scripted", trained["residual"]["model_path"], trained["gait"]["model_path"]],
+                              env=WALK_ENV_ID, track="course", terrain="flat", episodes=2, seed=0, max_steps=40,
+                              plot=str(tmp_path / "cmp.png"), runs=[run], json=str(tmp_path / "cmp.json"), quiet=True, env_kwargs=None)
+    assert compare_main(args) == 0
+    out = capsys.readouterr().out
+    assert "speed err" in out and "scripted" in out and out.count("model.zip") == 2
+    assert (tmp_path / "cmp.png").stat().st_size > 1000 and (tmp_path / "cmp_curves.png").stat().st_size > 1000
+    rows = json.loads((tmp_path / "cmp.json").read_text())["rows"]
+    # same seeds: the scripted gait and the (nearly zero) residual see the same commands
+    assert [e["seed"] for e in rows[0]["episodes"]] == [e["seed"] for e in rows[1]["episodes"]] == [0, 1]
+    assert run_dir
+
+
+def test_compare_reports_bad_policies(tmp_path, capsys):
+    from awesomedog_gym.train.compare import compare_main
+
+    args = argparse.Namespace(policies=["scripted", str(tmp_path / "missing.zip")], env=WALK_ENV_ID, track="course", terrain="flat",
+                              episodes=1, seed=0, max_steps=5, plot=None, runs=[], json=None, quiet=True, env_kwargs=None)
+    assert compare_main(args) == 2
+    assert "missing.zip does not exist" in capsys.readouterr().err
+
+
+def test_compare_on_parkour_with_sb3_and_scripted(tmp_path, capsys):
+    from stable_baselines3 import PPO
+
+    from awesomedog_gym.train.compare import compare_main
+
+    env = gym.make("AwesomeDog/Parkour-v0", depth=False)
+    path = tmp_path / "cmd_agent.zip"
+    PPO("MultiInputPolicy", env, n_steps=64, batch_size=32, device="cpu").save(path)
+    args = argparse.Namespace(policies=["scripted", str(path)], env="AwesomeDog/Parkour-v0", track="course", terrain="flat",
+                              episodes=1, seed=0, max_steps=50, plot=None, runs=[], json=None, quiet=True,
+                              env_kwargs='{"depth": false}')
+    assert compare_main(args) == 0
+    out = capsys.readouterr().out
+    assert "finished" in out and "cmd_agent.zip" in out
+
+
+def test_config_errors(tmp_path):
+    bad = tmp_path / "bad.json"
+    bad.write_text("{not json")
+    with pytest.raises(ValueError, match="bad.json: not valid JSON"):
+        load_config("residual", "ppo", bad)
+    with pytest.raises(ValueError, match="does not exist"):
+        load_config("residual", "ppo", tmp_path / "none.json")
+    with pytest.raises(ValueError, match="is a residual/ppo config, not gait/ppo"):
+        load_config("gait", "ppo", _tiny_config(tmp_path, "residual"))
+    for task in ("gait", "residual"):
+        for algo in ("ppo", "sac"):
+            assert load_config(task, algo)["hyperparams"]
+
+
+def test_cli_parsers():
+    from awesomedog_gym.train.cli import add_compare_parser, add_train_parser
+
+    p = argparse.ArgumentParser()
+    sub = p.add_subparsers(dest="verb")
+    add_train_parser(sub)
+    add_compare_parser(sub)
+    a = p.parse_args(["train", "residual", "--algo", "sac", "--timesteps", "10", "--seed", "3", "--n-envs", "2", "--out", "x", "--config", "c.json"])
+    assert (a.task, a.algo, a.timesteps, a.seed, a.n_envs, a.out, a.config) == ("residual", "sac", 10, 3, 2, "x", "c.json")
+    c = p.parse_args(["compare", "expert", "expert:gait=m.zip", "m2.zip", "--plot", "p.png"])
+    assert c.policies == ["expert", "expert:gait=m.zip", "m2.zip"] and c.plot == "p.png"
+
+
+def test_compare_expert_with_a_residual_gait(trained, capsys):
+    """`expert:gait=PATH` on Parkour-v0: the env walks with the residual gait, the expert commands it."""
+    from awesomedog_gym.train.compare import compare_main
+
+    expert_mod = pytest.importorskip("awesomedog_gym.experts.expert_policy")
+    try:
+        env = gym.make("AwesomeDog/Parkour-v0", **expert_mod.ExpertPolicy.env_kwargs())
+        expert_mod.ExpertPolicy.for_env(env)
+    except Exception as exc:  # the expert is developed elsewhere; this test only needs it to build
+        pytest.skip(f"the expert cannot be built here: {type(exc).__name__}: {exc}")
+    args = argparse.Namespace(policies=[f"expert:gait={trained['residual']['model_path']}"], env="AwesomeDog/Parkour-v0",
+                              track="course", terrain="flat", episodes=1, seed=0, max_steps=100, plot=None, runs=[], json=None,
+                              quiet=True, env_kwargs=None)
+    assert compare_main(args) == 0
+    assert "expert:gait=" in capsys.readouterr().out

@@ -1,0 +1,183 @@
+"""AwesomeDog/Walk-v0: residual zero action == the scripted gait bit for bit, API checks in both
+modes, observation layout, seeding across modes, terrain, domain randomisation, rewards, bad input."""
+
+import math
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+from awesomedog_gym.envs.walk import WALK_ENV_ID, WalkEnv, build_observation, make_terrain, observation_dim
+from awesomedog_gym.gait import ScriptedGait
+from awesomedog_gym.robot import DEFAULT_POSE
+
+
+def test_residual_zero_action_is_the_scripted_gait_bit_for_bit():
+    env = WalkEnv(terrain="steps", residual=True, command_interval=0.5, n_terrains=2)
+    obs, info = env.reset(seed=3)
+    model, v = env.model, env._v
+    # An identical sim driven by a fresh ScriptedGait directly, from the same initial state.
+    data = mujoco.MjData(model)
+    data.qpos[:] = env.data.qpos
+    data.qvel[:] = env.data.qvel
+    data.ctrl[:] = env.data.ctrl
+    mujoco.mj_forward(model, data)
+    gait = ScriptedGait()
+    commands = [info["command"]]
+    qpos_env = []
+    for _ in range(150):
+        obs, _, terminated, truncated, info = env.step(np.zeros(8, dtype=np.float32))
+        qpos_env.append(env.data.qpos.copy())
+        commands.append(info["next_command"])
+        assert not terminated
+    assert len({tuple(c) for c in commands}) > 3  # the command changed along the way
+    for k in range(150):
+        state = v.reader.read(data, v.ground(float(data.qpos[1])))
+        data.ctrl[:] = gait.targets(commands[k], state)  # as Parkour-v0 does: MuJoCo clamps to ctrlrange
+        mujoco.mj_step(model, data, nstep=env.frame_skip)
+        np.testing.assert_array_equal(data.qpos, qpos_env[k], err_msg=f"diverged at step {k}")
+
+
+@pytest.mark.parametrize("residual", [False, True])
+def test_gymnasium_check_env(residual):
+    check_env(WalkEnv(terrain="mix", residual=residual, n_terrains=3), skip_render_check=True)
+
+
+@pytest.mark.parametrize("residual", [False, True])
+def test_sb3_check_env(residual):
+    sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
+    sb3_checker.check_env(WalkEnv(terrain="steps", residual=residual, n_terrains=2), warn=False)
+
+
+def test_registered_and_spaces():
+    env = gym.make(WALK_ENV_ID)
+    assert env.spec.max_episode_steps == 1000
+    obs, info = env.reset(seed=0)
+    assert obs.shape == (38,) == env.observation_space.shape and obs.dtype == np.float32
+    assert env.action_space.shape == (8,)
+    res = gym.make(WALK_ENV_ID, residual=True)
+    assert res.reset(seed=0)[0].shape == (observation_dim(True),) == (46,)
+
+
+def test_observation_is_build_observation_of_the_state():
+    env = WalkEnv(terrain="flat")
+    obs, info = env.reset(seed=1)
+    for _ in range(5):
+        obs, *_ , info = env.step(np.full(8, 0.1, dtype=np.float32))
+    expected = build_observation(env._state, env.command, env._phase(), np.full(8, 0.1, dtype=np.float32))
+    np.testing.assert_array_equal(obs, expected)
+    assert obs[0:8] == pytest.approx(env._state.joint_pos - DEFAULT_POSE, abs=1e-6)
+    assert obs[28] ** 2 + obs[29] ** 2 == pytest.approx(1.0, abs=1e-6)  # phase clock on the unit circle
+
+
+def test_same_seed_same_commands_and_terrain_in_both_modes():
+    a = WalkEnv(terrain="mix", n_terrains=6)
+    b = WalkEnv(terrain="mix", n_terrains=6, residual=True)
+    for seed in (0, 5, 9):
+        _, ia = a.reset(seed=seed)
+        _, ib = b.reset(seed=seed)
+        assert ia["terrain_index"] == ib["terrain_index"]
+        np.testing.assert_array_equal(ia["command"], ib["command"])
+        for _ in range(250):  # past the first command change (4 s = 200 steps)
+            _, _, ta, _, ia = a.step(np.zeros(8))
+            _, _, tb, _, ib = b.step(np.zeros(8))
+            if ta or tb:
+                break
+            np.testing.assert_array_equal(ia["next_command"], ib["next_command"])
+
+
+def test_terrain_profile_matches_track_heights():
+    rng = np.random.default_rng(0)
+    for kind in ("steps", "slopes"):
+        track, ys, zs = make_terrain(kind, rng)
+        assert (track.boxes or track.ramps)
+        y = rng.uniform(-14, 26, 400)
+        # away from the vertical faces of steps the profile and the track agree
+        faces = np.array([b.y_min for b in track.boxes] + [b.y_max for b in track.boxes])
+        keep = np.min(np.abs(y[:, None] - faces[None, :]), axis=1) > 0.01 if len(faces) else np.ones_like(y, bool)
+        np.testing.assert_allclose(np.interp(y[keep], ys, zs), track.ground_height(0.0, y[keep]), atol=1e-9)
+    steps, _, _ = make_terrain("steps", np.random.default_rng(1))
+    heights = sorted({0.0, *[b.height for b in steps.boxes]})
+    assert max(heights) <= 0.3 + 1e-9
+    slopes, _, _ = make_terrain("slopes", np.random.default_rng(2))
+    assert max(abs(math.degrees(r.angle)) for r in slopes.ramps) <= 10.0 + 1e-6
+
+
+def test_rewards_info_and_tracking_errors():
+    env = WalkEnv(terrain="flat", residual=True)
+    env.reset(seed=2)
+    _, reward, _, _, info = env.step(np.zeros(8))
+    terms = [k for k in info if k.startswith("reward_")]
+    assert set(terms) == {f"reward_{t}" for t in ("tracking_lin", "tracking_yaw", "orientation", "action_rate", "energy", "foot_slip", "fall")}
+    assert reward == pytest.approx(sum(info[t] for t in terms))
+    assert info["speed_error"] == pytest.approx(abs(info["v_x"] - info["command"][0]))
+    assert info["yaw_rate_error"] >= 0 and 0 < info["reward_tracking_lin"] <= 1.0
+
+
+def test_fall_terminates():
+    env = WalkEnv(terrain="flat")
+    env.reset(seed=0)
+    q = env.data.qpos
+    q[3:7] = (math.cos(math.pi / 4), math.sin(math.pi / 4), 0, 0)  # rolled 90 degrees
+    mujoco.mj_forward(env.model, env.data)
+    _, reward, terminated, _, info = env.step(np.zeros(8))
+    assert terminated and info["fallen"] and info["reward_fall"] == -2.0
+
+
+def test_domain_randomization_within_ranges():
+    env = WalkEnv(terrain="flat", domain_randomization={"friction": (0.5, 0.6), "kp": (1.2, 1.3), "mass": (0.9, 0.95)})
+    v = env._v
+    kp0, m0 = v.kp0.copy(), v.mass0
+    seen = []
+    for s in range(4):
+        env.reset(seed=s)
+        kp = env.model.actuator_gainprm[0, 0] / kp0[0]
+        assert 1.2 <= kp <= 1.3 and env.model.actuator_biasprm[0, 1] == pytest.approx(-env.model.actuator_gainprm[0, 0])
+        assert 0.9 <= env.model.body_mass[v.ids.trunk_body] / m0 <= 0.95
+        assert 0.5 <= env.model.geom_friction[v.terrain_geoms[0], 0] / v.friction0[0] <= 0.6
+        seen.append(kp)
+    assert len(set(seen)) == 4
+    # sensor noise: the same seed and action give a different observation than without noise
+    clean = WalkEnv(terrain="flat")
+    assert not np.allclose(env.reset(seed=0)[0][:8], clean.reset(seed=0)[0][:8])
+    # off again: nominal values restored
+    plain = WalkEnv(terrain="flat", domain_randomization=False)
+    plain.reset(seed=0)
+    assert plain.model.actuator_gainprm[0, 0] == pytest.approx(kp0[0])
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"terrain": "lava"}, "terrain"),
+    ({"residual_scale": 0.0}, "residual_scale"),
+    ({"speed_range": (1.0, -1.0)}, "speed_range"),
+    ({"domain_randomization": {"gravity": (0, 1)}}, "unknown domain_randomization"),
+    ({"domain_randomization": {"kp": (-1, 1)}}, "kp"),
+    ({"max_step_height": 0.5}, "max_step_height"),
+])
+def test_bad_keywords_raise(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        WalkEnv(**kwargs)
+
+
+@pytest.mark.parametrize("bad", [[np.nan] * 8, [0.0] * 7, [[0.0] * 8]])
+def test_bad_actions_raise(bad):
+    env = WalkEnv()
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="finite|shape"):
+        env.step(np.array(bad, dtype=float))
+
+
+def test_rgb_render_switches_models():
+    env = WalkEnv(terrain="mix", n_terrains=3, render_mode="rgb_array", width=64, height=48)
+    try:
+        frames = []
+        for s in range(3):
+            env.reset(seed=s)
+            frames.append(env.render())
+    except Exception as exc:  # no GL on this machine
+        pytest.skip(f"no offscreen rendering: {exc}")
+    finally:
+        env.close()
+    assert all(f.shape == (48, 64, 3) for f in frames)

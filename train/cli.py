@@ -1,0 +1,75 @@
+"""The ``train`` and ``compare`` verbs of the ``awesomedog`` command line.
+
+``awesomedog_gym.cli.build_parser`` calls :func:`add_train_parser` and
+:func:`add_compare_parser`; the heavy imports (torch, stable-baselines3) happen only when
+a verb runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    from awesomedog_gym.train.trainer import train
+
+    out = args.out or f"runs/{args.task}_{args.algo}_s{args.seed}"
+    try:
+        train(args.task, algo=args.algo, timesteps=args.timesteps, seed=args.seed, n_envs=args.n_envs, out=out,
+              config=args.config, vec=args.vec, progress_bar=not args.quiet, max_minutes=args.max_minutes,
+              final_eval=not args.no_eval, eval_freq=args.eval_freq, torch_threads=args.torch_threads)
+    except ValueError as exc:
+        print(f"awesomedog train: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+def add_train_parser(subparsers) -> argparse.ArgumentParser:
+    t = subparsers.add_parser(
+        "train", help="train a learned gait or a residual on the scripted gait (stable-baselines3, Walk-v0)",
+        description="Train on AwesomeDog/Walk-v0 and write TensorBoard logs, evaluations, checkpoints, the final model "
+                    "(with its gait metadata) and evaluation.json (speed-tracking error vs the scripted gait, same seeds) to --out.")
+    t.add_argument("task", choices=["gait", "residual"], help="gait: joint targets from scratch; residual: offsets on the scripted gait")
+    t.add_argument("--algo", choices=["ppo", "sac"], default="ppo")
+    t.add_argument("--timesteps", type=int, default=200_000)
+    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--n-envs", type=int, default=2, help="training envs (DummyVecEnv in-process unless --vec subproc)")
+    t.add_argument("--vec", choices=["dummy", "subproc"], default="dummy")
+    t.add_argument("--out", default=None, help="run directory (default runs/<task>_<algo>_s<seed>)")
+    t.add_argument("--config", default=None, help="JSON config (default: the packaged train/configs/<task>_<algo>.json)")
+    t.add_argument("--max-minutes", type=float, default=None, help="stop training after this much wall time")
+    t.add_argument("--eval-freq", type=int, default=None, help="env steps between periodic evaluations (default from the config)")
+    t.add_argument("--torch-threads", type=int, default=1)
+    t.add_argument("--no-eval", action="store_true", help="skip the final comparison with the scripted gait")
+    t.add_argument("--quiet", action="store_true", help="no progress bar")
+    t.set_defaults(func=cmd_train)
+    return t
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    from awesomedog_gym.train.compare import compare_main
+
+    return compare_main(args)
+
+
+def add_compare_parser(subparsers) -> argparse.ArgumentParser:
+    c = subparsers.add_parser(
+        "compare", help="evaluate several policies on the same seeds and print one table",
+        description="POLICY: 'expert', 'expert:gait=PATH' (the expert driving a learned/residual gait), 'scripted' "
+                    "(Walk-v0: the scripted gait), or the path of a saved SB3 model. On AwesomeDog/Walk-v0 the table "
+                    "has the command-tracking errors; on the parkour envs finished / lap time / cones hit / falls.")
+    c.add_argument("policies", nargs="+", metavar="POLICY")
+    c.add_argument("--env", default="AwesomeDog/Parkour-v0", help="env id (AwesomeDog/Walk-v0 for gaits)")
+    c.add_argument("--track", default="course", help="parkour envs: track name or path")
+    c.add_argument("--terrain", default="flat", help="Walk-v0: flat, steps, slopes or mix")
+    c.add_argument("--episodes", type=int, default=3)
+    c.add_argument("--seed", type=int, default=0)
+    c.add_argument("--env-kwargs", default=None, help="JSON object of env keywords (e.g. '{\"depth\": false}')")
+    c.add_argument("--max-steps", type=int, default=None, help="cap each episode at this many steps")
+    c.add_argument("--plot", default=None, help="write a bar chart PNG here (and <stem>_curves.png from --runs)")
+    c.add_argument("--runs", nargs="*", default=[], help="training run directories to draw learning curves from")
+    c.add_argument("--json", default=None, help="write all results as JSON")
+    c.add_argument("--quiet", action="store_true")
+    c.set_defaults(func=cmd_compare)
+    return c

@@ -1,0 +1,191 @@
+"""Learned and residual gaits as drop-in replacements for the scripted gait.
+
+Both have the scripted gait's interface (:class:`awesomedog_gym.gait.Gait`)::
+
+    gait = load_gait("runs/residual_ppo_s0/model.zip")   # LearnedGait or ResidualGait
+    gait.reset()
+    targets = gait.targets(command, state)             # (8,) joint targets, rad
+
+so they plug in wherever a gait does: ``gym.make("AwesomeDog/Parkour-v0", gait=gait)``,
+``ExpertPolicy(gait=...)``, :func:`awesomedog_gym.gait_sim.simulate`. Each call builds the
+Walk-v0 observation (:func:`awesomedog_gym.envs.walk.build_observation`) from the
+:class:`~awesomedog_gym.robot.RobotState`, the command (clipped like the scripted gait
+clips it), the gait's own phase clock (one control step of 0.02 s per call, the training
+env's phase period) and its previous action, and runs the SB3 policy deterministically.
+
+- :class:`LearnedGait` (``task="gait"``): ``targets = DEFAULT_POSE + action_scale * action``;
+- :class:`ResidualGait` (``task="residual"``): a :class:`~awesomedog_gym.gait.ScriptedGait`
+  built with the configuration stored at training time gives the base targets;
+  ``targets = base + residual_scale * action``.
+
+Targets are clipped to the joint ranges. The model file must carry the metadata written
+by ``awesomedog train`` (:mod:`awesomedog_gym.train.metadata`); a missing or corrupt file,
+a model without that metadata, or a model whose observation layout differs from this
+version's Walk-v0 raise :class:`~awesomedog_gym.train.metadata.ModelFileError` naming the
+file and the mismatch. Everything is local: nothing is downloaded.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import warnings
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from awesomedog_gym.envs.walk import build_observation, observation_layout
+from awesomedog_gym.gait import clip_command
+from awesomedog_gym.robot import DEFAULT_POSE, RobotState
+from awesomedog_gym.train.metadata import ModelFileError, describe_space, load_sb3_model
+
+CONTROL_DT = 0.02
+
+_JOINT_RANGE: tuple[np.ndarray, np.ndarray] | None = None
+
+
+def joint_ranges() -> tuple[np.ndarray, np.ndarray]:
+    """Actuator control ranges (rad) of the robot model, in actuator order."""
+    global _JOINT_RANGE
+    if _JOINT_RANGE is None:
+        from awesomedog_gym.world import robot_spec
+
+        model = robot_spec().compile()
+        lo, hi = model.actuator_ctrlrange.T
+        _JOINT_RANGE = (lo.copy(), hi.copy())
+    return _JOINT_RANGE
+
+
+class _PolicyGait:
+    task = ""
+
+    def __init__(self, model: Any, meta: dict[str, Any], path: Path | None = None) -> None:
+        self.model = model
+        self.meta = meta
+        self.path = path
+        self.residual = self.task == "residual"
+        self.action_scale = float(meta.get("action_scale", 0.6))
+        self.residual_scale = float(meta.get("residual_scale", 0.15))
+        self.phase_period = float(meta.get("phase_period", 0.45))
+        self.dt = float(meta.get("dt", CONTROL_DT))
+        self.low, self.high = joint_ranges()
+        self._obs = np.zeros(sum(n for _, n, _ in observation_layout(self.residual)), dtype=np.float32)
+        self.reset()
+
+    def reset(self) -> None:
+        self.steps = 0
+        self.prev_action = np.zeros(8, dtype=np.float32)
+        self.last_action = self.prev_action
+
+    def _phase(self) -> float:
+        return ((self.steps + 1) * self.dt / self.phase_period) % 1.0
+
+    def _act(self, obs: np.ndarray) -> np.ndarray:
+        action, _ = self.model.predict(obs, deterministic=True)
+        a = np.clip(np.asarray(action, dtype=np.float32).reshape(8), -1.0, 1.0)
+        self.prev_action = a
+        self.last_action = a
+        self.steps += 1
+        return a
+
+    @classmethod
+    def load(cls, path: str | Path):
+        """Load a gait saved by ``awesomedog train`` (errors name the file and the mismatch)."""
+        model, meta, p = load_sb3_model(path)
+        _check_gait_meta(p, model, meta, cls.task)
+        return cls(model, meta, p)
+
+
+class LearnedGait(_PolicyGait):
+    """A gait learned from scratch: 8 joint-target offsets from DEFAULT_POSE (see the module docstring)."""
+
+    task = "gait"
+
+    def targets(self, command: np.ndarray, state: RobotState) -> np.ndarray:
+        cmd = clip_command(command)
+        obs = build_observation(state, cmd, self._phase(), self.prev_action, None, self._obs)
+        a = self._act(obs)
+        return np.clip(DEFAULT_POSE + self.action_scale * a, self.low, self.high)
+
+
+class ResidualGait(_PolicyGait):
+    """The scripted gait plus a learned residual (see the module docstring)."""
+
+    task = "residual"
+
+    def __init__(self, model: Any, meta: dict[str, Any], path: Path | None = None, base: Any = None) -> None:
+        self.base = base if base is not None else base_gait_from_meta(meta, path)
+        super().__init__(model, meta, path)
+
+    def reset(self) -> None:
+        super().reset()
+        self.base.reset()
+
+    def targets(self, command: np.ndarray, state: RobotState) -> np.ndarray:
+        base = np.asarray(self.base.targets(command, state), dtype=float)
+        cmd = clip_command(command)
+        obs = build_observation(state, cmd, self._phase(), self.prev_action, base, self._obs)
+        a = self._act(obs)
+        return np.clip(base + self.residual_scale * a, self.low, self.high)
+
+
+def load_gait(path: str | Path) -> LearnedGait | ResidualGait:
+    """A :class:`LearnedGait` or :class:`ResidualGait`, whichever the saved model's metadata says it is."""
+    model, meta, p = load_sb3_model(path)
+    if meta is None:
+        raise ModelFileError(f"model file {p} has no awesomedog gait metadata (saved by plain SB3, not by `awesomedog train`), "
+                             "so it cannot be used as a gait")
+    task = meta.get("task")
+    classes = {"gait": LearnedGait, "residual": ResidualGait}
+    if task not in classes:
+        raise ModelFileError(f"model file {p} is a {task!r} model, not a gait (expected task 'gait' or 'residual')")
+    _check_gait_meta(p, model, meta, task)
+    return classes[task](model, meta, p)
+
+
+def _check_gait_meta(path: Path, model: Any, meta: dict[str, Any] | None, task: str) -> None:
+    if meta is None:
+        raise ModelFileError(f"model file {path} has no awesomedog gait metadata (saved by plain SB3, not by `awesomedog train`)")
+    if meta.get("task") != task:
+        raise ModelFileError(f"model file {path} is a {meta.get('task')!r} model, not a {task!r} gait"
+                             + (" (use load_gait to pick the right class)" if meta.get("task") in ("gait", "residual") else ""))
+    residual = task == "residual"
+    expected = [list(f) for f in observation_layout(residual)]
+    stored = [list(f) for f in meta.get("observation_layout", [])]
+    if stored != expected:
+        raise ModelFileError(f"model file {path}: observation layout {_layout_str(stored)} does not match this version's "
+                             f"Walk-v0 {task} layout {_layout_str(expected)}")
+    n = sum(f[1] for f in expected)
+    shape = getattr(model.observation_space, "shape", None)
+    if shape != (n,):
+        raise ModelFileError(f"model file {path}: the policy takes observations {describe_space(model.observation_space)}, "
+                             f"but a {task} gait builds Box({n},)")
+    ashape = getattr(model.action_space, "shape", None)
+    if ashape != (8,):
+        raise ModelFileError(f"model file {path}: the policy outputs {describe_space(model.action_space)}, a gait needs Box(8,)")
+
+
+def _layout_str(layout: list) -> str:
+    return "[" + ", ".join(f"{f[0]}:{f[1]}" for f in layout) + "]" if layout else "(none)"
+
+
+def base_gait_from_meta(meta: dict[str, Any], path: Path | None = None) -> Any:
+    """The ScriptedGait a residual was trained on, rebuilt from its stored configuration (warns when the gait changed)."""
+    from awesomedog_gym.gait import ScriptedGait, ScriptedGaitConfig
+
+    base = meta.get("base_gait", {"class": "ScriptedGait", "config": {}})
+    if base.get("class") != "ScriptedGait":
+        raise ModelFileError(f"model file {path}: unknown base gait {base.get('class')!r}")
+    known = {f.name: f for f in dataclasses.fields(ScriptedGaitConfig)}
+    cfg = {}
+    for k, v in dict(base.get("config", {})).items():
+        if k not in known:
+            warnings.warn(f"model file {path}: base gait parameter {k!r} is unknown to this ScriptedGait; ignored", stacklevel=3)
+            continue
+        default = getattr(ScriptedGaitConfig(), k)
+        cfg[k] = tuple(v) if isinstance(default, tuple) and isinstance(v, list) else v
+    new = sorted(set(known) - set(base.get("config", {})))
+    if new:
+        warnings.warn(f"model file {path}: the scripted gait has parameters the residual was not trained with "
+                      f"({', '.join(new)}; their defaults are used): retrain the residual on this gait", stacklevel=3)
+    return ScriptedGait(**cfg)

@@ -1,0 +1,268 @@
+"""Train a learned gait (``task="gait"``) or a residual on the scripted gait (``task="residual"``) on Walk-v0.
+
+What a run writes to ``out``:
+
+- ``config.json``: the configuration used (the task's JSON config with the CLI overrides);
+- ``monitor/*.monitor.csv``: per-episode returns and lengths of the training envs (SB3 Monitor);
+- ``tb/``: TensorBoard logs (SB3's ``rollout/``, ``train/``, ``eval/`` plus ``walk/speed_error``
+  and ``walk/yaw_rate_error``, the mean tracking errors over each rollout);
+- ``eval/evaluations.npz``: the periodic evaluations (EvalCallback), ``best/best_model.zip``;
+- ``checkpoints/<task>_<steps>_steps.zip``;
+- ``model.zip``: the final model, with the gait metadata inside (:mod:`.metadata`);
+- ``evaluation.json``: the final model against the scripted gait on the same seeds
+  (:func:`awesomedog_gym.train.evaluate.compare_tracking`).
+
+Threads: torch runs on one thread and the envs step in-process (DummyVecEnv) unless
+``vec="subproc"``: on a 2-core machine that is the fastest (locomotion.md).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+TASKS = ("gait", "residual")
+ALGOS = ("ppo", "sac")
+
+
+def default_config_path(task: str, algo: str):
+    return resources.files("awesomedog_gym.train") / "configs" / f"{task}_{algo}.json"
+
+
+def load_config(task: str, algo: str, path: str | Path | None = None) -> dict[str, Any]:
+    """The JSON config for a task and algorithm (the packaged default unless ``path``)."""
+    if task not in TASKS:
+        raise ValueError(f"task must be one of {', '.join(TASKS)}, got {task!r}")
+    if algo not in ALGOS:
+        raise ValueError(f"algo must be one of {', '.join(ALGOS)}, got {algo!r}")
+    if path is None:
+        ref = default_config_path(task, algo)
+        source, text = f"packaged config {task}_{algo}.json", ref.read_text(encoding="utf-8")
+    else:
+        p = Path(path)
+        if not p.is_file():
+            raise ValueError(f"config file {p} does not exist")
+        source, text = str(p), p.read_text(encoding="utf-8")
+    try:
+        cfg = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{source}: not valid JSON ({exc})") from None
+    if not isinstance(cfg, dict):
+        raise ValueError(f"{source}: the top level must be an object")
+    for key in ("hyperparams", "policy_kwargs", "env", "eval_env", "eval", "final_eval"):
+        if key in cfg and not isinstance(cfg[key], dict):
+            raise ValueError(f"{source}: field {key!r} must be an object")
+    if cfg.get("task", task) != task or cfg.get("algo", algo) != algo:
+        raise ValueError(f"{source} is a {cfg.get('task')}/{cfg.get('algo')} config, not {task}/{algo}")
+    cfg.setdefault("env", {})
+    cfg.setdefault("eval_env", dict(cfg["env"]))
+    cfg.setdefault("hyperparams", {})
+    cfg.setdefault("policy_kwargs", {})
+    cfg.setdefault("eval", {"freq": 20000, "episodes": 3})
+    cfg.setdefault("checkpoint_freq", 100000)
+    cfg.setdefault("final_eval", {"terrains": ["flat"], "episodes": 3, "seed": 10000})
+    cfg["task"], cfg["algo"], cfg["source"] = task, algo, source
+    return cfg
+
+
+def walk_metadata(task: str, algo: str, env_kwargs: dict[str, Any]) -> dict[str, Any]:
+    """The metadata stored inside a trained gait model (see :mod:`.metadata`)."""
+    from awesomedog_gym.envs.walk import (DEFAULT_ACTION_SCALE, DEFAULT_RESIDUAL_SCALE, DEFAULT_YAW_RATE_PER_TURN, WALK_ENV_ID,
+                                          default_phase_period, observation_layout)
+    from awesomedog_gym.gait import ScriptedGait
+
+    residual = task == "residual"
+    env_kwargs = dict(env_kwargs)
+    if env_kwargs.get("phase_period") is None:  # store the clock explicitly: the gait's default may change
+        env_kwargs["phase_period"] = default_phase_period(ScriptedGait() if residual else None)
+    meta: dict[str, Any] = {
+        "task": task,
+        "algo": algo,
+        "env_id": WALK_ENV_ID,
+        "env_kwargs": {**env_kwargs, "residual": residual},
+        "observation_layout": [list(f) for f in observation_layout(residual)],
+        "obs_dim": sum(n for _, n, _ in observation_layout(residual)),
+        "action_dim": 8,
+        "action_scale": float(env_kwargs.get("action_scale", DEFAULT_ACTION_SCALE)),
+        "residual_scale": float(env_kwargs.get("residual_scale", DEFAULT_RESIDUAL_SCALE)),
+        "phase_period": float(env_kwargs["phase_period"]),
+        "yaw_rate_per_turn": float(env_kwargs.get("yaw_rate_per_turn", DEFAULT_YAW_RATE_PER_TURN)),
+        "dt": 0.002 * 10,
+    }
+    if residual:
+        meta["base_gait"] = {"class": "ScriptedGait", "config": asdict(ScriptedGait().cfg)}
+    return meta
+
+
+def make_env_fn(env_kwargs: dict[str, Any], seed: int, rank: int, monitor_dir: Path | None):
+    def _init():
+        import gymnasium as gym
+        from stable_baselines3.common.monitor import Monitor
+
+        from awesomedog_gym.envs.walk import WALK_ENV_ID, register_walk
+
+        register_walk()
+        env = gym.make(WALK_ENV_ID, **env_kwargs)
+        env = Monitor(env, str(monitor_dir / f"{rank}") if monitor_dir is not None else None)
+        env.reset(seed=seed + rank)
+        env.action_space.seed(seed + rank)
+        return env
+
+    return _init
+
+
+def _callbacks():
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class TrackingLogger(BaseCallback):
+        """Logs the mean tracking errors of each rollout to TensorBoard (``walk/...``)."""
+
+        def _on_rollout_start(self) -> None:
+            self._ev: list[float] = []
+            self._ew: list[float] = []
+
+        def _on_step(self) -> bool:
+            for info in self.locals.get("infos", []):
+                if "speed_error" in info:
+                    self._ev.append(info["speed_error"])
+                    self._ew.append(info["yaw_rate_error"])
+            return True
+
+        def _on_rollout_end(self) -> None:
+            if getattr(self, "_ev", None):
+                self.logger.record("walk/speed_error", float(np.mean(self._ev)))
+                self.logger.record("walk/yaw_rate_error", float(np.mean(self._ew)))
+            self._ev, self._ew = [], []
+
+    class WallClockLimit(BaseCallback):
+        """Stops training after ``minutes`` of wall time."""
+
+        def __init__(self, minutes: float) -> None:
+            super().__init__()
+            self.limit = minutes * 60.0
+
+        def _on_training_start(self) -> None:
+            self.t0 = time.perf_counter()
+
+        def _on_step(self) -> bool:
+            if time.perf_counter() - self.t0 > self.limit:
+                print(f"wall-clock limit of {self.limit / 60:.1f} min reached at {self.num_timesteps} steps; stopping")
+                return False
+            return True
+
+    class TqdmProgress(BaseCallback):
+        """A tqdm progress bar over env steps (SB3's own bar needs ``rich``, which is not a dependency)."""
+
+        def __init__(self, total: int) -> None:
+            super().__init__()
+            self.total = total
+
+        def _on_training_start(self) -> None:
+            import sys
+
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=self.total, unit="step", desc="train", file=sys.stderr, dynamic_ncols=True)
+            self._last = 0
+
+        def _on_step(self) -> bool:
+            n = self.num_timesteps
+            self.bar.update(n - self._last)
+            self._last = n
+            return True
+
+        def _on_training_end(self) -> None:
+            self.bar.close()
+
+    return TrackingLogger, WallClockLimit, TqdmProgress
+
+
+def build_model(algo: str, vec_env: Any, cfg: dict[str, Any], seed: int, tensorboard_log: str | None):
+    import stable_baselines3 as sb3
+
+    cls = {"ppo": sb3.PPO, "sac": sb3.SAC}[algo]
+    return cls("MlpPolicy", vec_env, seed=seed, device="cpu", verbose=0, tensorboard_log=tensorboard_log,
+               policy_kwargs=dict(cfg["policy_kwargs"]), **cfg["hyperparams"])
+
+
+def train(task: str, algo: str = "ppo", timesteps: int = 100_000, seed: int = 0, n_envs: int = 1, out: str | Path = "runs/train",
+          config: str | Path | None = None, vec: str = "dummy", progress_bar: bool = True, max_minutes: float | None = None,
+          final_eval: bool = True, eval_freq: int | None = None, torch_threads: int = 1) -> dict[str, Any]:
+    """Train and return ``{"model", "model_path", "evaluation", "timesteps", "wall_s"}`` (see the module docstring)."""
+    import torch
+    from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+    from awesomedog_gym.envs.walk import WALK_ENV_ID, register_walk
+    from awesomedog_gym.train.evaluate import compare_tracking, sb3_predictor
+    from awesomedog_gym.train.metadata import write_metadata
+
+    if timesteps < 1 or n_envs < 1:
+        raise ValueError("timesteps and n_envs must be >= 1")
+    if vec not in ("dummy", "subproc"):
+        raise ValueError(f"vec must be 'dummy' or 'subproc', got {vec!r}")
+    cfg = load_config(task, algo, config)
+    torch.set_num_threads(int(torch_threads))
+    register_walk()
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    residual = task == "residual"
+    env_kwargs = {**cfg["env"], "residual": residual}
+    eval_kwargs = {**cfg["eval_env"], "residual": residual}
+    run_cfg = {**cfg, "cli": {"timesteps": timesteps, "seed": seed, "n_envs": n_envs, "vec": vec, "max_minutes": max_minutes}}
+    (out / "config.json").write_text(json.dumps(run_cfg, indent=2))
+
+    (out / "monitor").mkdir(exist_ok=True)
+    fns = [make_env_fn(env_kwargs, seed, i, out / "monitor") for i in range(n_envs)]
+    vec_env = SubprocVecEnv(fns) if vec == "subproc" else DummyVecEnv(fns)
+    import gymnasium as gym
+
+    eval_steps = cfg["eval"].get("max_steps")
+    eval_env = Monitor(gym.make(WALK_ENV_ID, **eval_kwargs, **({"max_episode_steps": int(eval_steps)} if eval_steps else {})))
+    TrackingLogger, WallClockLimit, TqdmProgress = _callbacks()
+    freq = int(eval_freq or cfg["eval"].get("freq", 20000))
+    callbacks = [
+        TrackingLogger(),
+        EvalCallback(eval_env, n_eval_episodes=int(cfg["eval"].get("episodes", 3)), eval_freq=max(1, freq // n_envs),
+                     log_path=str(out / "eval"), best_model_save_path=str(out / "best"), deterministic=True, verbose=0),
+        CheckpointCallback(save_freq=max(1, int(cfg["checkpoint_freq"]) // n_envs), save_path=str(out / "checkpoints"), name_prefix=task),
+    ]
+    if max_minutes is not None:
+        callbacks.append(WallClockLimit(max_minutes))
+    if progress_bar:
+        callbacks.append(TqdmProgress(int(timesteps)))
+
+    model = build_model(algo, vec_env, cfg, seed, str(out / "tb"))
+    t0 = time.perf_counter()
+    model.learn(total_timesteps=int(timesteps), callback=callbacks, progress_bar=False, tb_log_name=task)
+    wall = time.perf_counter() - t0
+    model_path = out / "model.zip"
+    model.save(model_path)
+    meta = walk_metadata(task, algo, cfg["env"])
+    meta.update(timesteps=int(model.num_timesteps), seed=seed, train_wall_s=wall)
+    write_metadata(model_path, meta)
+    vec_env.close()
+    eval_env.close()
+    result: dict[str, Any] = {"model": model, "model_path": str(model_path), "timesteps": int(model.num_timesteps), "wall_s": wall,
+                              "steps_per_s": model.num_timesteps / wall if wall > 0 else None}
+    print(f"trained {task}/{algo} for {model.num_timesteps} steps in {wall / 60:.1f} min "
+          f"({result['steps_per_s']:.0f} steps/s); saved {model_path}")
+    if final_eval:
+        fe = cfg["final_eval"]
+        trained_kwargs = {k: v for k, v in meta["env_kwargs"].items() if k != "residual"}
+        evaluation = compare_tracking(sb3_predictor(model), {**trained_kwargs, **fe.get("env", {})}, list(fe.get("terrains", ["flat"])),
+                                      int(fe.get("episodes", 3)), int(fe.get("seed", 10000)), residual, include_scripted=True,
+                                      include_random=task == "gait", progress=progress_bar, max_steps=fe.get("max_steps"))
+        evaluation.update(model=str(model_path), task=task, algo=algo, timesteps=int(model.num_timesteps), train_wall_s=wall)
+        (out / "evaluation.json").write_text(json.dumps(evaluation, indent=2, default=float))
+        ratio = evaluation["overall"]["speed_error_ratio"]
+        print(f"speed-tracking error vs the scripted gait on the same seeds: x{ratio:.3f}; wrote {out / 'evaluation.json'}")
+        result["evaluation"] = evaluation
+    return result
