@@ -70,6 +70,11 @@ class Gait(Protocol):
     def targets(self, command: np.ndarray, state: RobotState) -> np.ndarray: ...
 
 
+def _clamp(value: float, lo: float, hi: float) -> float:
+    """Scalar clip without numpy's per-call overhead (this runs in the 50 Hz loop)."""
+    return lo if value < lo else (hi if value > hi else float(value))
+
+
 def clip_command(command) -> np.ndarray:
     """(speed, turn, amplitude) clipped to the sane ranges; NaN/inf -> neutral values."""
     c = np.asarray(command, dtype=float).reshape(-1)
@@ -77,9 +82,9 @@ def clip_command(command) -> np.ndarray:
     out[: min(3, c.size)] = c[:3]
     neutral = np.array([0.0, 0.0, 1.0])
     out = np.where(np.isfinite(out), out, neutral)
-    out[0] = np.clip(out[0], *SPEED_RANGE)
-    out[1] = np.clip(out[1], *TURN_RANGE)
-    out[2] = np.clip(out[2], *AMPLITUDE_RANGE)
+    out[0] = _clamp(out[0], *SPEED_RANGE)
+    out[1] = _clamp(out[1], *TURN_RANGE)
+    out[2] = _clamp(out[2], *AMPLITUDE_RANGE)
     return out
 
 
@@ -104,7 +109,7 @@ def tilt_vector(gravity: np.ndarray) -> np.ndarray:
     """Rotation vector (body frame, axis * angle) taking body-down (0, 0, -1) onto ``gravity``: the trunk's roll/pitch."""
     g = np.asarray(gravity, dtype=float)
     g = g / max(float(np.linalg.norm(g)), 1e-9)
-    axis = np.cross([0.0, 0.0, -1.0], g)
+    axis = np.array([g[1], -g[0], 0.0])  # (0, 0, -1) x g
     sn = float(np.linalg.norm(axis))
     if sn < 1e-12:
         return np.zeros(3) if g[2] < 0 else np.array([math.pi, 0.0, 0.0])
@@ -236,7 +241,7 @@ class ScriptedGait:
         raw = clip_command(command)
         self.cmd = self._lowpass(self.cmd, raw, c.command_filter)
         speed, turn, amp = self.cmd
-        climb = float(np.clip((amp - 1.0) / 0.4, 0.0, 1.5))  # 0 at amplitude 1, 1 at 1.4
+        climb = _clamp((amp - 1.0) / 0.4, 0.0, 1.5)  # 0 at amplitude 1, 1 at 1.4
         k = min(climb, 1.0)
 
         self.v_meas = self._lowpass(self.v_meas, float(state.lin_vel[0]), c.velocity_filter)
@@ -249,27 +254,27 @@ class ScriptedGait:
         if commanded:
             ev = v_des - self.v_meas
             ew = w_des - self.w_meas
-            self.speed_i = float(np.clip(self.speed_i + c.ki_speed * ev * dt, -c.speed_i_clamp, c.speed_i_clamp))
-            self.yaw_i = float(np.clip(self.yaw_i + c.ki_yaw * ew * dt, -c.yaw_i_clamp, c.yaw_i_clamp))
+            self.speed_i = _clamp(self.speed_i + c.ki_speed * ev * dt, -c.speed_i_clamp, c.speed_i_clamp)
+            self.yaw_i = _clamp(self.yaw_i + c.ki_yaw * ew * dt, -c.yaw_i_clamp, c.yaw_i_clamp)
             v_cmd = v_des + c.kp_speed * ev + self.speed_i
             back = min(max(-v_des, 0.0) / 0.3, 1.0)  # 0 forwards .. 1 backwards at 0.3 m/s or more
             w_max = c.max_yaw_cmd + back * (c.max_yaw_cmd_back - c.max_yaw_cmd)
-            w_cmd = float(np.clip(w_des + c.kp_yaw * ew + self.yaw_i, -w_max, w_max))
+            w_cmd = _clamp(w_des + c.kp_yaw * ew + self.yaw_i, -w_max, w_max)
         else:
             self.speed_i *= 0.95
             self.yaw_i *= 0.95
             v_cmd = w_cmd = 0.0
         dv = c.max_accel * dt
-        self.v_cmd = float(np.clip(v_cmd, self.v_cmd - dv, self.v_cmd + dv))
+        self.v_cmd = _clamp(v_cmd, self.v_cmd - dv, self.v_cmd + dv)
         dw = c.max_yaw_accel * dt
-        self.w_cmd = float(np.clip(w_cmd, self.w_cmd - dw, self.w_cmd + dw))
+        self.w_cmd = _clamp(w_cmd, self.w_cmd - dw, self.w_cmd + dw)
         moving = commanded or abs(self.v_cmd) > 0.05 or abs(self.w_cmd) > 0.1
         self.activity = self._lowpass(self.activity, 1.0 if moving else 0.0, c.activity_filter)
 
         # stride per leg: the stance foot moves at -(v - w y); turning takes its share of the speed budget
         w_eff = c.turn_slip_gain * self.w_cmd
         v_max = max(c.max_leg_speed - abs(w_eff) * HIP_Y, 0.0)
-        v_leg = float(np.clip(self.v_cmd, -v_max, v_max)) - w_eff * LEG_Y
+        v_leg = _clamp(self.v_cmd, -v_max, v_max) - w_eff * LEG_Y
 
         # phase clock
         self.phase = (self.phase + dt / c.period) % 1.0
@@ -360,7 +365,7 @@ class SinusoidalGait:
         speed, turn, amp = clip_command(command)
         direction = -1.0 if speed < 0 else 1.0
         self.t += direction * CONTROL_DT
-        scale = float(np.clip(abs(speed) + abs(turn) / 4.0, 0.0, 1.0))
+        scale = _clamp(abs(speed) + abs(turn) / 4.0, 0.0, 1.0)
         P, S = c.phase, c.skew - c.skew_per_turn * turn
         Ac, Ab = 0.0, c.back_per_amplitude * max(amp - 1.0, 0.0)
         # LEGS order FL, FR, RL, RR
