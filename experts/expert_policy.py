@@ -66,8 +66,10 @@ class ExpertConfig:
     limited to ``climb_max_turn``) instead of the seed's fixed zero turn, under which our
     dog drifted off the side of the hump; ``waypoint_ahead`` (min, max) m of the waypoint
     ahead on the path (the seed: 0.4..1.0 m; nearer cuts corners less with our dog's wide
-    turns); ``corner_speed`` (at a 90 degree bend, straight) speed limits interpolated by
-    the path's heading change over the next ``corner_lookahead`` m (None: off; the narrow
+    turns); ``corner_speed`` (at a bend of ``corner_full_bend`` rad or more, straight) speed
+    limits interpolated by the path's heading change over the next ``corner_lookahead`` m
+    (None: off; at 90 degrees for the full limit the dog still ran wide into the east wall
+    of the 0.78 m diagonal corridor on 4 of 10 jittered starts; the narrow
     0.76-0.78 m corridors at the north end need the dog slow in their bends);
     ``slew_rates`` (speed, turn) per second: the most the command may change (None: off;
     the trot pitched over when the turn command flipped sign within a few steps at 0.7 m/s);
@@ -108,6 +110,7 @@ class ExpertConfig:
     waypoint_ahead: tuple[float, float] = (0.3, 0.6)
     corner_speed: tuple[float, float] | None = (0.2, 0.7)
     corner_lookahead: float = 1.0
+    corner_full_bend: float = math.pi / 3
     stuck_time: float = 2.0
     slew_rates: tuple[float, float] | None = (2.0, 15.0)
     clear_ahead: float | None = 0.4
@@ -385,7 +388,7 @@ class ExpertPolicy:
         headings = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
         bend = float(np.ptp(headings))
         lo, hi = c.corner_speed
-        return float(hi - (hi - lo) * min(1.0, bend / (math.pi / 2)))
+        return float(hi - (hi - lo) * min(1.0, bend / c.corner_full_bend))
 
     def _slew(self, command: Command) -> Command:
         """Limit how fast speed and turn may change (per second: ``slew_rates``)."""
