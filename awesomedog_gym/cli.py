@@ -104,12 +104,20 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
     env_kwargs: dict[str, Any] = {"track": args.track, "odometry_noise": args.odometry_noise,
                                   "start_jitter": (args.start_jitter, math.radians(args.start_jitter_deg))}
+    policy_gait = args.gait
     if args.policy == "expert":
         from awesomedog_gym.experts.expert_policy import ExpertPolicy
 
         env_kwargs.update(ExpertPolicy.env_kwargs())  # the camera resolution and rate the expert is tuned for
+        if args.gait is not None and args.env.endswith("/Parkour-v0"):
+            from awesomedog_gym.train.gaits import load_gait
+
+            env_kwargs["gait"] = load_gait(args.gait)  # in Parkour-v0 the env's gait walks the dog
+            policy_gait = None
+    elif args.gait is not None:
+        raise SystemExit("--gait goes with --policy expert")
     env = gym.make(args.env, **env_kwargs)
-    policy = make_policy(args.policy, env, args.gait)
+    policy = make_policy(args.policy, env, policy_gait)
     results = []
     recorder = None
     for i in _progress(range(args.episodes), args.episodes, "episodes", not args.quiet):

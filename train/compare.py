@@ -285,7 +285,8 @@ def plot_curves(run_dirs: list[str], path: str | Path) -> Path:
                 x, y = curves[key]
                 if key == "train_return" and len(y) > 20:
                     k = max(1, len(y) // 50)
-                    y = np.convolve(y, np.ones(k) / k, mode="same")
+                    y = np.convolve(y, np.ones(k) / k, mode="valid")  # running mean over k episodes
+                    x = x[k - 1:]
                 ax.plot(x, y, label=Path(run).name)
     for ax, (_, title) in zip(axes, keys):
         ax.set_title(title)
