@@ -71,6 +71,7 @@ from gymnasium import spaces
 
 from awesomedog_gym.observation import STATE_DIM, pack_proprio
 from awesomedog_gym.progress import CenterlineProgress
+from awesomedog_gym.rendering import RENDER_MODES, LazyRenderer
 from awesomedog_gym.robot import DEFAULT_POSE, N_JOINTS, NOMINAL_HEIGHT, RobotReader, RobotState
 from awesomedog_gym.sensors import DepthCamera
 from awesomedog_gym.track import Track
@@ -96,7 +97,7 @@ def yaw_of(quat: np.ndarray) -> float:
 class ParkourEnv(gym.Env):
     """The parkour task with the course's command interface (see the module docstring)."""
 
-    metadata = {"render_modes": ["human", "rgb_array", "depth_array"], "render_fps": 50}
+    metadata = {"render_modes": RENDER_MODES, "render_fps": 50}
     action_kind = "command"
 
     def __init__(
@@ -121,8 +122,6 @@ class ParkourEnv(gym.Env):
         camera_name: str = "follow",
         gait: Any = None,
     ) -> None:
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}")
         if frame_skip < 1 or depth_every < 1:
             raise ValueError("frame_skip and depth_every must be >= 1")
         if min(odometry_noise, odometry_yaw_noise, reset_noise_scale) < 0:
@@ -147,8 +146,7 @@ class ParkourEnv(gym.Env):
         self.dynamic_cones = dynamic_cones
         self.render_mode = render_mode
         self.width, self.height, self.camera_name = width, height, camera_name
-        self._renderer: mujoco.Renderer | None = None
-        self._viewer = None
+        self._render = LazyRenderer(render_mode, width, height, camera_name)
 
         self._init_action(gait)
         self._act_low = self.action_space.low.astype(np.float64)
@@ -370,39 +368,7 @@ class ParkourEnv(gym.Env):
 
     # ------------------------------------------------------------ rendering
     def render(self):
-        if self.render_mode is None:
-            gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' to gym.make")
-            return None
-        if self.render_mode == "human":
-            return self._render_human()
-        if self._renderer is None:
-            self._renderer = mujoco.Renderer(self.model, self.height, self.width)
-        self._renderer.update_scene(self.data, camera=self.camera_name)
-        if self.render_mode == "depth_array":
-            self._renderer.enable_depth_rendering()
-            img = self._renderer.render()
-            self._renderer.disable_depth_rendering()
-            return img
-        return self._renderer.render()
-
-    def _render_human(self) -> None:
-        if self._viewer is None:
-            import mujoco.viewer
-
-            self._viewer = mujoco.viewer.launch_passive(self.model, self.data)
-        self._viewer.sync()
+        return self._render.render(self.model, self.data)
 
     def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
-        if self._viewer is not None:
-            self._viewer.close()
-            self._viewer = None
-
-    def __getstate__(self) -> dict[str, Any]:
-        # Renderers and viewers hold OpenGL contexts: never pickle them (subprocess vector envs).
-        state = self.__dict__.copy()
-        state["_renderer"] = None
-        state["_viewer"] = None
-        return state
+        self._render.close()

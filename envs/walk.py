@@ -106,6 +106,7 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.envs.registration import register, registry
 
+from awesomedog_gym.rendering import RENDER_MODES, LazyRenderer
 from awesomedog_gym.robot import DEFAULT_POSE, LEGS, N_JOINTS, NOMINAL_HEIGHT, RobotReader, RobotState
 from awesomedog_gym.track import Bounds, Box, FinishLine, Pose2D, Ramp, Track
 from awesomedog_gym.world import build_world
@@ -300,7 +301,7 @@ class _Variant:
 class WalkEnv(gym.Env):
     """Command tracking on random terrain (see the module docstring)."""
 
-    metadata = {"render_modes": ["human", "rgb_array", "depth_array"], "render_fps": 50}
+    metadata = {"render_modes": RENDER_MODES, "render_fps": 50}
 
     def __init__(
         self,
@@ -343,8 +344,6 @@ class WalkEnv(gym.Env):
     ) -> None:
         if terrain not in TERRAINS:
             raise ValueError(f"terrain must be one of {', '.join(TERRAINS)}, got {terrain!r}")
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}")
         if n_terrains < 1 or frame_skip < 1:
             raise ValueError("n_terrains and frame_skip must be >= 1")
         if action_scale <= 0 or residual_scale <= 0:
@@ -398,10 +397,7 @@ class WalkEnv(gym.Env):
         self.sigma_lin, self.sigma_yaw = float(tracking_sigma_lin), float(tracking_sigma_yaw)
         self.fall_height = float(fall_height)
         self.width, self.height, self.camera_name = width, height, camera_name
-        self._renderer: mujoco.Renderer | None = None
-        self._renderer_model: mujoco.MjModel | None = None
-        self._viewer = None
-        self._viewer_model: mujoco.MjModel | None = None
+        self._render = LazyRenderer(render_mode, width, height, camera_name)
 
         self.action_space = spaces.Box(-1.0, 1.0, (N_JOINTS,), dtype=np.float32)
         self.obs_dim = observation_dim(self.residual)
@@ -649,51 +645,10 @@ class WalkEnv(gym.Env):
 
     # ------------------------------------------------------------------ rendering
     def render(self):
-        if self.render_mode is None:
-            gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' to gym.make")
-            return None
-        if self.render_mode == "human":
-            return self._render_human()
-        if self._renderer is not None and self._renderer_model is not self.model:
-            self._renderer.close()
-            self._renderer = None
-        if self._renderer is None:
-            self._renderer = mujoco.Renderer(self.model, self.height, self.width)
-            self._renderer_model = self.model
-        self._renderer.update_scene(self.data, camera=self.camera_name)
-        if self.render_mode == "depth_array":
-            self._renderer.enable_depth_rendering()
-            img = self._renderer.render()
-            self._renderer.disable_depth_rendering()
-            return img
-        return self._renderer.render()
-
-    def _render_human(self) -> None:
-        if self._viewer is not None and self._viewer_model is not self.model:
-            self._viewer.close()
-            self._viewer = None
-        if self._viewer is None:
-            import mujoco.viewer
-
-            self._viewer = mujoco.viewer.launch_passive(self.model, self.data)
-            self._viewer_model = self.model
-        self._viewer.sync()
+        return self._render.render(self.model, self.data)
 
     def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
-        if self._viewer is not None:
-            self._viewer.close()
-            self._viewer = None
-
-    def __getstate__(self) -> dict[str, Any]:
-        state = self.__dict__.copy()
-        state["_renderer"] = None
-        state["_renderer_model"] = None
-        state["_viewer"] = None
-        state["_viewer_model"] = None
-        return state
+        self._render.close()
 
 
 def register_walk() -> None:
