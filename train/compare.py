@@ -202,6 +202,18 @@ def format_compare_table(rows: list[dict[str, Any]], walk: bool) -> str:
 
 
 # ----------------------------------------------------------------------------- plots
+def _save_figure(fig: Any, path: str | Path) -> Path:
+    """Lay out, write (parent folders created) and close a matplotlib figure."""
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def plot_bars(rows: list[dict[str, Any]], walk: bool, path: str | Path) -> Path:
     import matplotlib
 
@@ -223,12 +235,7 @@ def plot_bars(rows: list[dict[str, Any]], walk: bool, path: str | Path) -> Path:
         ax.set_xticks(range(len(values)), names, rotation=20, ha="right", fontsize=8)
         ax.set_title(label)
         ax.grid(axis="y", alpha=0.3)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save_figure(fig, path)
 
 
 def learning_curves(run_dir: str | Path) -> dict[str, tuple[np.ndarray, np.ndarray]]:
@@ -294,12 +301,7 @@ def plot_curves(run_dirs: list[str], path: str | Path) -> Path:
         ax.grid(alpha=0.3)
         if ax.lines:
             ax.legend(fontsize=7)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save_figure(fig, path)
 
 
 # ----------------------------------------------------------------------------- CLI
