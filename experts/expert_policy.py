@@ -49,12 +49,16 @@ class ExpertConfig:
     """The expert's knobs; the seed's values where the seed had one.
 
     ``depth_size`` (width, height) px and ``map_every`` (control steps) set the perception
-    rate; ``plan_every`` control steps between replans (10 = 5 Hz at 50 Hz control);
+    rate; ``map_max_range`` m: points farther away only clear space (octomap_server's
+    max_range; the seed's 15 m; a sweep of 3/4/5/6/15 m over 20 jittered laps, half with
+    odometry drift, gave 11/10/14/10/12 clean laps, within the noise of 20 laps, so the
+    seed's value stays); ``plan_every`` control steps between replans (10 = 5 Hz at 50 Hz control);
     ``map1_min_z``/``map2_min_z``/``max_z`` the projection bands (m); ``inflation_radius``
     and ``cost_scaling_factor`` as costmap_2d; ``detection`` "seed" (the seed's occupancy
     rule, kinds by order) or "classify" (step/slope/stair from the height profile);
     ``climb_backwards`` the seed's UPSTAIR trick; ``heading_source`` "velocity" (the seed)
-    or "yaw"; ``goal_offset`` m past the finish line's middle (north) for the final goal;
+    or "yaw"; ``goal_offset`` m past the finish line's middle (north) for the final goal
+    (0.8 m: with 0.5 m a dog whose odometry had drifted 0.5 m reached END before the line);
     ``route_lookahead`` m along the route for the planner's goal; ``allow_unknown`` lets
     paths cross unknown cells as navfn does by default; ``plan_margin`` m around
     the box of dog and goal that the costmap and Dijkstra cover (None: the whole map; the
@@ -90,6 +94,7 @@ class ExpertConfig:
     map_every: int = 10
     plan_every: int = 10
     map_resolution: float = 0.05
+    map_max_range: float = 15.0
     map1_min_z: float = 0.10
     map2_min_z: float = 0.0
     max_z: float = 5.0
@@ -101,7 +106,7 @@ class ExpertConfig:
     detection: Literal["seed", "classify"] = "classify"
     climb_backwards: bool = False
     heading_source: Literal["yaw", "velocity"] = "yaw"
-    goal_offset: float = 0.5
+    goal_offset: float = 0.8
     route_lookahead: float = 4.0
     allow_unknown: bool = True
     plan_margin: float | None = 1.5
@@ -172,6 +177,7 @@ class ExpertPolicy:
             backend=c.backend,
             map1_z=(c.map1_min_z, c.max_z),
             map2_z=(c.map2_min_z, c.max_z),
+            max_range=c.map_max_range,
             mount=mount,
         )
         self.final_goal = track.finish_point + np.array([0.0, c.goal_offset])
