@@ -56,6 +56,13 @@ def _default_pose() -> np.ndarray:
 
 
 DEFAULT_POSE = _default_pose()
+JOINT_ACTION_SCALE = 0.6  # rad per unit of a joint-target action (ParkourJoint-v0, Walk-v0)
+
+
+def joint_action_from_targets(targets: np.ndarray, action_scale: float = JOINT_ACTION_SCALE) -> np.ndarray:
+    """The joint-target action (offsets from DEFAULT_POSE in units of ``action_scale`` rad,
+    clipped to [-1, 1], float32) that reproduces joint targets in rad."""
+    return np.clip((np.asarray(targets) - DEFAULT_POSE) / action_scale, -1.0, 1.0).astype(np.float32)
 
 
 @dataclass

@@ -18,15 +18,10 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from awesomedog_gym.robot import DEFAULT_POSE, N_JOINTS, RobotState
 from awesomedog_gym.envs.parkour import ParkourEnv
-
-DEFAULT_ACTION_SCALE = 0.6  # rad per unit action
-
-
-def joint_action_from_targets(targets: np.ndarray, action_scale: float = DEFAULT_ACTION_SCALE) -> np.ndarray:
-    """The ParkourJoint-v0 action that reproduces joint targets (rad), clipped to [-1, 1]."""
-    return np.clip((np.asarray(targets) - DEFAULT_POSE) / action_scale, -1.0, 1.0).astype(np.float32)
+from awesomedog_gym.robot import DEFAULT_POSE, N_JOINTS, RobotState
+from awesomedog_gym.robot import JOINT_ACTION_SCALE as DEFAULT_ACTION_SCALE
+from awesomedog_gym.robot import joint_action_from_targets  # noqa: F401  (re-exported: the action for given targets)
 
 
 class ParkourJointEnv(ParkourEnv):

@@ -107,14 +107,14 @@ from gymnasium import spaces
 from gymnasium.envs.registration import register, registry
 
 from awesomedog_gym.rendering import RENDER_MODES, LazyRenderer
-from awesomedog_gym.robot import DEFAULT_POSE, LEGS, N_JOINTS, NOMINAL_HEIGHT, RobotReader, RobotState
+from awesomedog_gym.robot import DEFAULT_POSE, JOINT_ACTION_SCALE, LEGS, N_JOINTS, NOMINAL_HEIGHT, RobotReader, RobotState
 from awesomedog_gym.track import Bounds, Box, FinishLine, Pose2D, Ramp, Track
 from awesomedog_gym.world import build_world
 
 WALK_ENV_ID = "AwesomeDog/Walk-v0"
 WALK_MAX_EPISODE_STEPS = 1000  # 20 s at 50 Hz
 TERRAINS = ("flat", "steps", "slopes", "mix")
-DEFAULT_ACTION_SCALE = 0.6  # rad per unit action (as ParkourJoint-v0)
+DEFAULT_ACTION_SCALE = JOINT_ACTION_SCALE  # rad per unit action (as ParkourJoint-v0)
 DEFAULT_RESIDUAL_SCALE = 0.15  # rad per unit action on top of the scripted gait
 DEFAULT_PHASE_PERIOD = 0.4  # s, fallback clock period (the scripted trot's period is used when there is one)
 DEFAULT_YAW_RATE_PER_TURN = 0.2  # rad/s per unit of turn (the scripted gait's reading)

@@ -35,6 +35,7 @@ from awesomedog_gym.experts.state_machine import FsmInputs, Mode, State, StateMa
 from awesomedog_gym.experts.trajectory import select_waypoint
 from awesomedog_gym.observation import SLICES, unpack_proprio
 from awesomedog_gym.progress import CenterlineProgress
+from awesomedog_gym.robot import joint_action_from_targets
 from awesomedog_gym.sensors import CameraIntrinsics
 from awesomedog_gym.track import Track
 
@@ -320,10 +321,7 @@ class ExpertPolicy:
         action = command.as_array().astype(np.float32)
         if self.action_kind == "joint":
             robot_state = unpack_proprio(proprio, time=self.step_count * self.control_dt)
-            targets = self.gait.targets(action, robot_state)
-            from awesomedog_gym.robot import DEFAULT_POSE
-
-            action = np.clip((targets - DEFAULT_POSE) / self.joint_action_scale, -1.0, 1.0).astype(np.float32)
+            action = joint_action_from_targets(self.gait.targets(action, robot_state), self.joint_action_scale)
         return action, state
 
     # ------------------------------------------------------------ internals
@@ -441,9 +439,8 @@ class ExpertPolicy:
         s = np.arange(-0.35, c.clear_ahead + 1e-9, self.config.map_resolution)
         pts = np.array([x, y]) + s[:, None] * h
         if path is not None and len(path):
-            ahead = self._path_ahead(path, 0.0)[:: 1]
-            arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(ahead, axis=0), axis=1))])
-            pts = np.vstack([pts, ahead[arc <= c.clear_ahead]])
+            arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
+            pts = np.vstack([pts, path[arc <= c.clear_ahead]])
         return bool(np.all(self.mapper.map2.value_at(pts[:, 0], pts[:, 1]) != 100))
 
     @staticmethod
