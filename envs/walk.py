@@ -62,7 +62,11 @@ outside the env.
 - ``action_rate``: ``-action_rate_weight * |a - a_prev|²`` (0.01);
 - ``energy``: ``-energy_weight * Σ|τ q̇|`` (1e-3 per W);
 - ``foot_slip``: ``-foot_slip_weight * Σ v_foot,xy²`` over feet in contact (0.1);
-- ``fall``: ``-fall_weight`` on the step the dog falls (2.0).
+- ``fall``: ``-fall_weight`` on the step the dog falls (2.0);
+- ``speed_error``: ``-speed_error_weight * |v_x - v_cmd|`` (0 by default; the residual config sets 1.0):
+  a linear penalty equal to the evaluated tracking error, which keeps a gradient where the
+  exponential kernel is flat (large transients) and where it saturates (small surges within a stride);
+- ``yaw_rate_error``: ``-yaw_rate_error_weight * |ω_z - ω_cmd|`` (0 by default).
 
 ## Episode end
 ``terminated`` on a fall (trunk lower than ``fall_height`` 0.12 m over the local ground,
@@ -337,6 +341,8 @@ class WalkEnv(gym.Env):
         energy_weight: float = 1e-3,
         foot_slip_weight: float = 0.1,
         fall_weight: float = 2.0,
+        speed_error_weight: float = 0.0,
+        yaw_rate_error_weight: float = 0.0,
         fall_height: float = 0.12,
         width: int = 640,
         height: int = 480,
@@ -393,7 +399,11 @@ class WalkEnv(gym.Env):
         self.start_yaw_jitter = float(start_yaw_jitter)
         self.reset_noise_scale = float(reset_noise_scale)
         self.w = dict(tracking_lin=tracking_lin_weight, tracking_yaw=tracking_yaw_weight, orientation=orientation_weight,
-                      action_rate=action_rate_weight, energy=energy_weight, foot_slip=foot_slip_weight, fall=fall_weight)
+                      action_rate=action_rate_weight, energy=energy_weight, foot_slip=foot_slip_weight, fall=fall_weight,
+                      speed_error=speed_error_weight, yaw_rate_error=yaw_rate_error_weight)
+        bad_weights = [k for k, val in self.w.items() if not (math.isfinite(val) and val >= 0)]
+        if bad_weights:
+            raise ValueError(f"reward weights must be finite and >= 0, got {', '.join(f'{k}={self.w[k]}' for k in bad_weights)}")
         self.sigma_lin, self.sigma_yaw = float(tracking_sigma_lin), float(tracking_sigma_yaw)
         self.fall_height = float(fall_height)
         self.width, self.height, self.camera_name = width, height, camera_name
@@ -580,6 +590,8 @@ class WalkEnv(gym.Env):
             "energy": -w["energy"] * power,
             "foot_slip": -w["foot_slip"] * slip,
             "fall": -w["fall"] if fell else 0.0,
+            "speed_error": -w["speed_error"] * abs(ev),
+            "yaw_rate_error": -w["yaw_rate_error"] * abs(ew),
         }
         if physics_error:
             terms = {k: 0.0 for k in terms}

@@ -429,7 +429,7 @@ class ExpertPolicy:
         c = self.config
         if c.clear_ahead is None:
             return None
-        travelled = self.fsm._travelled(FsmInputs(x=x, y=y, yaw=yaw))
+        travelled = self.fsm.distance_in_state(FsmInputs(x=x, y=y, yaw=yaw))
         limit = self.fsm.upstair_distance if self.fsm.state is State.UPSTAIR else self.fsm.slope_distance
         if travelled >= limit:
             return True

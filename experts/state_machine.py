@@ -302,7 +302,9 @@ class StateMachine:
             return wrap_angle(self.approach_yaw if self.approach_yaw is not None else heading)
         raise ValueError(goal)
 
-    def _travelled(self, inp: FsmInputs) -> float:
+    def distance_in_state(self, inp: FsmInputs) -> float:
+        """Metres travelled since the current state was entered: ``inp.travelled`` when the caller
+        measures it (odometry), else the straight-line distance from the entry point (world frame)."""
         if inp.travelled is not None:
             return float(inp.travelled)
         if self._entry_xy is None:
@@ -353,7 +355,7 @@ class StateMachine:
             self._pending_start = False
             self._enter(START, inp)
         for _ in range(self.max_chain):
-            travelled = self._travelled(inp)
+            travelled = self.distance_in_state(inp)
             conds = self.conditions(inp, travelled)
             tr_cond = next((c for c in Condition if c in conds and (self.state, c) in self.transitions), None)
             if tr_cond is None:
@@ -369,7 +371,7 @@ class StateMachine:
 
     def _output(self, inp: FsmInputs, taken: list[tuple[State, Condition, State]]) -> FsmOutput:
         st = self.state
-        travelled = self._travelled(inp)
+        travelled = self.distance_in_state(inp)
         target_xy = None
         if st is State.SET_YAW:
             assert self.target_yaw is not None

@@ -193,3 +193,10 @@ def test_follow_path_without_path_holds():
     assert out.state is State.FOLLOW_PATH and out.mode is Mode.STOP
     out = sm.step(FsmInputs(0, 0.1, NORTH, path=PATH_NORTH))
     assert out.mode is Mode.DEFAULT
+
+
+def test_distance_in_state_counts_from_the_entry_point_or_takes_odometry():
+    sm = StateMachine(climb_backwards=False)
+    sm.force(State.SLOPE, 1.0, 2.0, NORTH)
+    assert sm.distance_in_state(FsmInputs(4.0, 6.0, NORTH)) == pytest.approx(5.0)
+    assert sm.distance_in_state(FsmInputs(4.0, 6.0, NORTH, travelled=0.7)) == pytest.approx(0.7)

@@ -110,10 +110,30 @@ def test_rewards_info_and_tracking_errors():
     env.reset(seed=2)
     _, reward, _, _, info = env.step(np.zeros(8))
     terms = [k for k in info if k.startswith("reward_")]
-    assert set(terms) == {f"reward_{t}" for t in ("tracking_lin", "tracking_yaw", "orientation", "action_rate", "energy", "foot_slip", "fall")}
+    assert set(terms) == {f"reward_{t}" for t in ("tracking_lin", "tracking_yaw", "orientation", "action_rate", "energy", "foot_slip", "fall",
+                                                  "speed_error", "yaw_rate_error")}
     assert reward == pytest.approx(sum(info[t] for t in terms))
     assert info["speed_error"] == pytest.approx(abs(info["v_x"] - info["command"][0]))
     assert info["yaw_rate_error"] >= 0 and 0 < info["reward_tracking_lin"] <= 1.0
+    assert info["reward_speed_error"] == 0.0  # off by default
+
+
+def test_linear_error_terms_equal_the_weighted_tracking_errors():
+    env = WalkEnv(terrain="flat", residual=True, speed_error_weight=2.0, yaw_rate_error_weight=0.5)
+    env.reset(seed=3)
+    for _ in range(20):
+        _, reward, _, _, info = env.step(np.zeros(8))
+    assert info["speed_error"] > 0
+    assert info["reward_speed_error"] == pytest.approx(-2.0 * info["speed_error"])
+    assert info["reward_yaw_rate_error"] == pytest.approx(-0.5 * info["yaw_rate_error"])
+    assert reward == pytest.approx(sum(v for k, v in info.items() if k.startswith("reward_")))
+
+
+@pytest.mark.parametrize("bad", [{"speed_error_weight": -1.0}, {"fall_weight": float("nan")}])
+def test_bad_reward_weights_are_rejected(bad):
+    name = next(iter(bad))
+    with pytest.raises(ValueError, match=name.removesuffix("_weight")):
+        WalkEnv(terrain="flat", **bad)
 
 
 def test_fall_terminates():
