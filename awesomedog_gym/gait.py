@@ -231,6 +231,21 @@ class ScriptedGait:
         self.found = np.zeros(4, dtype=bool)  # stance foot has touched the ground this stance
         self.search = np.zeros(4)  # search-down leg extension, m
 
+    @staticmethod
+    def _climb_fraction(amplitude: float) -> float:
+        """0 at amplitude 1, 1 at 1.4 (climbing), up to 1.5."""
+        return _clamp((amplitude - 1.0) / 0.4, 0.0, 1.5)
+
+    def _aimed_speed(self, speed: float, k: float) -> float:
+        c = self.cfg
+        return speed * c.max_speed * (1.0 - (1.0 - c.climb_speed_scale) * k)
+
+    def desired_speed(self, command) -> float:
+        """Body-frame forward speed (m/s) the gait aims for at a steady ``command``: speed x
+        ``max_speed``, slowed by the climb scaling at raised amplitude (before the outer loops)."""
+        speed, _, amp = clip_command(command)
+        return self._aimed_speed(float(speed), min(self._climb_fraction(float(amp)), 1.0))
+
     def _lowpass(self, old, new, tau: float):
         a = self.cfg.dt / (tau + self.cfg.dt)
         return old + a * (new - old)
@@ -241,14 +256,14 @@ class ScriptedGait:
         raw = clip_command(command)
         self.cmd = self._lowpass(self.cmd, raw, c.command_filter)
         speed, turn, amp = self.cmd
-        climb = _clamp((amp - 1.0) / 0.4, 0.0, 1.5)  # 0 at amplitude 1, 1 at 1.4
+        climb = self._climb_fraction(amp)
         k = min(climb, 1.0)
 
         self.v_meas = self._lowpass(self.v_meas, float(state.lin_vel[0]), c.velocity_filter)
         self.w_meas = self._lowpass(self.w_meas, float(state.ang_vel[2]), c.velocity_filter)
 
         # outer loops -> the body speed and yaw rate the foot pattern is computed for
-        v_des = speed * c.max_speed * (1.0 - (1.0 - c.climb_speed_scale) * k)
+        v_des = self._aimed_speed(speed, k)
         w_des = -turn * c.yaw_rate_per_turn  # turn positive = clockwise = negative yaw rate
         commanded = abs(raw[0]) > 0.02 or abs(raw[1]) > 0.05
         if commanded:

@@ -69,6 +69,14 @@ def test_interface_and_command_clipping():
     assert ScriptedGait(ScriptedGaitConfig(period=0.5), duty=0.55).cfg.period == 0.5
 
 
+def test_desired_speed_applies_the_climb_scaling():
+    gait = ScriptedGait()
+    assert gait.desired_speed([0.5, 2.0, 1.0]) == pytest.approx(0.5)
+    assert gait.desired_speed([1.0, 0.0, 1.4]) == pytest.approx(gait.cfg.climb_speed_scale)
+    assert gait.desired_speed([1.0, 0.0, 1.2]) == pytest.approx(1.0 - 0.5 * (1.0 - gait.cfg.climb_speed_scale))
+    assert gait.desired_speed([np.nan, 0.0, 1.0]) == 0.0 and gait.desired_speed([-3.0, 0.0, 1.0]) == -1.0
+
+
 def test_deterministic(flat):
     a = simulate(flat, ScriptedGait(), (0.7, 1.0, 1.0), 2.0)
     b = simulate(flat, ScriptedGait(), (0.7, 1.0, 1.0), 2.0)
