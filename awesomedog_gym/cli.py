@@ -10,6 +10,7 @@ package imports neither.
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import sys
 from pathlib import Path
@@ -77,8 +78,24 @@ def cmd_render(args: argparse.Namespace) -> int:
     return 0
 
 
-def make_policy(spec: str, env: Any, gait: str | None = None) -> Any:
-    """``expert`` -> the classical stack; a path -> a saved stable-baselines3 model."""
+def expert_config(overrides_json: str | None) -> Any:
+    """The expert's configuration: defaults, with a JSON object of field overrides on top."""
+    from awesomedog_gym.experts.expert_policy import ExpertConfig
+
+    if overrides_json is None:
+        return ExpertConfig()
+    try:
+        overrides = json.loads(overrides_json)
+    except json.JSONDecodeError as exc:
+        raise SystemExit(f"--expert-config is not valid JSON ({exc}): {overrides_json!r}") from None
+    try:
+        return ExpertConfig().with_overrides(overrides)
+    except ValueError as exc:
+        raise SystemExit(f"--expert-config: {exc}") from None
+
+
+def make_policy(spec: str, env: Any, gait: str | None = None, config: Any = None) -> Any:
+    """``expert`` -> the classical stack (``config``: an ExpertConfig); a path -> a saved stable-baselines3 model."""
     if spec == "expert":
         from awesomedog_gym.experts.expert_policy import ExpertPolicy
 
@@ -87,7 +104,7 @@ def make_policy(spec: str, env: Any, gait: str | None = None) -> Any:
             from awesomedog_gym.train.gaits import load_gait
 
             gait_obj = load_gait(gait)
-        return ExpertPolicy.for_env(env, gait=gait_obj)
+        return ExpertPolicy.for_env(env, gait=gait_obj, config=config)
     path = Path(spec)
     if not (path.exists() or path.with_suffix(".zip").exists()):
         raise SystemExit(f"--policy must be 'expert' or the path of a saved SB3 model; {spec!r} is neither")
@@ -105,19 +122,21 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     env_kwargs: dict[str, Any] = {"track": args.track, "odometry_noise": args.odometry_noise,
                                   "start_jitter": (args.start_jitter, math.radians(args.start_jitter_deg))}
     policy_gait = args.gait
+    config = None
     if args.policy == "expert":
         from awesomedog_gym.experts.expert_policy import ExpertPolicy
 
-        env_kwargs.update(ExpertPolicy.env_kwargs())  # the camera resolution and rate the expert is tuned for
+        config = expert_config(args.expert_config)
+        env_kwargs.update(ExpertPolicy.env_kwargs(config))  # the camera resolution and rate the expert is tuned for
         if args.gait is not None and args.env.endswith("/Parkour-v0"):
             from awesomedog_gym.train.gaits import load_gait
 
             env_kwargs["gait"] = load_gait(args.gait)  # in Parkour-v0 the env's gait walks the dog
             policy_gait = None
-    elif args.gait is not None:
-        raise SystemExit("--gait goes with --policy expert")
+    elif args.gait is not None or args.expert_config is not None:
+        raise SystemExit("--gait and --expert-config go with --policy expert")
     env = gym.make(args.env, **env_kwargs)
-    policy = make_policy(args.policy, env, policy_gait)
+    policy = make_policy(args.policy, env, policy_gait, config)
     results = []
     recorder = None
     for i in _progress(range(args.episodes), args.episodes, "episodes", not args.quiet):
@@ -199,6 +218,9 @@ def build_parser() -> argparse.ArgumentParser:
     e = sub.add_parser("evaluate", help="run laps with a policy and report lap time, cones hit, falls")
     e.add_argument("--policy", default="expert", help="'expert' or the path of a saved stable-baselines3 model")
     e.add_argument("--gait", default=None, help="with --policy expert: a saved learned/residual gait to drive with")
+    e.add_argument("--expert-config", default=None, metavar="JSON",
+                   help="with --policy expert: ExpertConfig field overrides, e.g. '{\"corner_speed\": [0.3, 1.0], "
+                        "\"controller\": {\"max_speed\": 1.0}}' (controller/fsm merged key by key)")
     e.add_argument("--env", default="AwesomeDog/Parkour-v0")
     e.add_argument("--track", default="course")
     e.add_argument("--episodes", type=int, default=1)

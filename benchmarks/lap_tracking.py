@@ -45,8 +45,8 @@ def lap(seed: int, gait_path: str | None) -> dict:
         from awesomedog_gym.train.gaits import load_gait
 
         gait = load_gait(gait_path)
-    env = gym.make("AwesomeDog/Parkour-v0", **ExpertPolicy.env_kwargs())
-    policy = ExpertPolicy.for_env(env.unwrapped, gait=gait)
+    env = gym.make("AwesomeDog/Parkour-v0", **ExpertPolicy.env_kwargs(), **({"gait": gait} if gait is not None else {}))
+    policy = ExpertPolicy.for_env(env.unwrapped)
     aim = ScriptedGait()  # only for desired_speed(): the same scaling every gait here is built on
     dt = env.unwrapped.dt
     obs, info = env.reset(seed=seed)

@@ -19,7 +19,7 @@ World frame: x east, y north, metres; yaw rad, 0 along +x, counter-clockwise.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, replace
 from typing import Any, Literal
 
 import numpy as np
@@ -127,6 +127,28 @@ class ExpertConfig:
     controller: dict[str, Any] = field(default_factory=lambda: {"law": "tuned", "max_speed": 0.7, "slow_cos": 0.6, "turn_gain": 12.0,
                                                                "fixed_commands": OUR_FIXED_COMMANDS})
     fsm: dict[str, Any] = field(default_factory=lambda: {"upstair_distance": 2.0, "slope_distance": 1.6, "detection_cooldown": 0.0})
+
+    def with_overrides(self, overrides: dict[str, Any]) -> "ExpertConfig":
+        """A copy with some fields replaced (e.g. parsed from JSON). ``controller`` and ``fsm``
+        are merged key by key into the current dicts; lists become tuples where the field is a
+        tuple. Unknown fields raise ``ValueError`` naming them and the known ones."""
+        if not isinstance(overrides, dict):
+            raise ValueError(f"expert config overrides must be an object/dict, got {type(overrides).__name__}")
+        known = {f.name for f in fields(self)}
+        bad = sorted(set(overrides) - known)
+        if bad:
+            raise ValueError(f"unknown ExpertConfig field(s) {', '.join(bad)}; known: {', '.join(sorted(known))}")
+        changes: dict[str, Any] = {}
+        for name, value in overrides.items():
+            current = getattr(self, name)
+            if name in ("controller", "fsm"):
+                if not isinstance(value, dict):
+                    raise ValueError(f"ExpertConfig.{name} overrides must be an object, got {value!r}")
+                value = {**current, **value}
+            elif isinstance(current, tuple) and isinstance(value, list):
+                value = tuple(value)
+            changes[name] = value
+        return replace(self, **changes)
 
 
 @dataclass

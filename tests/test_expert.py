@@ -114,3 +114,25 @@ def test_expert_needs_depth_and_rejects_gait_in_command_env():
         ExpertPolicy.for_env(gym.make("AwesomeDog/Parkour-v0", depth=False))
     with pytest.raises(ValueError, match="gait"):
         ExpertPolicy.for_env(gym.make("AwesomeDog/Parkour-v0", depth=(40, 30)), gait=object())
+
+
+def test_config_overrides_merge_controller_and_reject_unknown_fields():
+    base = ExpertConfig()
+    cfg = base.with_overrides({"corner_speed": [0.3, 1.0], "controller": {"max_speed": 1.0}})
+    assert cfg.corner_speed == (0.3, 1.0)
+    assert cfg.controller["max_speed"] == 1.0 and cfg.controller["turn_gain"] == base.controller["turn_gain"]
+    assert base.controller["max_speed"] == 0.7  # the defaults are untouched
+    with pytest.raises(ValueError, match="no_such_knob"):
+        base.with_overrides({"no_such_knob": 1})
+    with pytest.raises(ValueError, match="controller"):
+        base.with_overrides({"controller": 3})
+
+
+def test_evaluate_cli_rejects_bad_expert_config_json():
+    from awesomedog_gym.cli import expert_config
+
+    with pytest.raises(SystemExit, match="not valid JSON"):
+        expert_config("{corner_speed: 1")
+    with pytest.raises(SystemExit, match="unknown ExpertConfig field"):
+        expert_config('{"speed": 2}')
+    assert expert_config('{"goal_offset": 0.5}').goal_offset == 0.5
