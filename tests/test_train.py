@@ -76,6 +76,19 @@ def test_training_writes_the_run_and_the_loaded_model_acts_the_same(trained):
     assert not np.allclose(a_loaded, a_loaded[0])  # the policy reacts to its input
 
 
+def test_same_seed_same_model(tmp_path, trained):
+    """PPO on CPU with a fixed seed and step count is reproducible: the README's
+    ``--timesteps N`` commands rebuild the reported models exactly."""
+    import torch
+
+    again = train("residual", "ppo", timesteps=1024, seed=0, n_envs=1, out=tmp_path / "again",
+                  config=_tiny_config(tmp_path, "residual"), progress_bar=False, final_eval=False)
+    a = trained["residual"]["model"].policy.state_dict()
+    b = again["model"].policy.state_dict()
+    assert a.keys() == b.keys()
+    assert all(torch.equal(a[k], b[k]) for k in a)
+
+
 def test_load_gait_tells_the_kinds_apart(trained):
     assert isinstance(load_gait(trained["residual"]["model_path"]), ResidualGait)
     assert isinstance(load_gait(trained["gait"]["model_path"]), LearnedGait)

@@ -12,6 +12,10 @@ What a run writes to ``out``:
 - ``evaluation.json``: the final model against the scripted gait on the same seeds
   (:func:`awesomedog_gym.train.evaluate.compare_tracking`).
 
+``"normalize_reward": true`` in a config scales the training rewards by the running spread of
+the discounted return (SB3 ``VecNormalize``, observations untouched, so inference needs nothing
+saved); the periodic evaluations and ``evaluation.json`` report raw rewards and errors.
+
 Threads: torch runs on one thread and the envs step in-process (DummyVecEnv) unless
 ``vec="subproc"``: on a 2-core machine that is the fastest (locomotion.md).
 """
@@ -226,6 +230,15 @@ def train(task: str, algo: str = "ppo", timesteps: int = 100_000, seed: int = 0,
 
     eval_steps = cfg["eval"].get("max_steps")
     eval_env = Monitor(gym.make(WALK_ENV_ID, **eval_kwargs, **({"max_episode_steps": int(eval_steps)} if eval_steps else {})))
+    if cfg.get("normalize_reward", False):
+        # Scale rewards by a running estimate of the return's spread (SB3 VecNormalize, rewards only):
+        # it steadies the value targets and changes nothing at inference, so the saved model needs no statistics.
+        from stable_baselines3.common.vec_env import VecNormalize
+
+        gamma = float(cfg["hyperparams"].get("gamma", 0.99))
+        vec_env = VecNormalize(vec_env, norm_obs=False, norm_reward=True, gamma=gamma)
+        monitored = eval_env
+        eval_env = VecNormalize(DummyVecEnv([lambda: monitored]), training=False, norm_obs=False, norm_reward=False, gamma=gamma)
     TrackingLogger, WallClockLimit, TqdmProgress = _callbacks()
     freq = int(eval_freq or cfg["eval"].get("freq", 20000))
     callbacks = [
