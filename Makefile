@@ -26,6 +26,8 @@ test: setup
 bench: setup
 	$(PY) benchmarks/env_throughput.py
 	$(PY) benchmarks/mapping.py
+	$(PY) benchmarks/gait_tracking.py
+	$(PY) benchmarks/lap_tracking.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info

@@ -1,0 +1,110 @@
+"""Where a gait's speed-tracking error on Walk-v0 comes from: transients, speed, turning.
+
+Two measurements, for the scripted gait (residual mode, zero action) or a saved
+residual gait (``--model PATH``, from ``awesomedog train residual``):
+
+1. random commands (Walk-v0's default distribution, ``--terrain``, terrain seed 2, reset seeds
+   10000...): the mean ``|v_x - v_cmd|`` (m/s) binned by the time since the command last
+   changed, and, once settled (> 1 s), by commanded speed and by |turn|;
+2. steady commands held 10 s on flat ground: mean error, bias (mean v_x - v_cmd) and the
+   standard deviation of v_x over the last 7 s (the surge within each stride).
+
+    .venv/bin/python benchmarks/gait_tracking.py [--model runs/x/model.zip] [--terrain flat] [--episodes 6]
+"""
+
+from __future__ import annotations
+
+import argparse
+from typing import Callable
+
+import gymnasium as gym
+import numpy as np
+
+import awesomedog_gym  # noqa: F401  (registers the envs)
+
+STEADY = ((0.3, 0.0), (0.6, 0.0), (0.9, 0.0), (0.6, 3.0), (-0.4, 0.0), (0.0, 3.0))
+
+
+def _policy(model_path: str | None) -> tuple[Callable[[np.ndarray], np.ndarray], bool]:
+    """(predict, residual mode) for a saved model, or the scripted gait's zero residual."""
+    if model_path is None:
+        return (lambda obs: np.zeros(8, dtype=np.float32)), True
+    from awesomedog_gym.train.metadata import load_sb3_model
+
+    model, meta, path = load_sb3_model(model_path)
+    if not meta or meta.get("task") != "residual":
+        raise SystemExit(f"{path}: not a residual gait made by 'awesomedog train residual'")
+    return (lambda obs: model.predict(obs, deterministic=True)[0]), True
+
+
+def random_commands(predict, residual: bool, terrain: str, episodes: int) -> np.ndarray:
+    """Rows (speed, turn, seconds since the command changed, |v_x - v_cmd|) over all steps."""
+    env = gym.make("AwesomeDog/Walk-v0", residual=residual, terrain=terrain, terrain_seed=2, n_terrains=6)
+    rows = []
+    for ep in range(episodes):
+        obs, _ = env.reset(seed=10000 + ep)
+        since, last = 0.0, None
+        while True:
+            obs, _, terminated, truncated, info = env.step(predict(obs))
+            c = info["command"]
+            since = 0.0 if last is None or not np.array_equal(c, last) else since
+            last = c.copy()
+            since += env.unwrapped.dt
+            rows.append((c[0], c[1], since, info["speed_error"]))
+            if terminated or truncated:
+                break
+    env.close()
+    return np.array(rows)
+
+
+def steady_commands(predict, residual: bool) -> list[tuple[float, float, float, float, float]]:
+    """(speed, turn, mean error, bias, std of v_x) for each steady command of ``STEADY``."""
+    out = []
+    for speed, turn in STEADY:
+        env = gym.make("AwesomeDog/Walk-v0", residual=residual, speed_range=(speed, speed), turn_range=(turn, turn),
+                       amplitude_range=(1.0, 1.0), p_zero_speed=0.0, p_zero_turn=0.0, command_interval=100.0)
+        obs, _ = env.reset(seed=1)
+        vx = []
+        for k in range(500):
+            obs, _, terminated, _, info = env.step(predict(obs))
+            if k >= 150:
+                vx.append(info["v_x"])
+            if terminated:
+                break
+        env.close()
+        v = np.array(vx)
+        out.append((speed, turn, float(np.mean(np.abs(v - speed))), float(np.mean(v) - speed), float(np.std(v))))
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--model", default=None, help="a saved residual gait (default: the scripted gait)")
+    ap.add_argument("--terrain", default="flat", choices=("flat", "steps", "slopes", "mix"))
+    ap.add_argument("--episodes", type=int, default=6)
+    args = ap.parse_args()
+    predict, residual = _policy(args.model)
+    name = args.model or "scripted gait"
+
+    r = random_commands(predict, residual, args.terrain, args.episodes)
+    print(f"## {name}: random commands on {args.terrain}, {args.episodes} episodes: mean error {r[:, 3].mean():.3f} m/s\n")
+    print("| since the command changed (s) | share of steps | mean error (m/s) |\n|---|---:|---:|")
+    for lo, hi in ((0.0, 0.5), (0.5, 1.0), (1.0, 2.0), (2.0, np.inf)):
+        sel = (r[:, 2] > lo) & (r[:, 2] <= hi)
+        print(f"| {lo:g}-{hi:g} | {sel.mean():.2f} | {r[sel, 3].mean():.3f} |")
+    settled = r[:, 2] > 1.0
+    print("\n| settled (> 1 s), commanded | share of settled steps | mean error (m/s) |\n|---|---:|---:|")
+    for label, sel in (("speed < 0", r[:, 0] < -0.05), ("abs(speed) <= 0.05", np.abs(r[:, 0]) <= 0.05),
+                       ("speed 0.05-0.7", (r[:, 0] > 0.05) & (r[:, 0] <= 0.7)), ("speed > 0.7", r[:, 0] > 0.7),
+                       ("abs(turn) < 2", np.abs(r[:, 1]) < 2.0), ("abs(turn) >= 2", np.abs(r[:, 1]) >= 2.0)):
+        s = settled & sel
+        if s.any():
+            print(f"| {label} | {s.sum() / settled.sum():.2f} | {r[s, 3].mean():.3f} |")
+
+    print("\n| steady command (speed, turn), 10 s on flat | mean error (m/s) | bias (m/s) | std of v_x (m/s) |\n|---|---:|---:|---:|")
+    for speed, turn, err, bias, std in steady_commands(predict, residual):
+        print(f"| {speed:+.1f}, {turn:+.0f} | {err:.3f} | {bias:+.3f} | {std:.3f} |")
+
+
+if __name__ == "__main__":
+    main()
