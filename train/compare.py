@@ -283,16 +283,16 @@ def plot_curves(run_dirs: list[str], path: str | Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    keys = [("eval_return", "eval return (deterministic)"), ("train_return", "training episode return"), ("speed_error", "rollout speed error [m/s]")]
+    keys = [("eval_return", "eval return (deterministic)"), ("train_return", "training episode return, running mean"), ("speed_error", "rollout speed error [m/s], running mean")]
     fig, axes = plt.subplots(1, 3, figsize=(14, 3.8))
     for run in run_dirs:
         curves = learning_curves(run)
         for ax, (key, title) in zip(axes, keys):
             if key in curves:
                 x, y = curves[key]
-                if key == "train_return" and len(y) > 20:
+                if key in ("train_return", "speed_error") and len(y) > 20:
                     k = max(1, len(y) // 50)
-                    y = np.convolve(y, np.ones(k) / k, mode="valid")  # running mean over k episodes
+                    y = np.convolve(y, np.ones(k) / k, mode="valid")  # running mean over k episodes / rollouts
                     x = x[k - 1:]
                 ax.plot(x, y, label=Path(run).name)
     for ax, (_, title) in zip(axes, keys):
