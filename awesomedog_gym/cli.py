@@ -10,13 +10,14 @@ package imports neither.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from awesomedog_gym.json_object import parse_json_object
 
 # A fixed command script (seconds, speed, turn, amplitude) for the start of the course:
 # up the start corridor, a right turn into the eastward corridor, along it.
@@ -85,13 +86,9 @@ def expert_config(overrides_json: str | None) -> Any:
     if overrides_json is None:
         return ExpertConfig()
     try:
-        overrides = json.loads(overrides_json)
-    except json.JSONDecodeError as exc:
-        raise SystemExit(f"--expert-config is not valid JSON ({exc}): {overrides_json!r}") from None
-    try:
-        return ExpertConfig().with_overrides(overrides)
+        return ExpertConfig().with_overrides(parse_json_object(overrides_json, "--expert-config"))
     except ValueError as exc:
-        raise SystemExit(f"--expert-config: {exc}") from None
+        raise SystemExit(f"awesomedog evaluate: {exc}") from None
 
 
 def make_policy(spec: str, env: Any, gait: str | None = None, config: Any = None) -> Any:

@@ -7,7 +7,6 @@ yaw 0 along +x, counter-clockwise positive.
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass
 from importlib import resources
@@ -15,6 +14,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from awesomedog_gym.json_object import parse_json_object
 
 
 def _tracks_dir():
@@ -141,12 +142,7 @@ class Track:
 
     @classmethod
     def _parse(cls, text: str, source: str) -> "Track":
-        try:
-            raw = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise TrackError(f"{source}: not valid JSON ({exc})") from None
-        if not isinstance(raw, dict):
-            raise TrackError(f"{source}: the top level must be an object")
+        raw = parse_json_object(text, source, TrackError)
         p = _Fields(raw, source)
         cones = p.array("cones", cols=3)
         centerline = p.array("centerline", cols=2)

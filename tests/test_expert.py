@@ -135,4 +135,6 @@ def test_evaluate_cli_rejects_bad_expert_config_json():
         expert_config("{corner_speed: 1")
     with pytest.raises(SystemExit, match="unknown ExpertConfig field"):
         expert_config('{"speed": 2}')
+    with pytest.raises(SystemExit, match="--expert-config: the top level must be an object"):
+        expert_config("[0.3, 1.0]")
     assert expert_config('{"goal_offset": 0.5}').goal_offset == 0.5

@@ -242,6 +242,16 @@ def test_compare_reports_bad_policies(tmp_path, capsys):
     assert "missing.zip does not exist" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("text, message", [("{terrain: 1", "not valid JSON"), ("[1, 2]", "the top level must be an object")])
+def test_compare_rejects_bad_env_kwargs(capsys, text, message):
+    from awesomedog_gym.train.compare import compare_main
+
+    args = argparse.Namespace(policies=["scripted"], env=WALK_ENV_ID, track="course", terrain="flat", episodes=1, seed=0,
+                              max_steps=5, plot=None, runs=[], json=None, quiet=True, env_kwargs=text)
+    assert compare_main(args) == 2
+    assert f"--env-kwargs: {message}" in capsys.readouterr().err
+
+
 def test_compare_on_parkour_with_sb3_and_scripted(tmp_path, capsys):
     from stable_baselines3 import PPO
 

@@ -31,6 +31,8 @@ from typing import Any
 
 import numpy as np
 
+from awesomedog_gym.json_object import parse_json_object
+
 WALK_ID = "AwesomeDog/Walk-v0"
 
 
@@ -311,9 +313,9 @@ def compare_main(args: argparse.Namespace) -> int:
     env_kwargs = None
     if getattr(args, "env_kwargs", None):
         try:
-            env_kwargs = json.loads(args.env_kwargs)
-        except json.JSONDecodeError as exc:
-            print(f"awesomedog compare: --env-kwargs is not valid JSON ({exc})", file=sys.stderr)
+            env_kwargs = parse_json_object(args.env_kwargs, "--env-kwargs")
+        except ValueError as exc:
+            print(f"awesomedog compare: {exc}", file=sys.stderr)
             return 2
     walk = args.env == WALK_ID
     try:

@@ -31,6 +31,8 @@ from typing import Any
 
 import numpy as np
 
+from awesomedog_gym.json_object import parse_json_object
+
 TASKS = ("gait", "residual")
 ALGOS = ("ppo", "sac")
 
@@ -53,12 +55,7 @@ def load_config(task: str, algo: str, path: str | Path | None = None) -> dict[st
         if not p.is_file():
             raise ValueError(f"config file {p} does not exist")
         source, text = str(p), p.read_text(encoding="utf-8")
-    try:
-        cfg = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"{source}: not valid JSON ({exc})") from None
-    if not isinstance(cfg, dict):
-        raise ValueError(f"{source}: the top level must be an object")
+    cfg = parse_json_object(text, source)
     for key in ("hyperparams", "policy_kwargs", "env", "eval_env", "eval", "final_eval"):
         if key in cfg and not isinstance(cfg[key], dict):
             raise ValueError(f"{source}: field {key!r} must be an object")
