@@ -15,49 +15,55 @@ residual gait (``--model PATH``, from ``awesomedog train residual``):
 from __future__ import annotations
 
 import argparse
-from typing import Callable
-
 import gymnasium as gym
 import numpy as np
 
 import awesomedog_gym  # noqa: F401  (registers the envs)
+from awesomedog_gym.train.evaluate import Predict, run_walk_episode, sb3_predictor, zero_policy
 
 STEADY = ((0.3, 0.0), (0.6, 0.0), (0.9, 0.0), (0.6, 3.0), (-0.4, 0.0), (0.0, 3.0))
 
 
-def _policy(model_path: str | None) -> tuple[Callable[[np.ndarray], np.ndarray], bool]:
-    """(predict, residual mode) for a saved model, or the scripted gait's zero residual."""
+def _policy(model_path: str | None) -> tuple[Predict, bool]:
+    """(predict, residual mode) for a saved residual gait, or the scripted gait's zero residual."""
     if model_path is None:
-        return (lambda obs: np.zeros(8, dtype=np.float32)), True
+        return zero_policy, True
     from awesomedog_gym.train.metadata import load_sb3_model
 
     model, meta, path = load_sb3_model(model_path)
     if not meta or meta.get("task") != "residual":
         raise SystemExit(f"{path}: not a residual gait made by 'awesomedog train residual'")
-    return (lambda obs: model.predict(obs, deterministic=True)[0]), True
+    return sb3_predictor(model), True
 
 
-def random_commands(predict, residual: bool, terrain: str, episodes: int) -> np.ndarray:
+def seconds_since_change(commands: np.ndarray, dt: float) -> np.ndarray:
+    """(N,) seconds since the command (rows of ``commands``) last changed, counting the step itself.
+
+    A clock that adds ``dt`` per step (a cumulative sum, so a step lands in the same bin as
+    a running timer would put it)."""
+    n = len(commands)
+    changed = np.ones(n, dtype=bool)
+    changed[1:] = np.any(commands[1:] != commands[:-1], axis=1)
+    start = np.maximum.accumulate(np.where(changed, np.arange(n), 0))
+    clock = np.cumsum(np.full(n, dt))
+    return clock[np.arange(n) - start]
+
+
+def random_commands(predict: Predict, residual: bool, terrain: str, episodes: int) -> np.ndarray:
     """Rows (speed, turn, seconds since the command changed, |v_x - v_cmd|) over all steps."""
     env = gym.make("AwesomeDog/Walk-v0", residual=residual, terrain=terrain, terrain_seed=2, n_terrains=6)
-    rows = []
+    parts = []
     for ep in range(episodes):
-        obs, _ = env.reset(seed=10000 + ep)
-        since, last = 0.0, None
-        while True:
-            obs, _, terminated, truncated, info = env.step(predict(obs))
-            c = info["command"]
-            since = 0.0 if last is None or not np.array_equal(c, last) else since
-            last = c.copy()
-            since += env.unwrapped.dt
-            rows.append((c[0], c[1], since, info["speed_error"]))
-            if terminated or truncated:
-                break
+        commands, errors = [], []
+        run_walk_episode(env, predict, 10000 + ep,
+                         on_step=lambda obs, info: (commands.append(info["command"]), errors.append(info["speed_error"])))
+        c = np.array(commands)
+        parts.append(np.column_stack([c[:, 0], c[:, 1], seconds_since_change(c, env.unwrapped.dt), errors]))
     env.close()
-    return np.array(rows)
+    return np.vstack(parts)
 
 
-def steady_commands(predict, residual: bool) -> list[tuple[float, float, float, float, float]]:
+def steady_commands(predict: Predict, residual: bool) -> list[tuple[float, float, float, float, float]]:
     """(speed, turn, mean error, bias, std of v_x) for each steady command of ``STEADY``."""
     out = []
     for speed, turn in STEADY:

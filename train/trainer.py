@@ -234,7 +234,7 @@ def train(task: str, algo: str = "ppo", timesteps: int = 100_000, seed: int = 0,
 
         gamma = float(cfg["hyperparams"].get("gamma", 0.99))
         vec_env = VecNormalize(vec_env, norm_obs=False, norm_reward=True, gamma=gamma)
-        monitored = eval_env
+        monitored = eval_env  # wrapped the same way, unscaled: EvalCallback wants matching env types
         eval_env = VecNormalize(DummyVecEnv([lambda: monitored]), training=False, norm_obs=False, norm_reward=False, gamma=gamma)
     TrackingLogger, WallClockLimit, TqdmProgress = _callbacks()
     freq = int(eval_freq or cfg["eval"].get("freq", 20000))
