@@ -89,6 +89,21 @@ def test_same_seed_same_model(tmp_path, trained):
     assert all(torch.equal(a[k], b[k]) for k in a)
 
 
+def test_normalize_reward_scales_rewards_only_and_saves_a_plain_gait(tmp_path):
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    cfg = json.loads(_tiny_config(tmp_path, "residual").read_text())
+    cfg["normalize_reward"] = True
+    path = tmp_path / "norm.json"
+    path.write_text(json.dumps(cfg))
+    res = train("residual", "ppo", timesteps=512, seed=0, n_envs=1, out=tmp_path / "norm", config=path,
+                progress_bar=False, final_eval=False)
+    venv = res["model"].get_env()
+    assert isinstance(venv, VecNormalize) and venv.norm_reward and not venv.norm_obs
+    gait = load_gait(res["model_path"])  # no normalisation statistics needed to drive
+    assert isinstance(gait, ResidualGait)
+
+
 def test_load_gait_tells_the_kinds_apart(trained):
     assert isinstance(load_gait(trained["residual"]["model_path"]), ResidualGait)
     assert isinstance(load_gait(trained["gait"]["model_path"]), LearnedGait)
