@@ -78,18 +78,25 @@ def _clamp(value: float, lo: float, hi: float) -> float:
 def clip_command(command) -> np.ndarray:
     """(speed, turn, amplitude) clipped to the sane ranges; NaN/inf -> neutral values."""
     c = np.asarray(command, dtype=float).reshape(-1)
-    out = np.array([0.0, 0.0, 1.0])
-    out[: min(3, c.size)] = c[:3]
-    neutral = np.array([0.0, 0.0, 1.0])
-    out = np.where(np.isfinite(out), out, neutral)
-    out[0] = _clamp(out[0], *SPEED_RANGE)
-    out[1] = _clamp(out[1], *TURN_RANGE)
-    out[2] = _clamp(out[2], *AMPLITUDE_RANGE)
-    return out
+    values = [0.0, 0.0, 1.0]  # also the neutral values of missing or non-finite entries
+    for i, v in enumerate(c[:3].tolist()):
+        if math.isfinite(v):
+            values[i] = v
+    return np.array([_clamp(values[0], *SPEED_RANGE), _clamp(values[1], *TURN_RANGE), _clamp(values[2], *AMPLITUDE_RANGE)])
+
+
+def _clip(x: np.ndarray, lo: float, hi: float) -> np.ndarray:
+    """``np.clip`` for lo <= hi, the same values without its per-call overhead (this runs in the 50 Hz loop)."""
+    return np.minimum(np.maximum(x, lo), hi)
+
+
+def _norm(v: np.ndarray) -> float:
+    """Euclidean norm of a 1-D vector, computed as ``np.linalg.norm`` does (sqrt of the dot product)."""
+    return math.sqrt(float(v.dot(v)))
 
 
 def _smoothstep(u: np.ndarray) -> np.ndarray:
-    u = np.clip(u, 0.0, 1.0)
+    u = _clip(u, 0.0, 1.0)
     return u * u * (3.0 - 2.0 * u)
 
 
@@ -100,17 +107,17 @@ def joints_from_feet(x: np.ndarray, z: np.ndarray) -> np.ndarray:
     """
     hip, knee = leg_ik(x, z)
     out = np.empty(8)
-    out[0::2] = np.clip(hip, -HIP_RANGE, HIP_RANGE)
-    out[1::2] = np.clip(knee, *KNEE_RANGE)
+    out[0::2] = _clip(hip, -HIP_RANGE, HIP_RANGE)
+    out[1::2] = _clip(knee, *KNEE_RANGE)
     return out
 
 
 def tilt_vector(gravity: np.ndarray) -> np.ndarray:
     """Rotation vector (body frame, axis * angle) taking body-down (0, 0, -1) onto ``gravity``: the trunk's roll/pitch."""
     g = np.asarray(gravity, dtype=float)
-    g = g / max(float(np.linalg.norm(g)), 1e-9)
+    g = g / max(_norm(g), 1e-9)
     axis = np.array([g[1], -g[0], 0.0])  # (0, 0, -1) x g
-    sn = float(np.linalg.norm(axis))
+    sn = _norm(axis)
     if sn < 1e-12:
         return np.zeros(3) if g[2] < 0 else np.array([math.pi, 0.0, 0.0])
     return axis / sn * math.atan2(sn, -g[2])
@@ -118,10 +125,11 @@ def tilt_vector(gravity: np.ndarray) -> np.ndarray:
 
 def rotation_from_vector(r: np.ndarray) -> np.ndarray:
     """Rotation matrix of a rotation vector (Rodrigues)."""
-    angle = float(np.linalg.norm(r))
+    r = np.asarray(r, dtype=float)
+    angle = _norm(r)
     if angle < 1e-12:
         return np.eye(3)
-    k = np.asarray(r, dtype=float) / angle
+    k = r / angle
     K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
     return np.eye(3) + math.sin(angle) * K + (1.0 - math.cos(angle)) * (K @ K)
 
@@ -300,8 +308,8 @@ class ScriptedGait:
 
         # fore-aft: stance feet sweep back at the leg speed; swing feet go from liftoff to the next touchdown
         x_lim = c.max_foot_x
-        x_td = np.clip(0.5 * v_leg * t_stance, -x_lim, x_lim)
-        fx_stance = np.clip(self.foot_x - v_leg * dt, -x_lim, x_lim)
+        x_td = _clip(0.5 * v_leg * t_stance, -x_lim, x_lim)
+        fx_stance = _clip(self.foot_x - v_leg * dt, -x_lim, x_lim)
         self.liftoff_x = np.where(~stance & ~self.in_swing, self.foot_x, self.liftoff_x)
         lift_end, x0, x1, down, td = self._swing_flat + k * (self._swing_climb - self._swing_flat)
         u = _smoothstep((s - x0) / (x1 - x0))
@@ -326,7 +334,7 @@ class ScriptedGait:
         r = np.array([c.roll_gain * fast[0] + c.roll_gain_slow * slow[0],
                       c.level_gain * fast[1] + c.level_gain_slow * slow[1], 0.0])
         A = rotation_from_vector(r)
-        P = A @ np.stack([LEG_X + fx, LEG_Y, z])  # feet from the trunk centre
+        P = A @ np.array([LEG_X + fx, LEG_Y, z])  # feet from the trunk centre
         fx, z = P[0] - LEG_X, P[2]
 
         # search down: a stance foot that has not found the ground extends its leg (stepping down)
