@@ -16,7 +16,8 @@ Terrain (``terrain``):
   (heights kept within [0, 0.3] m);
 - ``"slopes"``: humps of a ramp up, a plateau and a ramp down, ramps tilted 3° to
   ``max_slope_deg`` (10°), peaks up to 0.3 m;
-- ``"mix"``: each pre-built variant is one of the three.
+- ``"mix"``: each pre-built variant is one of the three, cycling through ``mix_kinds``
+  (default ``("flat", "steps", "slopes")``; repeat a kind to weight it).
 ``n_terrains`` variants (``terrain_seed`` fixes them) are compiled at construction;
 each reset picks one at random.
 
@@ -118,6 +119,7 @@ from awesomedog_gym.world import build_world
 WALK_ENV_ID = "AwesomeDog/Walk-v0"
 WALK_MAX_EPISODE_STEPS = 1000  # 20 s at 50 Hz
 TERRAINS = ("flat", "steps", "slopes", "mix")
+MIX_KINDS = ("flat", "steps", "slopes")  # the kinds "mix" cycles through by default
 DEFAULT_ACTION_SCALE = JOINT_ACTION_SCALE  # rad per unit action (as ParkourJoint-v0)
 DEFAULT_RESIDUAL_SCALE = 0.15  # rad per unit action on top of the scripted gait
 DEFAULT_PHASE_PERIOD = 0.4  # s, fallback clock period (the scripted trot's period is used when there is one)
@@ -314,6 +316,7 @@ class WalkEnv(gym.Env):
         render_mode: str | None = None,
         n_terrains: int = 4,
         terrain_seed: int = 0,
+        mix_kinds: tuple[str, ...] = MIX_KINDS,
         max_step_height: float = 0.1,
         max_slope_deg: float = 10.0,
         action_scale: float = DEFAULT_ACTION_SCALE,
@@ -350,6 +353,9 @@ class WalkEnv(gym.Env):
     ) -> None:
         if terrain not in TERRAINS:
             raise ValueError(f"terrain must be one of {', '.join(TERRAINS)}, got {terrain!r}")
+        mix_kinds = tuple(mix_kinds)
+        if not mix_kinds or any(k not in MIX_KINDS for k in mix_kinds):
+            raise ValueError(f"mix_kinds must be a non-empty list of {', '.join(MIX_KINDS)}, got {list(mix_kinds)}")
         if n_terrains < 1 or frame_skip < 1:
             raise ValueError("n_terrains and frame_skip must be >= 1")
         if action_scale <= 0 or residual_scale <= 0:
@@ -372,11 +378,10 @@ class WalkEnv(gym.Env):
         self.render_mode = render_mode
         self.frame_skip = int(frame_skip)
         rng = np.random.default_rng(terrain_seed)
-        kinds = ["flat", "steps", "slopes"]
         self.variants: list[_Variant] = []
         n = 1 if terrain == "flat" else int(n_terrains)
         for i in range(n):
-            kind = terrain if terrain != "mix" else kinds[i % 3]
+            kind = terrain if terrain != "mix" else mix_kinds[i % len(mix_kinds)]
             track, ys, zs = make_terrain(kind, rng, max_step_height, max_slope_deg)
             self.variants.append(_Variant(kind, track, ys, zs, timestep))
         self._variant_index = 0

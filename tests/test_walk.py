@@ -168,6 +168,14 @@ def test_domain_randomization_within_ranges():
     assert plain.model.actuator_gainprm[0, 0] == pytest.approx(kp0[0])
 
 
+def test_mix_kinds_weight_the_terrain_variants():
+    env = WalkEnv(terrain="mix", n_terrains=8, mix_kinds=["flat", "steps", "steps", "slopes"])
+    assert [v.kind for v in env.variants] == ["flat", "steps", "steps", "slopes"] * 2
+    assert [v.kind for v in WalkEnv(terrain="mix", n_terrains=3).variants] == ["flat", "steps", "slopes"]
+    steps = [v for v in env.variants if v.kind == "steps"]
+    assert all(len(v.track.boxes) > 0 for v in steps) and len({tuple(v.zs) for v in steps}) == len(steps)  # distinct step terrains
+
+
 @pytest.mark.parametrize("kwargs, match", [
     ({"terrain": "lava"}, "terrain"),
     ({"residual_scale": 0.0}, "residual_scale"),
@@ -175,6 +183,8 @@ def test_domain_randomization_within_ranges():
     ({"domain_randomization": {"gravity": (0, 1)}}, "unknown domain_randomization"),
     ({"domain_randomization": {"kp": (-1, 1)}}, "kp"),
     ({"max_step_height": 0.5}, "max_step_height"),
+    ({"terrain": "mix", "mix_kinds": ["flat", "stairs"]}, "mix_kinds must be a non-empty list of flat, steps, slopes"),
+    ({"terrain": "mix", "mix_kinds": []}, "mix_kinds"),
 ])
 def test_bad_keywords_raise(kwargs, match):
     with pytest.raises(ValueError, match=match):
