@@ -16,7 +16,7 @@ from awesomedog_gym.envs.walk import WALK_ENV_ID, WalkEnv  # noqa: E402
 from awesomedog_gym.train.gaits import LearnedGait, ResidualGait, load_gait  # noqa: E402
 from awesomedog_gym.train.loading import load_sb3_policy  # noqa: E402
 from awesomedog_gym.train.metadata import META_MEMBER, ModelFileError, load_sb3_model, read_metadata  # noqa: E402
-from awesomedog_gym.train.trainer import load_config, train  # noqa: E402
+from awesomedog_gym.train.trainer import learning_rate_schedule, load_config, train  # noqa: E402
 
 TINY = {
     "hyperparams": {"n_steps": 256, "batch_size": 64, "n_epochs": 2, "learning_rate": 3e-4},
@@ -62,7 +62,7 @@ def test_training_writes_the_run_and_the_loaded_model_acts_the_same(trained):
     assert evaluation["overall"]["scripted"]["speed_error"] > 0 and evaluation["overall"]["speed_error_ratio"] > 0
 
     loaded, meta, _ = load_sb3_model(run / "model.zip")
-    assert meta["task"] == "residual" and meta["obs_dim"] == 46 and meta["residual_scale"] == 0.15
+    assert meta["task"] == "residual" and meta["obs_dim"] == 46 and meta["residual_scale"] == load_config("residual", "ppo")["env"]["residual_scale"]
     env = WalkEnv(terrain="steps", residual=True, n_terrains=2)
     obs, _ = env.reset(seed=1)
     batch = []
@@ -140,13 +140,14 @@ def test_residual_gait_rebuilds_the_walk_observation(trained):
     model, meta, path = load_sb3_model(trained["residual"]["model_path"])
     rec = _Recorder(model)
     gait = ResidualGait(rec, meta, path)
-    env = WalkEnv(terrain="flat", residual=True, command_interval=0.5)
+    scale = meta["residual_scale"]
+    env = WalkEnv(terrain="flat", residual=True, command_interval=0.5, residual_scale=scale)
     obs, _ = env.reset(seed=4)
     gait.reset()
     for k in range(60):
         targets = gait.targets(env.command, env._state)
         np.testing.assert_allclose(rec.seen[-1], obs, atol=1e-6, err_msg=f"step {k}")
-        expected = np.clip(env._gait_targets + 0.15 * gait.last_action, env._v.ctrl_low, env._v.ctrl_high)
+        expected = np.clip(env._gait_targets + scale * gait.last_action, env._v.ctrl_low, env._v.ctrl_high)
         np.testing.assert_allclose(targets, expected, atol=1e-9)
         obs, *_ = env.step(gait.last_action)
 
@@ -248,6 +249,25 @@ def test_compare_walk_table_and_plots(trained, tmp_path, capsys):
     assert run_dir
 
 
+def test_compare_runs_each_model_with_its_own_action_scale(trained):
+    """--env-kwargs set the commands and terrain; a model's residual scale comes from its metadata."""
+    from awesomedog_gym.envs.walk import DEFAULT_RESIDUAL_SCALE
+    from awesomedog_gym.train.compare import evaluate_walk_specs
+    from awesomedog_gym.train.evaluate import run_walk_episode, sb3_predictor
+
+    path = trained["residual"]["model_path"]
+    meta = read_metadata(path)
+    assert meta["residual_scale"] != DEFAULT_RESIDUAL_SCALE  # the packaged config trains with its own scale
+    row = evaluate_walk_specs([path], "flat", 1, 5, env_kwargs={"command_interval": 1.0}, max_steps=40)[0]
+    predict = sb3_predictor(load_sb3_model(path)[0])
+
+    def speed_error(scale):
+        env = gym.make(WALK_ENV_ID, terrain="flat", residual=True, residual_scale=scale, phase_period=meta["phase_period"],
+                       command_interval=1.0, max_episode_steps=40)
+        return run_walk_episode(env, predict, 5)["speed_error"]
+
+    assert row["episodes"][0]["speed_error"] == speed_error(meta["residual_scale"]) != speed_error(DEFAULT_RESIDUAL_SCALE)
+
 def test_compare_reports_bad_policies(tmp_path, capsys):
     from awesomedog_gym.train.compare import compare_main
 
@@ -295,6 +315,34 @@ def test_config_errors(tmp_path):
     for task in ("gait", "residual"):
         for algo in ("ppo", "sac"):
             assert load_config(task, algo)["hyperparams"]
+
+
+def test_config_sets_envs_steps_and_a_decaying_learning_rate(tmp_path):
+    """The config's n_envs and timesteps are the defaults; an {"initial", "final"} learning rate
+    decays linearly over the run and the optimiser uses it."""
+    cfg = json.loads(_tiny_config(tmp_path, "residual").read_text())
+    cfg.update(n_envs=2, timesteps=1024)
+    cfg["hyperparams"]["learning_rate"] = {"initial": 1e-3, "final": 1e-4}
+    path = tmp_path / "decay.json"
+    path.write_text(json.dumps(cfg))
+    res = train("residual", "ppo", seed=0, out=tmp_path / "run", config=path, progress_bar=False, final_eval=False)
+    model = res["model"]
+    assert model.n_envs == 2 and model.num_timesteps == 1024
+    assert model.lr_schedule(1.0) == pytest.approx(1e-3) and model.lr_schedule(0.0) == pytest.approx(1e-4)
+    # two updates of 2 x 256 steps, each at the rate after its rollout: the last one at the final rate
+    assert model.policy.optimizer.param_groups[0]["lr"] == pytest.approx(1e-4)
+    bad = tmp_path / "bad_envs.json"
+    bad.write_text(json.dumps({**cfg, "n_envs": 0}))
+    with pytest.raises(ValueError, match="bad_envs.json: n_envs must be a whole number >= 1, got 0"):
+        load_config("residual", "ppo", bad)
+
+
+@pytest.mark.parametrize("value, message", [({"initial": 1e-3}, "exactly the fields 'initial' and 'final'"),
+                                            ({"initial": 1e-3, "final": -1}, "numbers in"),
+                                            ("fast", "must be a number"), (0.0, "must be a number")])
+def test_bad_learning_rate(value, message):
+    with pytest.raises(ValueError, match=message):
+        learning_rate_schedule(value, "my.json")
 
 
 def test_cli_parsers():

@@ -12,7 +12,9 @@ Policy specs:
 
 On ``AwesomeDog/Walk-v0`` the commands and terrain settings come from ``--env-kwargs``,
 else from the first saved model's metadata, else Walk-v0's defaults, with ``--terrain``
-on top; every policy sees the same seeds, hence the same commands and terrain. The table
+on top; every policy sees the same seeds, hence the same commands and terrain, and each saved
+model runs with its own clock and action scale (``phase_period``, ``residual_scale``,
+``action_scale`` from its metadata, as :class:`~awesomedog_gym.train.gaits.ResidualGait` does). The table
 has finished, lap time, cones hit, falls and, where it applies, the command-tracking
 errors (``speed err`` m/s, ``yaw err`` rad/s; see :mod:`awesomedog_gym.train.evaluate`).
 ``--plot out.png`` writes a bar chart; with ``--runs DIR...`` also ``out_curves.png``:
@@ -92,7 +94,9 @@ def evaluate_walk_specs(specs: list[str], terrain: str, episodes: int, seed: int
             if not meta or meta.get("task") not in ("gait", "residual"):
                 raise ModelFileError(f"model file {p} is not a Walk-v0 gait model (no gait metadata); compare it on the env it was trained for")
             residual, predict = meta["task"] == "residual", sb3_predictor(model)
-            extra = {"phase_period": meta["phase_period"]} if "phase_period" in meta else {}  # the clock it was trained with
+            # what the model's observation and action mean belongs to the model, not to --env-kwargs:
+            # the clock it was trained with and the radians per unit of its action
+            extra = {k: meta[k] for k in ("phase_period", "residual_scale", "action_scale") if k in meta}
             if residual:  # the base it would drive as a ResidualGait: the scripted gait as configured at training time
                 from awesomedog_gym.train.gaits import base_gait_from_meta
 

@@ -12,6 +12,10 @@ What a run writes to ``out``:
 - ``evaluation.json``: the final model against the scripted gait on the same seeds
   (:func:`awesomedog_gym.train.evaluate.compare_tracking`).
 
+``"n_envs"`` and ``"timesteps"`` in a config are the defaults of the CLI's ``--n-envs`` and
+``--timesteps`` (2 and 200000 when absent); a ``learning_rate`` of ``{"initial": a, "final": b}``
+decays linearly over the run's timesteps (:func:`learning_rate_schedule`).
+
 ``"normalize_reward": true`` in a config scales the training rewards by the running spread of
 the discounted return (SB3 ``VecNormalize``, observations untouched, so inference needs nothing
 saved); the periodic evaluations and ``evaluation.json`` report raw rewards and errors.
@@ -35,6 +39,8 @@ from awesomedog_gym.json_object import parse_json_object
 
 TASKS = ("gait", "residual")
 ALGOS = ("ppo", "sac")
+DEFAULT_N_ENVS = 2  # training envs when neither the call nor the config names a number
+DEFAULT_TIMESTEPS = 200_000  # env steps when neither the call nor the config names a number
 
 
 def default_config_path(task: str, algo: str):
@@ -68,6 +74,12 @@ def load_config(task: str, algo: str, path: str | Path | None = None) -> dict[st
     cfg.setdefault("eval", {"freq": 20000, "episodes": 3})
     cfg.setdefault("checkpoint_freq", 100000)
     cfg.setdefault("final_eval", {"terrains": ["flat"], "episodes": 3, "seed": 10000})
+    cfg.setdefault("n_envs", DEFAULT_N_ENVS)
+    cfg.setdefault("timesteps", DEFAULT_TIMESTEPS)
+    for key in ("n_envs", "timesteps"):
+        n = cfg[key]
+        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+            raise ValueError(f"{source}: {key} must be a whole number >= 1, got {n!r}")
     cfg["task"], cfg["algo"], cfg["source"] = task, algo, source
     return cfg
 
@@ -188,11 +200,32 @@ def build_model(algo: str, vec_env: Any, cfg: dict[str, Any], seed: int, tensorb
     import stable_baselines3 as sb3
 
     cls = {"ppo": sb3.PPO, "sac": sb3.SAC}[algo]
+    hyperparams = dict(cfg["hyperparams"])
+    if "learning_rate" in hyperparams:
+        hyperparams["learning_rate"] = learning_rate_schedule(hyperparams["learning_rate"], cfg.get("source", "config"))
     return cls("MlpPolicy", vec_env, seed=seed, device="cpu", verbose=0, tensorboard_log=tensorboard_log,
-               policy_kwargs=dict(cfg["policy_kwargs"]), **cfg["hyperparams"])
+               policy_kwargs=dict(cfg["policy_kwargs"]), **hyperparams)
 
 
-def train(task: str, algo: str = "ppo", timesteps: int = 100_000, seed: int = 0, n_envs: int = 1, out: str | Path = "runs/train",
+def learning_rate_schedule(value: Any, source: str = "config"):
+    """A config's ``learning_rate``: a number (constant) or ``{"initial": a, "final": b}``, a linear
+    decay from a to b over the run's ``--timesteps`` (SB3 ``LinearSchedule``; a run stopped early by
+    ``--max-minutes`` ends before reaching b, so set ``--timesteps`` to the steps the time allows)."""
+    from stable_baselines3.common.utils import LinearSchedule
+
+    if isinstance(value, dict):
+        if set(value) != {"initial", "final"}:
+            raise ValueError(f"{source}: learning_rate as an object needs exactly the fields 'initial' and 'final', got {sorted(value)}")
+        rates = [value["initial"], value["final"]]
+        if not all(isinstance(r, (int, float)) and not isinstance(r, bool) and 0 < r < 1 for r in rates):
+            raise ValueError(f"{source}: learning_rate initial/final must be numbers in (0, 1), got {rates}")
+        return LinearSchedule(float(rates[0]), float(rates[1]), end_fraction=1.0)
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 < value < 1:
+        raise ValueError(f"{source}: learning_rate must be a number in (0, 1) or {{'initial': a, 'final': b}}, got {value!r}")
+    return float(value)
+
+
+def train(task: str, algo: str = "ppo", timesteps: int | None = None, seed: int = 0, n_envs: int | None = None, out: str | Path = "runs/train",
           config: str | Path | None = None, vec: str = "dummy", progress_bar: bool = True, max_minutes: float | None = None,
           final_eval: bool = True, eval_freq: int | None = None, torch_threads: int = 1) -> dict[str, Any]:
     """Train and return ``{"model", "model_path", "evaluation", "timesteps", "wall_s"}`` (see the module docstring)."""
@@ -205,11 +238,15 @@ def train(task: str, algo: str = "ppo", timesteps: int = 100_000, seed: int = 0,
     from awesomedog_gym.train.evaluate import compare_tracking, sb3_predictor
     from awesomedog_gym.train.metadata import write_metadata
 
-    if timesteps < 1 or n_envs < 1:
-        raise ValueError("timesteps and n_envs must be >= 1")
     if vec not in ("dummy", "subproc"):
         raise ValueError(f"vec must be 'dummy' or 'subproc', got {vec!r}")
     cfg = load_config(task, algo, config)
+    if n_envs is None:
+        n_envs = cfg["n_envs"]
+    if timesteps is None:
+        timesteps = cfg["timesteps"]
+    if timesteps < 1 or n_envs < 1:
+        raise ValueError("timesteps and n_envs must be >= 1")
     torch.set_num_threads(int(torch_threads))
     register_walk()
     out = Path(out)
