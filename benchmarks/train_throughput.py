@@ -1,5 +1,5 @@
-"""Training throughput on AwesomeDog/Walk-v0: env steps per second for SB3 PPO (1 and 2 envs,
-DummyVecEnv and SubprocVecEnv) and SAC, plus the bare env for reference. Prints a markdown table.
+"""Training throughput on AwesomeDog/Walk-v0: env steps per second for SB3 PPO (1, 2 and 8 envs,
+DummyVecEnv; 2 in SubprocVecEnv) and SAC, plus the bare env for reference. Prints a markdown table.
 
     .venv/bin/python benchmarks/train_throughput.py [--steps 8192] [--sac-steps 2000] [--residual]
 
@@ -83,7 +83,7 @@ def main() -> None:
     torch.set_num_threads(1)
     mode = "residual" if args.residual else "gait"
     rows = [("bare env (no learning)", "-", 1, bare_env(args.residual, args.steps))]
-    for vec, n in (("dummy", 1), ("dummy", 2), ("subproc", 2)):
+    for vec, n in (("dummy", 1), ("dummy", 2), ("dummy", 8), ("subproc", 2)):
         rows.append(("PPO", "DummyVecEnv" if vec == "dummy" else "SubprocVecEnv", n, ppo(n, vec, args.residual, args.steps)))
     rows.append(("SAC", "DummyVecEnv", 1, sac(args.residual, args.sac_steps)))
     print(f"Walk-v0 ({mode} mode, terrain mix), {platform.processor() or platform.machine()}, {os.cpu_count()} cores, torch threads 1\n")
