@@ -89,6 +89,17 @@ def test_same_seed_same_model(tmp_path, trained):
     assert all(torch.equal(a[k], b[k]) for k in a)
 
 
+def test_same_seed_same_model_with_several_envs(tmp_path):
+    """The same with several in-process envs (the packaged residual config trains 8)."""
+    import torch
+
+    runs = [train("residual", "ppo", timesteps=1024, seed=3, n_envs=4, out=tmp_path / f"run{i}",
+                  config=_tiny_config(tmp_path, "residual"), progress_bar=False, final_eval=False) for i in range(2)]
+    a, b = (r["model"].policy.state_dict() for r in runs)
+    assert runs[0]["model"].n_envs == 4 and runs[0]["timesteps"] == 1024
+    assert all(torch.equal(a[k], b[k]) for k in a)
+
+
 def test_normalize_reward_scales_rewards_only_and_saves_a_plain_gait(tmp_path):
     from stable_baselines3.common.vec_env import VecNormalize
 
