@@ -213,14 +213,17 @@ def learning_rate_schedule(value: Any, source: str = "config"):
     ``--max-minutes`` ends before reaching b, so set ``--timesteps`` to the steps the time allows)."""
     from stable_baselines3.common.utils import LinearSchedule
 
+    def is_rate(r: Any) -> bool:
+        return isinstance(r, (int, float)) and not isinstance(r, bool) and 0 < r < 1
+
     if isinstance(value, dict):
         if set(value) != {"initial", "final"}:
             raise ValueError(f"{source}: learning_rate as an object needs exactly the fields 'initial' and 'final', got {sorted(value)}")
         rates = [value["initial"], value["final"]]
-        if not all(isinstance(r, (int, float)) and not isinstance(r, bool) and 0 < r < 1 for r in rates):
+        if not all(is_rate(r) for r in rates):
             raise ValueError(f"{source}: learning_rate initial/final must be numbers in (0, 1), got {rates}")
         return LinearSchedule(float(rates[0]), float(rates[1]), end_fraction=1.0)
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 < value < 1:
+    if not is_rate(value):
         raise ValueError(f"{source}: learning_rate must be a number in (0, 1) or {{'initial': a, 'final': b}}, got {value!r}")
     return float(value)
 
