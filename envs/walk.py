@@ -44,13 +44,15 @@ Actions outside the box are clipped; NaN/inf or a wrong shape raise ``ValueError
 
 ## Observation space
 A flat ``Box(-inf, inf, (N,), float32)``, laid out by :func:`observation_layout` (N = 38,
-or 46 with ``residual=True``), each field scaled to order 1:
+or 46 with ``residual=True``; 4 more with ``observe_foot_contact=True``), each field scaled to order 1:
 ``joint_pos - DEFAULT_POSE`` (8, rad) | ``0.1 * joint_vel`` (8, rad/s) | ``lin_vel`` (3,
 body frame, m/s) | ``0.25 * ang_vel`` (3, body rad/s) | ``gravity`` (3, unit vector in the
 body frame) | command ``(speed, turn / 6, amplitude - 1)`` (3) | phase clock ``(sin 2πφ,
 cos 2πφ)`` (2; φ advances by ``dt / phase_period`` per step; ``phase_period`` defaults to
 the scripted trot's period, so in residual mode φ is the phase the gait uses in the coming step) | previous action
-(8) | residual only: ``gait_targets - DEFAULT_POSE`` (8, rad). :func:`build_observation`
+(8) | residual only: ``gait_targets - DEFAULT_POSE`` (8, rad) | ``observe_foot_contact=True``
+only: foot touch flags (4, 1.0 touching / 0.0 not, LEGS order FL FR RL RR; never noised),
+for a blind policy to feel a step it did not see. :func:`build_observation`
 builds it from a :class:`~awesomedog_gym.robot.RobotState`, so a gait can rebuild it
 outside the env.
 
@@ -91,7 +93,7 @@ mode the scripted gait) reads: σ = 0.01 rad joint positions, 0.2 rad/s joint ve
 0.05 m/s body velocity, 0.05 rad/s body rates, 0.02 gravity direction. Off by default.
 
 ## Keywords
-``terrain``, ``n_terrains`` (4), ``terrain_seed`` (0), ``max_step_height``,
+``terrain``, ``observe_foot_contact`` (False), ``n_terrains`` (4), ``terrain_seed`` (0), ``max_step_height``,
 ``max_slope_deg``, ``residual``, ``action_scale``, ``residual_scale``, ``gait``,
 ``command_interval`` (4 s), ``speed_range``, ``turn_range``, ``amplitude_range``,
 ``p_zero_speed``, ``p_zero_turn``, ``yaw_rate_per_turn``, ``phase_period`` (s; default the gait's period),
@@ -139,6 +141,7 @@ OBS_FIELDS: tuple[tuple[str, int, float], ...] = (
     ("prev_action", N_JOINTS, 1.0),
 )
 RESIDUAL_FIELD = ("gait_targets", N_JOINTS, 1.0)  # minus DEFAULT_POSE
+CONTACT_FIELD = ("foot_contact", len(LEGS), 1.0)  # 1.0 where the foot touches, LEGS order
 
 DR_DEFAULTS: dict[str, Any] = {
     "friction": (0.6, 1.25),
@@ -149,13 +152,18 @@ DR_DEFAULTS: dict[str, Any] = {
 NOISE_STD = {"joint_pos": 0.01, "joint_vel": 0.2, "lin_vel": 0.05, "ang_vel": 0.05, "gravity": 0.02}
 
 
-def observation_layout(residual: bool) -> list[tuple[str, int, float]]:
+def observation_layout(residual: bool, foot_contact: bool = False) -> list[tuple[str, int, float]]:
     """The observation's fields ``(name, size, scale)`` in order."""
-    return list(OBS_FIELDS) + ([RESIDUAL_FIELD] if residual else [])
+    return list(OBS_FIELDS) + ([RESIDUAL_FIELD] if residual else []) + ([CONTACT_FIELD] if foot_contact else [])
 
 
-def observation_dim(residual: bool) -> int:
-    return sum(n for _, n, _ in observation_layout(residual))
+def observation_dim(residual: bool, foot_contact: bool = False) -> int:
+    return sum(n for _, n, _ in observation_layout(residual, foot_contact))
+
+
+def layout_has_foot_contact(layout: list) -> bool:
+    """Whether a stored observation layout (list of ``[name, size, scale]``) carries foot contacts."""
+    return any(f[0] == CONTACT_FIELD[0] for f in layout)
 
 
 def default_phase_period(gait: Any = None) -> float:
@@ -176,9 +184,12 @@ def phase_features(phase: float) -> tuple[float, float]:
 
 
 def build_observation(state: RobotState, command: np.ndarray, phase: float, prev_action: np.ndarray,
-                      gait_targets: np.ndarray | None = None, out: np.ndarray | None = None) -> np.ndarray:
-    """The Walk-v0 observation (layout in the module docstring) of a state, command, phase and previous action."""
-    n = observation_dim(gait_targets is not None)
+                      gait_targets: np.ndarray | None = None, out: np.ndarray | None = None,
+                      foot_contact: bool = False) -> np.ndarray:
+    """The Walk-v0 observation (layout in the module docstring) of a state, command, phase and previous action.
+
+    ``foot_contact``: append the four touch flags (``observe_foot_contact=True`` envs)."""
+    n = observation_dim(gait_targets is not None, foot_contact)
     if out is None:
         out = np.empty(n, dtype=np.float32)
     out[0:8] = state.joint_pos - DEFAULT_POSE
@@ -193,6 +204,8 @@ def build_observation(state: RobotState, command: np.ndarray, phase: float, prev
     out[30:38] = prev_action
     if gait_targets is not None:
         out[38:46] = gait_targets - DEFAULT_POSE
+    if foot_contact:
+        out[n - len(LEGS) : n] = state.foot_contact
     return out
 
 
@@ -314,6 +327,7 @@ class WalkEnv(gym.Env):
         terrain: str = "flat",
         residual: bool = False,
         render_mode: str | None = None,
+        observe_foot_contact: bool = False,
         n_terrains: int = 4,
         terrain_seed: int = 0,
         mix_kinds: tuple[str, ...] = MIX_KINDS,
@@ -415,7 +429,8 @@ class WalkEnv(gym.Env):
         self._render = LazyRenderer(render_mode, width, height, camera_name)
 
         self.action_space = spaces.Box(-1.0, 1.0, (N_JOINTS,), dtype=np.float32)
-        self.obs_dim = observation_dim(self.residual)
+        self.observe_foot_contact = bool(observe_foot_contact)
+        self.obs_dim = observation_dim(self.residual, self.observe_foot_contact)
         self.observation_space = spaces.Box(-np.inf, np.inf, (self.obs_dim,), dtype=np.float32)
         self._obs = np.zeros(self.obs_dim, dtype=np.float32)
         self.command = np.array([0.0, 0.0, 1.0])
@@ -493,7 +508,7 @@ class WalkEnv(gym.Env):
         if self.residual:
             self._gait_targets = np.asarray(self.gait.targets(self.command, self._state), dtype=float)
         build_observation(self._state, self.command, self._phase(), self._prev_action,
-                          self._gait_targets if self.residual else None, self._obs)
+                          self._gait_targets if self.residual else None, self._obs, self.observe_foot_contact)
         return self._obs.copy()
 
     def _validate(self, action: Any) -> np.ndarray:

@@ -163,6 +163,41 @@ def test_residual_gait_rebuilds_the_walk_observation(trained):
         obs, *_ = env.step(gait.last_action)
 
 
+@pytest.fixture(scope="module")
+def contact_model(tmp_path_factory):
+    """A residual trained with the foot contacts in its observation (a few hundred steps)."""
+    root = tmp_path_factory.mktemp("contacts")
+    cfg = json.loads(_tiny_config(root, "residual").read_text())
+    for key in ("env", "eval_env"):
+        cfg[key]["observe_foot_contact"] = True
+    path = root / "contacts.json"
+    path.write_text(json.dumps(cfg))
+    return train("residual", "ppo", timesteps=512, seed=0, n_envs=1, out=root / "run", config=path,
+                 progress_bar=False, final_eval=False)["model_path"]
+
+
+def test_a_contact_aware_residual_gait_feels_the_feet_it_was_trained_with(contact_model):
+    from awesomedog_gym.train.compare import evaluate_walk_specs
+
+    model, meta, path = load_sb3_model(contact_model)
+    assert meta["obs_dim"] == 50 and meta["observation_layout"][-1] == ["foot_contact", 4, 1.0]
+    rec = _Recorder(model)
+    gait = ResidualGait(rec, meta, path)
+    scale = meta["residual_scale"]
+    env = WalkEnv(terrain="steps", residual=True, observe_foot_contact=True, command_interval=0.5, residual_scale=scale)
+    obs, _ = env.reset(seed=4)
+    gait.reset()
+    for k in range(60):
+        gait.targets(env.command, env._state)
+        np.testing.assert_allclose(rec.seen[-1], obs, atol=1e-6, err_msg=f"step {k}")
+        obs, *_ = env.step(gait.last_action)
+    seen = np.array(rec.seen)[:, -4:]
+    assert set(np.unique(seen)) == {0.0, 1.0}  # feet touch down and lift off
+    # compare builds the env the model feels, whatever --env-kwargs say
+    row = evaluate_walk_specs(["scripted", str(contact_model)], "flat", 1, 5, env_kwargs={"command_interval": 1.0}, max_steps=30)
+    assert [r["summary"]["episodes"] for r in row] == [1, 1]
+
+
 # ----------------------------------------------------------------------------- bad input
 def test_missing_file(tmp_path):
     missing = tmp_path / "nope.zip"

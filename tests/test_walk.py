@@ -40,9 +40,9 @@ def test_residual_zero_action_is_the_scripted_gait_bit_for_bit():
         np.testing.assert_array_equal(data.qpos, qpos_env[k], err_msg=f"diverged at step {k}")
 
 
-@pytest.mark.parametrize("residual", [False, True])
-def test_gymnasium_check_env(residual):
-    check_env(WalkEnv(terrain="mix", residual=residual, n_terrains=3), skip_render_check=True)
+@pytest.mark.parametrize("residual, contacts", [(False, False), (True, False), (True, True)])
+def test_gymnasium_check_env(residual, contacts):
+    check_env(WalkEnv(terrain="mix", residual=residual, n_terrains=3, observe_foot_contact=contacts), skip_render_check=True)
 
 
 @pytest.mark.parametrize("residual", [False, True])
@@ -70,6 +70,24 @@ def test_observation_is_build_observation_of_the_state():
     np.testing.assert_array_equal(obs, expected)
     assert obs[0:8] == pytest.approx(env._state.joint_pos - DEFAULT_POSE, abs=1e-6)
     assert obs[28] ** 2 + obs[29] ** 2 == pytest.approx(1.0, abs=1e-6)  # phase clock on the unit circle
+
+
+def test_foot_contact_observation_appends_the_touch_flags():
+    plain = WalkEnv(terrain="steps", residual=True, n_terrains=2)
+    feel = WalkEnv(terrain="steps", residual=True, n_terrains=2, observe_foot_contact=True)
+    assert feel.observation_space.shape == (observation_dim(True, foot_contact=True),) == (50,)
+    a, _ = plain.reset(seed=3)
+    b, _ = feel.reset(seed=3)
+    flags = []
+    for _ in range(40):
+        np.testing.assert_array_equal(b[:46], a)  # the same episode, four more numbers
+        np.testing.assert_array_equal(b[46:], feel._state.foot_contact.astype(np.float32))
+        flags.append(b[46:])
+        action = np.full(8, 0.3, dtype=np.float32)
+        a, *_ = plain.step(action)
+        b, *_ = feel.step(action)
+    flags = np.array(flags)
+    assert flags.min() == 0.0 and flags.max() == 1.0 and (flags.std(axis=0) > 0).all()  # every foot lifts and lands
 
 
 def test_same_seed_same_commands_and_terrain_in_both_modes():

@@ -75,7 +75,7 @@ def evaluate_walk_specs(specs: list[str], terrain: str, episodes: int, seed: int
     """Each Walk-v0 policy spec on the same seeds: ``[{"policy", "summary", "episodes"}]``."""
     import gymnasium as gym
 
-    from awesomedog_gym.envs.walk import register_walk
+    from awesomedog_gym.envs.walk import layout_has_foot_contact, register_walk
     from awesomedog_gym.train.evaluate import run_walk_episode, sb3_predictor, summarise_walk, zero_policy
     from awesomedog_gym.train.metadata import ModelFileError, load_sb3_model
 
@@ -95,8 +95,9 @@ def evaluate_walk_specs(specs: list[str], terrain: str, episodes: int, seed: int
                 raise ModelFileError(f"model file {p} is not a Walk-v0 gait model (no gait metadata); compare it on the env it was trained for")
             residual, predict = meta["task"] == "residual", sb3_predictor(model)
             # what the model's observation and action mean belongs to the model, not to --env-kwargs:
-            # the clock it was trained with and the radians per unit of its action
+            # the clock it was trained with, the radians per unit of its action, whether it feels its feet
             extra = {k: meta[k] for k in ("phase_period", "residual_scale", "action_scale") if k in meta}
+            extra["observe_foot_contact"] = layout_has_foot_contact(meta.get("observation_layout", []))
             if residual:  # the base it would drive as a ResidualGait: the scripted gait as configured at training time
                 from awesomedog_gym.train.gaits import base_gait_from_meta
 

@@ -11,7 +11,8 @@ so they plug in wherever a gait does: ``gym.make("AwesomeDog/Parkour-v0", gait=g
 Walk-v0 observation (:func:`awesomedog_gym.envs.walk.build_observation`) from the
 :class:`~awesomedog_gym.robot.RobotState`, the command (clipped like the scripted gait
 clips it), the gait's own phase clock (one control step of 0.02 s per call, the training
-env's phase period) and its previous action, and runs the SB3 policy deterministically.
+env's phase period), its previous action and, for a model trained with
+``observe_foot_contact=True``, the state's foot contacts, and runs the SB3 policy deterministically.
 
 - :class:`LearnedGait` (``task="gait"``): ``targets = DEFAULT_POSE + action_scale * action``;
 - :class:`ResidualGait` (``task="residual"``): a :class:`~awesomedog_gym.gait.ScriptedGait`
@@ -34,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from awesomedog_gym.envs.walk import build_observation, observation_layout
+from awesomedog_gym.envs.walk import build_observation, layout_has_foot_contact, observation_layout
 from awesomedog_gym.gait import clip_command
 from awesomedog_gym.robot import DEFAULT_POSE, RobotState
 from awesomedog_gym.train.metadata import ModelFileError, describe_space, load_sb3_model
@@ -68,8 +69,9 @@ class _PolicyGait:
         self.residual_scale = float(meta.get("residual_scale", 0.15))
         self.phase_period = float(meta.get("phase_period", 0.45))
         self.dt = float(meta.get("dt", CONTROL_DT))
+        self.foot_contact = layout_has_foot_contact(meta.get("observation_layout", []))
         self.low, self.high = joint_ranges()
-        self._obs = np.zeros(sum(n for _, n, _ in observation_layout(self.residual)), dtype=np.float32)
+        self._obs = np.zeros(sum(n for _, n, _ in observation_layout(self.residual, self.foot_contact)), dtype=np.float32)
         self.reset()
 
     def reset(self) -> None:
@@ -103,7 +105,7 @@ class LearnedGait(_PolicyGait):
 
     def targets(self, command: np.ndarray, state: RobotState) -> np.ndarray:
         cmd = clip_command(command)
-        obs = build_observation(state, cmd, self._phase(), self.prev_action, None, self._obs)
+        obs = build_observation(state, cmd, self._phase(), self.prev_action, None, self._obs, self.foot_contact)
         a = self._act(obs)
         return np.clip(DEFAULT_POSE + self.action_scale * a, self.low, self.high)
 
@@ -124,7 +126,7 @@ class ResidualGait(_PolicyGait):
     def targets(self, command: np.ndarray, state: RobotState) -> np.ndarray:
         base = np.asarray(self.base.targets(command, state), dtype=float)
         cmd = clip_command(command)
-        obs = build_observation(state, cmd, self._phase(), self.prev_action, base, self._obs)
+        obs = build_observation(state, cmd, self._phase(), self.prev_action, base, self._obs, self.foot_contact)
         a = self._act(obs)
         return np.clip(base + self.residual_scale * a, self.low, self.high)
 
@@ -150,8 +152,8 @@ def _check_gait_meta(path: Path, model: Any, meta: dict[str, Any] | None, task: 
         raise ModelFileError(f"model file {path} is a {meta.get('task')!r} model, not a {task!r} gait"
                              + (" (use load_gait to pick the right class)" if meta.get("task") in ("gait", "residual") else ""))
     residual = task == "residual"
-    expected = [list(f) for f in observation_layout(residual)]
     stored = [list(f) for f in meta.get("observation_layout", [])]
+    expected = [list(f) for f in observation_layout(residual, layout_has_foot_contact(stored))]
     if stored != expected:
         raise ModelFileError(f"model file {path}: observation layout {_layout_str(stored)} does not match this version's "
                              f"Walk-v0 {task} layout {_layout_str(expected)}")

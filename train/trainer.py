@@ -91,6 +91,7 @@ def walk_metadata(task: str, algo: str, env_kwargs: dict[str, Any]) -> dict[str,
     from awesomedog_gym.gait import ScriptedGait
 
     residual = task == "residual"
+    contacts = bool(env_kwargs.get("observe_foot_contact", False))
     env_kwargs = dict(env_kwargs)
     if env_kwargs.get("phase_period") is None:  # store the clock explicitly: the gait's default may change
         env_kwargs["phase_period"] = default_phase_period(ScriptedGait() if residual else None)
@@ -99,8 +100,8 @@ def walk_metadata(task: str, algo: str, env_kwargs: dict[str, Any]) -> dict[str,
         "algo": algo,
         "env_id": WALK_ENV_ID,
         "env_kwargs": {**env_kwargs, "residual": residual},
-        "observation_layout": [list(f) for f in observation_layout(residual)],
-        "obs_dim": sum(n for _, n, _ in observation_layout(residual)),
+        "observation_layout": [list(f) for f in observation_layout(residual, contacts)],
+        "obs_dim": sum(n for _, n, _ in observation_layout(residual, contacts)),
         "action_dim": 8,
         "action_scale": float(env_kwargs.get("action_scale", DEFAULT_ACTION_SCALE)),
         "residual_scale": float(env_kwargs.get("residual_scale", DEFAULT_RESIDUAL_SCALE)),
