@@ -1,5 +1,6 @@
 """Training throughput on AwesomeDog/Walk-v0: env steps per second for SB3 PPO (1, 2 and 8 envs,
-DummyVecEnv; 2 in SubprocVecEnv) and SAC, plus the bare env for reference. Prints a markdown table.
+DummyVecEnv; 2 in SubprocVecEnv; 8 in ChunkedSubprocVecEnv, a worker process per core) and SAC,
+plus the bare env for reference. Prints a markdown table.
 
     .venv/bin/python benchmarks/train_throughput.py [--steps 8192] [--sac-steps 2000] [--residual]
 
@@ -44,10 +45,10 @@ def bare_env(residual: bool, steps: int) -> float:
 
 def ppo(n_envs: int, vec: str, residual: bool, steps: int) -> float:
     from stable_baselines3 import PPO
-    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
-    cls = SubprocVecEnv if vec == "subproc" else DummyVecEnv
-    env = cls([_make(residual) for _ in range(n_envs)])
+    from awesomedog_gym.train.trainer import make_vec_env
+
+    env = make_vec_env([_make(residual) for _ in range(n_envs)], vec)
     model = PPO("MlpPolicy", env, n_steps=1024 // n_envs, batch_size=256, n_epochs=5, device="cpu", seed=0,
                 policy_kwargs={"net_arch": {"pi": [128, 128], "vf": [128, 128]}})
     model.learn(1024)  # warm-up (process start, first rollout)
@@ -83,8 +84,9 @@ def main() -> None:
     torch.set_num_threads(1)
     mode = "residual" if args.residual else "gait"
     rows = [("bare env (no learning)", "-", 1, bare_env(args.residual, args.steps))]
-    for vec, n in (("dummy", 1), ("dummy", 2), ("dummy", 8), ("subproc", 2)):
-        rows.append(("PPO", "DummyVecEnv" if vec == "dummy" else "SubprocVecEnv", n, ppo(n, vec, args.residual, args.steps)))
+    names = {"dummy": "DummyVecEnv", "subproc": "SubprocVecEnv", "chunked": "ChunkedSubprocVecEnv"}
+    for vec, n in (("dummy", 1), ("dummy", 2), ("dummy", 8), ("subproc", 2), ("chunked", 8)):
+        rows.append(("PPO", names[vec], n, ppo(n, vec, args.residual, args.steps)))
     rows.append(("SAC", "DummyVecEnv", 1, sac(args.residual, args.sac_steps)))
     print(f"Walk-v0 ({mode} mode, terrain mix), {platform.processor() or platform.machine()}, {os.cpu_count()} cores, torch threads 1\n")
     print("| algorithm | vec env | envs | env steps/s |")

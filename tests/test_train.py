@@ -90,14 +90,17 @@ def test_same_seed_same_model(tmp_path, trained):
 
 
 def test_same_seed_same_model_with_several_envs(tmp_path):
-    """The same with several in-process envs (the packaged residual config trains 8)."""
+    """The same with several in-process envs (the packaged residual config trains 8), and the
+    same model again when those envs step in worker processes (--vec chunked)."""
     import torch
 
-    runs = [train("residual", "ppo", timesteps=1024, seed=3, n_envs=4, out=tmp_path / f"run{i}",
-                  config=_tiny_config(tmp_path, "residual"), progress_bar=False, final_eval=False) for i in range(2)]
-    a, b = (r["model"].policy.state_dict() for r in runs)
-    assert runs[0]["model"].n_envs == 4 and runs[0]["timesteps"] == 1024
+    runs = [train("residual", "ppo", timesteps=1024, seed=3, n_envs=4, out=tmp_path / f"run{i}", vec=vec,
+                  config=_tiny_config(tmp_path, "residual"), progress_bar=False, final_eval=False)
+            for i, vec in enumerate(("dummy", "dummy", "chunked"))]
+    a, b, c = (r["model"].policy.state_dict() for r in runs)
+    assert runs[0]["model"].n_envs == runs[2]["model"].n_envs == 4 and runs[0]["timesteps"] == 1024
     assert all(torch.equal(a[k], b[k]) for k in a)
+    assert all(torch.equal(a[k], c[k]) for k in a)
 
 
 def test_normalize_reward_scales_rewards_only_and_saves_a_plain_gait(tmp_path):

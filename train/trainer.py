@@ -20,13 +20,18 @@ decays linearly over the run's timesteps (:func:`learning_rate_schedule`).
 the discounted return (SB3 ``VecNormalize``, observations untouched, so inference needs nothing
 saved); the periodic evaluations and ``evaluation.json`` report raw rewards and errors.
 
-Threads: torch runs on one thread and the envs step in-process (DummyVecEnv) unless
-``vec="subproc"``: on a 2-core machine that is the fastest (locomotion.md).
+Threads: torch runs on one thread. The envs step in-process (``vec="dummy"``, DummyVecEnv:
+the fastest with a core to itself, e.g. two runs side by side on 2 cores), in a process
+each (``"subproc"``, SB3 SubprocVecEnv: slower on 2 cores, locomotion.md), or split over a
+worker process per usable core (``"chunked"``,
+:class:`~awesomedog_gym.train.vec_env.ChunkedSubprocVecEnv`: one run on the whole machine;
+the same model as ``"dummy"`` bit for bit, tested).
 """
 
 from __future__ import annotations
 
 import json
+import os
 import time
 from dataclasses import asdict
 from importlib import resources
@@ -229,6 +234,31 @@ def learning_rate_schedule(value: Any, source: str = "config"):
     return float(value)
 
 
+VEC_KINDS = ("dummy", "subproc", "chunked")
+
+
+def usable_cores() -> int:
+    """CPU cores this process may run on (its affinity mask, e.g. under ``taskset``)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+def make_vec_env(fns: list, vec: str) -> Any:
+    """``dummy``: SB3 DummyVecEnv (in-process); ``subproc``: SB3 SubprocVecEnv (a process per env);
+    ``chunked``: :class:`~awesomedog_gym.train.vec_env.ChunkedSubprocVecEnv` (a process per usable core)."""
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+    if vec == "subproc":
+        return SubprocVecEnv(fns)
+    if vec == "chunked":
+        from awesomedog_gym.train.vec_env import ChunkedSubprocVecEnv
+
+        return ChunkedSubprocVecEnv(fns, n_workers=usable_cores())
+    return DummyVecEnv(fns)
+
+
 def train(task: str, algo: str = "ppo", timesteps: int | None = None, seed: int = 0, n_envs: int | None = None, out: str | Path = "runs/train",
           config: str | Path | None = None, vec: str = "dummy", progress_bar: bool = True, max_minutes: float | None = None,
           final_eval: bool = True, eval_freq: int | None = None, torch_threads: int = 1) -> dict[str, Any]:
@@ -236,14 +266,14 @@ def train(task: str, algo: str = "ppo", timesteps: int | None = None, seed: int 
     import torch
     from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
     from stable_baselines3.common.monitor import Monitor
-    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+    from stable_baselines3.common.vec_env import DummyVecEnv
 
     from awesomedog_gym.envs.walk import WALK_ENV_ID, register_walk
     from awesomedog_gym.train.evaluate import compare_tracking, sb3_predictor
     from awesomedog_gym.train.metadata import write_metadata
 
-    if vec not in ("dummy", "subproc"):
-        raise ValueError(f"vec must be 'dummy' or 'subproc', got {vec!r}")
+    if vec not in VEC_KINDS:
+        raise ValueError(f"vec must be one of {', '.join(VEC_KINDS)}, got {vec!r}")
     cfg = load_config(task, algo, config)
     if n_envs is None:
         n_envs = cfg["n_envs"]
@@ -263,7 +293,7 @@ def train(task: str, algo: str = "ppo", timesteps: int | None = None, seed: int 
 
     (out / "monitor").mkdir(exist_ok=True)
     fns = [make_env_fn(env_kwargs, seed, i, out / "monitor") for i in range(n_envs)]
-    vec_env = SubprocVecEnv(fns) if vec == "subproc" else DummyVecEnv(fns)
+    vec_env = make_vec_env(fns, vec)
     import gymnasium as gym
 
     eval_steps = cfg["eval"].get("max_steps")
