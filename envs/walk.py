@@ -65,6 +65,9 @@ outside the env.
 - ``action_rate``: ``-action_rate_weight * |a - a_prev|²`` (0.01);
 - ``energy``: ``-energy_weight * Σ|τ q̇|`` (1e-3 per W);
 - ``foot_slip``: ``-foot_slip_weight * Σ v_foot,xy²`` over feet in contact (0.1);
+- ``foot_clearance``: ``-foot_clearance_weight * Σ max(0, foot_clearance_height - h_foot) * |v_foot,xy|``
+  over feet in the air (0 by default; height 0.08 m), ``h_foot`` the sole's height over the
+  terrain under it: a swinging foot that moves low is what trips on a riser;
 - ``fall``: ``-fall_weight`` on the step the dog falls (2.0);
 - ``speed_error``: ``-speed_error_weight * |v_x - v_cmd|`` (0 by default; the residual config sets 1.0):
   a linear penalty equal to the evaluated tracking error, which keeps a gradient where the
@@ -99,7 +102,7 @@ mode the scripted gait) reads: σ = 0.01 rad joint positions, 0.2 rad/s joint ve
 ``p_zero_speed``, ``p_zero_turn``, ``yaw_rate_per_turn``, ``phase_period`` (s; default the gait's period),
 ``start_yaw_jitter`` (0.3 rad), ``reset_noise_scale`` (0.02 rad), ``domain_randomization``,
 ``frame_skip`` (10), ``timestep`` (0.002), the reward weights and sigmas above,
-``fall_height``, ``render_mode``, ``width``/``height``/``camera_name`` (rendering).
+``foot_clearance_height``, ``fall_height``, ``render_mode``, ``width``/``height``/``camera_name`` (rendering).
 """
 
 from __future__ import annotations
@@ -141,6 +144,7 @@ OBS_FIELDS: tuple[tuple[str, int, float], ...] = (
     ("prev_action", N_JOINTS, 1.0),
 )
 RESIDUAL_FIELD = ("gait_targets", N_JOINTS, 1.0)  # minus DEFAULT_POSE
+FOOT_RADIUS = 0.02  # m, the foot sphere (robot MJCF)
 CONTACT_FIELD = ("foot_contact", len(LEGS), 1.0)  # 1.0 where the foot touches, LEGS order
 
 DR_DEFAULTS: dict[str, Any] = {
@@ -357,6 +361,8 @@ class WalkEnv(gym.Env):
         action_rate_weight: float = 0.01,
         energy_weight: float = 1e-3,
         foot_slip_weight: float = 0.1,
+        foot_clearance_weight: float = 0.0,
+        foot_clearance_height: float = 0.08,
         fall_weight: float = 2.0,
         speed_error_weight: float = 0.0,
         yaw_rate_error_weight: float = 0.0,
@@ -418,13 +424,17 @@ class WalkEnv(gym.Env):
         self.start_yaw_jitter = float(start_yaw_jitter)
         self.reset_noise_scale = float(reset_noise_scale)
         self.w = dict(tracking_lin=tracking_lin_weight, tracking_yaw=tracking_yaw_weight, orientation=orientation_weight,
-                      action_rate=action_rate_weight, energy=energy_weight, foot_slip=foot_slip_weight, fall=fall_weight,
+                      action_rate=action_rate_weight, energy=energy_weight, foot_slip=foot_slip_weight,
+                      foot_clearance=foot_clearance_weight, fall=fall_weight,
                       speed_error=speed_error_weight, yaw_rate_error=yaw_rate_error_weight)
         bad_weights = [k for k, val in self.w.items() if not (math.isfinite(val) and val >= 0)]
         if bad_weights:
             raise ValueError(f"reward weights must be finite and >= 0, got {', '.join(f'{k}={self.w[k]}' for k in bad_weights)}")
         self.sigma_lin, self.sigma_yaw = float(tracking_sigma_lin), float(tracking_sigma_yaw)
         self.fall_height = float(fall_height)
+        if not (math.isfinite(foot_clearance_height) and foot_clearance_height >= 0):
+            raise ValueError(f"foot_clearance_height must be a finite height >= 0 (m), got {foot_clearance_height}")
+        self.foot_clearance_height = float(foot_clearance_height)
         self.width, self.height, self.camera_name = width, height, camera_name
         self._render = LazyRenderer(render_mode, width, height, camera_name)
 
@@ -591,11 +601,15 @@ class WalkEnv(gym.Env):
         self._path += float(np.linalg.norm(xy - self._prev_xy))
         self._prev_xy = xy
 
-        feet = d.site_xpos[v.foot_sites, :2]
-        foot_vel = (feet - self._prev_feet) / self.dt
-        self._prev_feet = feet.copy()
+        feet = d.site_xpos[v.foot_sites]
+        foot_vel = (feet[:, :2] - self._prev_feet) / self.dt
+        self._prev_feet = feet[:, :2].copy()
         true_state = v.reader.read(d, v.ground(float(xy[1])))
-        slip = float(np.sum(np.sum(foot_vel**2, axis=1) * true_state.foot_contact))
+        foot_speed2 = np.sum(foot_vel**2, axis=1)
+        slip = float(np.sum(foot_speed2 * true_state.foot_contact))
+        clearance = feet[:, 2] - FOOT_RADIUS - np.interp(feet[:, 1], v.ys, v.zs)  # sole over the ground under it, m
+        deficit = float(np.sum(np.maximum(self.foot_clearance_height - clearance, 0.0) * np.sqrt(foot_speed2)
+                               * ~true_state.foot_contact))
         power = float(np.sum(np.abs(d.actuator_force * true_state.joint_vel)))
         up_z = rot[2, 2]
         fell = (not physics_error) and (true_state.height < self.fall_height or up_z < MAX_TILT_COS)
@@ -609,6 +623,7 @@ class WalkEnv(gym.Env):
             "action_rate": -w["action_rate"] * float(np.sum((a - self._prev_action) ** 2)),
             "energy": -w["energy"] * power,
             "foot_slip": -w["foot_slip"] * slip,
+            "foot_clearance": -w["foot_clearance"] * deficit,
             "fall": -w["fall"] if fell else 0.0,
             "speed_error": -w["speed_error"] * abs(ev),
             "yaw_rate_error": -w["yaw_rate_error"] * abs(ew),

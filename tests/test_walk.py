@@ -90,6 +90,23 @@ def test_foot_contact_observation_appends_the_touch_flags():
     assert flags.min() == 0.0 and flags.max() == 1.0 and (flags.std(axis=0) > 0).all()  # every foot lifts and lands
 
 
+def _clearance_penalty(amplitude: float, weight: float = 1.0) -> float:
+    env = WalkEnv(terrain="flat", residual=True, foot_clearance_weight=weight, speed_range=(0.5, 0.5), turn_range=(0.0, 0.0),
+                  p_zero_speed=0.0, amplitude_range=(amplitude, amplitude))
+    env.reset(seed=2)
+    terms = [env.step(np.zeros(8, dtype=np.float32))[4]["reward_foot_clearance"] for _ in range(100)]
+    return -float(np.mean(terms))
+
+
+def test_foot_clearance_penalises_low_swinging_feet():
+    low, high = _clearance_penalty(1.0), _clearance_penalty(1.3)  # the scripted swing apex grows with the amplitude
+    assert 0.0 < high < 0.8 * low
+    assert _clearance_penalty(1.0, weight=3.0) == pytest.approx(3.0 * low)
+    assert _clearance_penalty(1.0, weight=0.0) == 0.0
+    with pytest.raises(ValueError, match="foot_clearance_height must be a finite height >= 0"):
+        WalkEnv(foot_clearance_height=-0.1)
+
+
 def test_same_seed_same_commands_and_terrain_in_both_modes():
     a = WalkEnv(terrain="mix", n_terrains=6)
     b = WalkEnv(terrain="mix", n_terrains=6, residual=True)
