@@ -146,11 +146,11 @@ def test_rewards_info_and_tracking_errors():
     _, reward, _, _, info = env.step(np.zeros(8))
     terms = [k for k in info if k.startswith("reward_")]
     assert set(terms) == {f"reward_{t}" for t in ("tracking_lin", "tracking_yaw", "orientation", "action_rate", "energy", "foot_slip", "fall",
-                                                  "speed_error", "yaw_rate_error")}
+                                                  "speed_error", "yaw_rate_error", "foot_clearance")}
     assert reward == pytest.approx(sum(info[t] for t in terms))
     assert info["speed_error"] == pytest.approx(abs(info["v_x"] - info["command"][0]))
     assert info["yaw_rate_error"] >= 0 and 0 < info["reward_tracking_lin"] <= 1.0
-    assert info["reward_speed_error"] == 0.0  # off by default
+    assert info["reward_speed_error"] == info["reward_foot_clearance"] == 0.0  # off by default
 
 
 def test_linear_error_terms_equal_the_weighted_tracking_errors():
