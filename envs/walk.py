@@ -69,7 +69,7 @@ outside the env.
   over feet in the air (0 by default; height 0.08 m), ``h_foot`` the sole's height over the
   terrain under it: a swinging foot that moves low is what trips on a riser;
 - ``fall``: ``-fall_weight`` on the step the dog falls (2.0);
-- ``speed_error``: ``-speed_error_weight * |v_x - v_cmd|`` (0 by default; the residual config sets 1.0):
+- ``speed_error``: ``-speed_error_weight * |v_x - v_cmd|`` (0 by default; the residual config sets 4.0):
   a linear penalty equal to the evaluated tracking error, which keeps a gradient where the
   exponential kernel is flat (large transients) and where it saturates (small surges within a stride);
 - ``yaw_rate_error``: ``-yaw_rate_error_weight * |ω_z - ω_cmd|`` (0 by default).
@@ -331,7 +331,6 @@ class WalkEnv(gym.Env):
         terrain: str = "flat",
         residual: bool = False,
         render_mode: str | None = None,
-        observe_foot_contact: bool = False,
         n_terrains: int = 4,
         terrain_seed: int = 0,
         mix_kinds: tuple[str, ...] = MIX_KINDS,
@@ -367,6 +366,7 @@ class WalkEnv(gym.Env):
         speed_error_weight: float = 0.0,
         yaw_rate_error_weight: float = 0.0,
         fall_height: float = 0.12,
+        observe_foot_contact: bool = False,
         width: int = 640,
         height: int = 480,
         camera_name: str = "follow",
