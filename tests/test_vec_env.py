@@ -68,3 +68,27 @@ def test_attributes_and_methods_reach_the_right_env():
 def test_bad_worker_count(n_workers):
     with pytest.raises(ValueError, match="n_workers must be a whole number >= 1"):
         ChunkedSubprocVecEnv([_make(0)], n_workers=n_workers)
+
+
+def test_an_env_error_in_a_worker_is_raised_here_and_the_env_goes_on():
+    chunked = ChunkedSubprocVecEnv([_make(i) for i in range(3)], n_workers=2)
+    try:
+        chunked.seed(0)
+        chunked.reset()
+        bad = np.zeros((3, 8), dtype=np.float32)
+        bad[2, 4] = np.nan
+        with pytest.raises(ValueError, match="action must be finite"):
+            chunked.step(bad)
+        obs, *_ = chunked.step(np.zeros((3, 8), dtype=np.float32))  # no answer was left behind in a pipe
+        assert obs.shape == (3, 46) and np.isfinite(obs).all()
+    finally:
+        chunked.close()
+
+
+def _broken():
+    raise FileNotFoundError("no such track: nowhere.json")
+
+
+def test_an_env_that_cannot_be_built_is_named():
+    with pytest.raises(FileNotFoundError, match="nowhere.json"):
+        ChunkedSubprocVecEnv([_make(0), _broken], n_workers=2)

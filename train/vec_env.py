@@ -23,39 +23,51 @@ from stable_baselines3.common.vec_env.base_vec_env import CloudpickleWrapper, Ve
 
 
 def _worker(remote: Any, parent_remote: Any, fns: CloudpickleWrapper) -> None:
-    """Serve one chunk: commands ``(name, data)`` in, results out, until ``close``."""
+    """Serve one chunk: commands ``(name, data)`` in, results out, until ``close``. An error
+    in an env (a bad action, a failed construction) is sent back to be raised in the main process."""
     parent_remote.close()
-    venv = DummyVecEnv(fns.var)
+    try:
+        venv = DummyVecEnv(fns.var)
+    except Exception as e:  # noqa: BLE001 - reported to the parent, which raises it
+        remote.send(e)
+        remote.close()
+        return
     while True:
         try:
             cmd, data = remote.recv()
         except (EOFError, KeyboardInterrupt):
             break
-        if cmd == "step":
-            venv.step_async(data)
-            obs, rews, dones, infos = venv.step_wait()
-            remote.send((obs, rews, dones, infos, venv.reset_infos))
-        elif cmd == "reset":
-            venv._seeds, venv._options = data
-            obs = venv.reset()
-            remote.send((obs, venv.reset_infos))
-        elif cmd == "get_spaces":
-            remote.send((venv.observation_space, venv.action_space))
-        elif cmd == "get_attr":
-            remote.send(venv.get_attr(*data))
-        elif cmd == "set_attr":
-            remote.send(venv.set_attr(*data))
-        elif cmd == "env_method":
-            name, args, kwargs, indices = data
-            remote.send(venv.env_method(name, *args, indices=indices, **kwargs))
-        elif cmd == "is_wrapped":
-            remote.send(venv.env_is_wrapped(*data))
-        elif cmd == "close":
+        if cmd == "close":
             venv.close()
             remote.close()
             break
-        else:
-            remote.send(NotImplementedError(f"unknown worker command {cmd!r}"))
+        try:
+            remote.send(_serve(venv, cmd, data))
+        except Exception as e:  # noqa: BLE001
+            remote.send(e)
+
+
+def _serve(venv: DummyVecEnv, cmd: str, data: Any) -> Any:
+    if cmd == "step":
+        venv.step_async(data)
+        obs, rews, dones, infos = venv.step_wait()
+        return obs, rews, dones, infos, venv.reset_infos
+    if cmd == "reset":
+        venv._seeds, venv._options = data
+        obs = venv.reset()
+        return obs, venv.reset_infos
+    if cmd == "get_spaces":
+        return venv.observation_space, venv.action_space
+    if cmd == "get_attr":
+        return venv.get_attr(*data)
+    if cmd == "set_attr":
+        return venv.set_attr(*data)
+    if cmd == "env_method":
+        name, args, kwargs, indices = data
+        return venv.env_method(name, *args, indices=indices, **kwargs)
+    if cmd == "is_wrapped":
+        return venv.env_is_wrapped(*data)
+    raise NotImplementedError(f"unknown worker command {cmd!r}")
 
 
 def _concat_obs(parts: Sequence[VecEnvObs], space: gym.Space) -> VecEnvObs:
@@ -92,17 +104,25 @@ class ChunkedSubprocVecEnv(VecEnv):
             work.close()
         self.waiting = False
         self.closed = False
-        self.remotes[0].send(("get_spaces", None))
-        observation_space, action_space = self._recv(self.remotes[0])
+        for remote in self.remotes:  # every worker answers, so a failed env construction is raised here
+            remote.send(("get_spaces", None))
+        observation_space, action_space = self._recv_all(self.remotes)[0]
         super().__init__(n_envs, observation_space, action_space)
 
     # ------------------------------------------------------------------ plumbing
-    @staticmethod
-    def _recv(remote: Any) -> Any:
-        out = remote.recv()
-        if isinstance(out, Exception):
-            raise out
-        return out
+    def _recv_all(self, remotes: Sequence[Any]) -> list[Any]:
+        """One answer from each remote (all read, so no answer is left in a pipe); the first error raised."""
+        answers = []
+        for remote in remotes:
+            try:
+                answers.append(remote.recv())
+            except EOFError:
+                answers.append(RuntimeError("a ChunkedSubprocVecEnv worker process died (its traceback is above)"))
+        self.waiting = False
+        for a in answers:
+            if isinstance(a, Exception):
+                raise a
+        return answers
 
     def _local(self, indices: VecEnvIndices) -> tuple[list[tuple[int, list[int]]], list[tuple[int, int]]]:
         """Global env indices -> the workers' shares ``[(worker, [local indices])]`` and, for each
@@ -120,7 +140,7 @@ class ChunkedSubprocVecEnv(VecEnv):
     def reset(self) -> VecEnvObs:
         for remote, chunk in zip(self.remotes, self.chunks):
             remote.send(("reset", ([self._seeds[i] for i in chunk], [self._options[i] for i in chunk])))
-        results = [self._recv(r) for r in self.remotes]
+        results = self._recv_all(self.remotes)
         self.reset_infos = [info for _, infos in results for info in infos]
         self._reset_seeds()
         self._reset_options()
@@ -132,8 +152,7 @@ class ChunkedSubprocVecEnv(VecEnv):
         self.waiting = True
 
     def step_wait(self) -> VecEnvStepReturn:
-        results = [self._recv(r) for r in self.remotes]
-        self.waiting = False
+        results = self._recv_all(self.remotes)
         obs, rews, dones, infos, reset_infos = zip(*results)
         self.reset_infos = [info for part in reset_infos for info in part]
         return (_concat_obs(obs, self.observation_space), np.concatenate(rews), np.concatenate(dones),
@@ -142,13 +161,17 @@ class ChunkedSubprocVecEnv(VecEnv):
     def close(self) -> None:
         if self.closed:
             return
-        if self.waiting:
-            for remote in self.remotes:
-                remote.recv()
-        for remote in self.remotes:
-            remote.send(("close", None))
-        for p in self.processes:
-            p.join()
+        for remote, process in zip(self.remotes, self.processes):
+            try:
+                if self.waiting:
+                    remote.recv()
+                remote.send(("close", None))
+            except (BrokenPipeError, EOFError):  # the worker is gone already
+                pass
+        for process in self.processes:
+            process.join(timeout=10)
+            if process.is_alive():
+                process.terminate()
         self.closed = True
 
     def _gather(self, cmd: str, indices: VecEnvIndices, make_data: Callable[[list[int]], Any]) -> list[Any]:
@@ -156,16 +179,17 @@ class ChunkedSubprocVecEnv(VecEnv):
         shares, where = self._local(indices)
         for w, local in shares:
             self.remotes[w].send((cmd, make_data(local)))
-        answers = {w: self._recv(self.remotes[w]) for w, _ in shares}
+        answers = dict(zip([w for w, _ in shares], self._recv_all([self.remotes[w] for w, _ in shares])))
         return [answers[w][k] for w, k in where]
 
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
         return self._gather("get_attr", indices, lambda local: (attr_name, local))
 
     def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
-        for w, local in self._local(indices)[0]:
+        shares, _ = self._local(indices)
+        for w, local in shares:
             self.remotes[w].send(("set_attr", (attr_name, value, local)))
-            self._recv(self.remotes[w])
+        self._recv_all([self.remotes[w] for w, _ in shares])
 
     def env_method(self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any) -> list[Any]:
         return self._gather("env_method", indices, lambda local: (method_name, method_args, method_kwargs, local))
