@@ -117,7 +117,7 @@ from gymnasium import spaces
 from gymnasium.envs.registration import register, registry
 
 from awesomedog_gym.rendering import RENDER_MODES, LazyRenderer
-from awesomedog_gym.robot import DEFAULT_POSE, JOINT_ACTION_SCALE, LEGS, N_JOINTS, NOMINAL_HEIGHT, RobotReader, RobotState
+from awesomedog_gym.robot import DEFAULT_POSE, FOOT_RADIUS, JOINT_ACTION_SCALE, LEGS, N_JOINTS, NOMINAL_HEIGHT, RobotReader, RobotState
 from awesomedog_gym.track import Bounds, Box, FinishLine, Pose2D, Ramp, Track
 from awesomedog_gym.world import build_world
 
@@ -144,7 +144,6 @@ OBS_FIELDS: tuple[tuple[str, int, float], ...] = (
     ("prev_action", N_JOINTS, 1.0),
 )
 RESIDUAL_FIELD = ("gait_targets", N_JOINTS, 1.0)  # minus DEFAULT_POSE
-FOOT_RADIUS = 0.02  # m, the foot sphere (robot MJCF)
 CONTACT_FIELD = ("foot_contact", len(LEGS), 1.0)  # 1.0 where the foot touches, LEGS order
 
 DR_DEFAULTS: dict[str, Any] = {
@@ -607,9 +606,11 @@ class WalkEnv(gym.Env):
         true_state = v.reader.read(d, v.ground(float(xy[1])))
         foot_speed2 = np.sum(foot_vel**2, axis=1)
         slip = float(np.sum(foot_speed2 * true_state.foot_contact))
-        clearance = feet[:, 2] - FOOT_RADIUS - np.interp(feet[:, 1], v.ys, v.zs)  # sole over the ground under it, m
-        deficit = float(np.sum(np.maximum(self.foot_clearance_height - clearance, 0.0) * np.sqrt(foot_speed2)
-                               * ~true_state.foot_contact))
+        deficit = 0.0
+        if self.w["foot_clearance"] > 0:  # off by default: keep the 50 Hz step free of it
+            clearance = feet[:, 2] - FOOT_RADIUS - np.interp(feet[:, 1], v.ys, v.zs)  # sole over the ground under it, m
+            deficit = float(np.sum(np.maximum(self.foot_clearance_height - clearance, 0.0) * np.sqrt(foot_speed2)
+                                   * ~true_state.foot_contact))
         power = float(np.sum(np.abs(d.actuator_force * true_state.joint_vel)))
         up_z = rot[2, 2]
         fell = (not physics_error) and (true_state.height < self.fall_height or up_z < MAX_TILT_COS)
