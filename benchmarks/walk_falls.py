@@ -23,18 +23,17 @@ LOOK = 0.3  # m, how far ahead/behind along y the terrain is read
 def _policy(spec: str, kw: dict):
     import gymnasium as gym
 
-    from awesomedog_gym.envs.walk import WALK_ENV_ID, layout_has_foot_contact, register_walk
+    from awesomedog_gym.envs.walk import WALK_ENV_ID, register_walk
 
     register_walk()
     if spec == "scripted":
         env = gym.make(WALK_ENV_ID, residual=True, **kw)
         return env, lambda obs: np.zeros(8, dtype=np.float32)
-    from awesomedog_gym.train.gaits import base_gait_from_meta
+    from awesomedog_gym.train.compare import model_walk_kwargs
     from awesomedog_gym.train.metadata import load_sb3_model
 
     model, meta, path = load_sb3_model(spec)
-    env = gym.make(WALK_ENV_ID, residual=True, residual_scale=meta["residual_scale"], phase_period=meta["phase_period"],
-                   observe_foot_contact=layout_has_foot_contact(meta["observation_layout"]), gait=base_gait_from_meta(meta, path), **kw)
+    env = gym.make(WALK_ENV_ID, residual=meta["task"] == "residual", **model_walk_kwargs(meta, path), **kw)
     return env, lambda obs: model.predict(obs, deterministic=True)[0]
 
 

@@ -70,12 +70,27 @@ def _walk_base_kwargs(specs: list[str], override: dict[str, Any] | None) -> dict
     return {}
 
 
+def model_walk_kwargs(meta: dict[str, Any], path: Path | None = None) -> dict[str, Any]:
+    """The Walk-v0 keywords a saved gait model's observation and action mean, whatever else the env
+    is given: the clock it was trained with, the radians per unit of its action, whether it feels its
+    feet and, for a residual, the scripted gait as configured at training time (its base)."""
+    from awesomedog_gym.envs.walk import layout_has_foot_contact
+
+    kw = {k: meta[k] for k in ("phase_period", "residual_scale", "action_scale") if k in meta}
+    kw["observe_foot_contact"] = layout_has_foot_contact(meta.get("observation_layout", []))
+    if meta.get("task") == "residual":
+        from awesomedog_gym.train.gaits import base_gait_from_meta
+
+        kw["gait"] = base_gait_from_meta(meta, path)
+    return kw
+
+
 def evaluate_walk_specs(specs: list[str], terrain: str, episodes: int, seed: int, env_kwargs: dict[str, Any] | None = None,
                         max_steps: int | None = None, quiet: bool = True) -> list[dict[str, Any]]:
     """Each Walk-v0 policy spec on the same seeds: ``[{"policy", "summary", "episodes"}]``."""
     import gymnasium as gym
 
-    from awesomedog_gym.envs.walk import layout_has_foot_contact, register_walk
+    from awesomedog_gym.envs.walk import register_walk
     from awesomedog_gym.train.evaluate import run_walk_episode, sb3_predictor, summarise_walk, zero_policy
     from awesomedog_gym.train.metadata import ModelFileError, load_sb3_model
 
@@ -94,14 +109,7 @@ def evaluate_walk_specs(specs: list[str], terrain: str, episodes: int, seed: int
             if not meta or meta.get("task") not in ("gait", "residual"):
                 raise ModelFileError(f"model file {p} is not a Walk-v0 gait model (no gait metadata); compare it on the env it was trained for")
             residual, predict = meta["task"] == "residual", sb3_predictor(model)
-            # what the model's observation and action mean belongs to the model, not to --env-kwargs:
-            # the clock it was trained with, the radians per unit of its action, whether it feels its feet
-            extra = {k: meta[k] for k in ("phase_period", "residual_scale", "action_scale") if k in meta}
-            extra["observe_foot_contact"] = layout_has_foot_contact(meta.get("observation_layout", []))
-            if residual:  # the base it would drive as a ResidualGait: the scripted gait as configured at training time
-                from awesomedog_gym.train.gaits import base_gait_from_meta
-
-                extra["gait"] = base_gait_from_meta(meta, p)
+            extra = model_walk_kwargs(meta, p)
         else:
             raise ValueError(f"policy {spec!r} is neither 'scripted', 'expert[:gait=PATH]' nor the path of a saved model")
         kw = {**base, **extra, "residual": residual}

@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from awesomedog_gym.envs.walk import build_observation, layout_has_foot_contact, observation_layout
+from awesomedog_gym.envs.walk import build_observation, layout_has_foot_contact, observation_dim, observation_layout
 from awesomedog_gym.gait import clip_command
 from awesomedog_gym.robot import DEFAULT_POSE, RobotState
 from awesomedog_gym.train.metadata import ModelFileError, describe_space, load_sb3_model
@@ -71,7 +71,7 @@ class _PolicyGait:
         self.dt = float(meta.get("dt", CONTROL_DT))
         self.foot_contact = layout_has_foot_contact(meta.get("observation_layout", []))
         self.low, self.high = joint_ranges()
-        self._obs = np.zeros(sum(n for _, n, _ in observation_layout(self.residual, self.foot_contact)), dtype=np.float32)
+        self._obs = np.zeros(observation_dim(self.residual, self.foot_contact), dtype=np.float32)
         self.reset()
 
     def reset(self) -> None:

@@ -92,7 +92,7 @@ def load_config(task: str, algo: str, path: str | Path | None = None) -> dict[st
 def walk_metadata(task: str, algo: str, env_kwargs: dict[str, Any]) -> dict[str, Any]:
     """The metadata stored inside a trained gait model (see :mod:`.metadata`)."""
     from awesomedog_gym.envs.walk import (DEFAULT_ACTION_SCALE, DEFAULT_RESIDUAL_SCALE, DEFAULT_YAW_RATE_PER_TURN, WALK_ENV_ID,
-                                          default_phase_period, observation_layout)
+                                          default_phase_period, observation_dim, observation_layout)
     from awesomedog_gym.gait import ScriptedGait
 
     residual = task == "residual"
@@ -106,7 +106,7 @@ def walk_metadata(task: str, algo: str, env_kwargs: dict[str, Any]) -> dict[str,
         "env_id": WALK_ENV_ID,
         "env_kwargs": {**env_kwargs, "residual": residual},
         "observation_layout": [list(f) for f in observation_layout(residual, contacts)],
-        "obs_dim": sum(n for _, n, _ in observation_layout(residual, contacts)),
+        "obs_dim": observation_dim(residual, contacts),
         "action_dim": 8,
         "action_scale": float(env_kwargs.get("action_scale", DEFAULT_ACTION_SCALE)),
         "residual_scale": float(env_kwargs.get("residual_scale", DEFAULT_RESIDUAL_SCALE)),
