@@ -118,7 +118,6 @@ class ChunkedSubprocVecEnv(VecEnv):
                 answers.append(remote.recv())
             except EOFError:
                 answers.append(RuntimeError("a ChunkedSubprocVecEnv worker process died (its traceback is above)"))
-        self.waiting = False
         for a in answers:
             if isinstance(a, Exception):
                 raise a
@@ -152,7 +151,10 @@ class ChunkedSubprocVecEnv(VecEnv):
         self.waiting = True
 
     def step_wait(self) -> VecEnvStepReturn:
-        results = self._recv_all(self.remotes)
+        try:
+            results = self._recv_all(self.remotes)
+        finally:
+            self.waiting = False  # every answer was read, an error or not
         obs, rews, dones, infos, reset_infos = zip(*results)
         self.reset_infos = [info for part in reset_infos for info in part]
         return (_concat_obs(obs, self.observation_space), np.concatenate(rews), np.concatenate(dones),
