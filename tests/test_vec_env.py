@@ -90,5 +90,8 @@ def _broken():
 
 
 def test_an_env_that_cannot_be_built_is_named():
+    import multiprocessing as mp
+
     with pytest.raises(FileNotFoundError, match="nowhere.json"):
         ChunkedSubprocVecEnv([_make(0), _broken], n_workers=2)
+    assert not mp.active_children()  # the worker that did start was closed

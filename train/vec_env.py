@@ -106,7 +106,11 @@ class ChunkedSubprocVecEnv(VecEnv):
         self.closed = False
         for remote in self.remotes:  # every worker answers, so a failed env construction is raised here
             remote.send(("get_spaces", None))
-        observation_space, action_space = self._recv_all(self.remotes)[0]
+        try:
+            observation_space, action_space = self._recv_all(self.remotes)[0]
+        except Exception:
+            self.close()  # the workers that did start are not left running
+            raise
         super().__init__(n_envs, observation_space, action_space)
 
     # ------------------------------------------------------------------ plumbing
