@@ -19,6 +19,7 @@ from typing import Callable
 import mujoco
 import numpy as np
 
+from awesomedog_gym.height_scan import HeightScanner
 from awesomedog_gym.robot import DEFAULT_POSE, NOMINAL_HEIGHT, RobotReader, RobotState
 from awesomedog_gym.track import Bounds, FinishLine, Pose2D, Track
 
@@ -135,12 +136,17 @@ def simulate(model: mujoco.MjModel, gait, commands: Command, seconds: float,
     """Run ``gait`` for ``seconds`` from ``start_pose`` = (x, y, yaw) and return the trajectory.
 
     ``track`` (optional) gives the ground height under the trunk (for spawning on a
-    surface and for the fall check); without it the ground is z = 0. ``until(xyz)``
+    surface and for the fall check) and, for a gait with a ``height_scan_pattern``, the
+    terrain its height scan reads; without it the ground is z = 0. ``until(xyz)``
     ends the run early when it returns True.
     """
     data = mujoco.MjData(model)
     reader = RobotReader(model)
     ground_at = (lambda x, y: float(track.ground_height(x, y))) if track is not None else (lambda x, y: 0.0)
+    pattern = getattr(gait, "height_scan_pattern", None)
+    scanner = None
+    if pattern is not None:
+        scanner = HeightScanner(track.ground_height if track is not None else (lambda x, y: np.zeros(np.shape(x))), pattern)
     x0, y0, yaw0 = start_pose
     spawn(model, data, x0, y0, yaw0, ground_at(x0, y0))
     n_settle = int(round(settle / CONTROL_DT))
@@ -157,6 +163,8 @@ def simulate(model: mujoco.MjModel, gait, commands: Command, seconds: float,
         nonlocal yaw_prev, yaw_unwrapped
         g = ground_at(data.qpos[0], data.qpos[1])
         state = reader.read(data, g)
+        if scanner is not None:
+            state.height_scan = scanner.scan(data.qpos[0:3], reader.rotation(data))
         roll, pitch, yaw = _euler(reader.rotation(data))
         yaw_unwrapped = yaw if yaw_prev is None else yaw_unwrapped + (yaw - yaw_prev + math.pi) % (2 * math.pi) - math.pi
         yaw_prev = yaw

@@ -73,7 +73,9 @@ class RobotState:
     time: sim seconds since reset; joint_pos/joint_vel (8,) rad, rad/s in actuator order;
     lin_vel (3,) trunk velocity in the body frame, m/s; ang_vel (3,) body rates, rad/s;
     gravity (3,) unit gravity direction in the body frame (0, 0, -1 when level);
-    foot_contact (4,) bool in LEGS order; height: trunk height above the ground under it, m.
+    foot_contact (4,) bool in LEGS order; height: trunk height above the ground under it, m;
+    height_scan: readings of :mod:`awesomedog_gym.height_scan` (m), filled only for a gait
+    that asks for them (its ``height_scan_pattern`` is not None), else None.
     """
 
     time: float
@@ -84,6 +86,7 @@ class RobotState:
     gravity: np.ndarray
     foot_contact: np.ndarray
     height: float
+    height_scan: np.ndarray | None = None
 
 
 class RobotReader:

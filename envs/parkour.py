@@ -56,7 +56,8 @@ centre line), ``physics_error``, ``true_pose`` (noise-free x, y, z, yaw), ``sim_
 ``reset_noise_scale`` (joint-angle noise at reset, rad), ``start_jitter`` ((metres, rad)
 uniform spawn jitter), ``frame_skip`` (physics steps per action), ``timestep``,
 ``render_mode``, ``width``/``height``/``camera_name`` (rendering), ``*_weight``,
-``fall_height``, ``gait`` (Parkour-v0 only).
+``fall_height``, ``gait`` (Parkour-v0 only; a gait whose ``height_scan_pattern`` is set gets
+``RobotState.height_scan`` read from the track each step, :mod:`awesomedog_gym.height_scan`).
 """
 
 from __future__ import annotations
@@ -69,6 +70,7 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
+from awesomedog_gym.height_scan import HeightScanner
 from awesomedog_gym.observation import STATE_DIM, pack_proprio
 from awesomedog_gym.progress import CenterlineProgress
 from awesomedog_gym.rendering import RENDER_MODES, LazyRenderer
@@ -189,9 +191,19 @@ class ParkourEnv(gym.Env):
             gait = ScriptedGait()
         self.gait = gait
         self.action_space = spaces.Box(COMMAND_LOW, COMMAND_HIGH, dtype=np.float32)
+        pattern = getattr(gait, "height_scan_pattern", None)  # a gait that reads the terrain ahead
+        self._scanner = HeightScanner(self.track.ground_height, pattern) if pattern is not None else None
 
     def _joint_targets(self, action: np.ndarray, state: RobotState) -> np.ndarray:
         return self.gait.targets(action, state)
+
+    def _read_state(self, ground: float) -> RobotState:
+        """The robot state, with the height scan when the gait reads one."""
+        state = self.reader.read(self.data, ground)
+        if self._scanner is not None:
+            state.height_scan = self._scanner.scan(self.data.qpos[self._root_qpos : self._root_qpos + 3],
+                                                   self.reader.rotation(self.data))
+        return state
 
     def _reset_action(self) -> None:
         self.gait.reset()
@@ -234,7 +246,7 @@ class ParkourEnv(gym.Env):
         self._odom_offset = np.zeros(3)  # x, y, yaw errors of the pose observation
         self._odom_dir = rng.uniform(-math.pi, math.pi)
         self._depth_image = None
-        self._state = self.reader.read(self.data, self.track.ground_height_at(x, y))
+        self._state = self._read_state(self.track.ground_height_at(x, y))
         obs = self._observation()
         info = self._info(physics_error=False)
         if self.render_mode == "human":
@@ -250,7 +262,7 @@ class ParkourEnv(gym.Env):
         r = self._root_qpos
         xy = self.data.qpos[r : r + 2].copy()
         ground = self.track.ground_height_at(xy[0], xy[1]) if not physics_error else 0.0
-        self._state = self.reader.read(self.data, ground)
+        self._state = self._read_state(ground)
 
         new_hits = self._update_cone_hits(xy)
         new_s = self.progress_tracker.project(xy, self._progress) if not physics_error else self._progress

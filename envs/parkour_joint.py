@@ -39,6 +39,7 @@ class ParkourJointEnv(ParkourEnv):
 
     def _init_action(self, gait: Any) -> None:
         self.gait = None
+        self._scanner = None
         self.action_space = spaces.Box(-1.0, 1.0, (N_JOINTS,), dtype=np.float32)
         lo, hi = self.model.actuator_ctrlrange.T
         self._ctrl_low, self._ctrl_high = lo.copy(), hi.copy()

@@ -44,7 +44,8 @@ Actions outside the box are clipped; NaN/inf or a wrong shape raise ``ValueError
 
 ## Observation space
 A flat ``Box(-inf, inf, (N,), float32)``, laid out by :func:`observation_layout` (N = 38,
-or 46 with ``residual=True``; 4 more with ``observe_foot_contact=True``), each field scaled to order 1:
+or 46 with ``residual=True``; 4 more with ``observe_foot_contact=True``, 18 more with
+``observe_height_scan=True``), each field scaled to order 1:
 ``joint_pos - DEFAULT_POSE`` (8, rad) | ``0.1 * joint_vel`` (8, rad/s) | ``lin_vel`` (3,
 body frame, m/s) | ``0.25 * ang_vel`` (3, body rad/s) | ``gravity`` (3, unit vector in the
 body frame) | command ``(speed, turn / 6, amplitude - 1)`` (3) | phase clock ``(sin 2πφ,
@@ -52,7 +53,11 @@ cos 2πφ)`` (2; φ advances by ``dt / phase_period`` per step; ``phase_period``
 the scripted trot's period, so in residual mode φ is the phase the gait uses in the coming step) | previous action
 (8) | residual only: ``gait_targets - DEFAULT_POSE`` (8, rad) | ``observe_foot_contact=True``
 only: foot touch flags (4, 1.0 touching / 0.0 not, LEGS order FL FR RL RR; never noised),
-for a blind policy to feel a step it did not see. :func:`build_observation`
+for a blind policy to feel a step it did not see | ``observe_height_scan=True`` only:
+``5 * clip(h, -1, 1)`` for the 18 readings ``h`` (m) of :mod:`awesomedog_gym.height_scan`
+(trunk z - terrain z - 0.25 m at 0.1 m spacing from 0.3 m behind to 0.5 m ahead of the
+trunk, under the left then the right legs, heading frame), for a policy that sees the
+terrain coming. :func:`build_observation`
 builds it from a :class:`~awesomedog_gym.robot.RobotState`, so a gait can rebuild it
 outside the env.
 
@@ -93,10 +98,11 @@ uniformly: ``friction`` (0.6, 1.25) × the sliding friction of the floor and ter
 ``mass`` (0.85, 1.15) × the trunk mass, ``kp`` (0.85, 1.15) × every actuator's position
 gain, and ``sensor_noise`` (1.0) × Gaussian noise on what the policy (and in residual
 mode the scripted gait) reads: σ = 0.01 rad joint positions, 0.2 rad/s joint velocities,
-0.05 m/s body velocity, 0.05 rad/s body rates, 0.02 gravity direction. Off by default.
+0.05 m/s body velocity, 0.05 rad/s body rates, 0.02 gravity direction, 0.01 m height
+scan. Off by default.
 
 ## Keywords
-``terrain``, ``observe_foot_contact`` (False), ``n_terrains`` (4), ``terrain_seed`` (0), ``max_step_height``,
+``terrain``, ``observe_foot_contact`` (False), ``observe_height_scan`` (False), ``n_terrains`` (4), ``terrain_seed`` (0), ``max_step_height``,
 ``max_slope_deg``, ``residual``, ``action_scale``, ``residual_scale``, ``gait``,
 ``command_interval`` (4 s), ``speed_range``, ``turn_range``, ``amplitude_range``,
 ``p_zero_speed``, ``p_zero_turn``, ``yaw_rate_per_turn``, ``phase_period`` (s; default the gait's period),
@@ -116,6 +122,7 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.envs.registration import register, registry
 
+from awesomedog_gym.height_scan import HeightScanner, HeightScanPattern
 from awesomedog_gym.rendering import RENDER_MODES, LazyRenderer
 from awesomedog_gym.robot import DEFAULT_POSE, FOOT_RADIUS, JOINT_ACTION_SCALE, LEGS, N_JOINTS, NOMINAL_HEIGHT, RobotReader, RobotState
 from awesomedog_gym.track import Bounds, Box, FinishLine, Pose2D, Ramp, Track
@@ -145,6 +152,9 @@ OBS_FIELDS: tuple[tuple[str, int, float], ...] = (
 )
 RESIDUAL_FIELD = ("gait_targets", N_JOINTS, 1.0)  # minus DEFAULT_POSE
 CONTACT_FIELD = ("foot_contact", len(LEGS), 1.0)  # 1.0 where the foot touches, LEGS order
+HEIGHT_SCAN_SCALE = 5.0  # per m of height-scan reading (a 0.1 m riser reads -0.5)
+HEIGHT_SCAN_CLIP = 1.0  # m: readings are clipped to +-1 m before scaling
+HEIGHT_SCAN_FIELD = ("height_scan", HeightScanPattern().size, HEIGHT_SCAN_SCALE)
 
 DR_DEFAULTS: dict[str, Any] = {
     "friction": (0.6, 1.25),
@@ -152,21 +162,23 @@ DR_DEFAULTS: dict[str, Any] = {
     "kp": (0.85, 1.15),
     "sensor_noise": 1.0,
 }
-NOISE_STD = {"joint_pos": 0.01, "joint_vel": 0.2, "lin_vel": 0.05, "ang_vel": 0.05, "gravity": 0.02}
+NOISE_STD = {"joint_pos": 0.01, "joint_vel": 0.2, "lin_vel": 0.05, "ang_vel": 0.05, "gravity": 0.02, "height_scan": 0.01}
 
 
-def observation_layout(residual: bool, foot_contact: bool = False) -> list[tuple[str, int, float]]:
+def observation_layout(residual: bool, foot_contact: bool = False, height_scan: bool = False) -> list[tuple[str, int, float]]:
     """The observation's fields ``(name, size, scale)`` in order."""
-    return list(OBS_FIELDS) + ([RESIDUAL_FIELD] if residual else []) + ([CONTACT_FIELD] if foot_contact else [])
+    return (list(OBS_FIELDS) + ([RESIDUAL_FIELD] if residual else []) + ([CONTACT_FIELD] if foot_contact else [])
+            + ([HEIGHT_SCAN_FIELD] if height_scan else []))
 
 
-def observation_dim(residual: bool, foot_contact: bool = False) -> int:
-    return sum(n for _, n, _ in observation_layout(residual, foot_contact))
+def observation_dim(residual: bool, foot_contact: bool = False, height_scan: bool = False) -> int:
+    return sum(n for _, n, _ in observation_layout(residual, foot_contact, height_scan))
 
 
-def layout_has_foot_contact(layout: list) -> bool:
-    """Whether a stored observation layout (list of ``[name, size, scale]``) carries foot contacts."""
-    return any(f[0] == CONTACT_FIELD[0] for f in layout)
+def layout_has(layout: list, field: str) -> bool:
+    """Whether a stored observation layout (list of ``[name, size, scale]``) has the field ``field``
+    (``"foot_contact"``, ``"height_scan"``, ...)."""
+    return any(f[0] == field for f in layout)
 
 
 def default_phase_period(gait: Any = None) -> float:
@@ -188,11 +200,12 @@ def phase_features(phase: float) -> tuple[float, float]:
 
 def build_observation(state: RobotState, command: np.ndarray, phase: float, prev_action: np.ndarray,
                       gait_targets: np.ndarray | None = None, out: np.ndarray | None = None,
-                      foot_contact: bool = False) -> np.ndarray:
+                      foot_contact: bool = False, height_scan: bool = False) -> np.ndarray:
     """The Walk-v0 observation (layout in the module docstring) of a state, command, phase and previous action.
 
-    ``foot_contact``: append the four touch flags (``observe_foot_contact=True`` envs)."""
-    n = observation_dim(gait_targets is not None, foot_contact)
+    ``foot_contact``: append the four touch flags (``observe_foot_contact=True`` envs);
+    ``height_scan``: then the state's height scan (``observe_height_scan=True`` envs)."""
+    n = observation_dim(gait_targets is not None, foot_contact, height_scan)
     if out is None:
         out = np.empty(n, dtype=np.float32)
     out[0:8] = state.joint_pos - DEFAULT_POSE
@@ -207,8 +220,18 @@ def build_observation(state: RobotState, command: np.ndarray, phase: float, prev
     out[30:38] = prev_action
     if gait_targets is not None:
         out[38:46] = gait_targets - DEFAULT_POSE
+    k = 46 if gait_targets is not None else 38
     if foot_contact:
-        out[n - len(LEGS) : n] = state.foot_contact
+        out[k : k + len(LEGS)] = state.foot_contact
+        k += len(LEGS)
+    if height_scan:
+        scan = state.height_scan
+        size = HEIGHT_SCAN_FIELD[1]
+        if scan is None or np.shape(scan) != (size,):
+            raise ValueError(f"the observation needs a height scan of {size} readings, but the state carries "
+                             f"{'none' if scan is None else np.shape(scan)} (RobotState.height_scan is filled for a gait "
+                             "whose height_scan_pattern is set)")
+        out[k : k + size] = HEIGHT_SCAN_SCALE * np.minimum(np.maximum(scan, -HEIGHT_SCAN_CLIP), HEIGHT_SCAN_CLIP)
     return out
 
 
@@ -291,6 +314,7 @@ class _Variant:
         self.kind = kind
         self.track = track
         self.ys, self.zs = ys, zs
+        self.scanner = HeightScanner(lambda x, y: np.interp(y, ys, zs))  # the terrain depends on y only
         self.model, self.ids = build_world(track, timestep=timestep)
         self.data = mujoco.MjData(self.model)
         self.reader = RobotReader(self.model)
@@ -366,6 +390,7 @@ class WalkEnv(gym.Env):
         yaw_rate_error_weight: float = 0.0,
         fall_height: float = 0.12,
         observe_foot_contact: bool = False,
+        observe_height_scan: bool = False,
         width: int = 640,
         height: int = 480,
         camera_name: str = "follow",
@@ -439,7 +464,9 @@ class WalkEnv(gym.Env):
 
         self.action_space = spaces.Box(-1.0, 1.0, (N_JOINTS,), dtype=np.float32)
         self.observe_foot_contact = bool(observe_foot_contact)
-        self.obs_dim = observation_dim(self.residual, self.observe_foot_contact)
+        self.observe_height_scan = bool(observe_height_scan)
+        self.height_scan_pattern = HeightScanPattern() if self.observe_height_scan else None
+        self.obs_dim = observation_dim(self.residual, self.observe_foot_contact, self.observe_height_scan)
         self.observation_space = spaces.Box(-np.inf, np.inf, (self.obs_dim,), dtype=np.float32)
         self._obs = np.zeros(self.obs_dim, dtype=np.float32)
         self.command = np.array([0.0, 0.0, 1.0])
@@ -499,6 +526,8 @@ class WalkEnv(gym.Env):
         v = self._v
         ground = v.ground(float(v.data.qpos[v.root_qpos + 1]))
         state = v.reader.read(v.data, ground)
+        if self.observe_height_scan:
+            state.height_scan = v.scanner.scan(v.data.qpos[v.root_qpos : v.root_qpos + 3], v.reader.rotation(v.data))
         if self._noise_scale > 0:
             r, s = self._noise_rng, self._noise_scale
             state.joint_pos = state.joint_pos + r.normal(0.0, s * NOISE_STD["joint_pos"], N_JOINTS)
@@ -507,6 +536,8 @@ class WalkEnv(gym.Env):
             state.ang_vel = state.ang_vel + r.normal(0.0, s * NOISE_STD["ang_vel"], 3)
             g = state.gravity + r.normal(0.0, s * NOISE_STD["gravity"], 3)
             state.gravity = g / np.linalg.norm(g)
+            if state.height_scan is not None:
+                state.height_scan = state.height_scan + r.normal(0.0, s * NOISE_STD["height_scan"], len(state.height_scan))
         return state
 
     def _phase(self) -> float:
@@ -517,7 +548,8 @@ class WalkEnv(gym.Env):
         if self.residual:
             self._gait_targets = np.asarray(self.gait.targets(self.command, self._state), dtype=float)
         build_observation(self._state, self.command, self._phase(), self._prev_action,
-                          self._gait_targets if self.residual else None, self._obs, self.observe_foot_contact)
+                          self._gait_targets if self.residual else None, self._obs, self.observe_foot_contact,
+                          self.observe_height_scan)
         return self._obs.copy()
 
     def _validate(self, action: Any) -> np.ndarray:

@@ -192,6 +192,9 @@ class ExpertPolicy:
             from awesomedog_gym.gait import ScriptedGait
 
             gait = ScriptedGait()
+        if action_kind == "joint" and getattr(gait, "height_scan_pattern", None) is not None:
+            raise ValueError("this gait reads a height scan of the terrain, which ParkourJoint-v0's observation does not "
+                             "carry: give the gait to Parkour-v0 (gym.make(..., gait=gait)), which scans the track for it")
         self.gait = gait
         b = track.bounds
         self.mapper = Mapper(

@@ -201,6 +201,62 @@ def test_a_contact_aware_residual_gait_feels_the_feet_it_was_trained_with(contac
     assert [r["summary"]["episodes"] for r in row] == [1, 1]
 
 
+@pytest.fixture(scope="module")
+def scan_model(tmp_path_factory):
+    """A residual trained with the height scan in its observation (a few hundred steps)."""
+    root = tmp_path_factory.mktemp("scan")
+    cfg = json.loads(_tiny_config(root, "residual").read_text())
+    for key in ("env", "eval_env"):
+        cfg[key]["observe_height_scan"] = True
+    path = root / "scan.json"
+    path.write_text(json.dumps(cfg))
+    return train("residual", "ppo", timesteps=512, seed=0, n_envs=1, out=root / "run", config=path,
+                 progress_bar=False, final_eval=False)["model_path"]
+
+
+def test_a_scanning_residual_gait_sees_the_terrain_it_was_trained_with(scan_model):
+    from awesomedog_gym.train.compare import evaluate_walk_specs
+
+    model, meta, path = load_sb3_model(scan_model)
+    assert meta["obs_dim"] == 64 and meta["observation_layout"][-1] == ["height_scan", 18, 5.0]
+    rec = _Recorder(model)
+    gait = ResidualGait(rec, meta, path)
+    assert gait.height_scan_pattern is not None
+    env = WalkEnv(terrain="steps", residual=True, observe_height_scan=True, command_interval=0.5,
+                  residual_scale=meta["residual_scale"])
+    obs, _ = env.reset(seed=4)
+    gait.reset()
+    for k in range(60):
+        gait.targets(env.command, env._state)
+        np.testing.assert_allclose(rec.seen[-1], obs, atol=1e-6, err_msg=f"step {k}")
+        obs, *_ = env.step(gait.last_action)
+    # on the course the env reads the scan for it (the step is ahead of the spawn)
+    course = gym.make("AwesomeDog/Parkour-v0", depth=False, gait=load_gait(scan_model))
+    course.reset(seed=0)
+    for _ in range(10):
+        course.step(np.array([0.5, 0.0, 1.0], dtype=np.float32))
+    assert course.unwrapped._state.height_scan.shape == (18,)
+    row = evaluate_walk_specs([str(scan_model)], "steps", 1, 5, env_kwargs={"command_interval": 1.0}, max_steps=30)
+    assert row[0]["summary"]["episodes"] == 1
+
+
+def test_a_scanning_gait_with_another_scan_pattern_is_refused(tmp_path, scan_model):
+    from awesomedog_gym.train.metadata import write_metadata
+
+    bad = tmp_path / "other_scan.zip"
+    bad.write_bytes(open(scan_model, "rb").read())
+    meta = read_metadata(bad)
+    meta["height_scan_pattern"]["forward"][0] = -0.4
+    meta.pop("format"), meta.pop("version")
+    write_metadata(bad, meta)
+    with pytest.raises(ModelFileError, match=r"other_scan.zip: height scan pattern .*-0.4.* differs"):
+        load_gait(bad)
+    meta.pop("height_scan_pattern")
+    write_metadata(bad, meta)
+    with pytest.raises(ModelFileError, match=r"other_scan.zip: the model reads a height scan but its stored pattern is unreadable"):
+        load_gait(bad)
+
+
 # ----------------------------------------------------------------------------- bad input
 def test_missing_file(tmp_path):
     missing = tmp_path / "nope.zip"

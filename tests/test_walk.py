@@ -40,9 +40,11 @@ def test_residual_zero_action_is_the_scripted_gait_bit_for_bit():
         np.testing.assert_array_equal(data.qpos, qpos_env[k], err_msg=f"diverged at step {k}")
 
 
-@pytest.mark.parametrize("residual, contacts", [(False, False), (True, False), (True, True)])
-def test_gymnasium_check_env(residual, contacts):
-    check_env(WalkEnv(terrain="mix", residual=residual, n_terrains=3, observe_foot_contact=contacts), skip_render_check=True)
+@pytest.mark.parametrize("residual, contacts, scan", [(False, False, False), (True, False, False), (True, True, False),
+                                                     (False, False, True), (True, True, True)])
+def test_gymnasium_check_env(residual, contacts, scan):
+    check_env(WalkEnv(terrain="mix", residual=residual, n_terrains=3, observe_foot_contact=contacts,
+                      observe_height_scan=scan), skip_render_check=True)
 
 
 @pytest.mark.parametrize("residual", [False, True])

@@ -12,7 +12,11 @@ Walk-v0 observation (:func:`awesomedog_gym.envs.walk.build_observation`) from th
 :class:`~awesomedog_gym.robot.RobotState`, the command (clipped like the scripted gait
 clips it), the gait's own phase clock (one control step of 0.02 s per call, the training
 env's phase period), its previous action and, for a model trained with
-``observe_foot_contact=True``, the state's foot contacts, and runs the SB3 policy deterministically.
+``observe_foot_contact=True``, the state's foot contacts, for one trained with
+``observe_height_scan=True``, the state's height scan, and runs the SB3 policy deterministically.
+A gait that reads the height scan says so by its ``height_scan_pattern`` (None otherwise):
+Parkour-v0 and :func:`~awesomedog_gym.gait_sim.simulate` then fill ``RobotState.height_scan``
+from the track (:mod:`awesomedog_gym.height_scan`).
 
 - :class:`LearnedGait` (``task="gait"``): ``targets = DEFAULT_POSE + action_scale * action``;
 - :class:`ResidualGait` (``task="residual"``): a :class:`~awesomedog_gym.gait.ScriptedGait`
@@ -35,7 +39,8 @@ from typing import Any
 
 import numpy as np
 
-from awesomedog_gym.envs.walk import build_observation, layout_has_foot_contact, observation_dim, observation_layout
+from awesomedog_gym.envs.walk import CONTACT_FIELD, HEIGHT_SCAN_FIELD, build_observation, layout_has, observation_dim, observation_layout
+from awesomedog_gym.height_scan import HeightScanPattern
 from awesomedog_gym.gait import clip_command
 from awesomedog_gym.robot import DEFAULT_POSE, RobotState
 from awesomedog_gym.train.metadata import ModelFileError, describe_space, load_sb3_model
@@ -69,9 +74,12 @@ class _PolicyGait:
         self.residual_scale = float(meta.get("residual_scale", 0.15))
         self.phase_period = float(meta.get("phase_period", 0.45))
         self.dt = float(meta.get("dt", CONTROL_DT))
-        self.foot_contact = layout_has_foot_contact(meta.get("observation_layout", []))
+        layout = meta.get("observation_layout", [])
+        self.foot_contact = layout_has(layout, CONTACT_FIELD[0])
+        self.height_scan = layout_has(layout, HEIGHT_SCAN_FIELD[0])
+        self.height_scan_pattern: HeightScanPattern | None = HeightScanPattern() if self.height_scan else None
         self.low, self.high = joint_ranges()
-        self._obs = np.zeros(observation_dim(self.residual, self.foot_contact), dtype=np.float32)
+        self._obs = np.zeros(observation_dim(self.residual, self.foot_contact, self.height_scan), dtype=np.float32)
         self.reset()
 
     def reset(self) -> None:
@@ -105,7 +113,8 @@ class LearnedGait(_PolicyGait):
 
     def targets(self, command: np.ndarray, state: RobotState) -> np.ndarray:
         cmd = clip_command(command)
-        obs = build_observation(state, cmd, self._phase(), self.prev_action, None, self._obs, self.foot_contact)
+        obs = build_observation(state, cmd, self._phase(), self.prev_action, None, self._obs, self.foot_contact,
+                                self.height_scan)
         a = self._act(obs)
         return np.clip(DEFAULT_POSE + self.action_scale * a, self.low, self.high)
 
@@ -126,7 +135,8 @@ class ResidualGait(_PolicyGait):
     def targets(self, command: np.ndarray, state: RobotState) -> np.ndarray:
         base = np.asarray(self.base.targets(command, state), dtype=float)
         cmd = clip_command(command)
-        obs = build_observation(state, cmd, self._phase(), self.prev_action, base, self._obs, self.foot_contact)
+        obs = build_observation(state, cmd, self._phase(), self.prev_action, base, self._obs, self.foot_contact,
+                                self.height_scan)
         a = self._act(obs)
         return np.clip(base + self.residual_scale * a, self.low, self.high)
 
@@ -153,10 +163,19 @@ def _check_gait_meta(path: Path, model: Any, meta: dict[str, Any] | None, task: 
                              + (" (use load_gait to pick the right class)" if meta.get("task") in ("gait", "residual") else ""))
     residual = task == "residual"
     stored = [list(f) for f in meta.get("observation_layout", [])]
-    expected = [list(f) for f in observation_layout(residual, layout_has_foot_contact(stored))]
+    scan = layout_has(stored, HEIGHT_SCAN_FIELD[0])
+    expected = [list(f) for f in observation_layout(residual, layout_has(stored, CONTACT_FIELD[0]), scan)]
     if stored != expected:
         raise ModelFileError(f"model file {path}: observation layout {_layout_str(stored)} does not match this version's "
                              f"Walk-v0 {task} layout {_layout_str(expected)}")
+    if scan:
+        try:
+            pattern = HeightScanPattern.from_dict(meta.get("height_scan_pattern"))
+        except (TypeError, ValueError) as e:
+            raise ModelFileError(f"model file {path}: the model reads a height scan but its stored pattern is unreadable ({e})") from e
+        if pattern != HeightScanPattern():
+            raise ModelFileError(f"model file {path}: height scan pattern {pattern.to_dict()} differs from this version's "
+                                 f"{HeightScanPattern().to_dict()}")
     n = sum(f[1] for f in expected)
     shape = getattr(model.observation_space, "shape", None)
     if shape != (n,):

@@ -97,6 +97,7 @@ def walk_metadata(task: str, algo: str, env_kwargs: dict[str, Any]) -> dict[str,
 
     residual = task == "residual"
     contacts = bool(env_kwargs.get("observe_foot_contact", False))
+    scan = bool(env_kwargs.get("observe_height_scan", False))
     env_kwargs = dict(env_kwargs)
     if env_kwargs.get("phase_period") is None:  # store the clock explicitly: the gait's default may change
         env_kwargs["phase_period"] = default_phase_period(ScriptedGait() if residual else None)
@@ -105,8 +106,8 @@ def walk_metadata(task: str, algo: str, env_kwargs: dict[str, Any]) -> dict[str,
         "algo": algo,
         "env_id": WALK_ENV_ID,
         "env_kwargs": {**env_kwargs, "residual": residual},
-        "observation_layout": [list(f) for f in observation_layout(residual, contacts)],
-        "obs_dim": observation_dim(residual, contacts),
+        "observation_layout": [list(f) for f in observation_layout(residual, contacts, scan)],
+        "obs_dim": observation_dim(residual, contacts, scan),
         "action_dim": 8,
         "action_scale": float(env_kwargs.get("action_scale", DEFAULT_ACTION_SCALE)),
         "residual_scale": float(env_kwargs.get("residual_scale", DEFAULT_RESIDUAL_SCALE)),
@@ -114,6 +115,10 @@ def walk_metadata(task: str, algo: str, env_kwargs: dict[str, Any]) -> dict[str,
         "yaw_rate_per_turn": float(env_kwargs.get("yaw_rate_per_turn", DEFAULT_YAW_RATE_PER_TURN)),
         "dt": 0.002 * 10,
     }
+    if scan:
+        from awesomedog_gym.height_scan import HeightScanPattern
+
+        meta["height_scan_pattern"] = HeightScanPattern().to_dict()
     if residual:
         meta["base_gait"] = {"class": "ScriptedGait", "config": asdict(ScriptedGait().cfg)}
     return meta
