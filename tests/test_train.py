@@ -166,35 +166,45 @@ def test_residual_gait_rebuilds_the_walk_observation(trained):
         obs, *_ = env.step(gait.last_action)
 
 
-@pytest.fixture(scope="module")
-def contact_model(tmp_path_factory):
-    """A residual trained with the foot contacts in its observation (a few hundred steps)."""
-    root = tmp_path_factory.mktemp("contacts")
+def _tiny_residual_with(root, **env_kwargs):
+    """A residual trained a few hundred steps with ``env_kwargs`` set in its train and eval envs."""
     cfg = json.loads(_tiny_config(root, "residual").read_text())
     for key in ("env", "eval_env"):
-        cfg[key]["observe_foot_contact"] = True
-    path = root / "contacts.json"
+        cfg[key].update(env_kwargs)
+    path = root / "extras.json"
     path.write_text(json.dumps(cfg))
     return train("residual", "ppo", timesteps=512, seed=0, n_envs=1, out=root / "run", config=path,
                  progress_bar=False, final_eval=False)["model_path"]
 
 
-def test_a_contact_aware_residual_gait_feels_the_feet_it_was_trained_with(contact_model):
-    from awesomedog_gym.train.compare import evaluate_walk_specs
-
-    model, meta, path = load_sb3_model(contact_model)
-    assert meta["obs_dim"] == 50 and meta["observation_layout"][-1] == ["foot_contact", 4, 1.0]
+def _gait_sees_what_the_env_observes(model_path, **env_kwargs) -> np.ndarray:
+    """Drive Walk-v0 steps with the gait of ``model_path`` for 60 steps, asserting that the gait builds the
+    env's observation at each; returns the observations the policy saw."""
+    model, meta, path = load_sb3_model(model_path)
     rec = _Recorder(model)
     gait = ResidualGait(rec, meta, path)
-    scale = meta["residual_scale"]
-    env = WalkEnv(terrain="steps", residual=True, observe_foot_contact=True, command_interval=0.5, residual_scale=scale)
+    env = WalkEnv(terrain="steps", residual=True, command_interval=0.5, residual_scale=meta["residual_scale"], **env_kwargs)
     obs, _ = env.reset(seed=4)
     gait.reset()
     for k in range(60):
         gait.targets(env.command, env._state)
         np.testing.assert_allclose(rec.seen[-1], obs, atol=1e-6, err_msg=f"step {k}")
         obs, *_ = env.step(gait.last_action)
-    seen = np.array(rec.seen)[:, -4:]
+    return np.array(rec.seen)
+
+
+@pytest.fixture(scope="module")
+def contact_model(tmp_path_factory):
+    """A residual trained with the foot contacts in its observation."""
+    return _tiny_residual_with(tmp_path_factory.mktemp("contacts"), observe_foot_contact=True)
+
+
+def test_a_contact_aware_residual_gait_feels_the_feet_it_was_trained_with(contact_model):
+    from awesomedog_gym.train.compare import evaluate_walk_specs
+
+    meta = read_metadata(contact_model)
+    assert meta["obs_dim"] == 50 and meta["observation_layout"][-1] == ["foot_contact", 4, 1.0]
+    seen = _gait_sees_what_the_env_observes(contact_model, observe_foot_contact=True)[:, -4:]
     assert set(np.unique(seen)) == {0.0, 1.0}  # feet touch down and lift off
     # compare builds the env the model feels, whatever --env-kwargs say
     row = evaluate_walk_specs(["scripted", str(contact_model)], "flat", 1, 5, env_kwargs={"command_interval": 1.0}, max_steps=30)
@@ -203,39 +213,27 @@ def test_a_contact_aware_residual_gait_feels_the_feet_it_was_trained_with(contac
 
 @pytest.fixture(scope="module")
 def scan_model(tmp_path_factory):
-    """A residual trained with the height scan in its observation (a few hundred steps)."""
-    root = tmp_path_factory.mktemp("scan")
-    cfg = json.loads(_tiny_config(root, "residual").read_text())
-    for key in ("env", "eval_env"):
-        cfg[key]["observe_height_scan"] = True
-    path = root / "scan.json"
-    path.write_text(json.dumps(cfg))
-    return train("residual", "ppo", timesteps=512, seed=0, n_envs=1, out=root / "run", config=path,
-                 progress_bar=False, final_eval=False)["model_path"]
+    """A residual trained with the height scan in its observation."""
+    return _tiny_residual_with(tmp_path_factory.mktemp("scan"), observe_height_scan=True)
 
 
 def test_a_scanning_residual_gait_sees_the_terrain_it_was_trained_with(scan_model):
     from awesomedog_gym.train.compare import evaluate_walk_specs
 
-    model, meta, path = load_sb3_model(scan_model)
+    meta = read_metadata(scan_model)
     assert meta["obs_dim"] == 64 and meta["observation_layout"][-1] == ["height_scan", 18, 5.0]
-    rec = _Recorder(model)
-    gait = ResidualGait(rec, meta, path)
-    assert gait.height_scan_pattern is not None
-    env = WalkEnv(terrain="steps", residual=True, observe_height_scan=True, command_interval=0.5,
-                  residual_scale=meta["residual_scale"])
-    obs, _ = env.reset(seed=4)
-    gait.reset()
-    for k in range(60):
-        gait.targets(env.command, env._state)
-        np.testing.assert_allclose(rec.seen[-1], obs, atol=1e-6, err_msg=f"step {k}")
-        obs, *_ = env.step(gait.last_action)
-    # on the course the env reads the scan for it (the step is ahead of the spawn)
-    course = gym.make("AwesomeDog/Parkour-v0", depth=False, gait=load_gait(scan_model))
+    assert load_gait(scan_model).height_scan_pattern is not None
+    _gait_sees_what_the_env_observes(scan_model, observe_height_scan=True)
+    # on the course the env reads the scan of the track for it
+    from awesomedog_gym.height_scan import HeightScanner
+
+    course = gym.make("AwesomeDog/Parkour-v0", depth=False, gait=load_gait(scan_model)).unwrapped
     course.reset(seed=0)
     for _ in range(10):
         course.step(np.array([0.5, 0.0, 1.0], dtype=np.float32))
-    assert course.unwrapped._state.height_scan.shape == (18,)
+    truth = HeightScanner(course.track.ground_height).scan(course.data.qpos[course._root_qpos : course._root_qpos + 3],
+                                                              course.reader.rotation(course.data))
+    np.testing.assert_allclose(course._state.height_scan, truth)
     row = evaluate_walk_specs([str(scan_model)], "steps", 1, 5, env_kwargs={"command_interval": 1.0}, max_steps=30)
     assert row[0]["summary"]["episodes"] == 1
 
