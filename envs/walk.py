@@ -220,7 +220,7 @@ def build_observation(state: RobotState, command: np.ndarray, phase: float, prev
     out[30:38] = prev_action
     if gait_targets is not None:
         out[38:46] = gait_targets - DEFAULT_POSE
-    k = 46 if gait_targets is not None else 38
+    k = observation_dim(gait_targets is not None)  # the optional fields follow the base ones
     if foot_contact:
         out[k : k + len(LEGS)] = state.foot_contact
         k += len(LEGS)
