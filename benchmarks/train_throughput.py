@@ -1,6 +1,7 @@
 """Training throughput on AwesomeDog/Walk-v0: env steps per second for SB3 PPO (1, 2 and 8 envs,
 DummyVecEnv; 2 in SubprocVecEnv; 8 in ChunkedSubprocVecEnv, a worker process per core) and SAC,
-plus the bare env for reference. Prints a markdown table.
+plus the bare env for reference, without and with the height scan in its observation
+(``observe_height_scan``). Prints a markdown table.
 
     .venv/bin/python benchmarks/train_throughput.py [--steps 8192] [--sac-steps 2000] [--residual]
 
@@ -19,20 +20,20 @@ import time
 import numpy as np
 
 
-def _make(residual: bool):
+def _make(residual: bool, height_scan: bool = False):
     def _init():
         import gymnasium as gym
 
         from awesomedog_gym.envs.walk import WALK_ENV_ID, register_walk
 
         register_walk()
-        return gym.make(WALK_ENV_ID, terrain="mix", n_terrains=3, residual=residual)
+        return gym.make(WALK_ENV_ID, terrain="mix", n_terrains=3, residual=residual, observe_height_scan=height_scan)
 
     return _init
 
 
-def bare_env(residual: bool, steps: int) -> float:
-    env = _make(residual)()
+def bare_env(residual: bool, steps: int, height_scan: bool = False) -> float:
+    env = _make(residual, height_scan)()
     env.reset(seed=0)
     rng = np.random.default_rng(0)
     t0 = time.perf_counter()
@@ -83,7 +84,8 @@ def main() -> None:
 
     torch.set_num_threads(1)
     mode = "residual" if args.residual else "gait"
-    rows = [("bare env (no learning)", "-", 1, bare_env(args.residual, args.steps))]
+    rows = [("bare env (no learning)", "-", 1, bare_env(args.residual, args.steps)),
+            ("bare env, height scan observed", "-", 1, bare_env(args.residual, args.steps, height_scan=True))]
     names = {"dummy": "DummyVecEnv", "subproc": "SubprocVecEnv", "chunked": "ChunkedSubprocVecEnv"}
     for vec, n in (("dummy", 1), ("dummy", 2), ("dummy", 8), ("subproc", 2), ("chunked", 8)):
         rows.append(("PPO", names[vec], n, ppo(n, vec, args.residual, args.steps)))
