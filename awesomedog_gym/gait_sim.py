@@ -162,9 +162,7 @@ def simulate(model: mujoco.MjModel, gait, commands: Command, seconds: float,
     def record() -> RobotState:
         nonlocal yaw_prev, yaw_unwrapped
         g = ground_at(data.qpos[0], data.qpos[1])
-        state = reader.read(data, g)
-        if scanner is not None:
-            state.height_scan = scanner.scan(data.qpos[0:3], reader.rotation(data))
+        state = reader.read(data, g, scanner)
         roll, pitch, yaw = _euler(reader.rotation(data))
         yaw_unwrapped = yaw if yaw_prev is None else yaw_unwrapped + (yaw - yaw_prev + math.pi) % (2 * math.pi) - math.pi
         yaw_prev = yaw

@@ -10,9 +10,13 @@ y left, z up.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
+
+if TYPE_CHECKING:  # height_scan imports this module
+    from awesomedog_gym.height_scan import HeightScanner
 
 LEGS = ("FL", "FR", "RL", "RR")
 JOINT_NAMES = tuple(f"{leg}_{j}" for leg in LEGS for j in ("hip", "knee"))
@@ -107,7 +111,8 @@ class RobotReader:
         """Trunk rotation matrix, body -> world."""
         return data.xmat[self.trunk].reshape(3, 3)
 
-    def read(self, data: mujoco.MjData, ground_height: float = 0.0) -> RobotState:
+    def read(self, data: mujoco.MjData, ground_height: float = 0.0, scanner: "HeightScanner | None" = None) -> RobotState:
+        """The state; with ``scanner``, its ``height_scan`` read at the trunk's pose (else None)."""
         rot = self.rotation(data)
         return RobotState(
             time=float(data.time),
@@ -118,4 +123,5 @@ class RobotReader:
             gravity=-rot[2, :].copy(),
             foot_contact=data.sensordata[self.touch_adr] > 0.0,
             height=float(data.qpos[2] - ground_height),
+            height_scan=scanner.scan(data.qpos[0:3], rot) if scanner is not None else None,
         )

@@ -197,14 +197,6 @@ class ParkourEnv(gym.Env):
     def _joint_targets(self, action: np.ndarray, state: RobotState) -> np.ndarray:
         return self.gait.targets(action, state)
 
-    def _read_state(self, ground: float) -> RobotState:
-        """The robot state, with the height scan when the gait reads one."""
-        state = self.reader.read(self.data, ground)
-        if self._scanner is not None:
-            state.height_scan = self._scanner.scan(self.data.qpos[self._root_qpos : self._root_qpos + 3],
-                                                   self.reader.rotation(self.data))
-        return state
-
     def _reset_action(self) -> None:
         self.gait.reset()
 
@@ -246,7 +238,7 @@ class ParkourEnv(gym.Env):
         self._odom_offset = np.zeros(3)  # x, y, yaw errors of the pose observation
         self._odom_dir = rng.uniform(-math.pi, math.pi)
         self._depth_image = None
-        self._state = self._read_state(self.track.ground_height_at(x, y))
+        self._state = self.reader.read(self.data, self.track.ground_height_at(x, y), self._scanner)
         obs = self._observation()
         info = self._info(physics_error=False)
         if self.render_mode == "human":
@@ -262,7 +254,7 @@ class ParkourEnv(gym.Env):
         r = self._root_qpos
         xy = self.data.qpos[r : r + 2].copy()
         ground = self.track.ground_height_at(xy[0], xy[1]) if not physics_error else 0.0
-        self._state = self._read_state(ground)
+        self._state = self.reader.read(self.data, ground, self._scanner)
 
         new_hits = self._update_cone_hits(xy)
         new_s = self.progress_tracker.project(xy, self._progress) if not physics_error else self._progress

@@ -525,9 +525,7 @@ class WalkEnv(gym.Env):
     def _read_state(self) -> RobotState:
         v = self._v
         ground = v.ground(float(v.data.qpos[v.root_qpos + 1]))
-        state = v.reader.read(v.data, ground)
-        if self.observe_height_scan:
-            state.height_scan = v.scanner.scan(v.data.qpos[v.root_qpos : v.root_qpos + 3], v.reader.rotation(v.data))
+        state = v.reader.read(v.data, ground, v.scanner if self.observe_height_scan else None)
         if self._noise_scale > 0:
             r, s = self._noise_rng, self._noise_scale
             state.joint_pos = state.joint_pos + r.normal(0.0, s * NOISE_STD["joint_pos"], N_JOINTS)
