@@ -1,7 +1,9 @@
 """Training throughput on AwesomeDog/Walk-v0: env steps per second for SB3 PPO (1, 2 and 8 envs,
 DummyVecEnv; 2 in SubprocVecEnv; 8 in ChunkedSubprocVecEnv, a worker process per core) and SAC,
 plus the bare env for reference, without and with the height scan in its observation
-(``observe_height_scan``). Prints a markdown table.
+(``observe_height_scan``). The PPO envs trim their ``info`` to what training reads, as the
+trainer's do (:mod:`awesomedog_gym.train.info_filter`); two rows keep the full ``info`` to
+show what SB3's per-step copy of it costs. Prints a markdown table.
 
     .venv/bin/python benchmarks/train_throughput.py [--steps 8192] [--sac-steps 2000] [--residual]
 
@@ -20,14 +22,16 @@ import time
 import numpy as np
 
 
-def _make(residual: bool, height_scan: bool = False):
+def _make(residual: bool, height_scan: bool = False, trim_info: bool = False):
     def _init():
         import gymnasium as gym
 
         from awesomedog_gym.envs.walk import WALK_ENV_ID, register_walk
+        from awesomedog_gym.train.info_filter import KeepInfoKeys
 
         register_walk()
-        return gym.make(WALK_ENV_ID, terrain="mix", n_terrains=3, residual=residual, observe_height_scan=height_scan)
+        env = gym.make(WALK_ENV_ID, terrain="mix", n_terrains=3, residual=residual, observe_height_scan=height_scan)
+        return KeepInfoKeys(env) if trim_info else env
 
     return _init
 
@@ -44,12 +48,12 @@ def bare_env(residual: bool, steps: int, height_scan: bool = False) -> float:
     return steps / (time.perf_counter() - t0)
 
 
-def ppo(n_envs: int, vec: str, residual: bool, steps: int) -> float:
+def ppo(n_envs: int, vec: str, residual: bool, steps: int, trim_info: bool = True) -> float:
     from stable_baselines3 import PPO
 
     from awesomedog_gym.train.trainer import make_vec_env
 
-    env = make_vec_env([_make(residual) for _ in range(n_envs)], vec)
+    env = make_vec_env([_make(residual, trim_info=trim_info) for _ in range(n_envs)], vec)
     model = PPO("MlpPolicy", env, n_steps=1024 // n_envs, batch_size=256, n_epochs=5, device="cpu", seed=0,
                 policy_kwargs={"net_arch": {"pi": [128, 128], "vf": [128, 128]}})
     model.learn(1024)  # warm-up (process start, first rollout)
@@ -89,6 +93,8 @@ def main() -> None:
     names = {"dummy": "DummyVecEnv", "subproc": "SubprocVecEnv", "chunked": "ChunkedSubprocVecEnv"}
     for vec, n in (("dummy", 1), ("dummy", 2), ("dummy", 8), ("subproc", 2), ("chunked", 8)):
         rows.append(("PPO", names[vec], n, ppo(n, vec, args.residual, args.steps)))
+        if n == 8:
+            rows.append(("PPO, full info", names[vec], n, ppo(n, vec, args.residual, args.steps, trim_info=False)))
     rows.append(("SAC", "DummyVecEnv", 1, sac(args.residual, args.sac_steps)))
     print(f"Walk-v0 ({mode} mode, terrain mix), {platform.processor() or platform.machine()}, {os.cpu_count()} cores, torch threads 1\n")
     print("| algorithm | vec env | envs | env steps/s |")

@@ -103,6 +103,43 @@ def test_same_seed_same_model_with_several_envs(tmp_path):
     assert all(torch.equal(a[k], c[k]) for k in a)
 
 
+def test_trimmed_infos_keep_what_training_reads_and_change_no_learning():
+    """The training envs' KeepInfoKeys: only the tracking errors stay in ``info``, SB3 still adds
+    what it needs (terminal observation, truncation), and PPO learns the same model bit for bit."""
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from awesomedog_gym.train.info_filter import TRAINING_INFO_KEYS, KeepInfoKeys
+
+    def make(trim):
+        def _init():
+            env = gym.make(WALK_ENV_ID, terrain="steps", n_terrains=2, residual=True, max_episode_steps=40)
+            return KeepInfoKeys(env) if trim else env
+        return _init
+
+    env = make(True)()
+    _, info = env.reset(seed=0)
+    assert set(info) <= set(TRAINING_INFO_KEYS)
+    _, _, _, _, info = env.step(np.zeros(8, dtype=np.float32))
+    assert set(info) == set(TRAINING_INFO_KEYS) and info["speed_error"] >= 0
+
+    venv = DummyVecEnv([make(True)])
+    venv.reset()
+    for _ in range(40):
+        _, _, dones, infos = venv.step(np.zeros((1, 8), dtype=np.float32))
+    assert dones[0] and infos[0]["TimeLimit.truncated"] and infos[0]["terminal_observation"].shape == (46,)
+
+    states = []
+    for trim in (False, True):
+        model = PPO("MlpPolicy", DummyVecEnv([make(trim), make(trim)]), n_steps=64, batch_size=64, n_epochs=2, seed=0, device="cpu")
+        model.learn(256)
+        states.append(model.policy.state_dict())
+    assert all(torch.equal(states[0][k], states[1][k]) for k in states[0])
+    with pytest.raises(TypeError, match="keys must be strings"):
+        KeepInfoKeys(make(False)(), keys=[1])
+
+
 def test_normalize_reward_scales_rewards_only_and_saves_a_plain_gait(tmp_path):
     from stable_baselines3.common.vec_env import VecNormalize
 

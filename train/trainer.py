@@ -130,9 +130,10 @@ def make_env_fn(env_kwargs: dict[str, Any], seed: int, rank: int, monitor_dir: P
         from stable_baselines3.common.monitor import Monitor
 
         from awesomedog_gym.envs.walk import WALK_ENV_ID, register_walk
+        from awesomedog_gym.train.info_filter import KeepInfoKeys
 
         register_walk()
-        env = gym.make(WALK_ENV_ID, **env_kwargs)
+        env = KeepInfoKeys(gym.make(WALK_ENV_ID, **env_kwargs))  # SB3 copies every info each step: keep what training reads
         env = Monitor(env, str(monitor_dir / f"{rank}") if monitor_dir is not None else None)
         env.reset(seed=seed + rank)
         env.action_space.seed(seed + rank)
