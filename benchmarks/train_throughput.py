@@ -1,5 +1,5 @@
 """Training throughput on AwesomeDog/Walk-v0: env steps per second for SB3 PPO (1, 2 and 8 envs,
-DummyVecEnv; 2 in SubprocVecEnv; 8 in ChunkedSubprocVecEnv, a worker process per core) and SAC,
+DummyVecEnv; 2 in SubprocVecEnv; 8 and 32 in ChunkedSubprocVecEnv, a worker process per core) and SAC,
 plus the bare env for reference, without and with the height scan in its observation
 (``observe_height_scan``). The PPO envs trim their ``info`` to what training reads, as the
 trainer's do (:mod:`awesomedog_gym.train.info_filter`); two rows keep the full ``info`` to
@@ -91,7 +91,7 @@ def main() -> None:
     rows = [("bare env (no learning)", "-", 1, bare_env(args.residual, args.steps)),
             ("bare env, height scan observed", "-", 1, bare_env(args.residual, args.steps, height_scan=True))]
     names = {"dummy": "DummyVecEnv", "subproc": "SubprocVecEnv", "chunked": "ChunkedSubprocVecEnv"}
-    for vec, n in (("dummy", 1), ("dummy", 2), ("dummy", 8), ("subproc", 2), ("chunked", 8)):
+    for vec, n in (("dummy", 1), ("dummy", 2), ("dummy", 8), ("subproc", 2), ("chunked", 8), ("chunked", 32)):
         rows.append(("PPO", names[vec], n, ppo(n, vec, args.residual, args.steps)))
         if n == 8:
             rows.append(("PPO, full info", names[vec], n, ppo(n, vec, args.residual, args.steps, trim_info=False)))

@@ -22,6 +22,7 @@ TINY = {
     "hyperparams": {"n_steps": 256, "batch_size": 64, "n_epochs": 2, "learning_rate": 3e-4},
     "eval": {"freq": 512, "episodes": 1, "max_steps": 100},
     "checkpoint_freq": 512,
+    "vec": "dummy",
     "final_eval": {"terrains": ["flat"], "episodes": 1, "seed": 100, "max_steps": 60},
 }
 
@@ -458,22 +459,27 @@ def test_config_errors(tmp_path):
 
 
 def test_config_sets_envs_steps_and_a_decaying_learning_rate(tmp_path):
-    """The config's n_envs and timesteps are the defaults; an {"initial", "final"} learning rate
+    """The config's n_envs, timesteps and vec are the defaults; an {"initial", "final"} learning rate
     decays linearly over the run and the optimiser uses it."""
+    from awesomedog_gym.train.vec_env import ChunkedSubprocVecEnv
+
     cfg = json.loads(_tiny_config(tmp_path, "residual").read_text())
-    cfg.update(n_envs=2, timesteps=1024)
+    cfg.update(n_envs=2, timesteps=1024, vec="chunked")
     cfg["hyperparams"]["learning_rate"] = {"initial": 1e-3, "final": 1e-4}
     path = tmp_path / "decay.json"
     path.write_text(json.dumps(cfg))
     res = train("residual", "ppo", seed=0, out=tmp_path / "run", config=path, progress_bar=False, final_eval=False)
     model = res["model"]
-    assert model.n_envs == 2 and model.num_timesteps == 1024
+    assert model.n_envs == 2 and model.num_timesteps == 1024 and isinstance(model.get_env(), ChunkedSubprocVecEnv)
     assert model.lr_schedule(1.0) == pytest.approx(1e-3) and model.lr_schedule(0.0) == pytest.approx(1e-4)
     # two updates of 2 x 256 steps, each at the rate after its rollout: the last one at the final rate
     assert model.policy.optimizer.param_groups[0]["lr"] == pytest.approx(1e-4)
     bad = tmp_path / "bad_envs.json"
     bad.write_text(json.dumps({**cfg, "n_envs": 0}))
     with pytest.raises(ValueError, match="bad_envs.json: n_envs must be a whole number >= 1, got 0"):
+        load_config("residual", "ppo", bad)
+    bad.write_text(json.dumps({**cfg, "vec": "threads"}))
+    with pytest.raises(ValueError, match="bad_envs.json: vec must be one of dummy, subproc, chunked, got 'threads'"):
         load_config("residual", "ppo", bad)
 
 

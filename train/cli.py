@@ -34,10 +34,10 @@ def add_train_parser(subparsers) -> argparse.ArgumentParser:
     t.add_argument("--algo", choices=["ppo", "sac"], default="ppo")
     t.add_argument("--timesteps", type=int, default=None, help="env steps to train (default: the config's timesteps, else 200000)")
     t.add_argument("--seed", type=int, default=0)
-    t.add_argument("--n-envs", type=int, default=None, help="training envs, DummyVecEnv in-process unless --vec says otherwise (default: the config's n_envs, else 2)")
-    t.add_argument("--vec", choices=["dummy", "subproc", "chunked"], default="dummy",
+    t.add_argument("--n-envs", type=int, default=None, help="training envs (default: the config's n_envs, else 2)")
+    t.add_argument("--vec", choices=["dummy", "subproc", "chunked"], default=None,
                    help="dummy: all envs in this process; subproc: a process per env (SB3 SubprocVecEnv); "
-                        "chunked: the envs split over a process per usable core")
+                        "chunked: the envs split over a process per usable core (default: the config's vec, else dummy)")
     t.add_argument("--out", default=None, help="run directory (default runs/<task>_<algo>_s<seed>)")
     t.add_argument("--config", default=None, help="JSON config (default: the packaged train/configs/<task>_<algo>.json)")
     t.add_argument("--max-minutes", type=float, default=None, help="stop training after this much wall time")

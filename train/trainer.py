@@ -12,8 +12,8 @@ What a run writes to ``out``:
 - ``evaluation.json``: the final model against the scripted gait on the same seeds
   (:func:`awesomedog_gym.train.evaluate.compare_tracking`).
 
-``"n_envs"`` and ``"timesteps"`` in a config are the defaults of the CLI's ``--n-envs`` and
-``--timesteps`` (2 and 200000 when absent); a ``learning_rate`` of ``{"initial": a, "final": b}``
+``"n_envs"``, ``"timesteps"`` and ``"vec"`` in a config are the defaults of the CLI's ``--n-envs``,
+``--timesteps`` and ``--vec`` (2, 200000 and ``"dummy"`` when absent); a ``learning_rate`` of ``{"initial": a, "final": b}``
 decays linearly over the run's timesteps (:func:`learning_rate_schedule`).
 
 ``"normalize_reward": true`` in a config scales the training rewards by the running spread of
@@ -25,7 +25,11 @@ the fastest with a core to itself, e.g. two runs side by side on 2 cores), in a 
 each (``"subproc"``, SB3 SubprocVecEnv: slower on 2 cores, locomotion.md), or split over a
 worker process per usable core (``"chunked"``,
 :class:`~awesomedog_gym.train.vec_env.ChunkedSubprocVecEnv`: one run on the whole machine;
-the same model as ``"dummy"`` bit for bit, tested).
+the same model as ``"dummy"`` bit for bit, tested; with many envs, e.g. 32 of 64 steps per
+rollout, the policy's inference is batched and the workers' share of the time grows).
+Each training env is wrapped in :class:`~awesomedog_gym.train.info_filter.KeepInfoKeys`,
+which keeps only the ``info`` keys training reads (SB3 copies every info on every step);
+the evaluation env keeps the full ``info``.
 """
 
 from __future__ import annotations
@@ -85,6 +89,9 @@ def load_config(task: str, algo: str, path: str | Path | None = None) -> dict[st
         n = cfg[key]
         if isinstance(n, bool) or not isinstance(n, int) or n < 1:
             raise ValueError(f"{source}: {key} must be a whole number >= 1, got {n!r}")
+    cfg.setdefault("vec", "dummy")
+    if cfg["vec"] not in VEC_KINDS:
+        raise ValueError(f"{source}: vec must be one of {', '.join(VEC_KINDS)}, got {cfg['vec']!r}")
     cfg["task"], cfg["algo"], cfg["source"] = task, algo, source
     return cfg
 
@@ -266,7 +273,7 @@ def make_vec_env(fns: list, vec: str) -> Any:
 
 
 def train(task: str, algo: str = "ppo", timesteps: int | None = None, seed: int = 0, n_envs: int | None = None, out: str | Path = "runs/train",
-          config: str | Path | None = None, vec: str = "dummy", progress_bar: bool = True, max_minutes: float | None = None,
+          config: str | Path | None = None, vec: str | None = None, progress_bar: bool = True, max_minutes: float | None = None,
           final_eval: bool = True, eval_freq: int | None = None, torch_threads: int = 1) -> dict[str, Any]:
     """Train and return ``{"model", "model_path", "evaluation", "timesteps", "wall_s"}`` (see the module docstring)."""
     import torch
@@ -278,9 +285,11 @@ def train(task: str, algo: str = "ppo", timesteps: int | None = None, seed: int 
     from awesomedog_gym.train.evaluate import compare_tracking, sb3_predictor
     from awesomedog_gym.train.metadata import write_metadata
 
+    cfg = load_config(task, algo, config)
+    if vec is None:
+        vec = cfg["vec"]
     if vec not in VEC_KINDS:
         raise ValueError(f"vec must be one of {', '.join(VEC_KINDS)}, got {vec!r}")
-    cfg = load_config(task, algo, config)
     if n_envs is None:
         n_envs = cfg["n_envs"]
     if timesteps is None:
