@@ -57,7 +57,12 @@ def test_training_writes_the_run_and_the_loaded_model_acts_the_same(trained):
     for rel in ("model.zip", "config.json", "evaluation.json", "eval/evaluations.npz", "best/best_model.zip"):
         assert (run / rel).is_file(), rel
     assert list((run / "checkpoints").glob("residual_*_steps.zip"))
-    assert list((run / "tb").rglob("events.out.tfevents.*"))
+    events = list((run / "tb").rglob("events.out.tfevents.*"))
+    assert events
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    tags = EventAccumulator(str(events[0].parent)).Reload().Tags()["scalars"]
+    assert {"walk/speed_error", "walk/yaw_rate_error"} <= set(tags)  # the tracking errors survive the trimmed infos
     assert list((run / "monitor").glob("*.monitor.csv"))
     evaluation = json.loads((run / "evaluation.json").read_text())
     assert evaluation["overall"]["scripted"]["speed_error"] > 0 and evaluation["overall"]["speed_error_ratio"] > 0

@@ -16,7 +16,7 @@ from typing import Any
 
 import gymnasium as gym
 
-TRAINING_INFO_KEYS = ("speed_error", "yaw_rate_error")  # what the trainer's TrackingLogger reads
+TRAINING_INFO_KEYS = ("speed_error", "yaw_rate_error")  # what the trainer's TrackingLogger logs (walk/<key>)
 
 
 class KeepInfoKeys(gym.Wrapper):

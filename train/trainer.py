@@ -90,8 +90,7 @@ def load_config(task: str, algo: str, path: str | Path | None = None) -> dict[st
         if isinstance(n, bool) or not isinstance(n, int) or n < 1:
             raise ValueError(f"{source}: {key} must be a whole number >= 1, got {n!r}")
     cfg.setdefault("vec", "dummy")
-    if cfg["vec"] not in VEC_KINDS:
-        raise ValueError(f"{source}: vec must be one of {', '.join(VEC_KINDS)}, got {cfg['vec']!r}")
+    check_vec(cfg["vec"], f"{source}: ")
     cfg["task"], cfg["algo"], cfg["source"] = task, algo, source
     return cfg
 
@@ -152,25 +151,26 @@ def make_env_fn(env_kwargs: dict[str, Any], seed: int, rank: int, monitor_dir: P
 def _callbacks():
     from stable_baselines3.common.callbacks import BaseCallback
 
+    from awesomedog_gym.train.info_filter import TRAINING_INFO_KEYS
+
     class TrackingLogger(BaseCallback):
-        """Logs the mean tracking errors of each rollout to TensorBoard (``walk/...``)."""
+        """Logs the mean of each of :data:`~awesomedog_gym.train.info_filter.TRAINING_INFO_KEYS` (the
+        tracking errors the training envs keep in ``info``) over each rollout to TensorBoard (``walk/<key>``)."""
 
         def _on_rollout_start(self) -> None:
-            self._ev: list[float] = []
-            self._ew: list[float] = []
+            self._errors: dict[str, list[float]] = {k: [] for k in TRAINING_INFO_KEYS}
 
         def _on_step(self) -> bool:
             for info in self.locals.get("infos", []):
-                if "speed_error" in info:
-                    self._ev.append(info["speed_error"])
-                    self._ew.append(info["yaw_rate_error"])
+                for key, values in self._errors.items():
+                    if key in info:
+                        values.append(info[key])
             return True
 
         def _on_rollout_end(self) -> None:
-            if getattr(self, "_ev", None):
-                self.logger.record("walk/speed_error", float(np.mean(self._ev)))
-                self.logger.record("walk/yaw_rate_error", float(np.mean(self._ew)))
-            self._ev, self._ew = [], []
+            for key, values in self._errors.items():
+                if values:
+                    self.logger.record(f"walk/{key}", float(np.mean(values)))
 
     class WallClockLimit(BaseCallback):
         """Stops training after ``minutes`` of wall time."""
@@ -250,6 +250,12 @@ def learning_rate_schedule(value: Any, source: str = "config"):
 VEC_KINDS = ("dummy", "subproc", "chunked")
 
 
+def check_vec(vec: Any, where: str = "") -> None:
+    """Raise ``ValueError`` (prefixed by ``where``, e.g. the config file) unless ``vec`` is one of :data:`VEC_KINDS`."""
+    if vec not in VEC_KINDS:
+        raise ValueError(f"{where}vec must be one of {', '.join(VEC_KINDS)}, got {vec!r}")
+
+
 def usable_cores() -> int:
     """CPU cores this process may run on (its affinity mask, e.g. under ``taskset``)."""
     try:
@@ -288,8 +294,7 @@ def train(task: str, algo: str = "ppo", timesteps: int | None = None, seed: int 
     cfg = load_config(task, algo, config)
     if vec is None:
         vec = cfg["vec"]
-    if vec not in VEC_KINDS:
-        raise ValueError(f"vec must be one of {', '.join(VEC_KINDS)}, got {vec!r}")
+    check_vec(vec)
     if n_envs is None:
         n_envs = cfg["n_envs"]
     if timesteps is None:
