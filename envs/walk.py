@@ -77,7 +77,12 @@ outside the env.
 - ``speed_error``: ``-speed_error_weight * |v_x - v_cmd|`` (0 by default; the residual config sets 4.0):
   a linear penalty equal to the evaluated tracking error, which keeps a gradient where the
   exponential kernel is flat (large transients) and where it saturates (small surges within a stride);
-- ``yaw_rate_error``: ``-yaw_rate_error_weight * |ω_z - ω_cmd|`` (0 by default).
+- ``yaw_rate_error``: ``-yaw_rate_error_weight * |ω_z - ω_cmd|`` (0 by default);
+- ``yaw_rate_error_cycle``: ``-yaw_rate_error_cycle_weight * |mean ω_z over the last gait period - ω_cmd|``
+  (0 by default; the period is ``phase_period``, the mean over the steps since reset until one period
+  has passed): the trot's yaw rate swings within every stride, so the instantaneous error is
+  about as large for a gait that turns at the asked rate on average as for one that hardly
+  turns; this term tells them apart (the heading an expert steers by integrates the mean).
 
 ## Episode end
 ``terminated`` on a fall (trunk lower than ``fall_height`` 0.12 m over the local ground,
@@ -86,7 +91,7 @@ the registered ``max_episode_steps`` (1000 steps = 20 s).
 
 ## Info (every step)
 ``command`` (speed, turn, amplitude), ``speed_error`` ``|v_x - v_cmd|`` (m/s),
-``yaw_rate_error`` ``|ω_z - ω_cmd|`` (rad/s), ``v_x``, ``yaw_rate``, ``terrain`` (kind of
+``yaw_rate_error`` ``|ω_z - ω_cmd|`` (rad/s), ``yaw_rate_error_cycle`` (rad/s, the term's error), ``v_x``, ``yaw_rate``, ``terrain`` (kind of
 the variant), ``terrain_index``, ``fallen``, ``physics_error``, ``true_pose`` (x, y, z,
 yaw), ``sim_time``, the ``reward_*`` terms, and for :func:`awesomedog_gym.metrics.run_episode`:
 ``finished`` (False), ``lap_time`` (sim s), ``cones_hit`` (0), ``progress`` (m walked
@@ -388,6 +393,7 @@ class WalkEnv(gym.Env):
         fall_weight: float = 2.0,
         speed_error_weight: float = 0.0,
         yaw_rate_error_weight: float = 0.0,
+        yaw_rate_error_cycle_weight: float = 0.0,
         fall_height: float = 0.12,
         observe_foot_contact: bool = False,
         observe_height_scan: bool = False,
@@ -450,7 +456,8 @@ class WalkEnv(gym.Env):
         self.w = dict(tracking_lin=tracking_lin_weight, tracking_yaw=tracking_yaw_weight, orientation=orientation_weight,
                       action_rate=action_rate_weight, energy=energy_weight, foot_slip=foot_slip_weight,
                       foot_clearance=foot_clearance_weight, fall=fall_weight,
-                      speed_error=speed_error_weight, yaw_rate_error=yaw_rate_error_weight)
+                      speed_error=speed_error_weight, yaw_rate_error=yaw_rate_error_weight,
+                      yaw_rate_error_cycle=yaw_rate_error_cycle_weight)
         bad_weights = [k for k, val in self.w.items() if not (math.isfinite(val) and val >= 0)]
         if bad_weights:
             raise ValueError(f"reward weights must be finite and >= 0, got {', '.join(f'{k}={self.w[k]}' for k in bad_weights)}")
@@ -596,6 +603,7 @@ class WalkEnv(gym.Env):
         self._prev_xy = d.qpos[r : r + 2].copy()
         self._prev_action = np.zeros(N_JOINTS, dtype=np.float32)
         self._prev_feet = d.site_xpos[v.foot_sites, :2].copy()
+        self._yaw_rates = np.zeros(max(1, int(round(self.phase_period / self.dt))))  # the last gait period, rad/s
         self.command = self._sample_command()
         self._next_command_time = self.command_interval
         self._state = self._read_state()
@@ -626,6 +634,8 @@ class WalkEnv(gym.Env):
         w_cmd = -float(command[1]) * self.yaw_rate_per_turn
         ev = float(lin_vel[0]) - v_cmd
         ew = yaw_rate - w_cmd
+        self._yaw_rates[self._steps % len(self._yaw_rates)] = yaw_rate  # _steps counts this step from 1
+        ew_cycle = float(np.sum(self._yaw_rates)) / min(self._steps, len(self._yaw_rates)) - w_cmd
         xy = d.qpos[r : r + 2].copy()
         self._path += float(np.linalg.norm(xy - self._prev_xy))
         self._prev_xy = xy
@@ -658,6 +668,7 @@ class WalkEnv(gym.Env):
             "fall": -w["fall"] if fell else 0.0,
             "speed_error": -w["speed_error"] * abs(ev),
             "yaw_rate_error": -w["yaw_rate_error"] * abs(ew),
+            "yaw_rate_error_cycle": -w["yaw_rate_error_cycle"] * abs(ew_cycle),
         }
         if physics_error:
             terms = {k: 0.0 for k in terms}
@@ -674,6 +685,7 @@ class WalkEnv(gym.Env):
         info = self._info(physics_error=physics_error)
         info.update({f"reward_{k}": val for k, val in terms.items()})
         info.update(command=np.asarray(command, dtype=float).copy(), speed_error=abs(ev), yaw_rate_error=abs(ew),
+                    yaw_rate_error_cycle=abs(ew_cycle),
                     v_x=float(lin_vel[0]), yaw_rate=yaw_rate, next_command=self.command.copy())
         if self.render_mode == "human":
             self.render()

@@ -524,3 +524,16 @@ def test_compare_expert_with_a_residual_gait(trained, capsys):
                               quiet=True, env_kwargs=None)
     assert compare_main(args) == 0
     assert "expert:gait=" in capsys.readouterr().out
+
+
+def test_cycle_error_averages_out_a_swing_within_the_period_but_not_a_bias():
+    from awesomedog_gym.train.evaluate import cycle_error
+
+    period = 20
+    t = np.arange(200)
+    swing = 0.3 + 0.5 * np.sin(2 * np.pi * t / period)  # mean 0.3, swinging +-0.5 within each period
+    target = np.full(200, 0.3)
+    assert np.mean(np.abs(swing - target)) > 0.3  # the instantaneous error sees the swing
+    assert cycle_error(swing, target, period) < 1e-9
+    assert cycle_error(swing - 0.2, target, period) == pytest.approx(0.2)  # a bias stays
+    assert cycle_error(swing[:10], target[:10], period) == pytest.approx(np.mean(np.abs(swing[:10] - 0.3)))

@@ -148,7 +148,7 @@ def test_rewards_info_and_tracking_errors():
     _, reward, _, _, info = env.step(np.zeros(8))
     terms = [k for k in info if k.startswith("reward_")]
     assert set(terms) == {f"reward_{t}" for t in ("tracking_lin", "tracking_yaw", "orientation", "action_rate", "energy", "foot_slip", "fall",
-                                                  "speed_error", "yaw_rate_error", "foot_clearance")}
+                                                  "speed_error", "yaw_rate_error", "yaw_rate_error_cycle", "foot_clearance")}
     assert reward == pytest.approx(sum(info[t] for t in terms))
     assert info["speed_error"] == pytest.approx(abs(info["v_x"] - info["command"][0]))
     assert info["yaw_rate_error"] >= 0 and 0 < info["reward_tracking_lin"] <= 1.0
@@ -164,6 +164,27 @@ def test_linear_error_terms_equal_the_weighted_tracking_errors():
     assert info["reward_speed_error"] == pytest.approx(-2.0 * info["speed_error"])
     assert info["reward_yaw_rate_error"] == pytest.approx(-0.5 * info["yaw_rate_error"])
     assert reward == pytest.approx(sum(v for k, v in info.items() if k.startswith("reward_")))
+
+
+def test_cycle_yaw_error_is_the_error_of_the_yaw_rate_averaged_over_the_last_gait_period():
+    env = WalkEnv(terrain="flat", residual=True, yaw_rate_error_cycle_weight=0.7, p_zero_turn=0.0)
+    env.reset(seed=4)
+    period = int(round(env.phase_period / env.dt))
+    rates, infos = [], []
+    for _ in range(period + 15):  # well inside the first 4 s command
+        _, reward, _, _, info = env.step(np.zeros(8))
+        rates.append(info["yaw_rate"])
+        infos.append(info)
+    w_cmd = -infos[-1]["command"][1] * env.yaw_rate_per_turn
+    assert w_cmd != 0.0
+    for k in (3, period - 1, period + 14):  # before one period: the mean since reset
+        window = rates[max(0, k + 1 - period) : k + 1]
+        assert infos[k]["yaw_rate_error_cycle"] == pytest.approx(abs(np.mean(window) - w_cmd))
+        assert infos[k]["reward_yaw_rate_error_cycle"] == pytest.approx(-0.7 * infos[k]["yaw_rate_error_cycle"])
+    # the trot's yaw rate swings within the stride: the averaged error is the smaller one
+    late = infos[period:]
+    assert np.mean([i["yaw_rate_error_cycle"] for i in late]) < np.mean([i["yaw_rate_error"] for i in late])
+    assert reward == pytest.approx(sum(v for k, v in infos[-1].items() if k.startswith("reward_")))
 
 
 @pytest.mark.parametrize("bad", [{"speed_error_weight": -1.0}, {"fall_weight": float("nan")}])

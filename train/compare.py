@@ -201,12 +201,12 @@ def format_compare_table(rows: list[dict[str, Any]], walk: bool) -> str:
     """One row per policy."""
     name_w = max(12, *(len(r["policy"]) for r in rows))
     if walk:
-        head = f"{'policy':<{name_w}} {'episodes':>8} {'finished':>8} {'lap[s]':>7} {'cones':>5} {'falls':>5} {'speed err':>9} {'cycle err':>9} {'yaw err':>8} {'return':>7}"
+        head = f"{'policy':<{name_w}} {'episodes':>8} {'finished':>8} {'lap[s]':>7} {'cones':>5} {'falls':>5} {'speed err':>9} {'cycle err':>9} {'yaw err':>8} {'yaw cycle':>9} {'return':>7}"
         lines = [head, "-" * len(head)]
         for r in rows:
             s = r["summary"]
             lines.append(f"{r['policy']:<{name_w}} {s['episodes']:>8} {'-':>8} {'-':>7} {'-':>5} {s['falls']:>5} "
-                         f"{s['speed_error']:>9.4f} {s['speed_error_cycle']:>9.4f} {s['yaw_rate_error']:>8.4f} {s['mean_return']:>7.1f}")
+                         f"{s['speed_error']:>9.4f} {s['speed_error_cycle']:>9.4f} {s['yaw_rate_error']:>8.4f} {s['yaw_rate_error_cycle']:>9.4f} {s['mean_return']:>7.1f}")
         return "\n".join(lines)
     head = f"{'policy':<{name_w}} {'episodes':>8} {'finished':>8} {'lap[s]':>7} {'cones':>5} {'falls':>5} {'progress[m]':>11} {'speed err':>9}"
     lines = [head, "-" * len(head)]

@@ -7,7 +7,9 @@ terrain of an episode depend on the reset seed only, so every policy sees the sa
 Per episode: ``speed_error`` = mean over steps of ``|v_x - v_cmd|`` (instantaneous
 body-frame forward velocity, m/s), ``speed_error_cycle`` = the same with ``v_x``
 averaged over one gait period (0.45 s, centred), ``yaw_rate_error`` = mean
-``|ω_z - ω_cmd|`` (rad/s), ``fell``, ``steps``, ``return``.
+``|ω_z - ω_cmd|`` (rad/s), ``yaw_rate_error_cycle`` = the same with ``ω_z`` averaged over
+one gait period (the turning an expert steering by heading gets: the trot's yaw rate swings
+within each stride), ``fell``, ``steps``, ``return``.
 """
 
 from __future__ import annotations
@@ -31,10 +33,21 @@ def sb3_predictor(model: Any) -> Predict:
     return predict
 
 
+def cycle_error(values: np.ndarray, targets: np.ndarray, period: int) -> float:
+    """Mean ``|values - targets|`` with ``values`` averaged over ``period`` steps (centred window);
+    the plain mean error when the episode is shorter than one period."""
+    if len(values) <= period:
+        return float(np.mean(np.abs(values - targets)))
+    avg = np.convolve(values, np.ones(period) / period, mode="valid")
+    start = period // 2
+    return float(np.mean(np.abs(avg - targets[start : start + len(avg)])))
+
+
 def run_walk_episode(env: Any, predict: Predict, seed: int, on_step: Callable | None = None) -> dict[str, Any]:
     """One Walk-v0 episode; returns the tracking metrics of the module docstring."""
     obs, info = env.reset(seed=seed)
-    vx, vcmd, ew = [], [], []
+    vx, vcmd, ew, yaw_rate, wcmd = [], [], [], [], []
+    per_turn = env.unwrapped.yaw_rate_per_turn
     ret = 0.0
     fell = False
     while True:
@@ -43,6 +56,8 @@ def run_walk_episode(env: Any, predict: Predict, seed: int, on_step: Callable | 
         vx.append(info["v_x"])
         vcmd.append(info["command"][0])
         ew.append(info["yaw_rate_error"])
+        yaw_rate.append(info["yaw_rate"])
+        wcmd.append(-info["command"][1] * per_turn)
         if on_step is not None:
             on_step(obs, info)
         if terminated or truncated:
@@ -50,18 +65,13 @@ def run_walk_episode(env: Any, predict: Predict, seed: int, on_step: Callable | 
             break
     vx_a, vc_a = np.array(vx), np.array(vcmd)
     period = int(round(env.unwrapped.phase_period / env.unwrapped.dt))
-    if len(vx_a) > period:
-        avg = np.convolve(vx_a, np.ones(period) / period, mode="valid")
-        start = period // 2
-        cycle = float(np.mean(np.abs(avg - vc_a[start : start + len(avg)])))
-    else:
-        cycle = float(np.mean(np.abs(vx_a - vc_a)))
     return {
         "seed": seed,
         "terrain": info["terrain"],
         "speed_error": float(np.mean(np.abs(vx_a - vc_a))),
-        "speed_error_cycle": cycle,
+        "speed_error_cycle": cycle_error(vx_a, vc_a, period),
         "yaw_rate_error": float(np.mean(ew)),
+        "yaw_rate_error_cycle": cycle_error(np.array(yaw_rate), np.array(wcmd), period),
         "fell": fell,
         "steps": len(vx),
         "return": float(ret),
@@ -76,6 +86,7 @@ def summarise_walk(episodes: list[dict[str, Any]]) -> dict[str, Any]:
         "speed_error": float(np.mean([e["speed_error"] for e in episodes])),
         "speed_error_cycle": float(np.mean([e["speed_error_cycle"] for e in episodes])),
         "yaw_rate_error": float(np.mean([e["yaw_rate_error"] for e in episodes])),
+        "yaw_rate_error_cycle": float(np.mean([e["yaw_rate_error_cycle"] for e in episodes])),
         "falls": int(sum(e["fell"] for e in episodes)),
         "mean_steps": float(np.mean([e["steps"] for e in episodes])),
         "mean_return": float(np.mean([e["return"] for e in episodes])),
@@ -111,7 +122,7 @@ def compare_tracking(predict: Predict, env_kwargs: dict[str, Any], terrains: lis
             if progress:
                 s = entry[name]["summary"]
                 print(f"  {terrain:>6} {name:>8}: speed error {s['speed_error']:.4f} m/s (cycle-avg {s['speed_error_cycle']:.4f}), "
-                      f"yaw-rate error {s['yaw_rate_error']:.4f} rad/s, falls {s['falls']}/{s['episodes']}, return {s['mean_return']:.1f}")
+                      f"yaw-rate error {s['yaw_rate_error']:.4f} rad/s (cycle-avg {s['yaw_rate_error_cycle']:.4f}), falls {s['falls']}/{s['episodes']}, return {s['mean_return']:.1f}")
         if include_scripted:
             p, b = entry["policy"]["summary"], entry["scripted"]["summary"]
             entry["speed_error_ratio"] = p["speed_error"] / b["speed_error"] if b["speed_error"] > 0 else None
