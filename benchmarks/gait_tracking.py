@@ -7,7 +7,13 @@ residual gait (``--model PATH``, from ``awesomedog train residual``):
    10000...): the mean ``|v_x - v_cmd|`` (m/s) binned by the time since the command last
    changed, and, once settled (> 1 s), by commanded speed and by |turn|;
 2. steady commands held 10 s on flat ground: mean error, bias (mean v_x - v_cmd) and the
-   standard deviation of v_x over the last 7 s (the surge within each stride).
+   standard deviation of v_x over the last 7 s (the surge within each stride), and the
+   yaw rate asked (``-turn * yaw_rate_per_turn``, rad/s) against the mean achieved: a
+   residual that keeps its speed error low by hardly turning shows here (the lap's expert
+   steers by heading, the integral of the mean yaw rate).
+
+A saved model runs on the Walk-v0 it was trained for (its residual scale, clock and base
+gait from the model's metadata, as ``awesomedog compare`` does).
 
     .venv/bin/python benchmarks/gait_tracking.py [--model runs/x/model.zip] [--terrain flat] [--episodes 6]
 """
@@ -21,19 +27,20 @@ import numpy as np
 import awesomedog_gym  # noqa: F401  (registers the envs)
 from awesomedog_gym.train.evaluate import Predict, run_walk_episode, sb3_predictor, zero_policy
 
-STEADY = ((0.3, 0.0), (0.6, 0.0), (0.9, 0.0), (0.6, 3.0), (-0.4, 0.0), (0.0, 3.0))
+STEADY = ((0.3, 0.0), (0.6, 0.0), (0.9, 0.0), (0.6, 3.0), (0.3, 4.0), (0.3, -4.0), (0.6, -3.0), (-0.4, 0.0), (0.0, 3.0))
 
 
-def _policy(model_path: str | None) -> tuple[Predict, bool]:
-    """(predict, residual mode) for a saved residual gait, or the scripted gait's zero residual."""
+def _policy(model_path: str | None) -> tuple[Predict, dict]:
+    """(predict, Walk-v0 keywords) for a saved residual gait, or the scripted gait's zero residual."""
     if model_path is None:
-        return zero_policy, True
+        return zero_policy, {"residual": True}
+    from awesomedog_gym.train.compare import model_walk_kwargs
     from awesomedog_gym.train.metadata import load_sb3_model
 
     model, meta, path = load_sb3_model(model_path)
     if not meta or meta.get("task") != "residual":
         raise SystemExit(f"{path}: not a residual gait made by 'awesomedog train residual'")
-    return sb3_predictor(model), True
+    return sb3_predictor(model), {**model_walk_kwargs(meta, path), "residual": True}
 
 
 def seconds_since_change(commands: np.ndarray, dt: float) -> np.ndarray:
@@ -49,9 +56,9 @@ def seconds_since_change(commands: np.ndarray, dt: float) -> np.ndarray:
     return clock[np.arange(n) - start]
 
 
-def random_commands(predict: Predict, residual: bool, terrain: str, episodes: int) -> np.ndarray:
+def random_commands(predict: Predict, env_kwargs: dict, terrain: str, episodes: int) -> np.ndarray:
     """Rows (speed, turn, seconds since the command changed, |v_x - v_cmd|) over all steps."""
-    env = gym.make("AwesomeDog/Walk-v0", residual=residual, terrain=terrain, terrain_seed=2, n_terrains=6)
+    env = gym.make("AwesomeDog/Walk-v0", **env_kwargs, terrain=terrain, terrain_seed=2, n_terrains=6)
     parts = []
     for ep in range(episodes):
         commands, errors = [], []
@@ -63,23 +70,26 @@ def random_commands(predict: Predict, residual: bool, terrain: str, episodes: in
     return np.vstack(parts)
 
 
-def steady_commands(predict: Predict, residual: bool) -> list[tuple[float, float, float, float, float]]:
-    """(speed, turn, mean error, bias, std of v_x) for each steady command of ``STEADY``."""
+def steady_commands(predict: Predict, env_kwargs: dict) -> list[tuple[float, ...]]:
+    """(speed, turn, mean error, bias, std of v_x, yaw rate asked, mean yaw rate) for each command of ``STEADY``."""
     out = []
     for speed, turn in STEADY:
-        env = gym.make("AwesomeDog/Walk-v0", residual=residual, speed_range=(speed, speed), turn_range=(turn, turn),
+        env = gym.make("AwesomeDog/Walk-v0", **env_kwargs, speed_range=(speed, speed), turn_range=(turn, turn),
                        amplitude_range=(1.0, 1.0), p_zero_speed=0.0, p_zero_turn=0.0, command_interval=100.0)
         obs, _ = env.reset(seed=1)
-        vx = []
+        vx, yaw_rate = [], []
         for k in range(500):
             obs, _, terminated, _, info = env.step(predict(obs))
             if k >= 150:
                 vx.append(info["v_x"])
+                yaw_rate.append(info["yaw_rate"])
             if terminated:
                 break
+        asked = -turn * env.unwrapped.yaw_rate_per_turn + 0.0  # + 0.0: no "-0.00" for turn 0
         env.close()
         v = np.array(vx)
-        out.append((speed, turn, float(np.mean(np.abs(v - speed))), float(np.mean(v) - speed), float(np.std(v))))
+        out.append((speed, turn, float(np.mean(np.abs(v - speed))), float(np.mean(v) - speed), float(np.std(v)),
+                    asked, float(np.mean(yaw_rate))))
     return out
 
 
@@ -89,10 +99,10 @@ def main() -> None:
     ap.add_argument("--terrain", default="flat", choices=("flat", "steps", "slopes", "mix"))
     ap.add_argument("--episodes", type=int, default=6)
     args = ap.parse_args()
-    predict, residual = _policy(args.model)
+    predict, env_kwargs = _policy(args.model)
     name = args.model or "scripted gait"
 
-    r = random_commands(predict, residual, args.terrain, args.episodes)
+    r = random_commands(predict, env_kwargs, args.terrain, args.episodes)
     print(f"## {name}: random commands on {args.terrain}, {args.episodes} episodes: mean error {r[:, 3].mean():.3f} m/s\n")
     print("| since the command changed (s) | share of steps | mean error (m/s) |\n|---|---:|---:|")
     for lo, hi in ((0.0, 0.5), (0.5, 1.0), (1.0, 2.0), (2.0, np.inf)):
@@ -107,9 +117,10 @@ def main() -> None:
         if s.any():
             print(f"| {label} | {s.sum() / settled.sum():.2f} | {r[s, 3].mean():.3f} |")
 
-    print("\n| steady command (speed, turn), 10 s on flat | mean error (m/s) | bias (m/s) | std of v_x (m/s) |\n|---|---:|---:|---:|")
-    for speed, turn, err, bias, std in steady_commands(predict, residual):
-        print(f"| {speed:+.1f}, {turn:+.0f} | {err:.3f} | {bias:+.3f} | {std:.3f} |")
+    print("\n| steady command (speed, turn), 10 s on flat | mean error (m/s) | bias (m/s) | std of v_x (m/s) "
+          "| yaw rate asked (rad/s) | achieved (mean) |\n|---|---:|---:|---:|---:|---:|")
+    for speed, turn, err, bias, std, asked, got in steady_commands(predict, env_kwargs):
+        print(f"| {speed:+.1f}, {turn:+.0f} | {err:.3f} | {bias:+.3f} | {std:.3f} | {asked:+.2f} | {got:+.3f} |")
 
 
 if __name__ == "__main__":
