@@ -6,7 +6,7 @@ terrain of an episode depend on the reset seed only, so every policy sees the sa
 
 Per episode: ``speed_error`` = mean over steps of ``|v_x - v_cmd|`` (instantaneous
 body-frame forward velocity, m/s), ``speed_error_cycle`` = the same with ``v_x``
-averaged over one gait period (0.45 s, centred), ``yaw_rate_error`` = mean
+averaged over one gait period (the env's ``phase_period``, 0.4 s for the scripted trot; centred), ``yaw_rate_error`` = mean
 ``|ω_z - ω_cmd|`` (rad/s), ``yaw_rate_error_cycle`` = the same with ``ω_z`` averaged over
 one gait period (the turning an expert steering by heading gets: the trot's yaw rate swings
 within each stride), ``fell``, ``steps``, ``return``.
