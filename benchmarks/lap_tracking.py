@@ -34,6 +34,7 @@ import numpy as np
 
 import awesomedog_gym  # noqa: F401  (registers the envs)
 from awesomedog_gym.experts.expert_policy import ExpertConfig, ExpertPolicy
+from awesomedog_gym.experts.state_machine import wrap_angle
 from awesomedog_gym.gait import ScriptedGait
 
 MODES = ("walk", "slope", "climb", "turn/stop")
@@ -76,7 +77,7 @@ def lap(seed: int, gait_path: str | None, expert_overrides: dict | None = None) 
         achieved.append((d[0] * math.cos(pose[3]) + d[1] * math.sin(pose[3])) / dt)
         lateral.append((-d[0] * math.sin(pose[3]) + d[1] * math.cos(pose[3])) / dt)
         turns.append(float(action[1]))
-        yaw_rates.append(math.remainder(float(pose[3] - yaw_before), math.tau) / dt)
+        yaw_rates.append(wrap_angle(float(pose[3] - yaw_before)) / dt)
         done = terminated or truncated
     env.close()
     return {"modes": np.array(modes), "desired": np.array(desired), "achieved": np.array(achieved), "dt": dt,

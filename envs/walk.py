@@ -79,7 +79,7 @@ outside the env.
   exponential kernel is flat (large transients) and where it saturates (small surges within a stride);
 - ``yaw_rate_error``: ``-yaw_rate_error_weight * |ω_z - ω_cmd|`` (0 by default);
 - ``yaw_rate_error_cycle``: ``-yaw_rate_error_cycle_weight * |mean ω_z over the last gait period - ω_cmd|``
-  (0 by default; the period is ``phase_period``, the mean over the steps since reset until one period
+  (0 by default; the period is ``phase_period``, ``cycle_steps`` control steps, the mean over the steps since reset until one period
   has passed): the trot's yaw rate swings within every stride, so the instantaneous error is
   about as large for a gait that turns at the asked rate on average as for one that hardly
   turns; this term tells them apart (the heading an expert steers by integrates the mean).
@@ -451,6 +451,7 @@ class WalkEnv(gym.Env):
         self.p_zero_speed, self.p_zero_turn = float(p_zero_speed), float(p_zero_turn)
         self.yaw_rate_per_turn = float(yaw_rate_per_turn)
         self.phase_period = float(phase_period) if phase_period is not None else default_phase_period(self.gait)
+        self.cycle_steps = max(1, int(round(self.phase_period / self.dt)))  # control steps in one gait period
         self.start_yaw_jitter = float(start_yaw_jitter)
         self.reset_noise_scale = float(reset_noise_scale)
         self.w = dict(tracking_lin=tracking_lin_weight, tracking_yaw=tracking_yaw_weight, orientation=orientation_weight,
@@ -603,7 +604,7 @@ class WalkEnv(gym.Env):
         self._prev_xy = d.qpos[r : r + 2].copy()
         self._prev_action = np.zeros(N_JOINTS, dtype=np.float32)
         self._prev_feet = d.site_xpos[v.foot_sites, :2].copy()
-        self._yaw_rates = np.zeros(max(1, int(round(self.phase_period / self.dt))))  # the last gait period, rad/s
+        self._yaw_rates = np.zeros(self.cycle_steps)  # the last gait period, rad/s
         self.command = self._sample_command()
         self._next_command_time = self.command_interval
         self._state = self._read_state()

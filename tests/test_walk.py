@@ -169,7 +169,8 @@ def test_linear_error_terms_equal_the_weighted_tracking_errors():
 def test_cycle_yaw_error_is_the_error_of_the_yaw_rate_averaged_over_the_last_gait_period():
     env = WalkEnv(terrain="flat", residual=True, yaw_rate_error_cycle_weight=0.7, p_zero_turn=0.0)
     env.reset(seed=4)
-    period = int(round(env.phase_period / env.dt))
+    period = env.cycle_steps
+    assert period == round(env.phase_period / env.dt) == 20  # 0.4 s trot at 50 Hz
     rates, infos = [], []
     for _ in range(period + 15):  # well inside the first 4 s command
         _, reward, _, _, info = env.step(np.zeros(8))

@@ -64,7 +64,7 @@ def run_walk_episode(env: Any, predict: Predict, seed: int, on_step: Callable | 
             fell = bool(info["fallen"])
             break
     vx_a, vc_a = np.array(vx), np.array(vcmd)
-    period = int(round(env.unwrapped.phase_period / env.unwrapped.dt))
+    period = env.unwrapped.cycle_steps
     return {
         "seed": seed,
         "terrain": info["terrain"],
