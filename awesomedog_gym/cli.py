@@ -91,13 +91,14 @@ def expert_config(overrides_json: str | None) -> Any:
         raise SystemExit(f"awesomedog evaluate: {exc}") from None
 
 
-def make_policy(spec: str, env: Any, gait: str | None = None, config: Any = None) -> Any:
-    """``expert`` -> the classical stack (``config``: an ExpertConfig); a path -> a saved stable-baselines3 model."""
+def make_policy(spec: str, env: Any, gait: Any = None, config: Any = None) -> Any:
+    """``expert`` -> the classical stack (``config``: an ExpertConfig; ``gait``: a gait object or the
+    path of a saved one, for the joint-action envs); a path -> a saved stable-baselines3 model."""
     if spec == "expert":
         from awesomedog_gym.experts.expert_policy import ExpertPolicy
 
-        gait_obj = None
-        if gait is not None:
+        gait_obj = gait
+        if isinstance(gait, (str, Path)):
             from awesomedog_gym.train.gaits import load_gait
 
             gait_obj = load_gait(gait)
@@ -125,13 +126,20 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
         config = expert_config(args.expert_config)
         env_kwargs.update(ExpertPolicy.env_kwargs(config))  # the camera resolution and rate the expert is tuned for
-        if args.gait is not None and args.env.endswith("/Parkour-v0"):
+        if args.gait is not None:
             from awesomedog_gym.train.gaits import load_gait
 
-            env_kwargs["gait"] = load_gait(args.gait)  # in Parkour-v0 the env's gait walks the dog
-            policy_gait = None
-    elif args.gait is not None or args.expert_config is not None:
-        raise SystemExit("--gait and --expert-config go with --policy expert")
+            try:
+                policy_gait = load_gait(args.gait, fallback=args.gait_fallback)
+            except ValueError as exc:
+                raise SystemExit(f"awesomedog evaluate: {exc}") from None
+            if args.env.endswith("/Parkour-v0"):
+                env_kwargs["gait"] = policy_gait  # in Parkour-v0 the env's gait walks the dog
+                policy_gait = None
+        elif args.gait_fallback:
+            raise SystemExit("--gait-fallback goes with --gait")
+    elif args.gait is not None or args.expert_config is not None or args.gait_fallback:
+        raise SystemExit("--gait, --gait-fallback and --expert-config go with --policy expert")
     env = gym.make(args.env, **env_kwargs)
     policy = make_policy(args.policy, env, policy_gait, config)
     results = []
@@ -215,6 +223,9 @@ def build_parser() -> argparse.ArgumentParser:
     e = sub.add_parser("evaluate", help="run laps with a policy and report lap time, cones hit, falls")
     e.add_argument("--policy", default="expert", help="'expert' or the path of a saved stable-baselines3 model")
     e.add_argument("--gait", default=None, help="with --policy expert: a saved learned/residual gait to drive with")
+    e.add_argument("--gait-fallback", default="", metavar="FIELDS",
+                   help="with --gait (a residual): command fields, comma-separated (speed, turn, amplitude), outside "
+                        "whose training range the scripted gait walks alone, e.g. 'amplitude' (the stair's 1.4)")
     e.add_argument("--expert-config", default=None, metavar="JSON",
                    help="with --policy expert: ExpertConfig field overrides, e.g. '{\"corner_speed\": [0.3, 1.0], "
                         "\"controller\": {\"max_speed\": 1.0}}' (controller/fsm merged key by key)")

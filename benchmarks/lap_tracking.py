@@ -20,7 +20,7 @@ expert: each moving step takes ``dt * achieved / desired`` instead of ``dt`` (th
 path driven at exactly the aimed speed), turn/stop steps unchanged. A lap time far above
 it means the gait loses time; close to it means the expert's commands set the pace.
 
-    .venv/bin/python benchmarks/lap_tracking.py [--seeds 0] [--gait runs/x/model.zip] [--expert-config JSON]
+    .venv/bin/python benchmarks/lap_tracking.py [--seeds 0] [--gait runs/x/model.zip] [--expert-config JSON] [--gait-fallback amplitude]
 """
 
 from __future__ import annotations
@@ -47,14 +47,14 @@ def mode_of(command: np.ndarray) -> str:
     return "climb" if amp >= 1.3 else ("slope" if amp >= 1.1 else "walk")
 
 
-def lap(seed: int, gait_path: str | None, expert_overrides: dict | None = None) -> dict:
+def lap(seed: int, gait_path: str | None, expert_overrides: dict | None = None, fallback: str = "") -> dict:
     """One expert lap; per step: mode, desired and achieved forward speed (m/s), turn command,
     achieved yaw rate (rad/s, counter-clockwise positive) and lateral speed (m/s); the lap's outcome."""
     gait = None
     if gait_path is not None:
         from awesomedog_gym.train.gaits import load_gait
 
-        gait = load_gait(gait_path)
+        gait = load_gait(gait_path, fallback=fallback)
     config = ExpertConfig().with_overrides(expert_overrides or {})
     env = gym.make("AwesomeDog/Parkour-v0", **ExpertPolicy.env_kwargs(config), **({"gait": gait} if gait is not None else {}))
     policy = ExpertPolicy.for_env(env.unwrapped, config=config)
@@ -124,9 +124,10 @@ def main() -> None:
     ap.add_argument("--seeds", default="0", help="comma-separated reset seeds (one lap each)")
     ap.add_argument("--gait", default=None, help="a learned or residual gait model (default: the scripted gait)")
     ap.add_argument("--expert-config", default=None, metavar="JSON", help="ExpertConfig overrides, as for awesomedog evaluate")
+    ap.add_argument("--gait-fallback", default="", metavar="FIELDS", help="as for awesomedog evaluate (e.g. amplitude)")
     args = ap.parse_args()
     overrides = json.loads(args.expert_config) if args.expert_config else None
-    laps = [lap(int(s), args.gait, overrides) for s in args.seeds.split(",")]
+    laps = [lap(int(s), args.gait, overrides, args.gait_fallback) for s in args.seeds.split(",")]
     for s, r in zip(args.seeds.split(","), laps):
         print(f"seed {s}: finished {r['finished']}, lap {r['lap_time']:.1f} s, cones hit {r['cones']}")
     print(table(laps))

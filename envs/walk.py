@@ -141,6 +141,9 @@ DEFAULT_ACTION_SCALE = JOINT_ACTION_SCALE  # rad per unit action (as ParkourJoin
 DEFAULT_RESIDUAL_SCALE = 0.15  # rad per unit action on top of the scripted gait
 DEFAULT_PHASE_PERIOD = 0.4  # s, fallback clock period (the scripted trot's period is used when there is one)
 DEFAULT_YAW_RATE_PER_TURN = 0.2  # rad/s per unit of turn (the scripted gait's reading)
+#: The command ranges episodes draw from (speed m/s, turn, amplitude), keyed by command field.
+DEFAULT_COMMAND_RANGES: dict[str, tuple[float, float]] = {"speed": (-0.5, 1.0), "turn": (-4.0, 4.0), "amplitude": (1.0, 1.3)}
+COMMAND_FIELDS = ("speed", "turn", "amplitude")
 MAX_TILT_COS = math.cos(math.radians(60.0))
 TURN_SCALE = 6.0
 
@@ -184,6 +187,13 @@ def layout_has(layout: list, field: str) -> bool:
     """Whether a stored observation layout (list of ``[name, size, scale]``) has the field ``field``
     (``"foot_contact"``, ``"height_scan"``, ...)."""
     return any(f[0] == field for f in layout)
+
+
+def command_ranges(env_kwargs: dict[str, Any]) -> dict[str, tuple[float, float]]:
+    """The (low, high) command ranges a Walk-v0 built with ``env_kwargs`` draws from, keyed by
+    ``COMMAND_FIELDS`` (speed m/s, turn, amplitude): ``speed_range`` etc. where given, else the defaults."""
+    return {name: tuple(float(v) for v in env_kwargs.get(f"{name}_range", DEFAULT_COMMAND_RANGES[name]))
+            for name in COMMAND_FIELDS}
 
 
 def default_phase_period(gait: Any = None) -> float:
@@ -368,9 +378,9 @@ class WalkEnv(gym.Env):
         residual_scale: float = DEFAULT_RESIDUAL_SCALE,
         gait: Any = None,
         command_interval: float = 4.0,
-        speed_range: tuple[float, float] = (-0.5, 1.0),
-        turn_range: tuple[float, float] = (-4.0, 4.0),
-        amplitude_range: tuple[float, float] = (1.0, 1.3),
+        speed_range: tuple[float, float] = DEFAULT_COMMAND_RANGES["speed"],
+        turn_range: tuple[float, float] = DEFAULT_COMMAND_RANGES["turn"],
+        amplitude_range: tuple[float, float] = DEFAULT_COMMAND_RANGES["amplitude"],
         p_zero_speed: float = 0.1,
         p_zero_turn: float = 0.3,
         yaw_rate_per_turn: float = DEFAULT_YAW_RATE_PER_TURN,

@@ -209,6 +209,84 @@ def test_residual_gait_rebuilds_the_walk_observation(trained):
         obs, *_ = env.step(gait.last_action)
 
 
+class _Ones:
+    """A stand-in policy that always answers a full positive residual."""
+
+    def __init__(self, model):
+        self.observation_space, self.action_space = model.observation_space, model.action_space
+        self.seen = []
+
+    def predict(self, obs, deterministic=True):
+        self.seen.append(np.array(obs, copy=True))
+        return np.ones(8, dtype=np.float32), None
+
+
+def test_residual_fallback_walks_the_scripted_gait_outside_the_training_amplitudes(trained):
+    """With ``fallback=("amplitude",)`` the residual acts on amplitudes within training's 1.0-1.3
+    and the scripted base walks alone, bit for bit, at the stair's 1.4 (and 1.5); back in range the
+    policy sees a zero previous action, which is what was applied. Without fallback it acts everywhere."""
+    from awesomedog_gym.train.gaits import base_gait_from_meta
+
+    model, meta, path = load_sb3_model(trained["residual"]["model_path"])
+    assert meta["command_ranges"] == {"speed": [-0.5, 1.0], "turn": [-4.0, 4.0], "amplitude": [1.0, 1.3]}
+    policy = _Ones(model)
+    gait = ResidualGait(policy, meta, path, fallback=("amplitude",))
+    plain = ResidualGait(_Ones(model), meta, path)
+    scripted = base_gait_from_meta(meta, path)
+    env = WalkEnv(terrain="flat", residual=True)
+    env.reset(seed=2)
+    for g in (gait, plain, scripted):
+        g.reset()
+    amplitudes = [1.4] * 15 + [1.2] * 15 + [1.5] * 10 + [1.3] * 5
+    for k, amp in enumerate(amplitudes):
+        command = np.array([0.5, 1.0, amp])
+        state = env._state
+        base = np.clip(scripted.targets(command, state), gait.low, gait.high)
+        out, acted = gait.targets(command, state), plain.targets(command, state)
+        with_residual = np.clip(base + gait.residual_scale * np.ones(8, dtype=np.float32), gait.low, gait.high)
+        np.testing.assert_array_equal(acted, with_residual, err_msg=f"step {k}")
+        np.testing.assert_array_equal(out, base if amp > 1.3 else with_residual, err_msg=f"step {k}")
+        assert gait.covers(command) == (amp <= 1.3)
+        env.step(np.zeros(8, dtype=np.float32))
+    assert gait.fallback_steps == 25 and len(policy.seen) == 20
+    prev = slice(-16, -8)  # the previous action in the residual observation (before the base targets)
+    assert not policy.seen[0][prev].any() and policy.seen[1][prev].all()  # first step back in range: zero
+    gait.reset()
+    assert gait.fallback_steps == 0
+
+
+def test_fallback_errors_and_ranges(trained):
+    from awesomedog_gym.train.gaits import check_fallback, training_command_ranges
+    from awesomedog_gym.train.trainer import walk_metadata
+
+    assert check_fallback("amplitude, turn") == ("amplitude", "turn") and check_fallback(()) == ()
+    with pytest.raises(ValueError, match="unknown fallback command field.*'amp'.*known: speed, turn, amplitude"):
+        load_gait(trained["residual"]["model_path"], fallback="amp")
+    with pytest.raises(ValueError, match="needs a residual gait"):
+        load_gait(trained["gait"]["model_path"], fallback="amplitude")
+    meta = walk_metadata("residual", "ppo", {"amplitude_range": [1.0, 1.4]})
+    assert meta["command_ranges"]["amplitude"] == [1.0, 1.4]
+    old = {k: v for k, v in meta.items() if k != "command_ranges"}  # a model saved before the ranges were stored
+    assert training_command_ranges(old)["amplitude"] == (1.0, 1.4) and training_command_ranges(old)["turn"] == (-4.0, 4.0)
+    with pytest.raises(ModelFileError, match="m.zip: command_ranges"):
+        training_command_ranges({**meta, "command_ranges": {"speed": [0, 1]}}, "m.zip")
+
+
+def test_fallback_on_the_command_line(trained):
+    from awesomedog_gym.cli import main
+    from awesomedog_gym.train.compare import evaluate_parkour_specs
+
+    path = trained["residual"]["model_path"]
+    with pytest.raises(SystemExit, match="unknown fallback command field.*'amp'"):
+        main(["evaluate", "--gait", path, "--gait-fallback", "amp", "--episodes", "0"])
+    with pytest.raises(SystemExit, match="--gait-fallback goes with --gait"):
+        main(["evaluate", "--gait-fallback", "amplitude", "--episodes", "0"])
+    with pytest.raises(ValueError, match=r"expected expert:gait=PATH\[,fallback=FIELD"):
+        evaluate_parkour_specs([f"expert:gait={path},fallbak=amplitude"], "AwesomeDog/Parkour-v0", "course", 1, 0)
+    with pytest.raises(ValueError, match="unknown fallback command field.*'spin'"):
+        evaluate_parkour_specs([f"expert:gait={path},fallback=amplitude+spin"], "AwesomeDog/Parkour-v0", "course", 1, 0)
+
+
 def _tiny_residual_with(root, **env_kwargs):
     """A residual trained a few hundred steps with ``env_kwargs`` set in its train and eval envs."""
     cfg = json.loads(_tiny_config(root, "residual").read_text())

@@ -4,6 +4,9 @@ Policy specs:
 
 - ``expert``: the classical stack (:func:`awesomedog_gym.cli.make_policy`), parkour envs;
 - ``expert:gait=PATH``: the expert driving a learned or residual gait saved at PATH;
+  ``expert:gait=PATH,fallback=amplitude`` (fields joined by ``+``): a residual that walks the
+  scripted gait alone outside its training range of those command fields
+  (:class:`~awesomedog_gym.train.gaits.ResidualGait`);
 - ``scripted``: on Walk-v0, the scripted gait (residual mode, zero action); on Parkour-v0
   a constant forward command (speed 1, turn 0, amplitude 1), a reference that needs no
   planner;
@@ -165,26 +168,26 @@ def _parkour_env_and_policy(spec: str, env_id: str, kw: dict[str, Any], max_step
 
     limit = {"max_episode_steps": max_steps} if max_steps else {}
     if spec == "expert" or spec.startswith("expert:"):
-        gait_path = None
+        gait_path, fallback = None, ""
         if spec.startswith("expert:"):
             opts = dict(part.split("=", 1) for part in spec[len("expert:"):].split(",") if "=" in part)
-            if "gait" not in opts:
-                raise ValueError(f"policy {spec!r}: expected expert:gait=PATH")
-            gait_path = opts["gait"]
+            if "gait" not in opts or set(opts) - {"gait", "fallback"}:
+                raise ValueError(f"policy {spec!r}: expected expert:gait=PATH[,fallback=FIELD[+FIELD]]")
+            gait_path, fallback = opts["gait"], opts.get("fallback", "").replace("+", ",")
         from awesomedog_gym.experts.expert_policy import ExpertPolicy
 
         kw = {**ExpertPolicy.env_kwargs(), **kw}
         if gait_path is None:
             env = gym.make(env_id, **kw, **limit)
             return env, make_policy("expert", env)
-        from awesomedog_gym.train.gaits import load_gait
+        from awesomedog_gym.train.gaits import check_fallback, load_gait
 
-        gait = load_gait(gait_path)  # a clear error before anything is built
+        gait = load_gait(gait_path, fallback=check_fallback(fallback))  # a clear error before anything is built
         env = gym.make(env_id, **kw, **limit) if env_id != "AwesomeDog/Parkour-v0" else None
         if env is None or env.unwrapped.action_kind == "command":
             env = gym.make(env_id, **kw, gait=gait, **limit)
             return env, make_policy("expert", env)
-        return env, make_policy("expert", env, gait=gait_path)
+        return env, make_policy("expert", env, gait=gait)
     env = gym.make(env_id, **kw, **limit)
     if spec == "scripted":
         if env.action_space.shape != (3,):

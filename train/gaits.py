@@ -21,7 +21,11 @@ from the track (:mod:`awesomedog_gym.height_scan`).
 - :class:`LearnedGait` (``task="gait"``): ``targets = DEFAULT_POSE + action_scale * action``;
 - :class:`ResidualGait` (``task="residual"``): a :class:`~awesomedog_gym.gait.ScriptedGait`
   built with the configuration stored at training time gives the base targets;
-  ``targets = base + residual_scale * action``.
+  ``targets = base + residual_scale * action``. With ``fallback`` (command fields, e.g.
+  ``("amplitude",)``) it walks the scripted base alone (a zero residual) while the command's
+  field is outside the range training drew it from (``command_ranges`` in the metadata; for
+  models saved before it was stored, the training env's keywords or Walk-v0's defaults):
+  the expert climbs the stair at amplitude 1.4 and a residual trained on 1.0-1.3 fell there.
 
 Targets are clipped to the joint ranges. The model file must carry the metadata written
 by ``awesomedog train`` (:mod:`awesomedog_gym.train.metadata`); a missing or corrupt file,
@@ -34,12 +38,14 @@ from __future__ import annotations
 
 import dataclasses
 import warnings
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from awesomedog_gym.envs.walk import CONTACT_FIELD, HEIGHT_SCAN_FIELD, build_observation, layout_has, observation_dim, observation_layout
+from awesomedog_gym.envs.walk import (COMMAND_FIELDS, CONTACT_FIELD, HEIGHT_SCAN_FIELD, build_observation, command_ranges,
+                                      layout_has, observation_dim, observation_layout)
 from awesomedog_gym.height_scan import HeightScanPattern
 from awesomedog_gym.gait import clip_command
 from awesomedog_gym.robot import DEFAULT_POSE, RobotState
@@ -99,11 +105,12 @@ class _PolicyGait:
         return a
 
     @classmethod
-    def load(cls, path: str | Path):
-        """Load a gait saved by ``awesomedog train`` (errors name the file and the mismatch)."""
+    def load(cls, path: str | Path, **kwargs: Any):
+        """Load a gait saved by ``awesomedog train`` (errors name the file and the mismatch);
+        ``kwargs`` go to the constructor (``fallback=`` for a :class:`ResidualGait`)."""
         model, meta, p = load_sb3_model(path)
         _check_gait_meta(p, model, meta, cls.task)
-        return cls(model, meta, p)
+        return cls(model, meta, p, **kwargs)
 
 
 class LearnedGait(_PolicyGait):
@@ -124,25 +131,44 @@ class ResidualGait(_PolicyGait):
 
     task = "residual"
 
-    def __init__(self, model: Any, meta: dict[str, Any], path: Path | None = None, base: Any = None) -> None:
+    def __init__(self, model: Any, meta: dict[str, Any], path: Path | None = None, base: Any = None,
+                 fallback: Sequence[str] = ()) -> None:
+        """``fallback``: the command fields (of ``COMMAND_FIELDS``) outside whose training range
+        the scripted base walks alone; empty (the default): the residual acts on every command."""
         self.base = base if base is not None else base_gait_from_meta(meta, path)
+        self.command_ranges = training_command_ranges(meta, path)
+        self.fallback = check_fallback(fallback)
         super().__init__(model, meta, path)
 
     def reset(self) -> None:
         super().reset()
         self.base.reset()
+        self.fallback_steps = 0  # control steps since reset on the scripted base alone
+
+    def covers(self, command: np.ndarray) -> bool:
+        """Whether the residual acts on ``command`` (clipped like the gait clips it): every
+        ``fallback`` field within the range training drew it from."""
+        cmd = clip_command(command)
+        return all(self.command_ranges[f][0] - 1e-9 <= cmd[COMMAND_FIELDS.index(f)] <= self.command_ranges[f][1] + 1e-9
+                   for f in self.fallback)
 
     def targets(self, command: np.ndarray, state: RobotState) -> np.ndarray:
         base = np.asarray(self.base.targets(command, state), dtype=float)
         cmd = clip_command(command)
+        if self.fallback and not self.covers(cmd):
+            self.prev_action = self.last_action = np.zeros(8, dtype=np.float32)  # what was applied, as the policy sees it
+            self.steps += 1
+            self.fallback_steps += 1
+            return np.clip(base, self.low, self.high)
         obs = build_observation(state, cmd, self._phase(), self.prev_action, base, self._obs, self.foot_contact,
                                 self.height_scan)
         a = self._act(obs)
         return np.clip(base + self.residual_scale * a, self.low, self.high)
 
 
-def load_gait(path: str | Path) -> LearnedGait | ResidualGait:
-    """A :class:`LearnedGait` or :class:`ResidualGait`, whichever the saved model's metadata says it is."""
+def load_gait(path: str | Path, fallback: Sequence[str] = ()) -> LearnedGait | ResidualGait:
+    """A :class:`LearnedGait` or :class:`ResidualGait`, whichever the saved model's metadata says it is;
+    ``fallback`` as :class:`ResidualGait` (a learned gait has no scripted base to fall back to)."""
     model, meta, p = load_sb3_model(path)
     if meta is None:
         raise ModelFileError(f"model file {p} has no awesomedog gait metadata (saved by plain SB3, not by `awesomedog train`), "
@@ -152,7 +178,38 @@ def load_gait(path: str | Path) -> LearnedGait | ResidualGait:
     if task not in classes:
         raise ModelFileError(f"model file {p} is a {task!r} model, not a gait (expected task 'gait' or 'residual')")
     _check_gait_meta(p, model, meta, task)
-    return classes[task](model, meta, p)
+    if task == "gait":
+        if fallback:
+            raise ValueError(f"fallback {list(fallback)} needs a residual gait; model file {p} is a gait learned from "
+                             "scratch, which has no scripted base to fall back to")
+        return LearnedGait(model, meta, p)
+    return ResidualGait(model, meta, p, fallback=fallback)
+
+
+def check_fallback(fallback: Sequence[str] | str) -> tuple[str, ...]:
+    """``fallback`` as a tuple of command fields; a comma-separated string is split. Unknown
+    fields raise ``ValueError`` naming them and the known ones."""
+    fields = [f.strip() for f in fallback.split(",") if f.strip()] if isinstance(fallback, str) else list(fallback)
+    bad = [f for f in fields if f not in COMMAND_FIELDS]
+    if bad:
+        raise ValueError(f"unknown fallback command field(s) {', '.join(map(repr, bad))}; known: {', '.join(COMMAND_FIELDS)}")
+    return tuple(dict.fromkeys(fields))
+
+
+def training_command_ranges(meta: dict[str, Any], path: Path | None = None) -> dict[str, tuple[float, float]]:
+    """The (low, high) ranges training drew commands from, by field: the metadata's
+    ``command_ranges``, else (models saved before it was stored) from its ``env_kwargs``."""
+    stored = meta.get("command_ranges")
+    if stored is None:
+        return command_ranges(meta.get("env_kwargs", {}))
+    try:
+        ranges = {f: (float(stored[f][0]), float(stored[f][1])) for f in COMMAND_FIELDS}
+    except (KeyError, IndexError, TypeError, ValueError) as e:
+        raise ModelFileError(f"model file {path}: command_ranges {stored!r} is not a (low, high) per field of "
+                             f"{', '.join(COMMAND_FIELDS)} ({e})") from e
+    if any(not lo <= hi for lo, hi in ranges.values()):
+        raise ModelFileError(f"model file {path}: command_ranges {stored!r} has a range with low > high")
+    return ranges
 
 
 def _check_gait_meta(path: Path, model: Any, meta: dict[str, Any] | None, task: str) -> None:

@@ -98,7 +98,7 @@ def load_config(task: str, algo: str, path: str | Path | None = None) -> dict[st
 def walk_metadata(task: str, algo: str, env_kwargs: dict[str, Any]) -> dict[str, Any]:
     """The metadata stored inside a trained gait model (see :mod:`.metadata`)."""
     from awesomedog_gym.envs.walk import (DEFAULT_ACTION_SCALE, DEFAULT_RESIDUAL_SCALE, DEFAULT_YAW_RATE_PER_TURN, WALK_ENV_ID,
-                                          default_phase_period, observation_dim, observation_layout)
+                                          command_ranges, default_phase_period, observation_dim, observation_layout)
     from awesomedog_gym.gait import ScriptedGait
 
     residual = task == "residual"
@@ -119,6 +119,7 @@ def walk_metadata(task: str, algo: str, env_kwargs: dict[str, Any]) -> dict[str,
         "residual_scale": float(env_kwargs.get("residual_scale", DEFAULT_RESIDUAL_SCALE)),
         "phase_period": float(env_kwargs["phase_period"]),
         "yaw_rate_per_turn": float(env_kwargs.get("yaw_rate_per_turn", DEFAULT_YAW_RATE_PER_TURN)),
+        "command_ranges": {k: list(v) for k, v in command_ranges(env_kwargs).items()},  # what training drew commands from
         "dt": 0.002 * 10,
     }
     if scan:
