@@ -224,3 +224,18 @@ def build_costmap(
         inscribed_radius=inscribed,
         inflation_radius=radius,
     )
+
+
+def passes_near_obstacle(costmap: Costmap, points: np.ndarray, clearance: float, cost_scaling_factor: float) -> bool:
+    """Whether any of the world points ``(n, 2)`` (m) lies within ``clearance`` m of a lethal cell,
+    read from the costmap's inflation costs (built with ``cost_scaling_factor``): a cost at least
+    that of ``clearance``, or any inflated cost when ``clearance`` is beyond the inflation radius.
+    Points on unknown cells or off the map do not count."""
+    points = np.asarray(points, dtype=float).reshape(-1, 2)
+    costs = costmap.cost_at(points[:, 0], points[:, 1])
+    costs = costs[costs != NO_INFORMATION]
+    if not len(costs):
+        return False
+    threshold = inflation_costs(np.array(float(clearance)), costmap.inscribed_radius, costmap.inflation_radius,
+                                cost_scaling_factor)
+    return bool(int(costs.max()) >= max(int(threshold), FREE_SPACE + 1))

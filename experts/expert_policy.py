@@ -25,7 +25,7 @@ from typing import Any, Literal
 import numpy as np
 
 from awesomedog_gym.experts.controller import FIXED_COMMANDS, Command, Controller
-from awesomedog_gym.experts.costmap import build_costmap
+from awesomedog_gym.experts.costmap import Costmap, build_costmap, passes_near_obstacle
 from awesomedog_gym.experts.detection import ObstacleKind, classify_obstacle, height_profile, seed_obstacle_ahead
 from awesomedog_gym.experts.mapper import Mapper
 from awesomedog_gym.experts.occupancy_grid import OccupancyGrid
@@ -76,6 +76,10 @@ class ExpertConfig:
     (None: off; at 90 degrees for the full limit the dog still ran wide into the east wall
     of the 0.78 m diagonal corridor on 4 of 10 jittered starts; the narrow
     0.76-0.78 m corridors at the north end need the dog slow in their bends);
+    ``narrow_speed`` (speed m/s, clearance m): the speed limit while the path over the next
+    ``corner_lookahead`` m passes within ``clearance`` of an obstacle cell of the last
+    replan's costmap (read from its inflation costs; None: off): a slowdown for narrow
+    passages whatever their bends;
     ``slew_rates`` (speed, turn) per second: the most the command may change (None: off;
     the trot pitched over when the turn command flipped sign within a few steps at 0.7 m/s);
     ``stuck_time``/``backup_time`` s: following the path without moving 5 cm for
@@ -116,6 +120,7 @@ class ExpertConfig:
     waypoint_ahead: tuple[float, float] = (0.3, 0.6)
     corner_speed: tuple[float, float] | None = (0.2, 0.7)
     corner_lookahead: float = 1.0
+    narrow_speed: tuple[float, float] | None = None  # (speed m/s, clearance m); None: off
     corner_full_bend: float = math.pi / 3
     stuck_time: float = 2.0
     slew_rates: tuple[float, float] | None = (2.0, 15.0)
@@ -128,6 +133,12 @@ class ExpertConfig:
                                                                "fixed_commands": OUR_FIXED_COMMANDS})
     fsm: dict[str, Any] = field(default_factory=lambda: {"upstair_distance": 2.0, "slope_distance": 1.6, "detection_cooldown": 0.0})
 
+    def __post_init__(self) -> None:
+        if self.narrow_speed is not None:
+            ns = tuple(self.narrow_speed)
+            if len(ns) != 2 or not all(isinstance(v, (int, float)) and math.isfinite(v) and v > 0 for v in ns):
+                raise ValueError(f"ExpertConfig.narrow_speed must be (speed m/s, clearance m), both > 0, or None; got {self.narrow_speed!r}")
+
     def with_overrides(self, overrides: dict[str, Any]) -> "ExpertConfig":
         """A copy with some fields replaced (e.g. parsed from JSON). ``controller`` and ``fsm``
         are merged key by key into the current dicts; lists become tuples where the field is a
@@ -139,13 +150,14 @@ class ExpertConfig:
         if bad:
             raise ValueError(f"unknown ExpertConfig field(s) {', '.join(bad)}; known: {', '.join(sorted(known))}")
         changes: dict[str, Any] = {}
+        types = {f.name: str(f.type) for f in fields(self)}
         for name, value in overrides.items():
             current = getattr(self, name)
             if name in ("controller", "fsm"):
                 if not isinstance(value, dict):
                     raise ValueError(f"ExpertConfig.{name} overrides must be an object, got {value!r}")
                 value = {**current, **value}
-            elif isinstance(current, tuple) and isinstance(value, list):
+            elif isinstance(value, list) and (isinstance(current, tuple) or types[name].startswith("tuple")):
                 value = tuple(value)
             changes[name] = value
         return replace(self, **changes)
@@ -242,6 +254,7 @@ class ExpertPolicy:
         if self.gait is not None:
             self.gait.reset()
         self.plan: PlanResult | None = None
+        self.costmap: Costmap | None = None  # the costmap the current plan was found on
         self.route_s: float | None = None
         self.goal = self.final_goal.copy()
         self.step_count = 0
@@ -328,8 +341,11 @@ class ExpertPolicy:
                                               velocity_xy=self._velocity_world(proprio, rot))
             if target is None:
                 command = self.controller.command(Mode.STOP)
-            elif path is not None and c.corner_speed is not None:
-                command = Command(min(command.speed, self._corner_speed_limit(path, x, y)), command.turn, command.amplitude)
+            elif path is not None:
+                limit = self._corner_speed_limit(path, x, y) if c.corner_speed is not None else math.inf
+                if c.narrow_speed is not None and self._narrow_ahead(path, x, y):
+                    limit = min(limit, c.narrow_speed[0])
+                command = Command(min(command.speed, limit), command.turn, command.amplitude)
         else:
             command = self.controller.command(out.mode)
             if c.steer_climb and out.mode in (Mode.SLOPE, Mode.UPSTAIR_FORWARD) and path is not None:
@@ -389,6 +405,7 @@ class ExpertPolicy:
             except ValueError as exc:  # the dog (by its drifting odometry) left the map
                 self.plan = PlanResult(False, np.zeros((0, 2)), float("inf"), str(exc))
             if self.plan.found:
+                self.costmap = costmap
                 if k:
                     self.telemetry.relaxed_plans += 1
                 break
@@ -401,16 +418,25 @@ class ExpertPolicy:
         return select_waypoint(path, (x, y), (math.cos(yaw), math.sin(yaw)), min_ahead=c.waypoint_ahead[0],
                                max_ahead=c.waypoint_ahead[1], state=state).xy
 
+    def _path_window(self, path: np.ndarray, x: float, y: float) -> np.ndarray:
+        """The path from its point nearest the dog over the next ``corner_lookahead`` m."""
+        rel = path - (x, y)
+        seg = path[int(np.argmin(np.einsum("ij,ij->i", rel, rel))):]
+        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(seg, axis=0), axis=1))])
+        return seg[arc <= self.config.corner_lookahead]
+
+    def _narrow_ahead(self, path: np.ndarray, x: float, y: float) -> bool:
+        """Whether the path ahead passes within ``narrow_speed[1]`` m of an obstacle cell of the
+        plan's costmap (its inflation cost at that distance or more, unknown cells aside)."""
+        if self.costmap is None:
+            return False
+        return passes_near_obstacle(self.costmap, self._path_window(path, x, y), self.config.narrow_speed[1],
+                                    self.config.cost_scaling_factor)
+
     def _corner_speed_limit(self, path: np.ndarray, x: float, y: float) -> float:
         """Speed limit before a bend: from the path's heading change over the next ``corner_lookahead`` m."""
         c = self.config
-        rel = path - (x, y)
-        k0 = int(np.argmin(np.einsum("ij,ij->i", rel, rel)))
-        seg = path[k0:]
-        if len(seg) < 3:
-            return 1.0
-        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(seg, axis=0), axis=1))])
-        seg = seg[arc <= c.corner_lookahead]
+        seg = self._path_window(path, x, y)
         if len(seg) < 3:
             return 1.0
         d = np.diff(seg, axis=0)

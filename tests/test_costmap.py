@@ -12,6 +12,7 @@ from awesomedog_gym.experts.costmap import (
     SEED_FOOTPRINT,
     build_costmap,
     footprint_inscribed_radius,
+    passes_near_obstacle,
 )
 from awesomedog_gym.experts.occupancy_grid import OccupancyGrid
 
@@ -109,6 +110,22 @@ def test_costmap_geometry_and_lookup():
     assert cm.cost_at(x, y) == LETHAL_OBSTACLE
     assert cm.cost_at(-2.0, 0.0) == NO_INFORMATION  # off the map
     assert cm.contains(x, y) and not cm.contains(-1.01, 2.0)
+
+
+def test_passes_near_obstacle_reads_clearance_from_the_inflation_costs():
+    """A path 0.30 m beside an obstacle passes within 0.35 m of it but not within 0.25 m;
+    unknown cells and points off the map do not count."""
+    g = single_obstacle_grid()
+    cm = build_costmap(g, inflation_radius=0.5, inscribed_radius=0.25, cost_scaling_factor=2.0)
+    ox, oy = cm.cell_to_world(20, 20)
+    path = np.column_stack([np.linspace(ox - 0.5, ox + 0.5, 21), np.full(21, oy + 0.30)])
+    assert passes_near_obstacle(cm, path, 0.35, 2.0)
+    assert not passes_near_obstacle(cm, path, 0.25, 2.0)
+    assert passes_near_obstacle(cm, path, 0.8, 2.0)  # beyond the inflation radius: any inflated cost
+    assert not passes_near_obstacle(cm, path + (0.0, 0.6), 0.8, 2.0)  # outside the band altogether
+    assert not passes_near_obstacle(cm, path + (10.0, 0.0), 0.35, 2.0)  # off the map
+    unknown = build_costmap(single_obstacle_grid(fill=-1), inflation_radius=0.5, inscribed_radius=0.25)
+    assert not passes_near_obstacle(unknown, path, 0.35, 2.0)  # band over unknown stays unknown
 
 
 def test_occupancy_grid_crop_keeps_world_coordinates():

@@ -128,6 +128,29 @@ def test_config_overrides_merge_controller_and_reject_unknown_fields():
         base.with_overrides({"controller": 3})
 
 
+def test_narrow_passage_check_looks_along_the_path_ahead_only():
+    """``narrow_speed``: the path's next ``corner_lookahead`` m, from its point nearest the dog,
+    against the plan's costmap; an obstacle 0.3 m beside the path 2 m ahead is not yet narrow."""
+    from awesomedog_gym.experts.costmap import build_costmap
+    from awesomedog_gym.experts.occupancy_grid import OccupancyGrid
+
+    config = ExpertConfig().with_overrides({"narrow_speed": [0.25, 0.4]})
+    assert config.narrow_speed == (0.25, 0.4)
+    with pytest.raises(ValueError, match="narrow_speed must be"):
+        ExpertConfig().with_overrides({"narrow_speed": [0.25]})
+    expert = ExpertPolicy.for_env(gym.make("AwesomeDog/Parkour-v0", **ExpertPolicy.env_kwargs(config)), config=config)
+    grid = OccupancyGrid(0.05, 100, 40, (0.0, -1.0))
+    grid.data[:] = 0
+    col, row = grid.world_to_cell(3.0, 0.3)
+    grid.grid[row, col] = 100
+    path = np.column_stack([np.linspace(0.0, 4.5, 91), np.zeros(91)])
+    assert not expert._narrow_ahead(path, 0.0, 0.0)  # no costmap yet
+    expert.costmap = build_costmap(grid, inflation_radius=0.5, inscribed_radius=0.25)
+    assert not expert._narrow_ahead(path, 0.0, 0.0)  # 3 m ahead: beyond the 1 m window
+    assert expert._narrow_ahead(path, 2.5, 0.05)  # from x 2.5 the window reaches the obstacle
+    assert not expert._narrow_ahead(path, 3.5, 0.0)  # passed: behind the dog
+
+
 def test_evaluate_cli_rejects_bad_expert_config_json():
     from awesomedog_gym.cli import expert_config
 
