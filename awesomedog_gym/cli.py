@@ -111,12 +111,25 @@ def make_policy(spec: str, env: Any, gait: Any = None, config: Any = None) -> An
     return load_sb3_policy(path, env)
 
 
+def evaluation_meta(args: argparse.Namespace) -> dict[str, Any]:
+    """What ``evaluate --json`` records beside the episodes: enough to rerun the command."""
+    meta: dict[str, Any] = {"policy": args.policy, "track": args.track, "env": args.env, "seed": args.seed,
+                            "episodes": args.episodes, "start_jitter": [args.start_jitter, args.start_jitter_deg],
+                            "odometry_noise": args.odometry_noise}
+    if args.policy == "expert":
+        meta.update(gait=args.gait, gait_fallback=args.gait_fallback,
+                    expert_config=parse_json_object(args.expert_config, "--expert-config") if args.expert_config else {})
+    return meta
+
+
 def cmd_evaluate(args: argparse.Namespace) -> int:
     import gymnasium as gym
 
     import awesomedog_gym  # noqa: F401
     from awesomedog_gym.metrics import format_table, run_episode, summarise, write_json
 
+    if args.episodes < 1:
+        raise SystemExit(f"awesomedog evaluate: --episodes must be >= 1, got {args.episodes}")
     env_kwargs: dict[str, Any] = {"track": args.track, "odometry_noise": args.odometry_noise,
                                   "start_jitter": (args.start_jitter, math.radians(args.start_jitter_deg))}
     policy_gait = args.gait
@@ -160,7 +173,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         recorder.save(args.video)
         print(f"wrote {args.video}")
     if args.json:
-        write_json(args.json, results, meta={"policy": args.policy, "track": args.track, "env": args.env, "seed": args.seed})
+        write_json(args.json, results, meta=evaluation_meta(args))
         print(f"wrote {args.json}")
     s = summarise(results)
     return 0 if s["episodes"] else 1

@@ -273,14 +273,21 @@ def test_fallback_errors_and_ranges(trained):
 
 
 def test_fallback_on_the_command_line(trained):
-    from awesomedog_gym.cli import main
+    from awesomedog_gym.cli import build_parser, evaluation_meta, main
     from awesomedog_gym.train.compare import evaluate_parkour_specs
 
     path = trained["residual"]["model_path"]
     with pytest.raises(SystemExit, match="unknown fallback command field.*'amp'"):
-        main(["evaluate", "--gait", path, "--gait-fallback", "amp", "--episodes", "0"])
+        main(["evaluate", "--gait", path, "--gait-fallback", "amp"])  # refused before any env is built
     with pytest.raises(SystemExit, match="--gait-fallback goes with --gait"):
-        main(["evaluate", "--gait-fallback", "amplitude", "--episodes", "0"])
+        main(["evaluate", "--gait-fallback", "amplitude"])
+    with pytest.raises(SystemExit, match="--episodes must be >= 1, got 0"):
+        main(["evaluate", "--episodes", "0"])
+    args = build_parser().parse_args(["evaluate", "--gait", path, "--gait-fallback", "amplitude", "--seed", "100",
+                                      "--expert-config", '{"narrow_speed": [0.3, 0.4]}', "--start-jitter", "0.1"])
+    meta = evaluation_meta(args)  # what --json records: enough to rerun the command
+    assert (meta["gait"], meta["gait_fallback"], meta["seed"]) == (path, "amplitude", 100)
+    assert meta["expert_config"] == {"narrow_speed": [0.3, 0.4]} and meta["start_jitter"] == [0.1, 0.0]
     with pytest.raises(ValueError, match=r"expected expert:gait=PATH\[,fallback=FIELD"):
         evaluate_parkour_specs([f"expert:gait={path},fallbak=amplitude"], "AwesomeDog/Parkour-v0", "course", 1, 0)
     with pytest.raises(ValueError, match="unknown fallback command field.*'spin'"):
