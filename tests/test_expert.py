@@ -151,6 +151,27 @@ def test_narrow_passage_check_looks_along_the_path_ahead_only():
     assert not expert._narrow_ahead(path, 3.5, 0.0)  # passed: behind the dog
 
 
+def test_narrow_passage_caps_the_speed_command(monkeypatch):
+    """With every passage taken as narrow, the speed command up the start corridor stays at or
+    under ``narrow_speed[0]``; without the cap the dog runs faster."""
+    def speeds(narrow: bool) -> np.ndarray:
+        config = ExpertConfig(narrow_speed=(0.15, 0.4))
+        env = gym.make("AwesomeDog/Parkour-v0", **ExpertPolicy.env_kwargs(config))
+        expert = ExpertPolicy.for_env(env, config=config)
+        monkeypatch.setattr(expert, "_narrow_ahead", lambda path, x, y: narrow)
+        obs, _ = env.reset(seed=0)
+        out = []
+        for _ in range(80):  # the start corridor: DEFAULT mode throughout
+            action, _ = expert.predict(obs)
+            obs, *_ = env.step(action)
+            out.append(action[0])
+        return np.asarray(out)
+
+    capped, free = speeds(True), speeds(False)
+    assert np.all(capped[20:] <= 0.15 + 1e-6) and capped[20:].max() > 0.1
+    assert free[20:].max() > 0.3
+
+
 def test_evaluate_cli_rejects_bad_expert_config_json():
     from awesomedog_gym.cli import expert_config
 
