@@ -546,6 +546,10 @@ def test_config_errors(tmp_path):
     for task in ("gait", "residual"):
         for algo in ("ppo", "sac"):
             assert load_config(task, algo)["hyperparams"]
+    from awesomedog_gym.train.trainer import make_vec_env
+
+    with pytest.raises(ValueError, match="vec must be one of dummy, subproc, chunked, got 'dumy'"):
+        make_vec_env([], "dumy")  # not quietly in-process
 
 
 def test_config_sets_envs_steps_and_a_decaying_learning_rate(tmp_path):

@@ -10,6 +10,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from awesomedog_gym.train.trainer import VEC_KINDS  # light: the trainer imports torch and SB3 only when it trains
+
 
 def cmd_train(args: argparse.Namespace) -> int:
     from awesomedog_gym.train.trainer import train
@@ -35,7 +37,7 @@ def add_train_parser(subparsers) -> argparse.ArgumentParser:
     t.add_argument("--timesteps", type=int, default=None, help="env steps to train (default: the config's timesteps, else 200000)")
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--n-envs", type=int, default=None, help="training envs (default: the config's n_envs, else 2)")
-    t.add_argument("--vec", choices=["dummy", "subproc", "chunked"], default=None,
+    t.add_argument("--vec", choices=VEC_KINDS, default=None,
                    help="dummy: all envs in this process; subproc: a process per env (SB3 SubprocVecEnv); "
                         "chunked: the envs split over a process per usable core (default: the config's vec, else dummy)")
     t.add_argument("--out", default=None, help="run directory (default runs/<task>_<algo>_s<seed>)")

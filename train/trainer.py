@@ -270,6 +270,7 @@ def make_vec_env(fns: list, vec: str) -> Any:
     ``chunked``: :class:`~awesomedog_gym.train.vec_env.ChunkedSubprocVecEnv` (a process per usable core)."""
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
+    check_vec(vec)
     if vec == "subproc":
         return SubprocVecEnv(fns)
     if vec == "chunked":
