@@ -262,7 +262,7 @@ def test_fallback_errors_and_ranges(trained):
     assert check_fallback("amplitude, turn") == ("amplitude", "turn") and check_fallback(()) == ()
     with pytest.raises(ValueError, match="unknown fallback command field.*'amp'.*known: speed, turn, amplitude"):
         load_gait(trained["residual"]["model_path"], fallback="amp")
-    with pytest.raises(ValueError, match="needs a residual gait"):
+    with pytest.raises(ValueError, match="fallback amplitude needs a residual gait"):
         load_gait(trained["gait"]["model_path"], fallback="amplitude")
     meta = walk_metadata("residual", "ppo", {"amplitude_range": [1.0, 1.4]})
     assert meta["command_ranges"]["amplitude"] == [1.0, 1.4]

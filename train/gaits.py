@@ -132,9 +132,10 @@ class ResidualGait(_PolicyGait):
     task = "residual"
 
     def __init__(self, model: Any, meta: dict[str, Any], path: Path | None = None, base: Any = None,
-                 fallback: Sequence[str] = ()) -> None:
-        """``fallback``: the command fields (of ``COMMAND_FIELDS``) outside whose training range
-        the scripted base walks alone; empty (the default): the residual acts on every command."""
+                 fallback: Sequence[str] | str = ()) -> None:
+        """``fallback``: the command fields (of ``COMMAND_FIELDS``; or one comma-separated string)
+        outside whose training range the scripted base walks alone; empty (the default): the
+        residual acts on every command."""
         self.base = base if base is not None else base_gait_from_meta(meta, path)
         self.command_ranges = training_command_ranges(meta, path)
         self.fallback = check_fallback(fallback)
@@ -166,7 +167,7 @@ class ResidualGait(_PolicyGait):
         return np.clip(base + self.residual_scale * a, self.low, self.high)
 
 
-def load_gait(path: str | Path, fallback: Sequence[str] = ()) -> LearnedGait | ResidualGait:
+def load_gait(path: str | Path, fallback: Sequence[str] | str = ()) -> LearnedGait | ResidualGait:
     """A :class:`LearnedGait` or :class:`ResidualGait`, whichever the saved model's metadata says it is;
     ``fallback`` as :class:`ResidualGait` (a learned gait has no scripted base to fall back to)."""
     model, meta, p = load_sb3_model(path)
@@ -178,9 +179,10 @@ def load_gait(path: str | Path, fallback: Sequence[str] = ()) -> LearnedGait | R
     if task not in classes:
         raise ModelFileError(f"model file {p} is a {task!r} model, not a gait (expected task 'gait' or 'residual')")
     _check_gait_meta(p, model, meta, task)
+    fallback = check_fallback(fallback)
     if task == "gait":
         if fallback:
-            raise ValueError(f"fallback {list(fallback)} needs a residual gait; model file {p} is a gait learned from "
+            raise ValueError(f"fallback {', '.join(fallback)} needs a residual gait; model file {p} is a gait learned from "
                              "scratch, which has no scripted base to fall back to")
         return LearnedGait(model, meta, p)
     return ResidualGait(model, meta, p, fallback=fallback)
