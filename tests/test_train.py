@@ -608,11 +608,15 @@ def test_compare_expert_with_a_residual_gait(trained, capsys):
         expert_mod.ExpertPolicy.for_env(env)
     except Exception as exc:  # the expert is developed elsewhere; this test only needs it to build
         pytest.skip(f"the expert cannot be built here: {type(exc).__name__}: {exc}")
-    args = argparse.Namespace(policies=[f"expert:gait={trained['residual']['model_path']}"], env="AwesomeDog/Parkour-v0",
+    spec = f"expert:gait={trained['residual']['model_path']},fallback=amplitude"
+    args = argparse.Namespace(policies=[spec], env="AwesomeDog/Parkour-v0",
                               track="course", terrain="flat", episodes=1, seed=0, max_steps=100, plot=None, runs=[], json=None,
-                              quiet=True, env_kwargs=None)
+                              quiet=True, env_kwargs=None, expert_config='{"narrow_speed": [0.3, 0.4]}')
     assert compare_main(args) == 0
     assert "expert:gait=" in capsys.readouterr().out
+    args.expert_config = '{"narrow_speed": [0.3]}'
+    assert compare_main(args) == 2
+    assert "narrow_speed must be (speed m/s, clearance m)" in capsys.readouterr().err
 
 
 def test_cycle_error_averages_out_a_swing_within_the_period_but_not_a_bias():

@@ -71,6 +71,8 @@ def add_compare_parser(subparsers) -> argparse.ArgumentParser:
     c.add_argument("--seed", type=int, default=0)
     c.add_argument("--env-kwargs", default=None, help="JSON object of env keywords (e.g. '{\"depth\": false}')")
     c.add_argument("--max-steps", type=int, default=None, help="cap each episode at this many steps")
+    c.add_argument("--expert-config", default=None, metavar="JSON",
+                   help="parkour envs: ExpertConfig field overrides for every expert policy, as for awesomedog evaluate")
     c.add_argument("--plot", default=None, help="write a bar chart PNG here (and <stem>_curves.png from --runs)")
     c.add_argument("--runs", nargs="*", default=[], help="training run directories to draw learning curves from")
     c.add_argument("--json", default=None, help="write all results as JSON")

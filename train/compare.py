@@ -136,8 +136,9 @@ def evaluate_walk_specs(specs: list[str], terrain: str, episodes: int, seed: int
 
 
 def evaluate_parkour_specs(specs: list[str], env_id: str, track: str, episodes: int, seed: int, env_kwargs: dict[str, Any] | None = None,
-                           max_steps: int | None = None, quiet: bool = True) -> list[dict[str, Any]]:
-    """Each parkour policy spec on the same seeds (lap metrics of :mod:`awesomedog_gym.metrics`)."""
+                           max_steps: int | None = None, quiet: bool = True, expert_config: Any = None) -> list[dict[str, Any]]:
+    """Each parkour policy spec on the same seeds (lap metrics of :mod:`awesomedog_gym.metrics`);
+    ``expert_config`` (an ExpertConfig, None: the defaults) for every ``expert`` spec."""
     import gymnasium as gym
 
     import awesomedog_gym  # noqa: F401
@@ -145,7 +146,7 @@ def evaluate_parkour_specs(specs: list[str], env_id: str, track: str, episodes: 
 
     rows = []
     for spec in specs:
-        env, policy = _parkour_env_and_policy(spec, env_id, {"track": track, **(env_kwargs or {})}, max_steps)
+        env, policy = _parkour_env_and_policy(spec, env_id, {"track": track, **(env_kwargs or {})}, max_steps, expert_config)
         results = []
         for i in range(episodes):
             results.append(run_episode(env, policy, seed=seed + i))
@@ -157,7 +158,8 @@ def evaluate_parkour_specs(specs: list[str], env_id: str, track: str, episodes: 
     return rows
 
 
-def _parkour_env_and_policy(spec: str, env_id: str, kw: dict[str, Any], max_steps: int | None) -> tuple[Any, Any]:
+def _parkour_env_and_policy(spec: str, env_id: str, kw: dict[str, Any], max_steps: int | None,
+                            expert_config: Any = None) -> tuple[Any, Any]:
     """The env (built for this policy: the expert gets the camera it expects) and the policy.
 
     ``expert:gait=PATH`` on Parkour-v0 gives the env the gait (``gait=``) and the expert sends
@@ -176,18 +178,18 @@ def _parkour_env_and_policy(spec: str, env_id: str, kw: dict[str, Any], max_step
             gait_path, fallback = opts["gait"], opts.get("fallback", "").replace("+", ",")
         from awesomedog_gym.experts.expert_policy import ExpertPolicy
 
-        kw = {**ExpertPolicy.env_kwargs(), **kw}
+        kw = {**ExpertPolicy.env_kwargs(expert_config), **kw}
         if gait_path is None:
             env = gym.make(env_id, **kw, **limit)
-            return env, make_policy("expert", env)
+            return env, make_policy("expert", env, config=expert_config)
         from awesomedog_gym.train.gaits import check_fallback, load_gait
 
         gait = load_gait(gait_path, fallback=check_fallback(fallback))  # a clear error before anything is built
         env = gym.make(env_id, **kw, **limit) if env_id != "AwesomeDog/Parkour-v0" else None
         if env is None or env.unwrapped.action_kind == "command":
             env = gym.make(env_id, **kw, gait=gait, **limit)
-            return env, make_policy("expert", env)
-        return env, make_policy("expert", env, gait=gait)
+            return env, make_policy("expert", env, config=expert_config)
+        return env, make_policy("expert", env, gait=gait, config=expert_config)
     env = gym.make(env_id, **kw, **limit)
     if spec == "scripted":
         if env.action_space.shape != (3,):
@@ -340,7 +342,13 @@ def compare_main(args: argparse.Namespace) -> int:
         if walk:
             rows = evaluate_walk_specs(args.policies, args.terrain, args.episodes, args.seed, env_kwargs, args.max_steps, args.quiet)
         else:
-            rows = evaluate_parkour_specs(args.policies, args.env, args.track, args.episodes, args.seed, env_kwargs, args.max_steps, args.quiet)
+            config = None
+            if getattr(args, "expert_config", None):
+                from awesomedog_gym.experts.expert_policy import ExpertConfig
+
+                config = ExpertConfig().with_overrides(parse_json_object(args.expert_config, "--expert-config"))
+            rows = evaluate_parkour_specs(args.policies, args.env, args.track, args.episodes, args.seed, env_kwargs, args.max_steps,
+                                          args.quiet, config)
     except (ModelFileError, ValueError) as exc:
         print(f"awesomedog compare: {exc}", file=sys.stderr)
         return 2
@@ -349,8 +357,10 @@ def compare_main(args: argparse.Namespace) -> int:
     print(format_compare_table(rows, walk))
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps({"env": args.env, "terrain": args.terrain, "track": args.track, "seed": args.seed, "rows": rows},
-                                              indent=2, default=float))
+        payload = {"env": args.env, "terrain": args.terrain, "track": args.track, "seed": args.seed,
+                   "expert_config": parse_json_object(args.expert_config, "--expert-config") if getattr(args, "expert_config", None) else {},
+                   "rows": rows}
+        Path(args.json).write_text(json.dumps(payload, indent=2, default=float))
         print(f"wrote {args.json}")
     if args.plot:
         print(f"wrote {plot_bars(rows, walk, args.plot)}")
