@@ -92,17 +92,12 @@ def expert_config(overrides_json: str | None) -> Any:
 
 
 def make_policy(spec: str, env: Any, gait: Any = None, config: Any = None) -> Any:
-    """``expert`` -> the classical stack (``config``: an ExpertConfig; ``gait``: a gait object or the
-    path of a saved one, for the joint-action envs); a path -> a saved stable-baselines3 model."""
+    """``expert`` -> the classical stack (``config``: an ExpertConfig; ``gait``: a gait object, for
+    the joint-action envs); a path -> a saved stable-baselines3 model."""
     if spec == "expert":
         from awesomedog_gym.experts.expert_policy import ExpertPolicy
 
-        gait_obj = gait
-        if isinstance(gait, (str, Path)):
-            from awesomedog_gym.train.gaits import load_gait
-
-            gait_obj = load_gait(gait)
-        return ExpertPolicy.for_env(env, gait=gait_obj, config=config)
+        return ExpertPolicy.for_env(env, gait=gait, config=config)
     path = Path(spec)
     if not (path.exists() or path.with_suffix(".zip").exists()):
         raise SystemExit(f"--policy must be 'expert' or the path of a saved SB3 model; {spec!r} is neither")

@@ -182,9 +182,9 @@ def _parkour_env_and_policy(spec: str, env_id: str, kw: dict[str, Any], max_step
         if gait_path is None:
             env = gym.make(env_id, **kw, **limit)
             return env, make_policy("expert", env, config=expert_config)
-        from awesomedog_gym.train.gaits import check_fallback, load_gait
+        from awesomedog_gym.train.gaits import load_gait
 
-        gait = load_gait(gait_path, fallback=check_fallback(fallback))  # a clear error before anything is built
+        gait = load_gait(gait_path, fallback=fallback)  # a clear error before anything is built
         env = gym.make(env_id, **kw, **limit) if env_id != "AwesomeDog/Parkour-v0" else None
         if env is None or env.unwrapped.action_kind == "command":
             env = gym.make(env_id, **kw, gait=gait, **limit)
@@ -330,23 +330,25 @@ def plot_curves(run_dirs: list[str], path: str | Path) -> Path:
 def compare_main(args: argparse.Namespace) -> int:
     from awesomedog_gym.train.metadata import ModelFileError
 
-    env_kwargs = None
-    if getattr(args, "env_kwargs", None):
-        try:
+    env_kwargs, expert_overrides = None, {}
+    try:
+        if getattr(args, "env_kwargs", None):
             env_kwargs = parse_json_object(args.env_kwargs, "--env-kwargs")
-        except ValueError as exc:
-            print(f"awesomedog compare: {exc}", file=sys.stderr)
-            return 2
+        if getattr(args, "expert_config", None):
+            expert_overrides = parse_json_object(args.expert_config, "--expert-config")
+    except ValueError as exc:
+        print(f"awesomedog compare: {exc}", file=sys.stderr)
+        return 2
     walk = args.env == WALK_ID
     try:
         if walk:
             rows = evaluate_walk_specs(args.policies, args.terrain, args.episodes, args.seed, env_kwargs, args.max_steps, args.quiet)
         else:
             config = None
-            if getattr(args, "expert_config", None):
+            if expert_overrides:
                 from awesomedog_gym.experts.expert_policy import ExpertConfig
 
-                config = ExpertConfig().with_overrides(parse_json_object(args.expert_config, "--expert-config"))
+                config = ExpertConfig().with_overrides(expert_overrides)
             rows = evaluate_parkour_specs(args.policies, args.env, args.track, args.episodes, args.seed, env_kwargs, args.max_steps,
                                           args.quiet, config)
     except (ModelFileError, ValueError) as exc:
@@ -358,7 +360,7 @@ def compare_main(args: argparse.Namespace) -> int:
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         payload = {"env": args.env, "terrain": args.terrain, "track": args.track, "seed": args.seed,
-                   "expert_config": parse_json_object(args.expert_config, "--expert-config") if getattr(args, "expert_config", None) else {},
+                   "expert_config": expert_overrides,
                    "rows": rows}
         Path(args.json).write_text(json.dumps(payload, indent=2, default=float))
         print(f"wrote {args.json}")

@@ -149,14 +149,16 @@ class ResidualGait(_PolicyGait):
     def covers(self, command: np.ndarray) -> bool:
         """Whether the residual acts on ``command`` (clipped like the gait clips it): every
         ``fallback`` field within the range training drew it from."""
-        cmd = clip_command(command)
+        return self._covers_clipped(clip_command(command))
+
+    def _covers_clipped(self, cmd: np.ndarray) -> bool:
         return all(self.command_ranges[f][0] - 1e-9 <= cmd[COMMAND_FIELDS.index(f)] <= self.command_ranges[f][1] + 1e-9
                    for f in self.fallback)
 
     def targets(self, command: np.ndarray, state: RobotState) -> np.ndarray:
         base = np.asarray(self.base.targets(command, state), dtype=float)
         cmd = clip_command(command)
-        if self.fallback and not self.covers(cmd):
+        if self.fallback and not self._covers_clipped(cmd):
             self.prev_action = self.last_action = np.zeros(8, dtype=np.float32)  # what was applied, as the policy sees it
             self.steps += 1
             self.fallback_steps += 1
