@@ -58,6 +58,10 @@ AMPLITUDE_RANGE = (0.5, 1.6)
 # Leg geometry in LEGS order (FL, FR, RL, RR).
 LEG_X = np.array([HIP_X, HIP_X, -HIP_X, -HIP_X])
 LEG_Y = np.array([HIP_Y, -HIP_Y, HIP_Y, -HIP_Y])
+_LEG_X = tuple(LEG_X.tolist())  # the same as Python floats, for the per-leg loop
+_LEG_Y = tuple(LEG_Y.tolist())
+_EYE3 = np.eye(3)
+_EYE3.flags.writeable = False
 LEG_LENGTH = THIGH_LENGTH + SHANK_LENGTH
 HIP_RANGE = 1.6  # joint and ctrl ranges of robot.xml
 KNEE_RANGE = (-2.7, -0.1)
@@ -75,14 +79,19 @@ def _clamp(value: float, lo: float, hi: float) -> float:
     return lo if value < lo else (hi if value > hi else float(value))
 
 
-def clip_command(command) -> np.ndarray:
-    """(speed, turn, amplitude) clipped to the sane ranges; NaN/inf -> neutral values."""
+def clip_command_values(command) -> tuple[float, float, float]:
+    """:func:`clip_command` as three Python floats (the gait's 50 Hz loop works on scalars)."""
     c = np.asarray(command, dtype=float).reshape(-1)
     values = [0.0, 0.0, 1.0]  # also the neutral values of missing or non-finite entries
     for i, v in enumerate(c[:3].tolist()):
         if math.isfinite(v):
             values[i] = v
-    return np.array([_clamp(values[0], *SPEED_RANGE), _clamp(values[1], *TURN_RANGE), _clamp(values[2], *AMPLITUDE_RANGE)])
+    return _clamp(values[0], *SPEED_RANGE), _clamp(values[1], *TURN_RANGE), _clamp(values[2], *AMPLITUDE_RANGE)
+
+
+def clip_command(command) -> np.ndarray:
+    """(speed, turn, amplitude) clipped to the sane ranges; NaN/inf -> neutral values."""
+    return np.array(clip_command_values(command))
 
 
 def _clip(x: np.ndarray, lo: float, hi: float) -> np.ndarray:
@@ -95,8 +104,9 @@ def _norm(v: np.ndarray) -> float:
     return math.sqrt(float(v.dot(v)))
 
 
-def _smoothstep(u: np.ndarray) -> np.ndarray:
-    u = _clip(u, 0.0, 1.0)
+def _smoothstep_scalar(u: float) -> float:
+    """3u^2 - 2u^3 on u clipped to [0, 1]."""
+    u = _clamp(u, 0.0, 1.0)
     return u * u * (3.0 - 2.0 * u)
 
 
@@ -131,7 +141,7 @@ def rotation_from_vector(r: np.ndarray) -> np.ndarray:
         return np.eye(3)
     k = r / angle
     K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
-    return np.eye(3) + math.sin(angle) * K + (1.0 - math.cos(angle)) * (K @ K)
+    return _EYE3 + math.sin(angle) * K + (1.0 - math.cos(angle)) * (K @ K)
 
 
 def partial_tilt(gravity: np.ndarray, fraction: float) -> np.ndarray:
@@ -217,14 +227,16 @@ class ScriptedGait:
         c = self.cfg
         if not (0.1 <= c.period <= 2.0 and 0.3 <= c.duty <= 0.9 and c.dt > 0):
             raise ValueError(f"implausible gait timing: period {c.period}, duty {c.duty}, dt {c.dt}")
-        self.phase_offset = np.array([0.0, 0.5, 0.5, 0.0])  # diagonal pairs FL+RR and FR+RL
-        self._swing_flat = np.asarray(c.swing_flat, dtype=float)
-        self._swing_climb = np.asarray(c.swing_climb, dtype=float)
+        self._phase_offset = (0.0, 0.5, 0.5, 0.0)  # diagonal pairs FL+RR and FR+RL
+        self._swing_flat = tuple(float(v) for v in c.swing_flat)
+        self._swing_delta = tuple(float(b) - float(a) for a, b in zip(c.swing_flat, c.swing_climb))
         self.reset()
 
     def reset(self) -> None:
+        # Per-leg state is kept in lists (LEGS order): the 50 Hz loop below works leg by leg on
+        # Python floats, which for four legs is several times cheaper than numpy's per-call overhead.
         self.phase = 0.0
-        self.cmd = np.array([0.0, 0.0, 1.0])  # filtered command
+        self.cmd = (0.0, 0.0, 1.0)  # filtered command
         self.v_meas = 0.0
         self.w_meas = 0.0
         self.speed_i = 0.0
@@ -232,12 +244,12 @@ class ScriptedGait:
         self.activity = 0.0  # 0 standing .. 1 stepping
         self.v_cmd = 0.0  # body speed the strides are computed for, m/s
         self.w_cmd = 0.0  # yaw rate the stride differential is computed for, rad/s
-        self.foot_x = np.zeros(4)  # foot x targets relative to the hips, m
-        self.liftoff_x = np.zeros(4)
-        self.in_swing = np.zeros(4, dtype=bool)
+        self.foot_x = [0.0] * 4  # foot x targets relative to the hips, m
+        self.liftoff_x = [0.0] * 4
+        self.in_swing = [False] * 4
         self.tilt_slow = np.zeros(3)
-        self.found = np.zeros(4, dtype=bool)  # stance foot has touched the ground this stance
-        self.search = np.zeros(4)  # search-down leg extension, m
+        self.found = [False] * 4  # stance foot has touched the ground this stance
+        self.search = [0.0] * 4  # search-down leg extension, m
 
     @staticmethod
     def _climb_fraction(amplitude: float) -> float:
@@ -251,8 +263,8 @@ class ScriptedGait:
     def desired_speed(self, command) -> float:
         """Body-frame forward speed (m/s) the gait aims for at a steady ``command``: speed x
         ``max_speed``, slowed by the climb scaling at raised amplitude (before the outer loops)."""
-        speed, _, amp = clip_command(command)
-        return self._aimed_speed(float(speed), min(self._climb_fraction(float(amp)), 1.0))
+        speed, _, amp = clip_command_values(command)
+        return self._aimed_speed(speed, min(self._climb_fraction(amp), 1.0))
 
     def _lowpass(self, old, new, tau: float):
         a = self.cfg.dt / (tau + self.cfg.dt)
@@ -261,9 +273,9 @@ class ScriptedGait:
     def targets(self, command: np.ndarray, state: RobotState) -> np.ndarray:
         c = self.cfg
         dt = c.dt
-        raw = clip_command(command)
-        self.cmd = self._lowpass(self.cmd, raw, c.command_filter)
-        speed, turn, amp = self.cmd
+        raw = clip_command_values(command)
+        a_cmd = dt / (c.command_filter + dt)
+        self.cmd = speed, turn, amp = tuple(old + a_cmd * (new - old) for old, new in zip(self.cmd, raw))
         climb = self._climb_fraction(amp)
         k = min(climb, 1.0)
 
@@ -297,35 +309,48 @@ class ScriptedGait:
         # stride per leg: the stance foot moves at -(v - w y); turning takes its share of the speed budget
         w_eff = c.turn_slip_gain * self.w_cmd
         v_max = max(c.max_leg_speed - abs(w_eff) * HIP_Y, 0.0)
-        v_leg = _clamp(self.v_cmd, -v_max, v_max) - w_eff * LEG_Y
+        v_body = _clamp(self.v_cmd, -v_max, v_max)
 
         # phase clock
         self.phase = (self.phase + dt / c.period) % 1.0
-        p = (self.phase + self.phase_offset) % 1.0
-        stance = p < c.duty
         t_stance = c.duty * c.period
-        s = np.where(stance, 0.0, (p - c.duty) / (1.0 - c.duty))  # swing progress 0..1
-
-        # fore-aft: stance feet sweep back at the leg speed; swing feet go from liftoff to the next touchdown
         x_lim = c.max_foot_x
-        x_td = _clip(0.5 * v_leg * t_stance, -x_lim, x_lim)
-        fx_stance = _clip(self.foot_x - v_leg * dt, -x_lim, x_lim)
-        self.liftoff_x = np.where(~stance & ~self.in_swing, self.foot_x, self.liftoff_x)
-        lift_end, x0, x1, down, td = self._swing_flat + k * (self._swing_climb - self._swing_flat)
-        u = _smoothstep((s - x0) / (x1 - x0))
-        fx = np.where(stance, fx_stance, self.liftoff_x + (x_td - self.liftoff_x) * u)
-        self.foot_x = fx
-        self.in_swing = ~stance
-
-        # vertical: lift over [0, lift_end], hold, lower over [down, td]
+        # swing timing at this amplitude: lift end, advance start/end, descent start, touchdown
+        lift_end, x0, x1, down, td = [f + k * d for f, d in zip(self._swing_flat, self._swing_delta)]
         if amp <= 1.0:
             apex = c.step_height * amp
         else:
             apex = c.step_height + (c.climb_step_height - c.step_height) * climb
-        lift = np.where(s < lift_end, _smoothstep(s / lift_end),
-                        np.where(s > down, 1.0 - _smoothstep((s - down) / (td - down)), 1.0))
-        lift = np.where(stance, 0.0, lift) * apex * self.activity
-        z = -(c.height - FOOT_RADIUS) + lift
+        z_stand = -(c.height - FOOT_RADIUS)
+        phases, stances, feet_x, feet_z = [], [], [], []
+        for leg in range(4):
+            p = (self.phase + self._phase_offset[leg]) % 1.0
+            stance = p < c.duty
+            s = 0.0 if stance else (p - c.duty) / (1.0 - c.duty)  # swing progress 0..1
+            v_leg = v_body - w_eff * _LEG_Y[leg]
+            # fore-aft: stance feet sweep back at the leg speed; swing feet go from liftoff to the next touchdown
+            if stance:
+                fx = _clamp(self.foot_x[leg] - v_leg * dt, -x_lim, x_lim)
+                lift = 0.0
+            else:
+                if not self.in_swing[leg]:
+                    self.liftoff_x[leg] = self.foot_x[leg]
+                x_td = _clamp(0.5 * v_leg * t_stance, -x_lim, x_lim)
+                liftoff = self.liftoff_x[leg]
+                fx = liftoff + (x_td - liftoff) * _smoothstep_scalar((s - x0) / (x1 - x0))
+                # vertical: lift over [0, lift_end], hold, lower over [down, td]
+                if s < lift_end:
+                    lift = _smoothstep_scalar(s / lift_end)
+                elif s > down:
+                    lift = 1.0 - _smoothstep_scalar((s - down) / (td - down))
+                else:
+                    lift = 1.0
+            self.foot_x[leg] = fx
+            self.in_swing[leg] = not stance
+            phases.append(p)
+            stances.append(stance)
+            feet_x.append(_LEG_X[leg] + fx)
+            feet_z.append(z_stand + lift * apex * self.activity)
 
         # attitude: turn the pattern by level_gain of the trunk's roll/pitch back to the vertical
         tilt = tilt_vector(state.gravity)
@@ -334,21 +359,28 @@ class ScriptedGait:
         r = np.array([c.roll_gain * fast[0] + c.roll_gain_slow * slow[0],
                       c.level_gain * fast[1] + c.level_gain_slow * slow[1], 0.0])
         A = rotation_from_vector(r)
-        P = A @ np.array([LEG_X + fx, LEG_Y, z])  # feet from the trunk centre
-        fx, z = P[0] - LEG_X, P[2]
+        P = (A @ np.array([feet_x, _LEG_Y, feet_z])).tolist()  # feet from the trunk centre
 
-        # search down: a stance foot that has not found the ground extends its leg (stepping down)
-        contact = np.asarray(state.foot_contact, dtype=bool)
-        self.found = np.where(stance, self.found | contact, False)
-        searching = stance & ~self.found & (p > c.search_delay)
-        self.search = np.where(searching, np.minimum(self.search + c.search_rate * dt, c.search_max * k),
-                               np.where(stance, self.search, 0.0))
-        z = z - self.search
-
-        # keep the targets within reach
-        r_max = 0.98 * LEG_LENGTH
-        z = np.maximum(z, -np.sqrt(np.maximum(r_max**2 - fx**2, 1e-6)))
-        return joints_from_feet(fx, z)
+        # search down: a stance foot that has not found the ground extends its leg (stepping down);
+        # then keep the targets within reach
+        contact = np.asarray(state.foot_contact, dtype=bool).tolist()
+        search_step = c.search_rate * dt
+        search_max = c.search_max * k
+        r_max2 = (0.98 * LEG_LENGTH) ** 2
+        out_x, out_z = [], []
+        for leg in range(4):
+            stance = stances[leg]
+            found = stance and (self.found[leg] or contact[leg])
+            self.found[leg] = found
+            if stance and not found and phases[leg] > c.search_delay:
+                self.search[leg] = min(self.search[leg] + search_step, search_max)
+            elif not stance:
+                self.search[leg] = 0.0
+            fx = P[0][leg] - _LEG_X[leg]
+            z = P[2][leg] - self.search[leg]
+            out_x.append(fx)
+            out_z.append(max(z, -math.sqrt(max(r_max2 - fx * fx, 1e-6))))
+        return joints_from_feet(np.array(out_x), np.array(out_z))
 
 
 # ---------------------------------------------------------------------------- the course's law

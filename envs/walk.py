@@ -119,6 +119,8 @@ scan. Off by default.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
+from functools import lru_cache
 from typing import Any
 
 import gymnasium as gym
@@ -170,6 +172,8 @@ DR_DEFAULTS: dict[str, Any] = {
     "kp": (0.85, 1.15),
     "sensor_noise": 1.0,
 }
+_BADQPOS, _BADQVEL, _BADQACC = (int(w) for w in (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
+                                                   mujoco.mjtWarning.mjWARN_BADQACC))
 NOISE_STD = {"joint_pos": 0.01, "joint_vel": 0.2, "lin_vel": 0.05, "ang_vel": 0.05, "gravity": 0.02, "height_scan": 0.01}
 
 
@@ -207,6 +211,12 @@ def default_phase_period(gait: Any = None) -> float:
         except (ImportError, AttributeError):
             period = DEFAULT_PHASE_PERIOD
     return float(period)
+
+
+@lru_cache(maxsize=None)
+def _reward_info_key(term: str) -> str:
+    """``info`` key of a reward term (``reward_<term>``), built once per term, not every step."""
+    return f"reward_{term}"
 
 
 def phase_features(phase: float) -> tuple[float, float]:
@@ -345,6 +355,7 @@ class _Variant:
         self.root_qpos = int(m.jnt_qposadr[root])
         self.root_dof = int(m.jnt_dofadr[root])
         self.ctrl_low, self.ctrl_high = m.actuator_ctrlrange.T.copy()
+        self.warning_counts = self.data.warning.number  # a live view of MuJoCo's warning counters
 
     def ground(self, y: float) -> float:
         return float(np.interp(y, self.ys, self.zs))
@@ -540,11 +551,17 @@ class WalkEnv(gym.Env):
             turn = 0.0
         return np.array([speed, turn, amp])
 
-    def _read_state(self) -> RobotState:
+    def _read_state(self, true_state: RobotState | None = None) -> RobotState:
+        """The state the gait and the observation see: ``true_state`` (read from the data now, if
+        given; without a height scan) or a fresh read, with the sensor noise of domain randomisation."""
         v = self._v
-        ground = v.ground(float(v.data.qpos[v.root_qpos + 1]))
-        state = v.reader.read(v.data, ground, v.scanner if self.observe_height_scan else None)
+        if true_state is None or self.observe_height_scan:
+            ground = v.ground(float(v.data.qpos[v.root_qpos + 1]))
+            state = v.reader.read(v.data, ground, v.scanner if self.observe_height_scan else None)
+        else:
+            state = true_state
         if self._noise_scale > 0:
+            state = replace(state)  # noise goes on a copy: the true state is not changed
             r, s = self._noise_rng, self._noise_scale
             state.joint_pos = state.joint_pos + r.normal(0.0, s * NOISE_STD["joint_pos"], N_JOINTS)
             state.joint_vel = state.joint_vel + r.normal(0.0, s * NOISE_STD["joint_vel"], N_JOINTS)
@@ -572,9 +589,9 @@ class WalkEnv(gym.Env):
         a = np.asarray(action, dtype=np.float64)
         if a.shape != self.action_space.shape:
             raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
-        if not np.all(np.isfinite(a)):
+        if not np.isfinite(a).all():
             raise ValueError(f"action must be finite, got {a.tolist()}")
-        return np.clip(a, -1.0, 1.0)
+        return np.minimum(np.maximum(a, -1.0), 1.0)  # np.clip's values without its per-call overhead (50 Hz)
 
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -632,7 +649,7 @@ class WalkEnv(gym.Env):
             targets = self._gait_targets + self.residual_scale * a
         else:
             targets = DEFAULT_POSE + self.action_scale * a
-        d.ctrl[:] = np.clip(targets, v.ctrl_low, v.ctrl_high)
+        d.ctrl[:] = np.minimum(np.maximum(targets, v.ctrl_low), v.ctrl_high)
         command = self.command
         physics_error = self._physics(self.frame_skip)
         self._steps += 1
@@ -646,23 +663,24 @@ class WalkEnv(gym.Env):
         ev = float(lin_vel[0]) - v_cmd
         ew = yaw_rate - w_cmd
         self._yaw_rates[self._steps % len(self._yaw_rates)] = yaw_rate  # _steps counts this step from 1
-        ew_cycle = float(np.sum(self._yaw_rates)) / min(self._steps, len(self._yaw_rates)) - w_cmd
+        ew_cycle = float(self._yaw_rates.sum()) / min(self._steps, len(self._yaw_rates)) - w_cmd
         xy = d.qpos[r : r + 2].copy()
-        self._path += float(np.linalg.norm(xy - self._prev_xy))
+        dxy = xy - self._prev_xy
+        self._path += math.sqrt(float(dxy.dot(dxy)))  # np.linalg.norm's value without its overhead
         self._prev_xy = xy
 
         feet = d.site_xpos[v.foot_sites]
         foot_vel = (feet[:, :2] - self._prev_feet) / self.dt
         self._prev_feet = feet[:, :2].copy()
         true_state = v.reader.read(d, v.ground(float(xy[1])))
-        foot_speed2 = np.sum(foot_vel**2, axis=1)
-        slip = float(np.sum(foot_speed2 * true_state.foot_contact))
+        foot_speed2 = (foot_vel * foot_vel).sum(axis=1)
+        slip = float((foot_speed2 * true_state.foot_contact).sum())
         deficit = 0.0
         if self.w["foot_clearance"] > 0:  # off by default: keep the 50 Hz step free of it
             clearance = feet[:, 2] - FOOT_RADIUS - np.interp(feet[:, 1], v.ys, v.zs)  # sole over the ground under it, m
             deficit = float(np.sum(np.maximum(self.foot_clearance_height - clearance, 0.0) * np.sqrt(foot_speed2)
                                    * ~true_state.foot_contact))
-        power = float(np.sum(np.abs(d.actuator_force * true_state.joint_vel)))
+        power = float(np.abs(d.actuator_force * true_state.joint_vel).sum())
         up_z = rot[2, 2]
         fell = (not physics_error) and (true_state.height < self.fall_height or up_z < MAX_TILT_COS)
         self._fallen = self._fallen or fell
@@ -672,7 +690,7 @@ class WalkEnv(gym.Env):
             "tracking_lin": w["tracking_lin"] * math.exp(-(ev * ev + float(lin_vel[1]) ** 2) / self.sigma_lin**2),
             "tracking_yaw": w["tracking_yaw"] * math.exp(-(ew * ew) / self.sigma_yaw**2),
             "orientation": -w["orientation"] * float(rot[2, 0] ** 2 + rot[2, 1] ** 2),
-            "action_rate": -w["action_rate"] * float(np.sum((a - self._prev_action) ** 2)),
+            "action_rate": -w["action_rate"] * float(np.square(a - self._prev_action).sum()),
             "energy": -w["energy"] * power,
             "foot_slip": -w["foot_slip"] * slip,
             "foot_clearance": -w["foot_clearance"] * deficit,
@@ -690,11 +708,11 @@ class WalkEnv(gym.Env):
         if d.time >= self._next_command_time - 1e-9:
             self.command = self._sample_command()
             self._next_command_time += self.command_interval
-        self._state = self._read_state()
+        self._state = self._read_state(true_state)
         terminated = bool(fell or physics_error)
         obs = self._observation()
         info = self._info(physics_error=physics_error)
-        info.update({f"reward_{k}": val for k, val in terms.items()})
+        info.update({_reward_info_key(k): val for k, val in terms.items()})
         info.update(command=np.asarray(command, dtype=float).copy(), speed_error=abs(ev), yaw_rate_error=abs(ew),
                     yaw_rate_error_cycle=abs(ew_cycle),
                     v_x=float(lin_vel[0]), yaw_rate=yaw_rate, next_command=self.command.copy())
@@ -709,7 +727,7 @@ class WalkEnv(gym.Env):
         before = self._divergence_warnings()
         mujoco.mj_step(m, d, nstep=nstep)
         bad = self._divergence_warnings() != before
-        if bad or not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
+        if bad or not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
             time = d.time
             mujoco.mj_resetData(m, d)
             d.time = time
@@ -718,8 +736,9 @@ class WalkEnv(gym.Env):
         return False
 
     def _divergence_warnings(self) -> int:
-        w = self._v.data.warning
-        return w[mujoco.mjtWarning.mjWARN_BADQPOS].number + w[mujoco.mjtWarning.mjWARN_BADQVEL].number + w[mujoco.mjtWarning.mjWARN_BADQACC].number
+        """MuJoCo's count of bad-qpos, bad-qvel and bad-qacc warnings so far."""
+        n = self._v.warning_counts
+        return int(n[_BADQPOS] + n[_BADQVEL] + n[_BADQACC])
 
     def true_pose(self) -> np.ndarray:
         """(x, y, z, yaw) of the trunk, world frame."""

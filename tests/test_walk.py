@@ -227,6 +227,22 @@ def test_domain_randomization_within_ranges():
     assert plain.model.actuator_gainprm[0, 0] == pytest.approx(kp0[0])
 
 
+def test_sensor_noise_reaches_the_observation_not_the_reward():
+    """The reward reads the true state; only what the policy sees is noisy (the step shares one read of the state)."""
+    ranges = {"friction": (0.8, 1.2), "mass": (0.9, 1.1), "kp": (0.9, 1.1)}
+    noisy = WalkEnv(terrain="steps", domain_randomization={**ranges, "sensor_noise": 1.0})
+    clean = WalkEnv(terrain="steps", domain_randomization={**ranges, "sensor_noise": 0.0})
+    noisy.reset(seed=4)
+    clean.reset(seed=4)
+    actions = np.random.default_rng(0).uniform(-0.5, 0.5, (40, 8))
+    for a in actions:  # joint targets: the same actions give the same physics with or without noise
+        obs_n, rew_n, *_ = noisy.step(a)
+        obs_c, rew_c, *_ = clean.step(a)
+        assert rew_n == rew_c
+    assert not np.allclose(obs_n[:25], obs_c[:25])  # joints, velocities and gravity are noisy
+    assert np.array_equal(noisy.data.qpos, clean.data.qpos)
+
+
 def test_mix_kinds_weight_the_terrain_variants():
     env = WalkEnv(terrain="mix", n_terrains=8, mix_kinds=["flat", "steps", "steps", "slopes"])
     assert [v.kind for v in env.variants] == ["flat", "steps", "steps", "slopes"] * 2
