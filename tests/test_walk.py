@@ -286,3 +286,18 @@ def test_rgb_render_switches_models():
     finally:
         env.close()
     assert all(f.shape == (48, 64, 3) for f in frames)
+
+
+@pytest.mark.parametrize("residual", [False, True])
+def test_diverged_physics_ends_the_episode_with_a_finite_observation(residual):
+    """MuJoCo's bad-state warnings (read from its live counters) end the episode; reset recovers."""
+    env = WalkEnv(terrain="flat", residual=residual)
+    env.reset(seed=0)
+    env.step(np.zeros(8))
+    env.data.qvel[:] = 1e12
+    obs, reward, terminated, _, info = env.step(np.zeros(8))
+    assert info["physics_error"] and terminated and reward == 0.0
+    assert np.all(np.isfinite(obs))
+    env.reset(seed=0)
+    _, _, terminated, _, info = env.step(np.zeros(8))
+    assert not info["physics_error"] and not terminated
