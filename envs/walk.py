@@ -83,6 +83,10 @@ outside the env.
   has passed): the trot's yaw rate swings within every stride, so the instantaneous error is
   about as large for a gait that turns at the asked rate on average as for one that hardly
   turns; this term tells them apart (the heading an expert steers by integrates the mean).
+- ``yaw_rate_shortfall_cycle``: ``-yaw_rate_shortfall_cycle_weight * max(0, |ω_cmd| - sign(ω_cmd) * mean ω_z)``
+  over the same gait period (0 by default): only turning less than asked, in the asked direction,
+  pays; walking straight (``ω_cmd = 0``) and turning faster than asked do not
+  (:func:`yaw_rate_shortfall`).
 
 ## Episode end
 ``terminated`` on a fall (trunk lower than ``fall_height`` 0.12 m over the local ground,
@@ -217,6 +221,15 @@ def default_phase_period(gait: Any = None) -> float:
 def _reward_info_key(term: str) -> str:
     """``info`` key of a reward term (``reward_<term>``), built once per term, not every step."""
     return f"reward_{term}"
+
+
+def yaw_rate_shortfall(yaw_rate: float, asked: float) -> float:
+    """How much slower than ``asked`` (rad/s) the dog turns in the asked direction: ``max(0, |asked| -
+    sign(asked) * yaw_rate)``; 0 when nothing is asked or it turns at least as fast."""
+    if asked == 0.0:
+        return 0.0
+    along = yaw_rate if asked > 0.0 else -yaw_rate  # the turn rate in the asked direction
+    return max(0.0, abs(asked) - along)
 
 
 def phase_features(phase: float) -> tuple[float, float]:
@@ -415,6 +428,7 @@ class WalkEnv(gym.Env):
         speed_error_weight: float = 0.0,
         yaw_rate_error_weight: float = 0.0,
         yaw_rate_error_cycle_weight: float = 0.0,
+        yaw_rate_shortfall_cycle_weight: float = 0.0,
         fall_height: float = 0.12,
         observe_foot_contact: bool = False,
         observe_height_scan: bool = False,
@@ -479,7 +493,7 @@ class WalkEnv(gym.Env):
                       action_rate=action_rate_weight, energy=energy_weight, foot_slip=foot_slip_weight,
                       foot_clearance=foot_clearance_weight, fall=fall_weight,
                       speed_error=speed_error_weight, yaw_rate_error=yaw_rate_error_weight,
-                      yaw_rate_error_cycle=yaw_rate_error_cycle_weight)
+                      yaw_rate_error_cycle=yaw_rate_error_cycle_weight, yaw_rate_shortfall_cycle=yaw_rate_shortfall_cycle_weight)
         bad_weights = [k for k, val in self.w.items() if not (math.isfinite(val) and val >= 0)]
         if bad_weights:
             raise ValueError(f"reward weights must be finite and >= 0, got {', '.join(f'{k}={self.w[k]}' for k in bad_weights)}")
@@ -663,7 +677,8 @@ class WalkEnv(gym.Env):
         ev = float(lin_vel[0]) - v_cmd
         ew = yaw_rate - w_cmd
         self._yaw_rates[self._steps % len(self._yaw_rates)] = yaw_rate  # _steps counts this step from 1
-        ew_cycle = float(self._yaw_rates.sum()) / min(self._steps, len(self._yaw_rates)) - w_cmd
+        yaw_rate_cycle = float(self._yaw_rates.sum()) / min(self._steps, len(self._yaw_rates))  # mean over the last period
+        ew_cycle = yaw_rate_cycle - w_cmd
         xy = d.qpos[r : r + 2].copy()
         dxy = xy - self._prev_xy
         self._path += math.sqrt(float(dxy.dot(dxy)))  # np.linalg.norm's value without its overhead
@@ -698,6 +713,7 @@ class WalkEnv(gym.Env):
             "speed_error": -w["speed_error"] * abs(ev),
             "yaw_rate_error": -w["yaw_rate_error"] * abs(ew),
             "yaw_rate_error_cycle": -w["yaw_rate_error_cycle"] * abs(ew_cycle),
+            "yaw_rate_shortfall_cycle": -w["yaw_rate_shortfall_cycle"] * yaw_rate_shortfall(yaw_rate_cycle, w_cmd),
         }
         if physics_error:
             terms = {k: 0.0 for k in terms}

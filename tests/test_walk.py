@@ -148,7 +148,7 @@ def test_rewards_info_and_tracking_errors():
     _, reward, _, _, info = env.step(np.zeros(8))
     terms = [k for k in info if k.startswith("reward_")]
     assert set(terms) == {f"reward_{t}" for t in ("tracking_lin", "tracking_yaw", "orientation", "action_rate", "energy", "foot_slip", "fall",
-                                                  "speed_error", "yaw_rate_error", "yaw_rate_error_cycle", "foot_clearance")}
+                                                  "speed_error", "yaw_rate_error", "yaw_rate_error_cycle", "yaw_rate_shortfall_cycle", "foot_clearance")}
     assert reward == pytest.approx(sum(info[t] for t in terms))
     assert info["speed_error"] == pytest.approx(abs(info["v_x"] - info["command"][0]))
     assert info["yaw_rate_error"] >= 0 and 0 < info["reward_tracking_lin"] <= 1.0
@@ -301,3 +301,28 @@ def test_diverged_physics_ends_the_episode_with_a_finite_observation(residual):
     env.reset(seed=0)
     _, _, terminated, _, info = env.step(np.zeros(8))
     assert not info["physics_error"] and not terminated
+
+
+def test_yaw_rate_shortfall_counts_only_turning_less_than_asked():
+    from awesomedog_gym.envs.walk import yaw_rate_shortfall
+
+    assert yaw_rate_shortfall(0.3, 0.0) == 0.0  # nothing asked: heading drift is not this term's
+    assert yaw_rate_shortfall(0.2, 0.6) == pytest.approx(0.4)  # left turn, a third of it
+    assert yaw_rate_shortfall(-0.5, -0.8) == pytest.approx(0.3)  # right turn, short
+    assert yaw_rate_shortfall(0.9, 0.6) == 0.0  # faster than asked
+    assert yaw_rate_shortfall(-0.2, 0.6) == pytest.approx(0.8)  # the wrong way: all of it and more
+
+
+def test_yaw_rate_shortfall_term_is_weighted_into_the_reward():
+    kwargs = dict(terrain="flat", residual=True, turn_range=(3.0, 3.0), p_zero_turn=0.0)
+    plain, weighted = WalkEnv(**kwargs), WalkEnv(**kwargs, yaw_rate_shortfall_cycle_weight=2.0)
+    plain.reset(seed=1)
+    weighted.reset(seed=1)
+    terms = []
+    for _ in range(30):
+        _, r0, _, _, i0 = plain.step(np.zeros(8))
+        _, r1, _, _, i1 = weighted.step(np.zeros(8))
+        assert i0["reward_yaw_rate_shortfall_cycle"] == 0.0
+        assert r1 - r0 == pytest.approx(i1["reward_yaw_rate_shortfall_cycle"])
+        terms.append(i1["reward_yaw_rate_shortfall_cycle"])
+    assert min(terms) < 0.0  # starting from standing, the dog turns slower than asked at first
