@@ -274,8 +274,7 @@ class ScriptedGait:
         c = self.cfg
         dt = c.dt
         raw = clip_command_values(command)
-        a_cmd = dt / (c.command_filter + dt)
-        self.cmd = speed, turn, amp = tuple(old + a_cmd * (new - old) for old, new in zip(self.cmd, raw))
+        self.cmd = speed, turn, amp = tuple(self._lowpass(old, new, c.command_filter) for old, new in zip(self.cmd, raw))
         climb = self._climb_fraction(amp)
         k = min(climb, 1.0)
 

@@ -124,7 +124,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
-from functools import lru_cache
 from typing import Any
 
 import gymnasium as gym
@@ -215,12 +214,6 @@ def default_phase_period(gait: Any = None) -> float:
         except (ImportError, AttributeError):
             period = DEFAULT_PHASE_PERIOD
     return float(period)
-
-
-@lru_cache(maxsize=None)
-def _reward_info_key(term: str) -> str:
-    """``info`` key of a reward term (``reward_<term>``), built once per term, not every step."""
-    return f"reward_{term}"
 
 
 def yaw_rate_shortfall(yaw_rate: float, asked: float) -> float:
@@ -565,15 +558,16 @@ class WalkEnv(gym.Env):
             turn = 0.0
         return np.array([speed, turn, amp])
 
-    def _read_state(self, true_state: RobotState | None = None) -> RobotState:
-        """The state the gait and the observation see: ``true_state`` (read from the data now, if
-        given; without a height scan) or a fresh read, with the sensor noise of domain randomisation."""
+    def _read_true_state(self) -> RobotState:
+        """The robot's state from the data now (with the height scan where it is observed), no noise."""
         v = self._v
-        if true_state is None or self.observe_height_scan:
-            ground = v.ground(float(v.data.qpos[v.root_qpos + 1]))
-            state = v.reader.read(v.data, ground, v.scanner if self.observe_height_scan else None)
-        else:
-            state = true_state
+        ground = v.ground(float(v.data.qpos[v.root_qpos + 1]))
+        return v.reader.read(v.data, ground, v.scanner if self.observe_height_scan else None)
+
+    def _read_state(self, true_state: RobotState | None = None) -> RobotState:
+        """The state the gait and the observation see: ``true_state`` (read now if not given) with the
+        sensor noise of domain randomisation."""
+        state = self._read_true_state() if true_state is None else true_state
         if self._noise_scale > 0:
             state = replace(state)  # noise goes on a copy: the true state is not changed
             r, s = self._noise_rng, self._noise_scale
@@ -687,7 +681,7 @@ class WalkEnv(gym.Env):
         feet = d.site_xpos[v.foot_sites]
         foot_vel = (feet[:, :2] - self._prev_feet) / self.dt
         self._prev_feet = feet[:, :2].copy()
-        true_state = v.reader.read(d, v.ground(float(xy[1])))
+        true_state = self._read_true_state()
         foot_speed2 = (foot_vel * foot_vel).sum(axis=1)
         slip = float((foot_speed2 * true_state.foot_contact).sum())
         deficit = 0.0
@@ -728,7 +722,7 @@ class WalkEnv(gym.Env):
         terminated = bool(fell or physics_error)
         obs = self._observation()
         info = self._info(physics_error=physics_error)
-        info.update({_reward_info_key(k): val for k, val in terms.items()})
+        info.update({f"reward_{k}": val for k, val in terms.items()})
         info.update(command=np.asarray(command, dtype=float).copy(), speed_error=abs(ev), yaw_rate_error=abs(ew),
                     yaw_rate_error_cycle=abs(ew_cycle),
                     v_x=float(lin_vel[0]), yaw_rate=yaw_rate, next_command=self.command.copy())
