@@ -45,7 +45,7 @@ Actions outside the box are clipped; NaN/inf or a wrong shape raise ``ValueError
 ## Observation space
 A flat ``Box(-inf, inf, (N,), float32)``, laid out by :func:`observation_layout` (N = 38,
 or 46 with ``residual=True``; 4 more with ``observe_foot_contact=True``, 18 more with
-``observe_height_scan=True``), each field scaled to order 1:
+``observe_height_scan=True``, 1 more with ``observe_yaw_rate_cycle=True``), each field scaled to order 1:
 ``joint_pos - DEFAULT_POSE`` (8, rad) | ``0.1 * joint_vel`` (8, rad/s) | ``lin_vel`` (3,
 body frame, m/s) | ``0.25 * ang_vel`` (3, body rad/s) | ``gravity`` (3, unit vector in the
 body frame) | command ``(speed, turn / 6, amplitude - 1)`` (3) | phase clock ``(sin 2πφ,
@@ -57,7 +57,10 @@ for a blind policy to feel a step it did not see | ``observe_height_scan=True`` 
 ``5 * clip(h, -1, 1)`` for the 18 readings ``h`` (m) of :mod:`awesomedog_gym.height_scan`
 (trunk z - terrain z - 0.25 m at 0.1 m spacing from 0.3 m behind to 0.5 m ahead of the
 trunk, under the left then the right legs, heading frame), for a policy that sees the
-terrain coming. :func:`build_observation`
+terrain coming | ``observe_yaw_rate_cycle=True`` only: ``0.25 *`` the mean body yaw rate read over
+the last gait period (1, rad/s; the ``cycle_steps`` states read so far, this one included, until
+one period has passed), the quantity the ``yaw_rate_*_cycle`` terms pay for, which a memoryless
+policy cannot tell from one reading since the trot's yaw rate swings within every stride. :func:`build_observation`
 builds it from a :class:`~awesomedog_gym.robot.RobotState`, so a gait can rebuild it
 outside the env.
 
@@ -111,7 +114,7 @@ mode the scripted gait) reads: σ = 0.01 rad joint positions, 0.2 rad/s joint ve
 scan. Off by default.
 
 ## Keywords
-``terrain``, ``observe_foot_contact`` (False), ``observe_height_scan`` (False), ``n_terrains`` (4), ``terrain_seed`` (0), ``max_step_height``,
+``terrain``, ``observe_foot_contact`` (False), ``observe_height_scan`` (False), ``observe_yaw_rate_cycle`` (False), ``n_terrains`` (4), ``terrain_seed`` (0), ``max_step_height``,
 ``max_slope_deg``, ``residual``, ``action_scale``, ``residual_scale``, ``gait``,
 ``command_interval`` (4 s), ``speed_range``, ``turn_range``, ``amplitude_range``,
 ``p_zero_speed``, ``p_zero_turn``, ``yaw_rate_per_turn``, ``phase_period`` (s; default the gait's period),
@@ -168,6 +171,7 @@ CONTACT_FIELD = ("foot_contact", len(LEGS), 1.0)  # 1.0 where the foot touches, 
 HEIGHT_SCAN_SCALE = 5.0  # per m of height-scan reading (a 0.1 m riser reads -0.5)
 HEIGHT_SCAN_CLIP = 1.0  # m: readings are clipped to +-1 m before scaling
 HEIGHT_SCAN_FIELD = ("height_scan", HeightScanPattern().size, HEIGHT_SCAN_SCALE)
+YAW_RATE_CYCLE_FIELD = ("yaw_rate_cycle", 1, 0.25)  # mean body yaw rate over the last gait period, rad/s
 
 DR_DEFAULTS: dict[str, Any] = {
     "friction": (0.6, 1.25),
@@ -180,14 +184,36 @@ _BADQPOS, _BADQVEL, _BADQACC = (int(w) for w in (mujoco.mjtWarning.mjWARN_BADQPO
 NOISE_STD = {"joint_pos": 0.01, "joint_vel": 0.2, "lin_vel": 0.05, "ang_vel": 0.05, "gravity": 0.02, "height_scan": 0.01}
 
 
-def observation_layout(residual: bool, foot_contact: bool = False, height_scan: bool = False) -> list[tuple[str, int, float]]:
+def observation_layout(residual: bool, foot_contact: bool = False, height_scan: bool = False,
+                       yaw_rate_cycle: bool = False) -> list[tuple[str, int, float]]:
     """The observation's fields ``(name, size, scale)`` in order."""
     return (list(OBS_FIELDS) + ([RESIDUAL_FIELD] if residual else []) + ([CONTACT_FIELD] if foot_contact else [])
-            + ([HEIGHT_SCAN_FIELD] if height_scan else []))
+            + ([HEIGHT_SCAN_FIELD] if height_scan else []) + ([YAW_RATE_CYCLE_FIELD] if yaw_rate_cycle else []))
 
 
-def observation_dim(residual: bool, foot_contact: bool = False, height_scan: bool = False) -> int:
-    return sum(n for _, n, _ in observation_layout(residual, foot_contact, height_scan))
+def observation_dim(residual: bool, foot_contact: bool = False, height_scan: bool = False, yaw_rate_cycle: bool = False) -> int:
+    return sum(n for _, n, _ in observation_layout(residual, foot_contact, height_scan, yaw_rate_cycle))
+
+
+class PeriodMean:
+    """The mean of the last ``n`` values pushed (of all of them while fewer than ``n`` were): a
+    gait-period average of a signal sampled once per control step."""
+
+    def __init__(self, n: int) -> None:
+        if n < 1:
+            raise ValueError(f"a period mean needs n >= 1 samples, got {n}")
+        self.values = np.zeros(int(n))
+        self.count = 0
+
+    def reset(self) -> None:
+        self.values[:] = 0.0
+        self.count = 0
+
+    def push(self, value: float) -> float:
+        """Add ``value``; return the mean of the last ``n`` values."""
+        self.count += 1
+        self.values[self.count % len(self.values)] = value
+        return float(self.values.sum()) / min(self.count, len(self.values))
 
 
 def layout_has(layout: list, field: str) -> bool:
@@ -231,12 +257,15 @@ def phase_features(phase: float) -> tuple[float, float]:
 
 def build_observation(state: RobotState, command: np.ndarray, phase: float, prev_action: np.ndarray,
                       gait_targets: np.ndarray | None = None, out: np.ndarray | None = None,
-                      foot_contact: bool = False, height_scan: bool = False) -> np.ndarray:
+                      foot_contact: bool = False, height_scan: bool = False,
+                      yaw_rate_cycle: float | None = None) -> np.ndarray:
     """The Walk-v0 observation (layout in the module docstring) of a state, command, phase and previous action.
 
     ``foot_contact``: append the four touch flags (``observe_foot_contact=True`` envs);
-    ``height_scan``: then the state's height scan (``observe_height_scan=True`` envs)."""
-    n = observation_dim(gait_targets is not None, foot_contact, height_scan)
+    ``height_scan``: then the state's height scan (``observe_height_scan=True`` envs);
+    ``yaw_rate_cycle``: then this mean body yaw rate over the last gait period, rad/s
+    (``observe_yaw_rate_cycle=True`` envs; None: no such field)."""
+    n = observation_dim(gait_targets is not None, foot_contact, height_scan, yaw_rate_cycle is not None)
     if out is None:
         out = np.empty(n, dtype=np.float32)
     out[0:8] = state.joint_pos - DEFAULT_POSE
@@ -263,6 +292,9 @@ def build_observation(state: RobotState, command: np.ndarray, phase: float, prev
                              f"{'none' if scan is None else np.shape(scan)} (RobotState.height_scan is filled for a gait "
                              "whose height_scan_pattern is set)")
         out[k : k + size] = HEIGHT_SCAN_SCALE * np.minimum(np.maximum(scan, -HEIGHT_SCAN_CLIP), HEIGHT_SCAN_CLIP)
+        k += size
+    if yaw_rate_cycle is not None:
+        out[k] = YAW_RATE_CYCLE_FIELD[2] * yaw_rate_cycle
     return out
 
 
@@ -425,6 +457,7 @@ class WalkEnv(gym.Env):
         fall_height: float = 0.12,
         observe_foot_contact: bool = False,
         observe_height_scan: bool = False,
+        observe_yaw_rate_cycle: bool = False,
         width: int = 640,
         height: int = 480,
         camera_name: str = "follow",
@@ -480,6 +513,8 @@ class WalkEnv(gym.Env):
         self.yaw_rate_per_turn = float(yaw_rate_per_turn)
         self.phase_period = float(phase_period) if phase_period is not None else default_phase_period(self.gait)
         self.cycle_steps = max(1, int(round(self.phase_period / self.dt)))  # control steps in one gait period
+        self._yaw_rate_cycle = PeriodMean(self.cycle_steps)  # of the true yaw rate, for the reward
+        self._seen_yaw_rate_cycle = PeriodMean(self.cycle_steps)  # of the yaw rate the policy reads, for the observation
         self.start_yaw_jitter = float(start_yaw_jitter)
         self.reset_noise_scale = float(reset_noise_scale)
         self.w = dict(tracking_lin=tracking_lin_weight, tracking_yaw=tracking_yaw_weight, orientation=orientation_weight,
@@ -502,7 +537,9 @@ class WalkEnv(gym.Env):
         self.observe_foot_contact = bool(observe_foot_contact)
         self.observe_height_scan = bool(observe_height_scan)
         self.height_scan_pattern = HeightScanPattern() if self.observe_height_scan else None
-        self.obs_dim = observation_dim(self.residual, self.observe_foot_contact, self.observe_height_scan)
+        self.observe_yaw_rate_cycle = bool(observe_yaw_rate_cycle)
+        self.obs_dim = observation_dim(self.residual, self.observe_foot_contact, self.observe_height_scan,
+                                       self.observe_yaw_rate_cycle)
         self.observation_space = spaces.Box(-np.inf, np.inf, (self.obs_dim,), dtype=np.float32)
         self._obs = np.zeros(self.obs_dim, dtype=np.float32)
         self.command = np.array([0.0, 0.0, 1.0])
@@ -586,11 +623,14 @@ class WalkEnv(gym.Env):
         return ((self._steps + 1) * self.dt / self.phase_period) % 1.0
 
     def _observation(self) -> np.ndarray:
+        """The observation of ``self._state`` (called once per state read: it advances the period mean)."""
         if self.residual:
             self._gait_targets = np.asarray(self.gait.targets(self.command, self._state), dtype=float)
+        seen_yaw_rate = (self._seen_yaw_rate_cycle.push(float(self._state.ang_vel[2])) if self.observe_yaw_rate_cycle
+                         else None)
         build_observation(self._state, self.command, self._phase(), self._prev_action,
                           self._gait_targets if self.residual else None, self._obs, self.observe_foot_contact,
-                          self.observe_height_scan)
+                          self.observe_height_scan, seen_yaw_rate)
         return self._obs.copy()
 
     def _validate(self, action: Any) -> np.ndarray:
@@ -639,7 +679,8 @@ class WalkEnv(gym.Env):
         self._prev_xy = d.qpos[r : r + 2].copy()
         self._prev_action = np.zeros(N_JOINTS, dtype=np.float32)
         self._prev_feet = d.site_xpos[v.foot_sites, :2].copy()
-        self._yaw_rates = np.zeros(self.cycle_steps)  # the last gait period, rad/s
+        self._yaw_rate_cycle.reset()
+        self._seen_yaw_rate_cycle.reset()
         self.command = self._sample_command()
         self._next_command_time = self.command_interval
         self._state = self._read_state()
@@ -670,8 +711,7 @@ class WalkEnv(gym.Env):
         w_cmd = -float(command[1]) * self.yaw_rate_per_turn
         ev = float(lin_vel[0]) - v_cmd
         ew = yaw_rate - w_cmd
-        self._yaw_rates[self._steps % len(self._yaw_rates)] = yaw_rate  # _steps counts this step from 1
-        yaw_rate_cycle = float(self._yaw_rates.sum()) / min(self._steps, len(self._yaw_rates))  # mean over the last period
+        yaw_rate_cycle = self._yaw_rate_cycle.push(yaw_rate)  # mean over the last period (the steps since reset until one)
         ew_cycle = yaw_rate_cycle - w_cmd
         xy = d.qpos[r : r + 2].copy()
         dxy = xy - self._prev_xy

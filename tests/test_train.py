@@ -345,6 +345,18 @@ def scan_model(tmp_path_factory):
     return _tiny_residual_with(tmp_path_factory.mktemp("scan"), observe_height_scan=True)
 
 
+def test_a_residual_gait_that_observes_its_period_mean_yaw_rate_builds_it_as_walk_v0_does(tmp_path):
+    model_path = _tiny_residual_with(tmp_path, observe_yaw_rate_cycle=True)
+    meta = read_metadata(model_path)
+    assert meta["obs_dim"] == 47 and meta["observation_layout"][-1] == ["yaw_rate_cycle", 1, 0.25]
+    seen = _gait_sees_what_the_env_observes(model_path, observe_yaw_rate_cycle=True, domain_randomization=True)[:, -1]
+    assert np.abs(seen).max() > 0.0
+    # compare builds the env the model observes, whatever --env-kwargs say
+    from awesomedog_gym.train.compare import model_walk_kwargs
+
+    assert model_walk_kwargs(meta)["observe_yaw_rate_cycle"] is True
+
+
 def test_a_scanning_residual_gait_sees_the_terrain_it_was_trained_with(scan_model):
     from awesomedog_gym.train.compare import evaluate_walk_specs
 

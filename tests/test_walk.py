@@ -40,11 +40,12 @@ def test_residual_zero_action_is_the_scripted_gait_bit_for_bit():
         np.testing.assert_array_equal(data.qpos, qpos_env[k], err_msg=f"diverged at step {k}")
 
 
-@pytest.mark.parametrize("residual, contacts, scan", [(False, False, False), (True, False, False), (True, True, False),
-                                                     (False, False, True), (True, True, True)])
-def test_gymnasium_check_env(residual, contacts, scan):
+@pytest.mark.parametrize("residual, contacts, scan, yaw_cycle", [(False, False, False, False), (True, False, False, False),
+                                                                (True, True, False, False), (False, False, True, False),
+                                                                (True, True, True, True), (False, False, False, True)])
+def test_gymnasium_check_env(residual, contacts, scan, yaw_cycle):
     check_env(WalkEnv(terrain="mix", residual=residual, n_terrains=3, observe_foot_contact=contacts,
-                      observe_height_scan=scan), skip_render_check=True)
+                      observe_height_scan=scan, observe_yaw_rate_cycle=yaw_cycle), skip_render_check=True)
 
 
 @pytest.mark.parametrize("residual", [False, True])
@@ -90,6 +91,38 @@ def test_foot_contact_observation_appends_the_touch_flags():
         b, *_ = feel.step(action)
     flags = np.array(flags)
     assert flags.min() == 0.0 and flags.max() == 1.0 and (flags.std(axis=0) > 0).all()  # every foot lifts and lands
+
+
+def test_period_mean_averages_the_last_n_values_and_all_of_them_before():
+    from awesomedog_gym.envs.walk import PeriodMean
+
+    mean = PeriodMean(3)
+    assert [mean.push(v) for v in (3.0, 1.0, 2.0, 6.0, 10.0)] == pytest.approx([3.0, 2.0, 2.0, 3.0, 6.0])
+    mean.reset()
+    assert mean.push(-1.0) == -1.0  # nothing of before the reset is left
+    with pytest.raises(ValueError, match="n >= 1"):
+        PeriodMean(0)
+
+
+def test_yaw_rate_cycle_observation_is_the_period_mean_of_the_yaw_rate_read():
+    """The appended field is 0.25 x the mean body yaw rate the policy read over the last gait period,
+    with domain randomisation's sensor noise (what the policy reads), the rest as without it."""
+    kwargs = dict(terrain="flat", residual=True, p_zero_turn=0.0, command_interval=1.0, domain_randomization=True)
+    plain, seeing = WalkEnv(**kwargs), WalkEnv(**kwargs, observe_yaw_rate_cycle=True)
+    assert seeing.observation_space.shape == (observation_dim(True, yaw_rate_cycle=True),) == (47,)
+    a, _ = plain.reset(seed=5)
+    b, _ = seeing.reset(seed=5)
+    read = []
+    for k in range(80):
+        read.append(float(seeing._state.ang_vel[2]))
+        np.testing.assert_array_equal(b[:46], a)  # the same episode, one more number
+        window = read[-seeing.cycle_steps:]
+        assert b[46] == pytest.approx(0.25 * np.mean(window), abs=1e-6), f"step {k}"
+        action = np.full(8, 0.2, dtype=np.float32)
+        a, *_ = plain.step(action)
+        b, *_ = seeing.step(action)
+    assert len(read) > seeing.cycle_steps > 1
+    assert abs(b[46]) > 0.0 and abs(b[46]) < 0.25 * np.abs(read).max()  # a mean: smoother than the readings
 
 
 def _clearance_penalty(amplitude: float, weight: float = 1.0) -> float:

@@ -13,7 +13,9 @@ Walk-v0 observation (:func:`awesomedog_gym.envs.walk.build_observation`) from th
 clips it), the gait's own phase clock (one control step of 0.02 s per call, the training
 env's phase period), its previous action and, for a model trained with
 ``observe_foot_contact=True``, the state's foot contacts, for one trained with
-``observe_height_scan=True``, the state's height scan, and runs the SB3 policy deterministically.
+``observe_height_scan=True``, the state's height scan, for one trained with
+``observe_yaw_rate_cycle=True``, the mean of the state's body yaw rate over its own last gait
+period of calls, and runs the SB3 policy deterministically.
 A gait that reads the height scan says so by its ``height_scan_pattern`` (None otherwise):
 Parkour-v0 and :func:`~awesomedog_gym.gait_sim.simulate` then fill ``RobotState.height_scan``
 from the track (:mod:`awesomedog_gym.height_scan`).
@@ -44,8 +46,8 @@ from typing import Any
 
 import numpy as np
 
-from awesomedog_gym.envs.walk import (COMMAND_FIELDS, CONTACT_FIELD, HEIGHT_SCAN_FIELD, build_observation, command_ranges,
-                                      layout_has, observation_dim, observation_layout)
+from awesomedog_gym.envs.walk import (COMMAND_FIELDS, CONTACT_FIELD, HEIGHT_SCAN_FIELD, YAW_RATE_CYCLE_FIELD, PeriodMean,
+                                      build_observation, command_ranges, layout_has, observation_dim, observation_layout)
 from awesomedog_gym.height_scan import HeightScanPattern
 from awesomedog_gym.gait import clip_command
 from awesomedog_gym.robot import DEFAULT_POSE, RobotState
@@ -84,14 +86,24 @@ class _PolicyGait:
         self.foot_contact = layout_has(layout, CONTACT_FIELD[0])
         self.height_scan = layout_has(layout, HEIGHT_SCAN_FIELD[0])
         self.height_scan_pattern: HeightScanPattern | None = HeightScanPattern() if self.height_scan else None
+        # as Walk-v0 counts a gait period: round(phase_period / dt) control steps
+        self.yaw_rate_cycle = (PeriodMean(max(1, int(round(self.phase_period / self.dt))))
+                               if layout_has(layout, YAW_RATE_CYCLE_FIELD[0]) else None)
         self.low, self.high = joint_ranges()
-        self._obs = np.zeros(observation_dim(self.residual, self.foot_contact, self.height_scan), dtype=np.float32)
+        self._obs = np.zeros(observation_dim(self.residual, self.foot_contact, self.height_scan, self.yaw_rate_cycle is not None),
+                             dtype=np.float32)
         self.reset()
 
     def reset(self) -> None:
         self.steps = 0
         self.prev_action = np.zeros(8, dtype=np.float32)
         self.last_action = self.prev_action
+        if self.yaw_rate_cycle is not None:
+            self.yaw_rate_cycle.reset()
+
+    def _seen_yaw_rate_cycle(self, state: RobotState) -> float | None:
+        """The period-mean yaw rate (rad/s) with this call's reading in, for models that observe it (None otherwise)."""
+        return None if self.yaw_rate_cycle is None else self.yaw_rate_cycle.push(float(state.ang_vel[2]))
 
     def _phase(self) -> float:
         return ((self.steps + 1) * self.dt / self.phase_period) % 1.0
@@ -121,7 +133,7 @@ class LearnedGait(_PolicyGait):
     def targets(self, command: np.ndarray, state: RobotState) -> np.ndarray:
         cmd = clip_command(command)
         obs = build_observation(state, cmd, self._phase(), self.prev_action, None, self._obs, self.foot_contact,
-                                self.height_scan)
+                                self.height_scan, self._seen_yaw_rate_cycle(state))
         a = self._act(obs)
         return np.clip(DEFAULT_POSE + self.action_scale * a, self.low, self.high)
 
@@ -158,13 +170,14 @@ class ResidualGait(_PolicyGait):
     def targets(self, command: np.ndarray, state: RobotState) -> np.ndarray:
         base = np.asarray(self.base.targets(command, state), dtype=float)
         cmd = clip_command(command)
+        seen_yaw_rate = self._seen_yaw_rate_cycle(state)  # the period mean runs on while the base walks alone
         if self.fallback and not self._covers_clipped(cmd):
             self.prev_action = self.last_action = np.zeros(8, dtype=np.float32)  # what was applied, as the policy sees it
             self.steps += 1
             self.fallback_steps += 1
             return np.clip(base, self.low, self.high)
         obs = build_observation(state, cmd, self._phase(), self.prev_action, base, self._obs, self.foot_contact,
-                                self.height_scan)
+                                self.height_scan, seen_yaw_rate)
         a = self._act(obs)
         return np.clip(base + self.residual_scale * a, self.low, self.high)
 
@@ -225,7 +238,8 @@ def _check_gait_meta(path: Path, model: Any, meta: dict[str, Any] | None, task: 
     residual = task == "residual"
     stored = [list(f) for f in meta.get("observation_layout", [])]
     scan = layout_has(stored, HEIGHT_SCAN_FIELD[0])
-    expected = [list(f) for f in observation_layout(residual, layout_has(stored, CONTACT_FIELD[0]), scan)]
+    expected = [list(f) for f in observation_layout(residual, layout_has(stored, CONTACT_FIELD[0]), scan,
+                                                    layout_has(stored, YAW_RATE_CYCLE_FIELD[0]))]
     if stored != expected:
         raise ModelFileError(f"model file {path}: observation layout {_layout_str(stored)} does not match this version's "
                              f"Walk-v0 {task} layout {_layout_str(expected)}")

@@ -104,6 +104,7 @@ def walk_metadata(task: str, algo: str, env_kwargs: dict[str, Any]) -> dict[str,
     residual = task == "residual"
     contacts = bool(env_kwargs.get("observe_foot_contact", False))
     scan = bool(env_kwargs.get("observe_height_scan", False))
+    yaw_cycle = bool(env_kwargs.get("observe_yaw_rate_cycle", False))
     env_kwargs = dict(env_kwargs)
     if env_kwargs.get("phase_period") is None:  # store the clock explicitly: the gait's default may change
         env_kwargs["phase_period"] = default_phase_period(ScriptedGait() if residual else None)
@@ -112,8 +113,8 @@ def walk_metadata(task: str, algo: str, env_kwargs: dict[str, Any]) -> dict[str,
         "algo": algo,
         "env_id": WALK_ENV_ID,
         "env_kwargs": {**env_kwargs, "residual": residual},
-        "observation_layout": [list(f) for f in observation_layout(residual, contacts, scan)],
-        "obs_dim": observation_dim(residual, contacts, scan),
+        "observation_layout": [list(f) for f in observation_layout(residual, contacts, scan, yaw_cycle)],
+        "obs_dim": observation_dim(residual, contacts, scan, yaw_cycle),
         "action_dim": 8,
         "action_scale": float(env_kwargs.get("action_scale", DEFAULT_ACTION_SCALE)),
         "residual_scale": float(env_kwargs.get("residual_scale", DEFAULT_RESIDUAL_SCALE)),
