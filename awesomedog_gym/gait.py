@@ -48,6 +48,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from awesomedog_gym.clipping import clip
 from awesomedog_gym.robot import FOOT_RADIUS, HIP_X, HIP_Y, NOMINAL_HEIGHT, SHANK_LENGTH, THIGH_LENGTH, RobotState, leg_ik
 
 CONTROL_DT = 0.02  # s, the env's control period (50 Hz)
@@ -94,11 +95,6 @@ def clip_command(command) -> np.ndarray:
     return np.array(clip_command_values(command))
 
 
-def _clip(x: np.ndarray, lo: float, hi: float) -> np.ndarray:
-    """``np.clip`` for lo <= hi, the same values without its per-call overhead (this runs in the 50 Hz loop)."""
-    return np.minimum(np.maximum(x, lo), hi)
-
-
 def _norm(v: np.ndarray) -> float:
     """Euclidean norm of a 1-D vector, computed as ``np.linalg.norm`` does (sqrt of the dot product)."""
     return math.sqrt(float(v.dot(v)))
@@ -117,8 +113,8 @@ def joints_from_feet(x: np.ndarray, z: np.ndarray) -> np.ndarray:
     """
     hip, knee = leg_ik(x, z)
     out = np.empty(8)
-    out[0::2] = _clip(hip, -HIP_RANGE, HIP_RANGE)
-    out[1::2] = _clip(knee, *KNEE_RANGE)
+    out[0::2] = clip(hip, -HIP_RANGE, HIP_RANGE)
+    out[1::2] = clip(knee, *KNEE_RANGE)
     return out
 
 

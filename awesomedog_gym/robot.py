@@ -15,6 +15,8 @@ from typing import TYPE_CHECKING
 import mujoco
 import numpy as np
 
+from awesomedog_gym.clipping import clip
+
 if TYPE_CHECKING:  # height_scan imports this module
     from awesomedog_gym.height_scan import HeightScanner
 
@@ -45,8 +47,8 @@ def leg_ik(x: np.ndarray | float, z: np.ndarray | float) -> tuple[np.ndarray, np
     scale = np.minimum(1.0, reach / np.maximum(r, 1e-9))
     x, z, r = x * scale, z * scale, np.minimum(r, reach)
     cos_knee = (r**2 - THIGH_LENGTH**2 - SHANK_LENGTH**2) / (2 * THIGH_LENGTH * SHANK_LENGTH)
-    # clip to [-1, 1] (np.minimum/np.maximum: np.clip's values without its call overhead); negative: knee bends backwards
-    knee = -np.arccos(np.minimum(np.maximum(cos_knee, -1.0), 1.0))
+    # negative: the knee bends backwards
+    knee = -np.arccos(clip(cos_knee, -1.0, 1.0))
     # Direction of the foot from the hip, as an angle from straight down, positive backwards (about +y).
     phi = np.arctan2(-x, -z)
     # Offset of the thigh from the hip-foot line: the shank swings forward when the knee is negative.

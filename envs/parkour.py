@@ -70,6 +70,7 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
+from awesomedog_gym.clipping import clip
 from awesomedog_gym.height_scan import HeightScanner
 from awesomedog_gym.observation import STATE_DIM, pack_proprio
 from awesomedog_gym.progress import CenterlineProgress
@@ -206,7 +207,7 @@ class ParkourEnv(gym.Env):
             raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
         if not math.isfinite(a.sum()):
             raise ValueError(f"action must be finite, got {a.tolist()}")
-        return np.minimum(np.maximum(a, self._act_low), self._act_high)
+        return clip(a, self._act_low, self._act_high)
 
     # ------------------------------------------------------------- gym API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):

@@ -135,6 +135,7 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.envs.registration import register, registry
 
+from awesomedog_gym.clipping import clip
 from awesomedog_gym.height_scan import HeightScanner, HeightScanPattern
 from awesomedog_gym.rendering import RENDER_MODES, LazyRenderer
 from awesomedog_gym.robot import DEFAULT_POSE, FOOT_RADIUS, JOINT_ACTION_SCALE, LEGS, N_JOINTS, NOMINAL_HEIGHT, RobotReader, RobotState
@@ -291,7 +292,7 @@ def build_observation(state: RobotState, command: np.ndarray, phase: float, prev
             raise ValueError(f"the observation needs a height scan of {size} readings, but the state carries "
                              f"{'none' if scan is None else np.shape(scan)} (RobotState.height_scan is filled for a gait "
                              "whose height_scan_pattern is set)")
-        out[k : k + size] = HEIGHT_SCAN_SCALE * np.minimum(np.maximum(scan, -HEIGHT_SCAN_CLIP), HEIGHT_SCAN_CLIP)
+        out[k : k + size] = HEIGHT_SCAN_SCALE * clip(scan, -HEIGHT_SCAN_CLIP, HEIGHT_SCAN_CLIP)
         k += size
     if yaw_rate_cycle is not None:
         out[k] = YAW_RATE_CYCLE_FIELD[2] * yaw_rate_cycle
@@ -639,7 +640,7 @@ class WalkEnv(gym.Env):
             raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
         if not np.isfinite(a).all():
             raise ValueError(f"action must be finite, got {a.tolist()}")
-        return np.minimum(np.maximum(a, -1.0), 1.0)  # np.clip's values without its per-call overhead (50 Hz)
+        return clip(a, -1.0, 1.0)
 
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -698,7 +699,7 @@ class WalkEnv(gym.Env):
             targets = self._gait_targets + self.residual_scale * a
         else:
             targets = DEFAULT_POSE + self.action_scale * a
-        d.ctrl[:] = np.minimum(np.maximum(targets, v.ctrl_low), v.ctrl_high)
+        d.ctrl[:] = clip(targets, v.ctrl_low, v.ctrl_high)
         command = self.command
         physics_error = self._physics(self.frame_skip)
         self._steps += 1

@@ -459,6 +459,24 @@ def test_gait_with_another_observation_layout(tmp_path, trained):
         load_gait(bad)
 
 
+@pytest.mark.parametrize("period", [None, 0.0, float("nan"), "0.4"])
+def test_gait_without_a_valid_phase_period_names_the_file(tmp_path, trained, period):
+    """The gait's clock cannot be guessed: a model whose metadata lacks it is refused, not run on a made-up period."""
+    from awesomedog_gym.train.metadata import write_metadata
+
+    bad = tmp_path / "no_clock.zip"
+    bad.write_bytes(open(trained["residual"]["model_path"], "rb").read())
+    meta = read_metadata(bad)
+    if period is None:
+        meta.pop("phase_period")
+    else:
+        meta["phase_period"] = period
+    meta.pop("format"), meta.pop("version")
+    write_metadata(bad, meta)
+    with pytest.raises(ModelFileError, match=r"no_clock.zip: its metadata has no valid phase_period"):
+        load_gait(bad)
+
+
 def test_load_sb3_policy_for_a_parkour_agent(tmp_path):
     from stable_baselines3 import PPO
 

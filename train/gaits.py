@@ -39,6 +39,7 @@ file and the mismatch. Everything is local: nothing is downloaded.
 from __future__ import annotations
 
 import dataclasses
+import math
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
@@ -46,8 +47,9 @@ from typing import Any
 
 import numpy as np
 
-from awesomedog_gym.envs.walk import (COMMAND_FIELDS, CONTACT_FIELD, HEIGHT_SCAN_FIELD, YAW_RATE_CYCLE_FIELD, PeriodMean,
-                                      build_observation, command_ranges, layout_has, observation_dim, observation_layout)
+from awesomedog_gym.envs.walk import (COMMAND_FIELDS, CONTACT_FIELD, DEFAULT_ACTION_SCALE, DEFAULT_RESIDUAL_SCALE,
+                                      HEIGHT_SCAN_FIELD, YAW_RATE_CYCLE_FIELD, PeriodMean, build_observation, command_ranges,
+                                      layout_has, observation_dim, observation_layout)
 from awesomedog_gym.height_scan import HeightScanPattern
 from awesomedog_gym.gait import clip_command
 from awesomedog_gym.robot import DEFAULT_POSE, RobotState
@@ -78,9 +80,9 @@ class _PolicyGait:
         self.meta = meta
         self.path = path
         self.residual = self.task == "residual"
-        self.action_scale = float(meta.get("action_scale", 0.6))
-        self.residual_scale = float(meta.get("residual_scale", 0.15))
-        self.phase_period = float(meta.get("phase_period", 0.45))
+        self.action_scale = float(meta.get("action_scale", DEFAULT_ACTION_SCALE))
+        self.residual_scale = float(meta.get("residual_scale", DEFAULT_RESIDUAL_SCALE))
+        self.phase_period = float(meta["phase_period"])  # the clock the policy was trained with (checked at load)
         self.dt = float(meta.get("dt", CONTROL_DT))
         layout = meta.get("observation_layout", [])
         self.foot_contact = layout_has(layout, CONTACT_FIELD[0])
@@ -236,6 +238,10 @@ def _check_gait_meta(path: Path, model: Any, meta: dict[str, Any] | None, task: 
         raise ModelFileError(f"model file {path} is a {meta.get('task')!r} model, not a {task!r} gait"
                              + (" (use load_gait to pick the right class)" if meta.get("task") in ("gait", "residual") else ""))
     residual = task == "residual"
+    period = meta.get("phase_period")
+    if not (isinstance(period, (int, float)) and not isinstance(period, bool) and math.isfinite(period) and period > 0):
+        raise ModelFileError(f"model file {path}: its metadata has no valid phase_period (the gait clock's period in s the "
+                             f"policy was trained with; got {period!r}), so its phase input cannot be rebuilt")
     stored = [list(f) for f in meta.get("observation_layout", [])]
     scan = layout_has(stored, HEIGHT_SCAN_FIELD[0])
     expected = [list(f) for f in observation_layout(residual, layout_has(stored, CONTACT_FIELD[0]), scan,
