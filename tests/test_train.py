@@ -660,3 +660,19 @@ def test_cycle_error_averages_out_a_swing_within_the_period_but_not_a_bias():
     assert cycle_error(swing, target, period) < 1e-9
     assert cycle_error(swing - 0.2, target, period) == pytest.approx(0.2)  # a bias stays
     assert cycle_error(swing[:10], target[:10], period) == pytest.approx(np.mean(np.abs(swing[:10] - 0.3)))
+
+
+def test_terrain_seed_per_env_gives_each_training_env_terrains_of_its_own(tmp_path):
+    from awesomedog_gym.train.trainer import TERRAIN_SEED_STRIDE, load_config, training_env_kwargs
+
+    base = {"terrain": "steps", "n_terrains": 2, "terrain_seed": 0}
+    assert training_env_kwargs(base, 3, False) == base  # off: every env builds the same variants
+    kwargs = [training_env_kwargs(base, i, True) for i in range(3)]
+    assert [k["terrain_seed"] for k in kwargs] == [0, TERRAIN_SEED_STRIDE, 2 * TERRAIN_SEED_STRIDE]
+    profiles = [tuple(np.round(v.zs, 6)) for k in kwargs for v in WalkEnv(**k).variants]
+    assert len(set(profiles)) == 6  # 3 envs x 2 variants, all different
+    assert all(k["terrain_seed"] not in (1, 2) for k in kwargs[1:])  # clear of the evaluation terrains
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"terrain_seed_per_env": "yes"}))
+    with pytest.raises(ValueError, match="terrain_seed_per_env must be true or false, got 'yes'"):
+        load_config("residual", "ppo", bad)

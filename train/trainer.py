@@ -20,6 +20,12 @@ decays linearly over the run's timesteps (:func:`learning_rate_schedule`).
 the discounted return (SB3 ``VecNormalize``, observations untouched, so inference needs nothing
 saved); the periodic evaluations and ``evaluation.json`` report raw rewards and errors.
 
+``"terrain_seed_per_env": true`` gives every training env terrains of its own: env ``i``
+builds its ``n_terrains`` variants from ``terrain_seed + TERRAIN_SEED_STRIDE * i`` (env 0 keeps
+the config's seed; the stride keeps them clear of the evaluation envs' small seeds), so 32 envs
+train on 32 times as many step and slope layouts at no extra cost per step. Off by default
+(every env builds the same variants).
+
 Threads: torch runs on one thread. The envs step in-process (``vec="dummy"``, DummyVecEnv:
 the fastest with a core to itself, e.g. two runs side by side on 2 cores), in a process
 each (``"subproc"``, SB3 SubprocVecEnv: slower on 2 cores, locomotion.md), or split over a
@@ -50,6 +56,7 @@ TASKS = ("gait", "residual")
 ALGOS = ("ppo", "sac")
 DEFAULT_N_ENVS = 2  # training envs when neither the call nor the config names a number
 DEFAULT_TIMESTEPS = 200_000  # env steps when neither the call nor the config names a number
+TERRAIN_SEED_STRIDE = 1000  # terrain_seed step between training envs with "terrain_seed_per_env"
 
 
 def default_config_path(task: str, algo: str):
@@ -91,6 +98,9 @@ def load_config(task: str, algo: str, path: str | Path | None = None) -> dict[st
             raise ValueError(f"{source}: {key} must be a whole number >= 1, got {n!r}")
     cfg.setdefault("vec", "dummy")
     check_vec(cfg["vec"], f"{source}: ")
+    for key in ("normalize_reward", "terrain_seed_per_env"):
+        if not isinstance(cfg.get(key, False), bool):
+            raise ValueError(f"{source}: {key} must be true or false, got {cfg[key]!r}")
     cfg["task"], cfg["algo"], cfg["source"] = task, algo, source
     return cfg
 
@@ -130,6 +140,14 @@ def walk_metadata(task: str, algo: str, env_kwargs: dict[str, Any]) -> dict[str,
     if residual:
         meta["base_gait"] = {"class": "ScriptedGait", "config": asdict(ScriptedGait().cfg)}
     return meta
+
+
+def training_env_kwargs(env_kwargs: dict[str, Any], rank: int, terrain_seed_per_env: bool) -> dict[str, Any]:
+    """The Walk-v0 keywords of training env ``rank``: ``env_kwargs``, with its own terrain seed
+    (``terrain_seed + TERRAIN_SEED_STRIDE * rank``) when ``terrain_seed_per_env``."""
+    if not terrain_seed_per_env:
+        return env_kwargs
+    return {**env_kwargs, "terrain_seed": int(env_kwargs.get("terrain_seed", 0)) + TERRAIN_SEED_STRIDE * rank}
 
 
 def make_env_fn(env_kwargs: dict[str, Any], seed: int, rank: int, monitor_dir: Path | None):
@@ -315,7 +333,8 @@ def train(task: str, algo: str = "ppo", timesteps: int | None = None, seed: int 
     (out / "config.json").write_text(json.dumps(run_cfg, indent=2))
 
     (out / "monitor").mkdir(exist_ok=True)
-    fns = [make_env_fn(env_kwargs, seed, i, out / "monitor") for i in range(n_envs)]
+    fns = [make_env_fn(training_env_kwargs(env_kwargs, i, cfg.get("terrain_seed_per_env", False)), seed, i, out / "monitor")
+           for i in range(n_envs)]
     vec_env = make_vec_env(fns, vec)
     import gymnasium as gym
 
