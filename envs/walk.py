@@ -173,6 +173,13 @@ HEIGHT_SCAN_SCALE = 5.0  # per m of height-scan reading (a 0.1 m riser reads -0.
 HEIGHT_SCAN_CLIP = 1.0  # m: readings are clipped to +-1 m before scaling
 HEIGHT_SCAN_FIELD = ("height_scan", HeightScanPattern().size, HEIGHT_SCAN_SCALE)
 YAW_RATE_CYCLE_FIELD = ("yaw_rate_cycle", 1, 0.25)  # mean body yaw rate over the last gait period, rad/s
+#: The optional observation fields, keyed by the Walk-v0 keyword that appends each, in layout order
+#: (the order of :func:`observation_layout`'s flags).
+OPTIONAL_FIELDS: dict[str, tuple[str, int, float]] = {
+    "observe_foot_contact": CONTACT_FIELD,
+    "observe_height_scan": HEIGHT_SCAN_FIELD,
+    "observe_yaw_rate_cycle": YAW_RATE_CYCLE_FIELD,
+}
 
 DR_DEFAULTS: dict[str, Any] = {
     "friction": (0.6, 1.25),
@@ -188,8 +195,9 @@ NOISE_STD = {"joint_pos": 0.01, "joint_vel": 0.2, "lin_vel": 0.05, "ang_vel": 0.
 def observation_layout(residual: bool, foot_contact: bool = False, height_scan: bool = False,
                        yaw_rate_cycle: bool = False) -> list[tuple[str, int, float]]:
     """The observation's fields ``(name, size, scale)`` in order."""
-    return (list(OBS_FIELDS) + ([RESIDUAL_FIELD] if residual else []) + ([CONTACT_FIELD] if foot_contact else [])
-            + ([HEIGHT_SCAN_FIELD] if height_scan else []) + ([YAW_RATE_CYCLE_FIELD] if yaw_rate_cycle else []))
+    flags = (foot_contact, height_scan, yaw_rate_cycle)  # in OPTIONAL_FIELDS order
+    return (list(OBS_FIELDS) + ([RESIDUAL_FIELD] if residual else [])
+            + [field for field, on in zip(OPTIONAL_FIELDS.values(), flags) if on])
 
 
 def observation_dim(residual: bool, foot_contact: bool = False, height_scan: bool = False, yaw_rate_cycle: bool = False) -> int:
@@ -221,6 +229,17 @@ def layout_has(layout: list, field: str) -> bool:
     """Whether a stored observation layout (list of ``[name, size, scale]``) has the field ``field``
     (``"foot_contact"``, ``"height_scan"``, ...)."""
     return any(f[0] == field for f in layout)
+
+
+def observed_options(layout: list) -> dict[str, bool]:
+    """Which optional fields a stored observation layout has, keyed by the Walk-v0 keyword that
+    appends each (:data:`OPTIONAL_FIELDS` order, so ``observation_layout(residual, *options.values())``)."""
+    return {keyword: layout_has(layout, field[0]) for keyword, field in OPTIONAL_FIELDS.items()}
+
+
+def gait_period_steps(phase_period: float, dt: float) -> int:
+    """Control steps of ``dt`` s in one gait period of ``phase_period`` s (at least 1)."""
+    return max(1, int(round(phase_period / dt)))
 
 
 def command_ranges(env_kwargs: dict[str, Any]) -> dict[str, tuple[float, float]]:
@@ -513,7 +532,7 @@ class WalkEnv(gym.Env):
         self.p_zero_speed, self.p_zero_turn = float(p_zero_speed), float(p_zero_turn)
         self.yaw_rate_per_turn = float(yaw_rate_per_turn)
         self.phase_period = float(phase_period) if phase_period is not None else default_phase_period(self.gait)
-        self.cycle_steps = max(1, int(round(self.phase_period / self.dt)))  # control steps in one gait period
+        self.cycle_steps = gait_period_steps(self.phase_period, self.dt)  # control steps in one gait period
         self._yaw_rate_cycle = PeriodMean(self.cycle_steps)  # of the true yaw rate, for the reward
         self._seen_yaw_rate_cycle = PeriodMean(self.cycle_steps)  # of the yaw rate the policy reads, for the observation
         self.start_yaw_jitter = float(start_yaw_jitter)

@@ -77,13 +77,10 @@ def model_walk_kwargs(meta: dict[str, Any], path: Path | None = None) -> dict[st
     """The Walk-v0 keywords a saved gait model's observation and action mean, whatever else the env
     is given: the clock it was trained with, the radians per unit of its action, whether it feels its
     feet, reads a height scan or its period-mean yaw rate and, for a residual, the scripted gait as configured at training time (its base)."""
-    from awesomedog_gym.envs.walk import CONTACT_FIELD, HEIGHT_SCAN_FIELD, YAW_RATE_CYCLE_FIELD, layout_has
+    from awesomedog_gym.envs.walk import observed_options
 
     kw = {k: meta[k] for k in ("phase_period", "residual_scale", "action_scale") if k in meta}
-    layout = meta.get("observation_layout", [])
-    kw["observe_foot_contact"] = layout_has(layout, CONTACT_FIELD[0])
-    kw["observe_height_scan"] = layout_has(layout, HEIGHT_SCAN_FIELD[0])
-    kw["observe_yaw_rate_cycle"] = layout_has(layout, YAW_RATE_CYCLE_FIELD[0])
+    kw.update(observed_options(meta.get("observation_layout", [])))
     if meta.get("task") == "residual":
         from awesomedog_gym.train.gaits import base_gait_from_meta
 

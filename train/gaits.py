@@ -47,9 +47,9 @@ from typing import Any
 
 import numpy as np
 
-from awesomedog_gym.envs.walk import (COMMAND_FIELDS, CONTACT_FIELD, DEFAULT_ACTION_SCALE, DEFAULT_RESIDUAL_SCALE,
-                                      HEIGHT_SCAN_FIELD, YAW_RATE_CYCLE_FIELD, PeriodMean, build_observation, command_ranges,
-                                      layout_has, observation_dim, observation_layout)
+from awesomedog_gym.envs.walk import (COMMAND_FIELDS, DEFAULT_ACTION_SCALE, DEFAULT_RESIDUAL_SCALE, PeriodMean,
+                                      build_observation, command_ranges, gait_period_steps, observation_dim, observation_layout,
+                                      observed_options)
 from awesomedog_gym.height_scan import HeightScanPattern
 from awesomedog_gym.gait import clip_command
 from awesomedog_gym.robot import DEFAULT_POSE, RobotState
@@ -84,16 +84,14 @@ class _PolicyGait:
         self.residual_scale = float(meta.get("residual_scale", DEFAULT_RESIDUAL_SCALE))
         self.phase_period = float(meta["phase_period"])  # the clock the policy was trained with (checked at load)
         self.dt = float(meta.get("dt", CONTROL_DT))
-        layout = meta.get("observation_layout", [])
-        self.foot_contact = layout_has(layout, CONTACT_FIELD[0])
-        self.height_scan = layout_has(layout, HEIGHT_SCAN_FIELD[0])
+        options = observed_options(meta.get("observation_layout", []))
+        self.foot_contact = options["observe_foot_contact"]
+        self.height_scan = options["observe_height_scan"]
         self.height_scan_pattern: HeightScanPattern | None = HeightScanPattern() if self.height_scan else None
-        # as Walk-v0 counts a gait period: round(phase_period / dt) control steps
-        self.yaw_rate_cycle = (PeriodMean(max(1, int(round(self.phase_period / self.dt))))
-                               if layout_has(layout, YAW_RATE_CYCLE_FIELD[0]) else None)
+        self.yaw_rate_cycle = (PeriodMean(gait_period_steps(self.phase_period, self.dt))  # as Walk-v0 counts a period
+                               if options["observe_yaw_rate_cycle"] else None)
         self.low, self.high = joint_ranges()
-        self._obs = np.zeros(observation_dim(self.residual, self.foot_contact, self.height_scan, self.yaw_rate_cycle is not None),
-                             dtype=np.float32)
+        self._obs = np.zeros(observation_dim(self.residual, *options.values()), dtype=np.float32)
         self.reset()
 
     def reset(self) -> None:
@@ -243,9 +241,9 @@ def _check_gait_meta(path: Path, model: Any, meta: dict[str, Any] | None, task: 
         raise ModelFileError(f"model file {path}: its metadata has no valid phase_period (the gait clock's period in s the "
                              f"policy was trained with; got {period!r}), so its phase input cannot be rebuilt")
     stored = [list(f) for f in meta.get("observation_layout", [])]
-    scan = layout_has(stored, HEIGHT_SCAN_FIELD[0])
-    expected = [list(f) for f in observation_layout(residual, layout_has(stored, CONTACT_FIELD[0]), scan,
-                                                    layout_has(stored, YAW_RATE_CYCLE_FIELD[0]))]
+    options = observed_options(stored)
+    scan = options["observe_height_scan"]
+    expected = [list(f) for f in observation_layout(residual, *options.values())]
     if stored != expected:
         raise ModelFileError(f"model file {path}: observation layout {_layout_str(stored)} does not match this version's "
                              f"Walk-v0 {task} layout {_layout_str(expected)}")

@@ -107,14 +107,13 @@ def load_config(task: str, algo: str, path: str | Path | None = None) -> dict[st
 
 def walk_metadata(task: str, algo: str, env_kwargs: dict[str, Any]) -> dict[str, Any]:
     """The metadata stored inside a trained gait model (see :mod:`.metadata`)."""
-    from awesomedog_gym.envs.walk import (DEFAULT_ACTION_SCALE, DEFAULT_RESIDUAL_SCALE, DEFAULT_YAW_RATE_PER_TURN, WALK_ENV_ID,
-                                          command_ranges, default_phase_period, observation_dim, observation_layout)
+    from awesomedog_gym.envs.walk import (DEFAULT_ACTION_SCALE, DEFAULT_RESIDUAL_SCALE, DEFAULT_YAW_RATE_PER_TURN, OPTIONAL_FIELDS,
+                                          WALK_ENV_ID, command_ranges, default_phase_period, observation_dim, observation_layout)
     from awesomedog_gym.gait import ScriptedGait
 
     residual = task == "residual"
-    contacts = bool(env_kwargs.get("observe_foot_contact", False))
+    options = [bool(env_kwargs.get(keyword, False)) for keyword in OPTIONAL_FIELDS]  # observation_layout's flags, in order
     scan = bool(env_kwargs.get("observe_height_scan", False))
-    yaw_cycle = bool(env_kwargs.get("observe_yaw_rate_cycle", False))
     env_kwargs = dict(env_kwargs)
     if env_kwargs.get("phase_period") is None:  # store the clock explicitly: the gait's default may change
         env_kwargs["phase_period"] = default_phase_period(ScriptedGait() if residual else None)
@@ -123,8 +122,8 @@ def walk_metadata(task: str, algo: str, env_kwargs: dict[str, Any]) -> dict[str,
         "algo": algo,
         "env_id": WALK_ENV_ID,
         "env_kwargs": {**env_kwargs, "residual": residual},
-        "observation_layout": [list(f) for f in observation_layout(residual, contacts, scan, yaw_cycle)],
-        "obs_dim": observation_dim(residual, contacts, scan, yaw_cycle),
+        "observation_layout": [list(f) for f in observation_layout(residual, *options)],
+        "obs_dim": observation_dim(residual, *options),
         "action_dim": 8,
         "action_scale": float(env_kwargs.get("action_scale", DEFAULT_ACTION_SCALE)),
         "residual_scale": float(env_kwargs.get("residual_scale", DEFAULT_RESIDUAL_SCALE)),
