@@ -82,6 +82,29 @@ def test_training_writes_the_run_and_the_loaded_model_acts_the_same(trained):
     assert not np.allclose(a_loaded, a_loaded[0])  # the policy reacts to its input
 
 
+def test_checkpoints_and_best_model_load_as_gaits(trained):
+    """Every checkpoint and the best model carry the run's metadata with their own step count,
+    so each drops into the expert like the final model."""
+    import re
+    from pathlib import Path
+
+    run = Path(trained["residual"]["model_path"]).parent
+    final = read_metadata(run / "model.zip")
+    checkpoints = sorted((run / "checkpoints").glob("residual_*_steps.zip"))
+    assert len(checkpoints) >= 2  # 1,024 steps, a checkpoint every 512
+    for path in [*checkpoints, run / "best" / "best_model.zip"]:
+        meta = read_metadata(path)
+        assert meta is not None, path
+        assert {k: v for k, v in meta.items() if k not in ("timesteps", "train_wall_s")} == \
+            {k: v for k, v in final.items() if k not in ("timesteps", "train_wall_s")}
+        steps = re.search(r"_(\d+)_steps", path.name)
+        if steps:
+            assert meta["timesteps"] == int(steps.group(1))
+        assert 0 < meta["timesteps"] <= final["timesteps"]
+        gait = ResidualGait.load(path)
+        assert gait.meta["timesteps"] == meta["timesteps"]
+
+
 def test_same_seed_same_model(tmp_path, trained):
     """PPO on CPU with a fixed seed and step count is reproducible: the README's
     ``--timesteps N`` commands rebuild the reported models exactly."""

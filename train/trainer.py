@@ -8,7 +8,9 @@ What a run writes to ``out``:
   and ``walk/yaw_rate_error``, the mean tracking errors over each rollout);
 - ``eval/evaluations.npz``: the periodic evaluations (EvalCallback), ``best/best_model.zip``;
 - ``checkpoints/<task>_<steps>_steps.zip``;
-- ``model.zip``: the final model, with the gait metadata inside (:mod:`.metadata`);
+- ``model.zip``: the final model, with the gait metadata inside (:mod:`.metadata`); the checkpoints
+  and ``best/best_model.zip`` carry the same metadata (with their own ``timesteps``), so any of them
+  loads as a gait (``ResidualGait.load``, ``awesomedog evaluate --gait``, ``awesomedog compare``);
 - ``evaluation.json``: the final model against the scripted gait on the same seeds
   (:func:`awesomedog_gym.train.evaluate.compare_tracking`).
 
@@ -168,9 +170,34 @@ def make_env_fn(env_kwargs: dict[str, Any], seed: int, rank: int, monitor_dir: P
 
 
 def _callbacks():
-    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
 
     from awesomedog_gym.train.info_filter import TRAINING_INFO_KEYS
+    from awesomedog_gym.train.metadata import write_metadata
+
+    class GaitCheckpoint(CheckpointCallback):
+        """SB3's checkpoints, each with the run's gait metadata (and its own ``timesteps``) inside."""
+
+        def __init__(self, meta: dict[str, Any], **kwargs: Any) -> None:
+            super().__init__(**kwargs)
+            self.meta = meta
+
+        def _on_step(self) -> bool:
+            keep_going = super()._on_step()
+            if self.n_calls % self.save_freq == 0:
+                write_metadata(self._checkpoint_path(extension="zip"), {**self.meta, "timesteps": int(self.num_timesteps)})
+            return keep_going
+
+    class BestModelMetadata(BaseCallback):
+        """Run by EvalCallback after it saved a new best model: writes the gait metadata into it."""
+
+        def __init__(self, path: Path, meta: dict[str, Any]) -> None:
+            super().__init__()
+            self.path, self.meta = path, meta
+
+        def _on_step(self) -> bool:
+            write_metadata(self.path, {**self.meta, "timesteps": int(self.num_timesteps)})
+            return True
 
     class TrackingLogger(BaseCallback):
         """Logs the mean of each of :data:`~awesomedog_gym.train.info_filter.TRAINING_INFO_KEYS` (the
@@ -231,7 +258,7 @@ def _callbacks():
         def _on_training_end(self) -> None:
             self.bar.close()
 
-    return TrackingLogger, WallClockLimit, TqdmProgress
+    return TrackingLogger, WallClockLimit, TqdmProgress, GaitCheckpoint, BestModelMetadata
 
 
 def build_model(algo: str, vec_env: Any, cfg: dict[str, Any], seed: int, tensorboard_log: str | None):
@@ -303,7 +330,7 @@ def train(task: str, algo: str = "ppo", timesteps: int | None = None, seed: int 
           final_eval: bool = True, eval_freq: int | None = None, torch_threads: int = 1) -> dict[str, Any]:
     """Train and return ``{"model", "model_path", "evaluation", "timesteps", "wall_s"}`` (see the module docstring)."""
     import torch
-    from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
+    from stable_baselines3.common.callbacks import EvalCallback
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv
 
@@ -348,13 +375,16 @@ def train(task: str, algo: str = "ppo", timesteps: int | None = None, seed: int 
         vec_env = VecNormalize(vec_env, norm_obs=False, norm_reward=True, gamma=gamma)
         monitored = eval_env  # wrapped the same way, unscaled: EvalCallback wants matching env types
         eval_env = VecNormalize(DummyVecEnv([lambda: monitored]), training=False, norm_obs=False, norm_reward=False, gamma=gamma)
-    TrackingLogger, WallClockLimit, TqdmProgress = _callbacks()
+    TrackingLogger, WallClockLimit, TqdmProgress, GaitCheckpoint, BestModelMetadata = _callbacks()
+    meta = walk_metadata(task, algo, cfg["env"])
+    meta["seed"] = seed
     freq = int(eval_freq or cfg["eval"].get("freq", 20000))
     callbacks = [
         TrackingLogger(),
         EvalCallback(eval_env, n_eval_episodes=int(cfg["eval"].get("episodes", 3)), eval_freq=max(1, freq // n_envs),
-                     log_path=str(out / "eval"), best_model_save_path=str(out / "best"), deterministic=True, verbose=0),
-        CheckpointCallback(save_freq=max(1, int(cfg["checkpoint_freq"]) // n_envs), save_path=str(out / "checkpoints"), name_prefix=task),
+                     log_path=str(out / "eval"), best_model_save_path=str(out / "best"), deterministic=True, verbose=0,
+                     callback_on_new_best=BestModelMetadata(out / "best" / "best_model.zip", meta)),
+        GaitCheckpoint(meta, save_freq=max(1, int(cfg["checkpoint_freq"]) // n_envs), save_path=str(out / "checkpoints"), name_prefix=task),
     ]
     if max_minutes is not None:
         callbacks.append(WallClockLimit(max_minutes))
@@ -367,8 +397,7 @@ def train(task: str, algo: str = "ppo", timesteps: int | None = None, seed: int 
     wall = time.perf_counter() - t0
     model_path = out / "model.zip"
     model.save(model_path)
-    meta = walk_metadata(task, algo, cfg["env"])
-    meta.update(timesteps=int(model.num_timesteps), seed=seed, train_wall_s=wall)
+    meta.update(timesteps=int(model.num_timesteps), train_wall_s=wall)
     write_metadata(model_path, meta)
     vec_env.close()
     eval_env.close()
