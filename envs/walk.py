@@ -66,8 +66,11 @@ outside the env.
 
 ## Rewards
 ``reward = sum of the terms``, each in ``info`` as ``reward_<term>``:
-- ``tracking_lin``: ``tracking_lin_weight * exp(-((v_x - v_cmd)² + v_y²) / tracking_sigma_lin²)``
-  (1.0, σ 0.25 m/s; body-frame velocities, ``v_cmd = speed`` m/s);
+- ``tracking_lin``: ``tracking_lin_weight * exp(-((v_x - v_cmd)² + tracking_lateral_factor * v_y²) / tracking_sigma_lin²)``
+  (1.0, σ 0.25 m/s, factor 1.0; body-frame velocities, ``v_cmd = speed`` m/s): the command asks for no
+  sideways speed, so by default the kernel pays for lateral sway as for a speed error; a trot
+  that turns sways (the trunk is not the centre of its turn), and with a narrow σ that costs as
+  much as missing the speed, so ``tracking_lateral_factor`` < 1 weighs the sway less (0: forward speed only);
 - ``tracking_yaw``: ``tracking_yaw_weight * exp(-(ω_z - ω_cmd)² / tracking_sigma_yaw²)`` (0.5, σ 0.3 rad/s);
 - ``orientation``: ``-orientation_weight * (g_x² + g_y²)`` (1.0; body-frame gravity tilt);
 - ``action_rate``: ``-action_rate_weight * |a - a_prev|²`` (0.01);
@@ -463,6 +466,7 @@ class WalkEnv(gym.Env):
         tracking_yaw_weight: float = 0.5,
         tracking_sigma_lin: float = 0.25,
         tracking_sigma_yaw: float = 0.3,
+        tracking_lateral_factor: float = 1.0,
         orientation_weight: float = 1.0,
         action_rate_weight: float = 0.01,
         energy_weight: float = 1e-3,
@@ -546,6 +550,9 @@ class WalkEnv(gym.Env):
         if bad_weights:
             raise ValueError(f"reward weights must be finite and >= 0, got {', '.join(f'{k}={self.w[k]}' for k in bad_weights)}")
         self.sigma_lin, self.sigma_yaw = float(tracking_sigma_lin), float(tracking_sigma_yaw)
+        if not (math.isfinite(tracking_lateral_factor) and tracking_lateral_factor >= 0):
+            raise ValueError(f"tracking_lateral_factor must be a finite factor >= 0, got {tracking_lateral_factor}")
+        self.tracking_lateral_factor = float(tracking_lateral_factor)
         self.fall_height = float(fall_height)
         if not (math.isfinite(foot_clearance_height) and foot_clearance_height >= 0):
             raise ValueError(f"foot_clearance_height must be a finite height >= 0 (m), got {foot_clearance_height}")
@@ -756,7 +763,7 @@ class WalkEnv(gym.Env):
 
         w = self.w
         terms = {
-            "tracking_lin": w["tracking_lin"] * math.exp(-(ev * ev + float(lin_vel[1]) ** 2) / self.sigma_lin**2),
+            "tracking_lin": w["tracking_lin"] * math.exp(-(ev * ev + self.tracking_lateral_factor * float(lin_vel[1]) ** 2) / self.sigma_lin**2),
             "tracking_yaw": w["tracking_yaw"] * math.exp(-(ew * ew) / self.sigma_yaw**2),
             "orientation": -w["orientation"] * float(rot[2, 0] ** 2 + rot[2, 1] ** 2),
             "action_rate": -w["action_rate"] * float(np.square(a - self._prev_action).sum()),

@@ -221,7 +221,8 @@ def test_cycle_yaw_error_is_the_error_of_the_yaw_rate_averaged_over_the_last_gai
     assert reward == pytest.approx(sum(v for k, v in infos[-1].items() if k.startswith("reward_")))
 
 
-@pytest.mark.parametrize("bad", [{"speed_error_weight": -1.0}, {"fall_weight": float("nan")}])
+@pytest.mark.parametrize("bad", [{"speed_error_weight": -1.0}, {"fall_weight": float("nan")}, {"tracking_lateral_factor": -0.5},
+                                 {"tracking_lateral_factor": float("inf")}])
 def test_bad_reward_weights_are_rejected(bad):
     name = next(iter(bad))
     with pytest.raises(ValueError, match=name.removesuffix("_weight")):
@@ -344,6 +345,24 @@ def test_yaw_rate_shortfall_counts_only_turning_less_than_asked():
     assert yaw_rate_shortfall(-0.5, -0.8) == pytest.approx(0.3)  # right turn, short
     assert yaw_rate_shortfall(0.9, 0.6) == 0.0  # faster than asked
     assert yaw_rate_shortfall(-0.2, 0.6) == pytest.approx(0.8)  # the wrong way: all of it and more
+
+
+def test_tracking_lateral_factor_weighs_the_sideways_sway_in_the_speed_kernel():
+    """Factor 0: the kernel sees the forward speed error only; 1 (default): the sway costs like a
+    speed error; 0.25 in between. The same turning trot drives all three (the reward does not act)."""
+    kwargs = dict(terrain="flat", residual=True, turn_range=(3.0, 3.0), p_zero_turn=0.0, tracking_sigma_lin=0.1)
+    envs = {f: WalkEnv(**kwargs, **({} if f == 1.0 else {"tracking_lateral_factor": f})) for f in (0.0, 0.25, 1.0)}
+    for env in envs.values():
+        env.reset(seed=2)
+    gaps = []
+    for _ in range(60):
+        infos = {f: env.step(np.zeros(8))[4] for f, env in envs.items()}
+        assert infos[0.0]["speed_error"] == infos[0.25]["speed_error"] == infos[1.0]["speed_error"]
+        forward_only = math.exp(-infos[0.0]["speed_error"] ** 2 / 0.1**2)
+        assert infos[0.0]["reward_tracking_lin"] == pytest.approx(forward_only, rel=1e-12)
+        assert infos[1.0]["reward_tracking_lin"] <= infos[0.25]["reward_tracking_lin"] <= forward_only
+        gaps.append(forward_only - infos[1.0]["reward_tracking_lin"])
+    assert max(gaps) > 0.05  # the turning trot sways: the default kernel charges for it
 
 
 def test_yaw_rate_shortfall_term_is_weighted_into_the_reward():
