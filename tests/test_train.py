@@ -118,6 +118,31 @@ def test_same_seed_same_model(tmp_path, trained):
     assert all(torch.equal(a[k], b[k]) for k in a)
 
 
+def test_stop_at_steps_rebuilds_a_run_stopped_early(tmp_path):
+    """A run stopped at 600 of 1,024 steps (in its third rollout of 256) holds the weights after two
+    updates with the learning rate decaying over all 1,024: those of the full run's checkpoint at
+    768 steps (saved before the third update), not of a run scheduled over 600."""
+    import torch
+
+    cfg = json.loads(_tiny_config(tmp_path, "residual").read_text())
+    cfg.update(checkpoint_freq=256, hyperparams={**cfg["hyperparams"], "learning_rate": {"initial": 3e-3, "final": 1e-5}})
+    path = tmp_path / "decaying.json"
+    path.write_text(json.dumps(cfg))
+    kwargs = dict(seed=0, n_envs=1, config=path, progress_bar=False, final_eval=False)
+    full = train("residual", "ppo", timesteps=1024, out=tmp_path / "full", **kwargs)
+    stopped = train("residual", "ppo", timesteps=1024, stop_at_steps=600, out=tmp_path / "stopped", **kwargs)
+    short = train("residual", "ppo", timesteps=600, out=tmp_path / "short", **kwargs)
+    assert stopped["timesteps"] == 600 and read_metadata(tmp_path / "stopped" / "model.zip")["timesteps"] == 600
+    at_768, _, _ = load_sb3_model(tmp_path / "full" / "checkpoints" / "residual_768_steps.zip")
+    a, b = stopped["model"].policy.state_dict(), at_768.policy.state_dict()
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    c = short["model"].policy.state_dict()
+    assert not all(torch.equal(a[k], c[k]) for k in a)  # the schedule over 600 steps decays faster
+    assert not all(torch.equal(a[k], v) for k, v in full["model"].policy.state_dict().items())
+    with pytest.raises(ValueError, match="stop_at_steps"):
+        train("residual", "ppo", timesteps=1024, stop_at_steps=2048, out=tmp_path / "bad", **kwargs)
+
+
 def test_same_seed_same_model_with_several_envs(tmp_path):
     """The same with several in-process envs (the packaged residual config trains 8), and the
     same model again when those envs step in worker processes (--vec chunked)."""

@@ -20,7 +20,8 @@ def cmd_train(args: argparse.Namespace) -> int:
     try:
         train(args.task, algo=args.algo, timesteps=args.timesteps, seed=args.seed, n_envs=args.n_envs, out=out,
               config=args.config, vec=args.vec, progress_bar=not args.quiet, max_minutes=args.max_minutes,
-              final_eval=not args.no_eval, eval_freq=args.eval_freq, torch_threads=args.torch_threads)
+              final_eval=not args.no_eval, eval_freq=args.eval_freq, torch_threads=args.torch_threads,
+              stop_at_steps=args.stop_at_steps)
     except ValueError as exc:
         print(f"awesomedog train: {exc}", file=sys.stderr)
         return 2
@@ -43,6 +44,9 @@ def add_train_parser(subparsers) -> argparse.ArgumentParser:
     t.add_argument("--out", default=None, help="run directory (default runs/<task>_<algo>_s<seed>)")
     t.add_argument("--config", default=None, help="JSON config (default: the packaged train/configs/<task>_<algo>.json)")
     t.add_argument("--max-minutes", type=float, default=None, help="stop training after this much wall time")
+    t.add_argument("--stop-at-steps", type=int, default=None, metavar="STEPS",
+                   help="stop after STEPS env steps, the learning-rate schedule still over --timesteps: rebuilds a run that "
+                        "--max-minutes stopped (STEPS = the timesteps its model.zip metadata or evaluation.json records)")
     t.add_argument("--eval-freq", type=int, default=None, help="env steps between periodic evaluations (default from the config)")
     t.add_argument("--torch-threads", type=int, default=1)
     t.add_argument("--no-eval", action="store_true", help="skip the final comparison with the scripted gait")

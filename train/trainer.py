@@ -234,6 +234,20 @@ def _callbacks():
                 return False
             return True
 
+    class StepLimit(BaseCallback):
+        """Stops training once ``steps`` env steps were collected, as :class:`WallClockLimit` does at its
+        time: in the middle of a rollout, which is dropped, so the model is the last complete update's."""
+
+        def __init__(self, steps: int) -> None:
+            super().__init__()
+            self.steps = steps
+
+        def _on_step(self) -> bool:
+            if self.num_timesteps >= self.steps:
+                print(f"step limit of {self.steps} reached; stopping")
+                return False
+            return True
+
     class TqdmProgress(BaseCallback):
         """A tqdm progress bar over env steps (SB3's own bar needs ``rich``, which is not a dependency)."""
 
@@ -258,7 +272,7 @@ def _callbacks():
         def _on_training_end(self) -> None:
             self.bar.close()
 
-    return TrackingLogger, WallClockLimit, TqdmProgress, GaitCheckpoint, BestModelMetadata
+    return TrackingLogger, WallClockLimit, StepLimit, TqdmProgress, GaitCheckpoint, BestModelMetadata
 
 
 def build_model(algo: str, vec_env: Any, cfg: dict[str, Any], seed: int, tensorboard_log: str | None):
@@ -327,8 +341,12 @@ def make_vec_env(fns: list, vec: str) -> Any:
 
 def train(task: str, algo: str = "ppo", timesteps: int | None = None, seed: int = 0, n_envs: int | None = None, out: str | Path = "runs/train",
           config: str | Path | None = None, vec: str | None = None, progress_bar: bool = True, max_minutes: float | None = None,
-          final_eval: bool = True, eval_freq: int | None = None, torch_threads: int = 1) -> dict[str, Any]:
-    """Train and return ``{"model", "model_path", "evaluation", "timesteps", "wall_s"}`` (see the module docstring)."""
+          final_eval: bool = True, eval_freq: int | None = None, torch_threads: int = 1, stop_at_steps: int | None = None) -> dict[str, Any]:
+    """Train and return ``{"model", "model_path", "evaluation", "timesteps", "wall_s"}`` (see the module docstring).
+
+    ``stop_at_steps`` ends training once that many env steps were collected while the
+    learning-rate schedule still runs over ``timesteps``: it rebuilds, bit for bit, a run that
+    ``max_minutes`` stopped early (pass the ``timesteps`` its model's metadata records)."""
     import torch
     from stable_baselines3.common.callbacks import EvalCallback
     from stable_baselines3.common.monitor import Monitor
@@ -348,6 +366,8 @@ def train(task: str, algo: str = "ppo", timesteps: int | None = None, seed: int 
         timesteps = cfg["timesteps"]
     if timesteps < 1 or n_envs < 1:
         raise ValueError("timesteps and n_envs must be >= 1")
+    if stop_at_steps is not None and not 1 <= stop_at_steps <= timesteps:
+        raise ValueError(f"stop_at_steps must be within 1..timesteps ({timesteps}), got {stop_at_steps}")
     torch.set_num_threads(int(torch_threads))
     register_walk()
     out = Path(out)
@@ -355,7 +375,8 @@ def train(task: str, algo: str = "ppo", timesteps: int | None = None, seed: int 
     residual = task == "residual"
     env_kwargs = {**cfg["env"], "residual": residual}
     eval_kwargs = {**cfg["eval_env"], "residual": residual}
-    run_cfg = {**cfg, "cli": {"timesteps": timesteps, "seed": seed, "n_envs": n_envs, "vec": vec, "max_minutes": max_minutes}}
+    run_cfg = {**cfg, "cli": {"timesteps": timesteps, "seed": seed, "n_envs": n_envs, "vec": vec, "max_minutes": max_minutes,
+                              "stop_at_steps": stop_at_steps}}
     (out / "config.json").write_text(json.dumps(run_cfg, indent=2))
 
     (out / "monitor").mkdir(exist_ok=True)
@@ -375,7 +396,7 @@ def train(task: str, algo: str = "ppo", timesteps: int | None = None, seed: int 
         vec_env = VecNormalize(vec_env, norm_obs=False, norm_reward=True, gamma=gamma)
         monitored = eval_env  # wrapped the same way, unscaled: EvalCallback wants matching env types
         eval_env = VecNormalize(DummyVecEnv([lambda: monitored]), training=False, norm_obs=False, norm_reward=False, gamma=gamma)
-    TrackingLogger, WallClockLimit, TqdmProgress, GaitCheckpoint, BestModelMetadata = _callbacks()
+    TrackingLogger, WallClockLimit, StepLimit, TqdmProgress, GaitCheckpoint, BestModelMetadata = _callbacks()
     meta = walk_metadata(task, algo, cfg["env"])
     meta["seed"] = seed
     freq = int(eval_freq or cfg["eval"].get("freq", 20000))
@@ -388,6 +409,8 @@ def train(task: str, algo: str = "ppo", timesteps: int | None = None, seed: int 
     ]
     if max_minutes is not None:
         callbacks.append(WallClockLimit(max_minutes))
+    if stop_at_steps is not None:
+        callbacks.append(StepLimit(int(stop_at_steps)))
     if progress_bar:
         callbacks.append(TqdmProgress(int(timesteps)))
 
