@@ -102,6 +102,9 @@ def run_episode(
             break
     wall = time.perf_counter() - t0
     extra = {k: info[k] for k in ("expert_state", "no_path") if k in info}
+    hit = getattr(env.unwrapped, "cones_hit_mask", None)  # parkour envs: which cones, to see where a lap goes wrong
+    if hit is not None and hit.any():
+        extra["cones_hit_xy"] = [[round(float(x), 3), round(float(y), 3)] for x, y, *_ in np.asarray(env.unwrapped.track.cones)[hit]]
     return EpisodeResult(
         seed=seed,
         finished=bool(info["finished"]),

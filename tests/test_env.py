@@ -142,6 +142,27 @@ def test_sliding_into_a_cone_counts_it_once():
     assert env.unwrapped.cones_hit_mask[0]
 
 
+def test_episode_result_names_the_cones_hit():
+    """The lap's result lists where the hit cones stand (world x, y, m); a clean lap lists none."""
+    from awesomedog_gym.metrics import run_episode
+
+    class Still:
+        def predict(self, observation, state=None, episode_start=None, deterministic=True):
+            return np.zeros(8), None
+
+    env = _make(max_episode_steps=40)
+    cone = env.unwrapped.track.cones[0]
+    assert "cones_hit_xy" not in run_episode(env, Still(), seed=0).extra
+
+    def slide_into_cone(obs, action, info):
+        if info["sim_time"] < 0.03:  # after the first step: as in the test above
+            _teleport(env, cone[0] + 0.30, cone[1] - 0.165, math.pi, vel=(-2.0, 0.0))
+
+    result = run_episode(env, Still(), seed=0, on_step=slide_into_cone)
+    assert result.cones_hit == 1
+    assert result.extra["cones_hit_xy"] == [[pytest.approx(cone[0], abs=1e-3), pytest.approx(cone[1], abs=1e-3)]]
+
+
 def test_crossing_the_finish_line_finishes_and_stops_the_clock():
     env = _make()
     env.reset(seed=0)
