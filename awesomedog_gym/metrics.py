@@ -23,7 +23,9 @@ class Policy(Protocol):
 
 @dataclass
 class EpisodeResult:
-    """One lap. Times in seconds (sim time unless named wall), lengths in metres."""
+    """One lap. Times in seconds (sim time unless named wall), lengths in metres. ``extra``: the
+    expert's last ``expert_state`` / ``no_path`` where the policy reports them, and on the parkour
+    envs ``cones_hit_xy``, the world (x, y) of each cone hit (absent on a clean lap)."""
 
     seed: int
     finished: bool
