@@ -114,8 +114,7 @@ def walk_metadata(task: str, algo: str, env_kwargs: dict[str, Any]) -> dict[str,
     from awesomedog_gym.gait import ScriptedGait
 
     residual = task == "residual"
-    options = [bool(env_kwargs.get(keyword, False)) for keyword in OPTIONAL_FIELDS]  # observation_layout's flags, in order
-    scan = bool(env_kwargs.get("observe_height_scan", False))
+    options = {keyword: bool(env_kwargs.get(keyword, False)) for keyword in OPTIONAL_FIELDS}  # observation_layout's flags, in order
     env_kwargs = dict(env_kwargs)
     if env_kwargs.get("phase_period") is None:  # store the clock explicitly: the gait's default may change
         env_kwargs["phase_period"] = default_phase_period(ScriptedGait() if residual else None)
@@ -124,8 +123,8 @@ def walk_metadata(task: str, algo: str, env_kwargs: dict[str, Any]) -> dict[str,
         "algo": algo,
         "env_id": WALK_ENV_ID,
         "env_kwargs": {**env_kwargs, "residual": residual},
-        "observation_layout": [list(f) for f in observation_layout(residual, *options)],
-        "obs_dim": observation_dim(residual, *options),
+        "observation_layout": [list(f) for f in observation_layout(residual, *options.values())],
+        "obs_dim": observation_dim(residual, *options.values()),
         "action_dim": 8,
         "action_scale": float(env_kwargs.get("action_scale", DEFAULT_ACTION_SCALE)),
         "residual_scale": float(env_kwargs.get("residual_scale", DEFAULT_RESIDUAL_SCALE)),
@@ -134,7 +133,7 @@ def walk_metadata(task: str, algo: str, env_kwargs: dict[str, Any]) -> dict[str,
         "command_ranges": {k: list(v) for k, v in command_ranges(env_kwargs).items()},  # what training drew commands from
         "dt": 0.002 * 10,
     }
-    if scan:
+    if options["observe_height_scan"]:
         from awesomedog_gym.height_scan import HeightScanPattern
 
         meta["height_scan_pattern"] = HeightScanPattern().to_dict()
