@@ -16,6 +16,10 @@ A saved model runs on the Walk-v0 it was trained for (its residual scale, clock 
 gait from the model's metadata, as ``awesomedog compare`` does).
 
     .venv/bin/python benchmarks/gait_tracking.py [--model runs/x/model.zip] [--terrain flat] [--episodes 6]
+    .venv/bin/python benchmarks/gait_tracking.py --steady-only --steady "0.2,-4 0.2,-6 0.35,-4 0.35,-6"
+
+``--steady`` replaces the steady commands (space-separated ``speed,turn`` pairs; a negative turn
+is a left turn, as in the lap's corners) and ``--steady-only`` leaves out the random commands.
 """
 
 from __future__ import annotations
@@ -70,10 +74,27 @@ def random_commands(predict: Predict, env_kwargs: dict, terrain: str, episodes: 
     return np.vstack(parts)
 
 
-def steady_commands(predict: Predict, env_kwargs: dict) -> list[tuple[float, ...]]:
-    """(speed, turn, mean error, bias, std of v_x, yaw rate asked, mean yaw rate) for each command of ``STEADY``."""
+def parse_steady(text: str) -> tuple[tuple[float, float], ...]:
+    """``"0.2,-4 0.35,-6"`` -> ((0.2, -4.0), (0.35, -6.0)); a clear error for anything else."""
+    pairs = []
+    for item in text.split():
+        parts = item.split(",")
+        try:
+            speed, turn = (float(v) for v in parts)
+        except ValueError:
+            raise SystemExit(f"--steady: {item!r} is not a speed,turn pair of numbers") from None
+        if not (np.isfinite(speed) and np.isfinite(turn)):
+            raise SystemExit(f"--steady: {item!r} is not finite")
+        pairs.append((speed, turn))
+    if not pairs:
+        raise SystemExit("--steady: no speed,turn pairs given")
+    return tuple(pairs)
+
+
+def steady_commands(predict: Predict, env_kwargs: dict, commands: tuple[tuple[float, float], ...] = STEADY) -> list[tuple[float, ...]]:
+    """(speed, turn, mean error, bias, std of v_x, yaw rate asked, mean yaw rate) for each (speed, turn) of ``commands``."""
     out = []
-    for speed, turn in STEADY:
+    for speed, turn in commands:
         env = gym.make("AwesomeDog/Walk-v0", **env_kwargs, speed_range=(speed, speed), turn_range=(turn, turn),
                        amplitude_range=(1.0, 1.0), p_zero_speed=0.0, p_zero_turn=0.0, command_interval=100.0)
         obs, _ = env.reset(seed=1)
@@ -98,12 +119,24 @@ def main() -> None:
     ap.add_argument("--model", default=None, help="a saved residual gait (default: the scripted gait)")
     ap.add_argument("--terrain", default="flat", choices=("flat", "steps", "slopes", "mix"))
     ap.add_argument("--episodes", type=int, default=6)
+    ap.add_argument("--steady", default=None, help='steady commands instead of the default set, e.g. "0.2,-4 0.35,-6"')
+    ap.add_argument("--steady-only", action="store_true", help="leave out the random commands")
     args = ap.parse_args()
+    steady = parse_steady(args.steady) if args.steady is not None else STEADY
     predict, env_kwargs = _policy(args.model)
     name = args.model or "scripted gait"
+    if not args.steady_only:
+        random_table(predict, env_kwargs, name, args.terrain, args.episodes)
+    print(f"\n## {name}\n\n| steady command (speed, turn), 10 s on flat | mean error (m/s) | bias (m/s) | std of v_x (m/s) "
+          "| yaw rate asked (rad/s) | achieved (mean) |\n|---|---:|---:|---:|---:|---:|")
+    for speed, turn, err, bias, std, asked, got in steady_commands(predict, env_kwargs, steady):
+        print(f"| {speed:+g}, {turn:+g} | {err:.3f} | {bias:+.3f} | {std:.3f} | {asked:+.2f} | {got:+.3f} |")
 
-    r = random_commands(predict, env_kwargs, args.terrain, args.episodes)
-    print(f"## {name}: random commands on {args.terrain}, {args.episodes} episodes: mean error {r[:, 3].mean():.3f} m/s\n")
+
+def random_table(predict: Predict, env_kwargs: dict, name: str, terrain: str, episodes: int) -> None:
+    """Print the random-command tables: error by time since the command changed, by speed and turn."""
+    r = random_commands(predict, env_kwargs, terrain, episodes)
+    print(f"## {name}: random commands on {terrain}, {episodes} episodes: mean error {r[:, 3].mean():.3f} m/s\n")
     print("| since the command changed (s) | share of steps | mean error (m/s) |\n|---|---:|---:|")
     for lo, hi in ((0.0, 0.5), (0.5, 1.0), (1.0, 2.0), (2.0, np.inf)):
         sel = (r[:, 2] > lo) & (r[:, 2] <= hi)
@@ -116,11 +149,6 @@ def main() -> None:
         s = settled & sel
         if s.any():
             print(f"| {label} | {s.sum() / settled.sum():.2f} | {r[s, 3].mean():.3f} |")
-
-    print("\n| steady command (speed, turn), 10 s on flat | mean error (m/s) | bias (m/s) | std of v_x (m/s) "
-          "| yaw rate asked (rad/s) | achieved (mean) |\n|---|---:|---:|---:|---:|---:|")
-    for speed, turn, err, bias, std, asked, got in steady_commands(predict, env_kwargs):
-        print(f"| {speed:+.1f}, {turn:+.0f} | {err:.3f} | {bias:+.3f} | {std:.3f} | {asked:+.2f} | {got:+.3f} |")
 
 
 if __name__ == "__main__":
