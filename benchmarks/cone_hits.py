@@ -71,8 +71,9 @@ def main() -> None:
     p.add_argument("--plot", default=None, help="write a top-down PNG of the hit cones")
     args = p.parse_args()
     hits, laps, skipped = tally(args.json)
-    for s in skipped:
-        print(f"skipped {s}: its laps hit cones but name none (written before extra.cones_hit_xy)")
+    if skipped:
+        shown = ", ".join(skipped[:3]) + (f" and {len(skipped) - 3} more" if len(skipped) > 3 else "")
+        print(f"skipped {len(skipped)} file(s) whose laps hit cones without naming them (written before extra.cones_hit_xy): {shown}")
     total = sum(hits.values())
     print(f"{laps} laps, {total} cone hits")
     print("| cone x m | cone y m | hits | share |")
