@@ -44,6 +44,34 @@ from awesomedog_gym.track import Track
 #: on the hump in our measurements).
 OUR_FIXED_COMMANDS = {**FIXED_COMMANDS, Mode.SLOPE: Command(0.6, 0.0, 1.2)}
 
+#: The controller modes that climb (fixed speed and raised amplitude).
+CLIMB_MODES = (Mode.UPSTAIR, Mode.UPSTAIR_FORWARD, Mode.SLOPE)
+
+
+def merge_fixed_commands(base: dict[Mode, Command], overrides: Any) -> dict[Mode, Command]:
+    """``base`` with some fixed-mode commands replaced: ``overrides`` maps a mode (a ``Mode`` or
+    its name, e.g. ``"UPSTAIR_FORWARD"``) to a ``Command`` or ``[speed, turn, amplitude]``."""
+    if not isinstance(overrides, dict):
+        raise ValueError(f"controller.fixed_commands overrides must be an object of mode: [speed, turn, amplitude], got {overrides!r}")
+    merged = dict(base)
+    for key, value in overrides.items():
+        try:
+            mode = key if isinstance(key, Mode) else Mode[str(key)]
+        except KeyError:
+            raise ValueError(f"controller.fixed_commands: unknown mode {key!r}; modes: "
+                             f"{', '.join(m.name for m in Mode if m is not Mode.DEFAULT)}") from None
+        if mode is Mode.DEFAULT:
+            raise ValueError("controller.fixed_commands: DEFAULT is the tracking law, not a fixed command")
+        if not isinstance(value, Command):
+            ok = isinstance(value, (list, tuple)) and len(value) == 3 and all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value)
+            if not ok:
+                raise ValueError(f"controller.fixed_commands[{mode.name}] must be [speed, turn, amplitude] "
+                                 f"(finite numbers), got {value!r}")
+            value = Command(*(float(v) for v in value))
+        merged[mode] = value
+    return merged
+
 
 @dataclass
 class ExpertConfig:
@@ -82,6 +110,10 @@ class ExpertConfig:
     passages whatever their bends;
     ``slew_rates`` (speed, turn) per second: the most the command may change (None: off;
     the trot pitched over when the turn command flipped sign within a few steps at 0.7 m/s);
+    ``climb_exit_brake``: leaving a climbing mode, the speed drops at once to what the path
+    law asks instead of at the slew rate (the climb's fixed 1.0 at amplitude 1.4 moves the dog
+    at about 0.9 m/s; slewed down, it ran on 0.3 m past the stair before slowing, into the
+    outer wall of the diagonal corridor there);
     ``stuck_time``/``backup_time`` s: following the path without moving 5 cm for
     ``stuck_time`` (a leg caught on a cone) backs the dog up for ``backup_time`` (0 turns it
     off; not in the seed); ``clear_ahead``/``min_climb`` m: a climbing state ends, after at
@@ -128,6 +160,7 @@ class ExpertConfig:
     min_climb: float = 0.8
     backup_time: float = 1.0
     climb_max_turn: float = 2.0
+    climb_exit_brake: bool = False
     detection_region: tuple[float, float, float, float] | None = None  # x_min, x_max, y_min, y_max; None: everywhere
     controller: dict[str, Any] = field(default_factory=lambda: {"law": "tuned", "max_speed": 0.7, "slow_cos": 0.6, "turn_gain": 12.0,
                                                                "fixed_commands": OUR_FIXED_COMMANDS})
@@ -141,8 +174,9 @@ class ExpertConfig:
 
     def with_overrides(self, overrides: dict[str, Any]) -> "ExpertConfig":
         """A copy with some fields replaced (e.g. parsed from JSON). ``controller`` and ``fsm``
-        are merged key by key into the current dicts; lists become tuples where the field is a
-        tuple. Unknown fields raise ``ValueError`` naming them and the known ones."""
+        are merged key by key into the current dicts (``controller.fixed_commands`` too, by mode
+        name: ``{"UPSTAIR_FORWARD": [0.7, 0, 1.4]}`` replaces that mode's command only); lists
+        become tuples where the field is a tuple. Unknown fields raise ``ValueError`` naming them and the known ones."""
         if not isinstance(overrides, dict):
             raise ValueError(f"expert config overrides must be an object/dict, got {type(overrides).__name__}")
         known = {f.name for f in fields(self)}
@@ -156,6 +190,9 @@ class ExpertConfig:
             if name in ("controller", "fsm"):
                 if not isinstance(value, dict):
                     raise ValueError(f"ExpertConfig.{name} overrides must be an object, got {value!r}")
+                if name == "controller" and "fixed_commands" in value:
+                    base = current.get("fixed_commands", OUR_FIXED_COMMANDS)
+                    value = {**value, "fixed_commands": merge_fixed_commands(base, value["fixed_commands"])}
                 value = {**current, **value}
             elif isinstance(value, list) and (isinstance(current, tuple) or types[name].startswith("tuple")):
                 value = tuple(value)
@@ -268,6 +305,7 @@ class ExpertPolicy:
         self._backup_left = 0
         self.telemetry = ExpertTelemetry()
         self._last_command = Command(0.0, 0.0, 1.0)
+        self._last_mode = Mode.STOP
 
     def predict(
         self,
@@ -356,6 +394,7 @@ class ExpertPolicy:
         if out.mode is Mode.DEFAULT:
             command = self._stuck_check(x, y, command)
         command = self._slew(command)
+        self._last_mode = out.mode
         self._last_command = command
         self._record(x, y, target, command)
         self.step_count += 1
@@ -446,12 +485,14 @@ class ExpertPolicy:
         return float(hi - (hi - lo) * min(1.0, bend / c.corner_full_bend))
 
     def _slew(self, command: Command) -> Command:
-        """Limit how fast speed and turn may change (per second: ``slew_rates``)."""
+        """Limit how fast speed and turn may change (per second: ``slew_rates``); with
+        ``climb_exit_brake`` not the speed's fall on the first step after a climbing mode."""
         if self.config.slew_rates is None:
             return command
         ds, dt = (r * self.control_dt for r in self.config.slew_rates)
         last = self._last_command
-        speed = last.speed + float(np.clip(command.speed - last.speed, -ds, ds))
+        brake = -math.inf if self.config.climb_exit_brake and self._last_mode in CLIMB_MODES else -ds
+        speed = last.speed + float(np.clip(command.speed - last.speed, brake, ds))
         turn = last.turn + float(np.clip(command.turn - last.turn, -dt, dt))
         return Command(speed, turn, command.amplitude)
 

@@ -128,6 +128,43 @@ def test_config_overrides_merge_controller_and_reject_unknown_fields():
         base.with_overrides({"controller": 3})
 
 
+def test_config_overrides_replace_one_fixed_command_by_mode_name():
+    from awesomedog_gym.experts.controller import Command
+    from awesomedog_gym.experts.state_machine import Mode
+
+    base = ExpertConfig()
+    cfg = base.with_overrides({"controller": {"fixed_commands": {"UPSTAIR_FORWARD": [0.7, 0, 1.4]}}})
+    fixed = cfg.controller["fixed_commands"]
+    assert fixed[Mode.UPSTAIR_FORWARD] == Command(0.7, 0.0, 1.4)
+    assert fixed[Mode.SLOPE] == base.controller["fixed_commands"][Mode.SLOPE]  # the others kept
+    assert base.controller["fixed_commands"][Mode.UPSTAIR_FORWARD].speed == 1.0  # the defaults are untouched
+    policy = ExpertPolicy.for_env(gym.make("AwesomeDog/Parkour-v0", **ExpertPolicy.env_kwargs(cfg)), config=cfg)
+    assert policy.controller.command(Mode.UPSTAIR_FORWARD) == Command(0.7, 0.0, 1.4)
+    with pytest.raises(ValueError, match="unknown mode 'UPSTAIRS'"):
+        base.with_overrides({"controller": {"fixed_commands": {"UPSTAIRS": [0.7, 0, 1.4]}}})
+    with pytest.raises(ValueError, match=r"fixed_commands\[SLOPE\] must be"):
+        base.with_overrides({"controller": {"fixed_commands": {"SLOPE": [0.7, 0]}}})
+    with pytest.raises(ValueError, match="DEFAULT"):
+        base.with_overrides({"controller": {"fixed_commands": {"DEFAULT": [0.7, 0, 1]}}})
+
+
+def test_climb_exit_brake_lifts_the_speed_slew_on_the_first_step_after_a_climb_only():
+    from awesomedog_gym.experts.controller import Command
+    from awesomedog_gym.experts.state_machine import Mode
+
+    def slewed(config: ExpertConfig, last_mode: Mode) -> float:
+        expert = ExpertPolicy.for_env(gym.make("AwesomeDog/Parkour-v0", **ExpertPolicy.env_kwargs(config)), config=config)
+        expert._last_command, expert._last_mode = Command(1.0, 0.0, 1.4), last_mode
+        return expert._slew(Command(0.35, 0.0, 1.0)).speed
+
+    off, on = ExpertConfig(), ExpertConfig(climb_exit_brake=True)
+    step = off.slew_rates[0] * 0.02  # the most the speed may fall in one 50 Hz control step
+    assert slewed(off, Mode.UPSTAIR_FORWARD) == pytest.approx(1.0 - step)
+    assert slewed(on, Mode.UPSTAIR_FORWARD) == pytest.approx(0.35)
+    assert slewed(on, Mode.SLOPE) == pytest.approx(0.35)
+    assert slewed(on, Mode.DEFAULT) == pytest.approx(1.0 - step)  # braking on the path stays slewed
+
+
 def test_narrow_passage_check_looks_along_the_path_ahead_only():
     """``narrow_speed``: the path's next ``corner_lookahead`` m, from its point nearest the dog,
     against the plan's costmap; an obstacle 0.3 m beside the path 2 m ahead is not yet narrow."""
