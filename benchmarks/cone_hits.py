@@ -12,9 +12,9 @@ hits are all known.
 from __future__ import annotations
 
 import argparse
-import json
 from collections import Counter
-from pathlib import Path
+
+from lap_json import read_laps
 
 
 def tally(paths: list[str]) -> tuple[Counter, int, list[str]]:
@@ -23,13 +23,10 @@ def tally(paths: list[str]) -> tuple[Counter, int, list[str]]:
     laps = 0
     skipped = []
     for p in paths:
-        try:
-            data = json.loads(Path(p).read_text())
-        except (OSError, json.JSONDecodeError) as exc:
-            raise SystemExit(f"cone_hits: cannot read {p}: {exc}") from None
-        episodes = data.get("episodes") if isinstance(data, dict) else None
-        if not isinstance(episodes, list):
+        laps_file = read_laps(p, "cone_hits")
+        if laps_file is None:
             continue  # not a lap results file (e.g. a training evaluation)
+        episodes = laps_file[1]
         if any(e.get("cones_hit", 0) and "cones_hit_xy" not in e.get("extra", {}) for e in episodes):
             skipped.append(p)
             continue
