@@ -62,7 +62,7 @@ def cell(s: LapSet | None, ref: LapSet | None, faster: float) -> str:
     if ref is None:
         return text
     change = s.mean_lap / ref.mean_lap - 1.0
-    meets = change <= -faster and s.falls == 0 and s.cones <= ref.cones
+    meets = change <= -faster + 1e-9 and s.falls == 0 and s.cones <= ref.cones  # "at least": -10.0% meets
     return f"{text} ({100 * change:+.1f}%{', meets' if meets else ''})"
 
 
