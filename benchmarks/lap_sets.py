@@ -55,6 +55,12 @@ def read_column(paths: list[str]) -> dict[int, LapSet]:
     return sets
 
 
+def meets(s: LapSet, ref: LapSet, faster: float) -> bool:
+    """The lap target on one set: at least ``faster`` quicker than ``ref``, no fall, no more cones."""
+    change = s.mean_lap / ref.mean_lap - 1.0
+    return change <= -faster + 1e-9 and s.falls == 0 and s.cones <= ref.cones  # "at least": -10.0% meets
+
+
 def cell(s: LapSet | None, ref: LapSet | None, faster: float) -> str:
     if s is None:
         return ""
@@ -62,8 +68,7 @@ def cell(s: LapSet | None, ref: LapSet | None, faster: float) -> str:
     if ref is None:
         return text
     change = s.mean_lap / ref.mean_lap - 1.0
-    meets = change <= -faster + 1e-9 and s.falls == 0 and s.cones <= ref.cones  # "at least": -10.0% meets
-    return f"{text} ({100 * change:+.1f}%{', meets' if meets else ''})"
+    return f"{text} ({100 * change:+.1f}%{', meets' if meets(s, ref, faster) else ''})"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -86,7 +91,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"| {seed}-{seed + laps - 1} | " + " | ".join(row) + " |")
     common = [s for s in seeds if all(s in c for c in columns)]
     totals = [sum((c[s] for s in common), LapSet()) for c in columns]
-    met = [sum(cell(c[s], ref[s], args.faster).endswith("meets)") for s in common) for c in columns[1:]]
+    met = [sum(meets(c[s], ref[s], args.faster) for s in common) for c in columns[1:]]
     print(f"| all {totals[0].laps} laps (the {len(common)} sets in every column) | {cell(totals[0], None, args.faster)} | "
           + " | ".join(f"{cell(t, totals[0], args.faster)}, {m} of {len(common)} sets meet" for t, m in zip(totals[1:], met)) + " |")
     return 0

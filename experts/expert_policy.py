@@ -48,6 +48,12 @@ OUR_FIXED_COMMANDS = {**FIXED_COMMANDS, Mode.SLOPE: Command(0.6, 0.0, 1.2)}
 CLIMB_MODES = (Mode.UPSTAIR, Mode.UPSTAIR_FORWARD, Mode.SLOPE)
 
 
+def _finite_numbers(value: Any, n: int) -> bool:
+    """Whether ``value`` is a list or tuple of ``n`` finite real numbers (bools excluded)."""
+    return isinstance(value, (list, tuple)) and len(value) == n and all(
+        isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value)
+
+
 def merge_fixed_commands(base: dict[Mode, Command], overrides: Any) -> dict[Mode, Command]:
     """``base`` with some fixed-mode commands replaced: ``overrides`` maps a mode (a ``Mode`` or
     its name, e.g. ``"UPSTAIR_FORWARD"``) to a ``Command`` or ``[speed, turn, amplitude]``."""
@@ -63,9 +69,7 @@ def merge_fixed_commands(base: dict[Mode, Command], overrides: Any) -> dict[Mode
         if mode is Mode.DEFAULT:
             raise ValueError("controller.fixed_commands: DEFAULT is the tracking law, not a fixed command")
         if not isinstance(value, Command):
-            ok = isinstance(value, (list, tuple)) and len(value) == 3 and all(
-                isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value)
-            if not ok:
+            if not _finite_numbers(value, 3):
                 raise ValueError(f"controller.fixed_commands[{mode.name}] must be [speed, turn, amplitude] "
                                  f"(finite numbers), got {value!r}")
             value = Command(*(float(v) for v in value))
@@ -169,7 +173,7 @@ class ExpertConfig:
     def __post_init__(self) -> None:
         if self.narrow_speed is not None:
             ns = tuple(self.narrow_speed)
-            if len(ns) != 2 or not all(isinstance(v, (int, float)) and math.isfinite(v) and v > 0 for v in ns):
+            if not _finite_numbers(ns, 2) or not all(v > 0 for v in ns):
                 raise ValueError(f"ExpertConfig.narrow_speed must be (speed m/s, clearance m), both > 0, or None; got {self.narrow_speed!r}")
 
     def with_overrides(self, overrides: dict[str, Any]) -> "ExpertConfig":
@@ -305,7 +309,6 @@ class ExpertPolicy:
         self._backup_left = 0
         self.telemetry = ExpertTelemetry()
         self._last_command = Command(0.0, 0.0, 1.0)
-        self._last_mode = Mode.STOP
 
     def predict(
         self,
@@ -362,6 +365,7 @@ class ExpertPolicy:
         if self.fsm.state in (State.UPSTAIR, State.SLOPE):
             inputs.past_obstacle = self._past_obstacle(x, y, yaw, path)
         out = self.fsm.step(inputs)
+        previous_mode = self.mode
         self.state, self.mode = out.state, out.mode
         for before, cond, after in out.transitions:
             if cond.name.startswith("OBSTACLE"):
@@ -393,8 +397,7 @@ class ExpertPolicy:
                 command = Command(command.speed, turn, command.amplitude)
         if out.mode is Mode.DEFAULT:
             command = self._stuck_check(x, y, command)
-        command = self._slew(command)
-        self._last_mode = out.mode
+        command = self._slew(command, previous_mode)
         self._last_command = command
         self._record(x, y, target, command)
         self.step_count += 1
@@ -484,14 +487,14 @@ class ExpertPolicy:
         lo, hi = c.corner_speed
         return float(hi - (hi - lo) * min(1.0, bend / c.corner_full_bend))
 
-    def _slew(self, command: Command) -> Command:
+    def _slew(self, command: Command, previous_mode: Mode) -> Command:
         """Limit how fast speed and turn may change (per second: ``slew_rates``); with
-        ``climb_exit_brake`` not the speed's fall on the first step after a climbing mode."""
+        ``climb_exit_brake`` not the speed's fall when ``previous_mode`` (the last step's) climbed."""
         if self.config.slew_rates is None:
             return command
         ds, dt = (r * self.control_dt for r in self.config.slew_rates)
         last = self._last_command
-        brake = -math.inf if self.config.climb_exit_brake and self._last_mode in CLIMB_MODES else -ds
+        brake = -math.inf if self.config.climb_exit_brake and previous_mode in CLIMB_MODES else -ds
         speed = last.speed + float(np.clip(command.speed - last.speed, brake, ds))
         turn = last.turn + float(np.clip(command.turn - last.turn, -dt, dt))
         return Command(speed, turn, command.amplitude)

@@ -154,8 +154,8 @@ def test_climb_exit_brake_lifts_the_speed_slew_on_the_first_step_after_a_climb_o
 
     def slewed(config: ExpertConfig, last_mode: Mode) -> float:
         expert = ExpertPolicy.for_env(gym.make("AwesomeDog/Parkour-v0", **ExpertPolicy.env_kwargs(config)), config=config)
-        expert._last_command, expert._last_mode = Command(1.0, 0.0, 1.4), last_mode
-        return expert._slew(Command(0.35, 0.0, 1.0)).speed
+        expert._last_command = Command(1.0, 0.0, 1.4)
+        return expert._slew(Command(0.35, 0.0, 1.0), last_mode).speed
 
     off, on = ExpertConfig(), ExpertConfig(climb_exit_brake=True)
     step = off.slew_rates[0] * 0.02  # the most the speed may fall in one 50 Hz control step
