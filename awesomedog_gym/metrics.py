@@ -124,10 +124,14 @@ def run_episode(
 
 
 def write_json(path: str | Path, results: list[EpisodeResult], meta: dict[str, Any] | None = None) -> Path:
-    """Write ``{"episodes": [...], "summary": {...}, "meta": {...}}`` atomically."""
+    """Write ``{"episodes": [...], "summary": {...}, "meta": {...}}`` atomically; ``meta`` gains
+    ``provenance`` (versions, commit, command, date, machine: :mod:`awesomedog_gym.provenance`)."""
+    from awesomedog_gym.provenance import provenance
+
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    payload = {"episodes": [r.to_dict() for r in results], "summary": summarise(results), "meta": meta or {}}
+    payload = {"episodes": [r.to_dict() for r in results], "summary": summarise(results),
+               "meta": {**(meta or {}), "provenance": provenance()}}
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text(json.dumps(payload, indent=2, default=float))
     tmp.replace(path)
