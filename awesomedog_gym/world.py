@@ -1,8 +1,8 @@
 """World builder: a :class:`Track` plus the robot, compiled into one ``MjModel``.
 
-The floor is a plane at z = 0; steps and stair tiers are boxes standing on it;
-each ramp of the slope hump is a box tilted about the x axis whose top face
-is the ramp plane; cones are truncated-cone meshes (convex, so cheap to
+The floor is a plane at z = 0; steps and stair tiers are boxes standing on it
+(turned by their ``yaw`` about z); each ramp is a box tilted about its local x axis
+(then turned by its ``yaw``) whose top face is the ramp plane; cones are truncated-cone meshes (convex, so cheap to
 collide and exact to ray-cast). World frame: x east, y north, z up, metres.
 """
 
@@ -53,6 +53,11 @@ def _cone_vertices(base_radius: float, top_radius: float, height: float, sides: 
     return np.vstack([bottom, top])
 
 
+def _yaw_quat(yaw: float) -> list[float]:
+    """(w, x, y, z) of a turn by ``yaw`` rad about +z."""
+    return [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
+
+
 def build_spec(track: Track, dynamic_cones: bool = False, timestep: float | None = None) -> mujoco.MjSpec:
     """The MjSpec of track + robot (edit it further before compiling if you like)."""
     spec = robot_spec()
@@ -81,20 +86,26 @@ def build_spec(track: Track, dynamic_cones: bool = False, timestep: float | None
     floor.friction = [1.0, 0.02, 0.01]
 
     for box in track.boxes:
+        cx, cy = box.center
         world.add_geom(name=box.name, type=mujoco.mjtGeom.mjGEOM_BOX, group=GROUP_WORLD,
                        size=[(box.x_max - box.x_min) / 2, (box.y_max - box.y_min) / 2, box.height / 2],
-                       pos=[(box.x_min + box.x_max) / 2, (box.y_min + box.y_max) / 2, box.height / 2],
+                       pos=[cx, cy, box.height / 2], quat=_yaw_quat(box.yaw),
                        rgba=[0.55, 0.50, 0.42, 1.0], friction=[1.0, 0.02, 0.01])
     for ramp in track.ramps:
         angle = ramp.angle
         run = abs(ramp.y_end - ramp.y_start)
         half_len = run / math.cos(angle) / 2
-        top_centre = np.array([(ramp.x_min + ramp.x_max) / 2, (ramp.y_start + ramp.y_end) / 2, (ramp.height_start + ramp.height_end) / 2])
-        normal = np.array([0.0, -math.sin(angle), math.cos(angle)])
+        cx, cy = ramp.center
+        top_centre = np.array([cx, cy, (ramp.height_start + ramp.height_end) / 2])
+        c, s = math.cos(ramp.yaw), math.sin(ramp.yaw)
+        normal = np.array([s * math.sin(angle), -c * math.sin(angle), math.cos(angle)])  # yaw-turned (0, -sin, cos)
         centre = top_centre - RAMP_THICKNESS * normal
+        tilt = [math.cos(angle / 2), math.sin(angle / 2), 0.0, 0.0]
+        quat = np.zeros(4)
+        mujoco.mju_mulQuat(quat, np.asarray(_yaw_quat(ramp.yaw)), np.asarray(tilt))  # yaw after tilt
         world.add_geom(name=ramp.name, type=mujoco.mjtGeom.mjGEOM_BOX, group=GROUP_WORLD,
                        size=[(ramp.x_max - ramp.x_min) / 2, half_len, RAMP_THICKNESS], pos=centre.tolist(),
-                       quat=[math.cos(angle / 2), math.sin(angle / 2), 0.0, 0.0],
+                       quat=quat.tolist() if ramp.yaw != 0.0 else tilt,
                        rgba=[0.50, 0.55, 0.45, 1.0], friction=[1.0, 0.02, 0.01])
 
     shape = track.cone_shape

@@ -329,7 +329,7 @@ def _profile_track(name: str, boxes: list[Box], ramps: list[Ramp], y_lo: float, 
         boxes=tuple(boxes),
         ramps=tuple(ramps),
         spawn=Pose2D(0.0, 0.0, math.pi / 2),
-        finish=FinishLine(-half_x, half_x, y_hi + 100.0),  # never reached
+        finish=FinishLine.northward(-half_x, half_x, y_hi + 100.0),  # never reached
         bounds=Bounds(-half_x, half_x, y_lo, y_hi),
         centerline=np.array([[0.0, y_lo], [0.0, y_hi]]),
         description=f"Walk-v0 terrain ({name})",

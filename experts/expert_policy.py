@@ -90,7 +90,7 @@ class ExpertConfig:
     and ``cost_scaling_factor`` as costmap_2d; ``detection`` "seed" (the seed's occupancy
     rule, kinds by order) or "classify" (step/slope/stair from the height profile);
     ``climb_backwards`` the seed's UPSTAIR trick; ``heading_source`` "velocity" (the seed)
-    or "yaw"; ``goal_offset`` m past the finish line's middle (north) for the final goal
+    or "yaw"; ``goal_offset`` m past the finish line's middle (along its crossing direction) for the final goal
     (0.8 m: with 0.5 m a dog whose odometry had drifted 0.5 m reached END before the line);
     ``route_lookahead`` m along the route for the planner's goal; ``allow_unknown`` lets
     paths cross unknown cells as navfn does by default; ``plan_margin`` m around
@@ -259,7 +259,7 @@ class ExpertPolicy:
             max_range=c.map_max_range,
             mount=mount,
         )
-        self.final_goal = track.finish_point + np.array([0.0, c.goal_offset])
+        self.final_goal = track.finish_point + c.goal_offset * np.asarray(track.finish.direction)
         route = np.vstack([track.centerline, self.final_goal])
         self.route = CenterlineProgress(route)
         self._route_points = route

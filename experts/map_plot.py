@@ -52,7 +52,7 @@ def plot_maps(map1: OccupancyGrid, map2: OccupancyGrid, track: Track, path_png: 
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
-    from matplotlib.patches import Rectangle
+    from matplotlib.patches import Polygon
 
     path_png = Path(path_png)
     path_list = _as_paths(paths)
@@ -71,12 +71,10 @@ def plot_maps(map1: OccupancyGrid, map2: OccupancyGrid, track: Track, path_png: 
         extent = (x0, x0 + grid.width * grid.resolution, y0, y0 + grid.height * grid.resolution)
         ax.imshow(grid.to_rgb(), extent=extent, origin="upper", interpolation="nearest")
         for box in track.boxes:
-            ax.add_patch(Rectangle((box.x_min, box.y_min), box.x_max - box.x_min, box.y_max - box.y_min,
-                                   fill=False, edgecolor="tab:red", linewidth=1.2,
+            ax.add_patch(Polygon(box.corners(), fill=False, edgecolor="tab:red", linewidth=1.2,
                                    label=f"box ({box.height:.3f} m)" if box is track.boxes[0] else None))
         for ramp in track.ramps:
-            lo, hi = sorted((ramp.y_start, ramp.y_end))
-            ax.add_patch(Rectangle((ramp.x_min, lo), ramp.x_max - ramp.x_min, hi - lo, fill=False,
+            ax.add_patch(Polygon(ramp.corners(), fill=False,
                                    edgecolor="tab:pink", linewidth=1.2, linestyle="--",
                                    label="ramp" if ramp is track.ramps[0] else None))
         cones = np.asarray(track.cones)
@@ -84,7 +82,7 @@ def plot_maps(map1: OccupancyGrid, map2: OccupancyGrid, track: Track, path_png: 
             ax.scatter(cones[:, 0], cones[:, 1], s=10, facecolors="none", edgecolors="tab:orange", linewidths=0.8,
                        label="cones (true)")
         f = track.finish
-        ax.plot([f.x_min, f.x_max], [f.y, f.y], color="tab:red", linewidth=2.0, label="finish")
+        ax.plot([f.start[0], f.end[0]], [f.start[1], f.end[1]], color="tab:red", linewidth=2.0, label="finish")
         if traj is not None and len(traj):
             ax.plot(traj[:, 0], traj[:, 1], color="tab:brown", linewidth=1.2, label="trajectory")
         for i, (name, p) in enumerate(path_list):

@@ -27,16 +27,15 @@ STATE_COLOURS = {
 
 
 def _draw_track(ax, track) -> None:
-    from matplotlib.patches import Polygon, Rectangle
+    from matplotlib.patches import Polygon
 
     for b in track.boxes:
-        ax.add_patch(Rectangle((b.x_min, b.y_min), b.x_max - b.x_min, b.y_max - b.y_min, fill=False, ec="saddlebrown", lw=1.2))
+        ax.add_patch(Polygon(b.corners(), fill=False, ec="saddlebrown", lw=1.2))
     for r in track.ramps:
-        lo, hi = sorted((r.y_start, r.y_end))
-        ax.add_patch(Polygon([(r.x_min, lo), (r.x_max, lo), (r.x_max, hi), (r.x_min, hi)], fill=False, ec="darkgreen", lw=1.2, ls="--"))
+        ax.add_patch(Polygon(r.corners(), fill=False, ec="darkgreen", lw=1.2, ls="--"))
     ax.scatter(track.cones[:, 0], track.cones[:, 1], s=14, marker="^", facecolors="none", edgecolors="orangered", lw=0.8, label="cones (truth)")
     f = track.finish
-    ax.plot([f.x_min, f.x_max], [f.y, f.y], "k-", lw=2)
+    ax.plot([f.start[0], f.end[0]], [f.start[1], f.end[1]], "k-", lw=2)
 
 
 def plot_lap(expert: Any, path: str | Path, max_plans: int = 6) -> Path:
