@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet --upgrade pip
 	@echo "Installing torch 2.13.0 (the CPU build on this machine's disk; any other torch release pulls a multi-GB CUDA build)"
 	$(PY) -m pip install --quiet torch==2.13.0
-	$(PY) -m pip install --quiet -e ".[train,octomap,video,dev]"
+	$(PY) -m pip install --quiet -e ".[train,octomap,video,distributed,dev]"
 	touch $(STAMP)
 
 run: setup

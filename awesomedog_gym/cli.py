@@ -81,29 +81,12 @@ def cmd_render(args: argparse.Namespace) -> int:
 
 def expert_config(overrides_json: str | None) -> Any:
     """The expert's configuration: defaults, with a JSON object of field overrides on top."""
-    from awesomedog_gym.experts.expert_policy import ExpertConfig
+    from awesomedog_gym.train.policies import expert_config as build_expert_config
 
-    if overrides_json is None:
-        return ExpertConfig()
     try:
-        return ExpertConfig().with_overrides(parse_json_object(overrides_json, "--expert-config"))
+        return build_expert_config(overrides_json)
     except ValueError as exc:
         raise SystemExit(f"awesomedog evaluate: {exc}") from None
-
-
-def make_policy(spec: str, env: Any, gait: Any = None, config: Any = None) -> Any:
-    """``expert`` -> the classical stack (``config``: an ExpertConfig; ``gait``: a gait object, for
-    the joint-action envs); a path -> a saved stable-baselines3 model."""
-    if spec == "expert":
-        from awesomedog_gym.experts.expert_policy import ExpertPolicy
-
-        return ExpertPolicy.for_env(env, gait=gait, config=config)
-    path = Path(spec)
-    if not (path.exists() or path.with_suffix(".zip").exists()):
-        raise SystemExit(f"--policy must be 'expert' or the path of a saved SB3 model; {spec!r} is neither")
-    from awesomedog_gym.train.loading import load_sb3_policy
-
-    return load_sb3_policy(path, env)
 
 
 def evaluation_meta(args: argparse.Namespace) -> dict[str, Any]:
@@ -123,6 +106,10 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     import awesomedog_gym  # noqa: F401
     from awesomedog_gym.metrics import format_table, run_episode, summarise, write_json
 
+    if args.suite is not None:  # courses of suites, in parallel: awesomedog_gym.train.suite_cli
+        from awesomedog_gym.train.suite_cli import evaluate_suite_main
+
+        return evaluate_suite_main(args)
     if args.episodes < 1:
         raise SystemExit(f"awesomedog evaluate: --episodes must be >= 1, got {args.episodes}")
     env_kwargs: dict[str, Any] = {"track": args.track, "odometry_noise": args.odometry_noise,
@@ -148,8 +135,14 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
             raise SystemExit("--gait-fallback goes with --gait")
     elif args.gait is not None or args.expert_config is not None or args.gait_fallback:
         raise SystemExit("--gait, --gait-fallback and --expert-config go with --policy expert")
+    from awesomedog_gym.train.policies import build_policy
+
     env = gym.make(args.env, **env_kwargs)
-    policy = make_policy(args.policy, env, policy_gait, config)
+    try:
+        policy = build_policy(args.policy, env, policy_gait, config)
+    except ValueError as exc:  # unknown spec, missing file, not a model, spaces that do not fit
+        print(f"awesomedog evaluate: {exc}", file=sys.stderr)
+        return 2
     results = []
     recorder = None
     for i in _progress(range(args.episodes), args.episodes, "episodes", not args.quiet):
@@ -251,8 +244,11 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--quiet", action="store_true", help="no progress bar")
     e.set_defaults(func=cmd_evaluate)
 
-    # train / compare: plumbing in awesomedog_gym.train (torch and SB3 load only when they run).
+    # evaluate --suite, train, compare: plumbing in awesomedog_gym.train (torch and SB3 load only when they run).
     from awesomedog_gym.train.cli import add_compare_parser, add_train_parser
+    from awesomedog_gym.train.suite_cli import add_suite_arguments
+
+    add_suite_arguments(e)
 
     add_train_parser(sub)
     add_compare_parser(sub)

@@ -123,15 +123,22 @@ def run_episode(
     )
 
 
-def write_json(path: str | Path, results: list[EpisodeResult], meta: dict[str, Any] | None = None) -> Path:
+def write_json(path: str | Path, results: list[EpisodeResult] | list[dict[str, Any]], meta: dict[str, Any] | None = None,
+               summary: dict[str, Any] | None = None, provenance_info: dict[str, Any] | None = None) -> Path:
     """Write ``{"episodes": [...], "summary": {...}, "meta": {...}}`` atomically; ``meta`` gains
-    ``provenance`` (versions, commit, command, date, machine: :mod:`awesomedog_gym.provenance`)."""
+    ``provenance`` (versions, commit, command, date, machine: :mod:`awesomedog_gym.provenance`).
+
+    ``results``: EpisodeResults, or episode records already as dicts (suite evaluation's carry more
+    keys; then give ``summary``, which otherwise is :func:`summarise` of the results);
+    ``provenance_info``: the provenance to record (default: taken now), for a file rewritten after
+    every record of a long run."""
     from awesomedog_gym.provenance import provenance
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    payload = {"episodes": [r.to_dict() for r in results], "summary": summarise(results),
-               "meta": {**(meta or {}), "provenance": provenance()}}
+    episodes = [r if isinstance(r, dict) else r.to_dict() for r in results]
+    payload = {"episodes": episodes, "summary": summarise(results) if summary is None else summary,
+               "meta": {**(meta or {}), "provenance": provenance() if provenance_info is None else provenance_info}}
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text(json.dumps(payload, indent=2, default=float))
     tmp.replace(path)

@@ -27,3 +27,13 @@ def flat_track(cones=None, boxes=(), ramps=()) -> Track:
 @pytest.fixture
 def course() -> Track:
     return Track.load("course")
+
+
+@pytest.fixture(scope="session")
+def ray_cluster():
+    """A local Ray with 2 CPUs, started once and shared by every test that asks for it (skipped
+    only where Ray is not installed: it is the optional ``distributed`` extra)."""
+    ray = pytest.importorskip("ray")
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, logging_level="ERROR")
+    yield ray
+    ray.shutdown()

@@ -2,7 +2,8 @@
 
 Policy specs:
 
-- ``expert``: the classical stack (:func:`awesomedog_gym.cli.make_policy`), parkour envs;
+- ``expert``: the classical stack, parkour envs (every parkour spec is built by
+  :func:`awesomedog_gym.train.policies.make_env_and_policy`);
 - ``expert:gait=PATH``: the expert driving a learned or residual gait saved at PATH;
   ``expert:gait=PATH,fallback=amplitude`` (fields joined by ``+``): a residual that walks the
   scripted gait alone outside its training range of those command fields
@@ -39,17 +40,6 @@ import numpy as np
 from awesomedog_gym.json_object import parse_json_object
 
 WALK_ID = "AwesomeDog/Walk-v0"
-
-
-class _ConstantCommand:
-    def __init__(self, command) -> None:
-        self.command = np.asarray(command, dtype=np.float32)
-
-    def reset(self) -> None:
-        pass
-
-    def predict(self, observation, state=None, episode_start=None, deterministic=True):
-        return self.command.copy(), state
 
 
 def _is_model_path(spec: str) -> bool:
@@ -137,14 +127,13 @@ def evaluate_parkour_specs(specs: list[str], env_id: str, track: str, episodes: 
                            max_steps: int | None = None, quiet: bool = True, expert_config: Any = None) -> list[dict[str, Any]]:
     """Each parkour policy spec on the same seeds (lap metrics of :mod:`awesomedog_gym.metrics`);
     ``expert_config`` (an ExpertConfig, None: the defaults) for every ``expert`` spec."""
-    import gymnasium as gym
-
-    import awesomedog_gym  # noqa: F401
     from awesomedog_gym.metrics import run_episode, summarise
+    from awesomedog_gym.train.policies import make_env_and_policy
 
     rows = []
     for spec in specs:
-        env, policy = _parkour_env_and_policy(spec, env_id, {"track": track, **(env_kwargs or {})}, max_steps, expert_config)
+        env, policy = make_env_and_policy(spec, env_id, {"track": track, **(env_kwargs or {})},
+                                          expert_config=expert_config if spec.startswith("expert") else None, max_steps=max_steps)
         results = []
         for i in range(episodes):
             results.append(run_episode(env, policy, seed=seed + i))
@@ -154,50 +143,6 @@ def evaluate_parkour_specs(specs: list[str], env_id: str, track: str, episodes: 
         env.close()
         rows.append({"policy": spec, "summary": summarise(results), "episodes": [r.to_dict() for r in results]})
     return rows
-
-
-def _parkour_env_and_policy(spec: str, env_id: str, kw: dict[str, Any], max_steps: int | None,
-                            expert_config: Any = None) -> tuple[Any, Any]:
-    """The env (built for this policy: the expert gets the camera it expects) and the policy.
-
-    ``expert:gait=PATH`` on Parkour-v0 gives the env the gait (``gait=``) and the expert sends
-    commands; on ParkourJoint-v0 the expert drives the gait itself."""
-    import gymnasium as gym
-
-    from awesomedog_gym.cli import make_policy
-
-    limit = {"max_episode_steps": max_steps} if max_steps else {}
-    if spec == "expert" or spec.startswith("expert:"):
-        gait_path, fallback = None, ""
-        if spec.startswith("expert:"):
-            opts = dict(part.split("=", 1) for part in spec[len("expert:"):].split(",") if "=" in part)
-            if "gait" not in opts or set(opts) - {"gait", "fallback"}:
-                raise ValueError(f"policy {spec!r}: expected expert:gait=PATH[,fallback=FIELD[+FIELD]]")
-            gait_path, fallback = opts["gait"], opts.get("fallback", "").replace("+", ",")
-        from awesomedog_gym.experts.expert_policy import ExpertPolicy
-
-        kw = {**ExpertPolicy.env_kwargs(expert_config), **kw}
-        if gait_path is None:
-            env = gym.make(env_id, **kw, **limit)
-            return env, make_policy("expert", env, config=expert_config)
-        from awesomedog_gym.train.gaits import load_gait
-
-        gait = load_gait(gait_path, fallback=fallback)  # a clear error before anything is built
-        env = gym.make(env_id, **kw, **limit) if env_id != "AwesomeDog/Parkour-v0" else None
-        if env is None or env.unwrapped.action_kind == "command":
-            env = gym.make(env_id, **kw, gait=gait, **limit)
-            return env, make_policy("expert", env, config=expert_config)
-        return env, make_policy("expert", env, gait=gait, config=expert_config)
-    env = gym.make(env_id, **kw, **limit)
-    if spec == "scripted":
-        if env.action_space.shape != (3,):
-            raise ValueError("policy 'scripted' on a parkour env needs the command interface (AwesomeDog/Parkour-v0)")
-        return env, _ConstantCommand([1.0, 0.0, 1.0])
-    if _is_model_path(spec):
-        from awesomedog_gym.train.loading import load_sb3_policy
-
-        return env, load_sb3_policy(spec, env)
-    raise ValueError(f"policy {spec!r} is neither 'expert', 'expert:gait=PATH', 'scripted' nor the path of a saved model")
 
 
 def format_compare_table(rows: list[dict[str, Any]], walk: bool) -> str:

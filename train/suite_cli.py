@@ -1,0 +1,207 @@
+"""``awesomedog evaluate --suite NAME[,NAME...]``: a policy over the courses of suites, in parallel.
+
+::
+
+    awesomedog evaluate --suite test-medium --courses 100 --workers 2 --json out.json
+    awesomedog evaluate --suite test-easy,test-medium --ray-address ray://head:10001 --json out.json
+    awesomedog evaluate --suite test-medium --courses 100 --resume out.json   # after an interruption
+    awesomedog evaluate --suite test-medium --course-index 3 --seed 0         # replay one course
+
+Episode seeds: ``--seed`` + course index (+ episode number x 100000 with several episodes per
+course, :func:`~awesomedog_gym.train.suite_eval.episode_seed`), so ``--course-index I`` with the
+same ``--seed`` replays course I's record. The JSON (``--json``) is rewritten after every record
+(:mod:`~awesomedog_gym.train.suite_results`); ``--resume FILE`` checks that FILE came from the same
+run configuration and runs only its missing jobs, into FILE unless ``--json`` names another.
+Bad input: one line on stderr, exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import shlex
+import sys
+from typing import Any
+
+from awesomedog_gym.json_object import parse_json_object
+
+DEFAULT_ENV_ID = "AwesomeDog/Parkour-v0"
+#: The envs with a course (a suite evaluation runs laps).
+PARKOUR_ENV_IDS = ("AwesomeDog/Parkour-v0", "AwesomeDog/ParkourJoint-v0")
+#: Exit code of a run stopped by Ctrl-C (128 + SIGINT, as a shell reports it).
+EXIT_INTERRUPTED = 130
+
+
+def add_suite_arguments(parser: argparse.ArgumentParser) -> None:
+    """The suite options of ``awesomedog evaluate`` (the other options keep their meaning)."""
+    g = parser.add_argument_group("suite evaluation", "with --suite: courses of suites, in parallel (awesomedog_gym.train.suite_cli)")
+    g.add_argument("--suite", default=None, metavar="NAME[,NAME...]",
+                   help="evaluate on these suites (course, train-<level>, test-<level>) instead of --track")
+    g.add_argument("--courses", type=int, default=None, metavar="N",
+                   help="the first N courses of each suite (default: 100, or the whole suite if smaller)")
+    g.add_argument("--course-index", type=int, default=None, metavar="I", help="only course I of each suite (a replay)")
+    g.add_argument("--episodes-per-course", type=int, default=1, metavar="K",
+                   help="episodes on each course; episode e of course i has seed --seed + i + e * 100000")
+    g.add_argument("--workers", type=int, default=None, metavar="N", help="worker processes (default: the usable cores)")
+    g.add_argument("--max-steps", type=int, default=None, metavar="STEPS", help="cap each episode at STEPS control steps")
+    g.add_argument("--resume", default=None, metavar="FILE",
+                   help="run only the jobs missing from FILE (the --json of an interrupted run with the same options)")
+    g.add_argument("--ray", action="store_true", help="one Ray task per job on a local Ray (needs the 'distributed' extra)")
+    g.add_argument("--ray-address", default=None, metavar="ADDR", help="one Ray task per job on the Ray cluster at ADDR")
+
+
+class _Usage(ValueError):
+    """Bad input to the suite evaluation: one line on stderr, exit code 2."""
+
+
+def _check_non_negative(name: str, value: float) -> None:
+    if not (math.isfinite(value) and value >= 0):
+        raise _Usage(f"{name} must be a finite number >= 0, got {value}")
+
+
+def build_run(args: argparse.Namespace) -> Any:
+    """The :class:`~awesomedog_gym.train.suite_eval.SuiteRun` the options describe (checked)."""
+    from awesomedog_gym.train.policies import check_policy_spec, expert_config
+    from awesomedog_gym.train.suite_eval import SuiteRun
+
+    if getattr(args, "video", None) or getattr(args, "plot", None):
+        raise _Usage("--video and --plot go without --suite (they draw one lap)")
+    if args.env not in PARKOUR_ENV_IDS:
+        raise _Usage(f"--env {args.env}: a suite evaluation runs laps on {' or '.join(PARKOUR_ENV_IDS)}")
+    if args.workers is not None and args.workers < 1:
+        raise _Usage(f"--workers must be >= 1, got {args.workers}")
+    for name in ("odometry_noise", "start_jitter", "start_jitter_deg"):
+        _check_non_negative("--" + name.replace("_", "-"), getattr(args, name))
+    policy = check_policy_spec(args.policy)
+    overrides: dict[str, Any] = {}
+    if args.expert_config is not None:
+        overrides = parse_json_object(args.expert_config, "--expert-config")
+    if policy.kind == "expert":
+        expert_config(overrides)  # a bad field is refused here, not in every worker
+    if args.gait is not None:
+        from awesomedog_gym.train.gaits import check_fallback
+        from awesomedog_gym.train.metadata import read_metadata
+
+        read_metadata(args.gait)
+        check_fallback(args.gait_fallback)
+    suites = tuple(s.strip() for s in args.suite.split(",") if s.strip())
+    env_kwargs = {"odometry_noise": args.odometry_noise, "start_jitter": [args.start_jitter, math.radians(args.start_jitter_deg)]}
+    return SuiteRun(suites=suites, courses=args.courses, course_index=args.course_index,
+                    episodes_per_course=args.episodes_per_course, seed=args.seed, policy=args.policy, env_id=args.env,
+                    env_kwargs=env_kwargs, expert_config=overrides, gait=args.gait, gait_fallback=args.gait_fallback,
+                    max_steps=args.max_steps)
+
+
+def _options(args: argparse.Namespace) -> list[str]:
+    """The options (beyond suite, courses and seed) that decide the episodes, as typed."""
+    opts: list[str] = []
+    if args.policy != "expert":
+        opts += ["--policy", args.policy]
+    if args.env != DEFAULT_ENV_ID:
+        opts += ["--env", args.env]
+    for flag, value in (("--expert-config", args.expert_config), ("--gait", args.gait), ("--gait-fallback", args.gait_fallback or None)):
+        if value is not None:
+            opts += [flag, value]
+    for flag, value in (("--odometry-noise", args.odometry_noise), ("--start-jitter", args.start_jitter),
+                        ("--start-jitter-deg", args.start_jitter_deg)):
+        if value:
+            opts += [flag, repr(value)]
+    if args.episodes_per_course != 1:
+        opts += ["--episodes-per-course", str(args.episodes_per_course)]
+    if args.max_steps is not None:
+        opts += ["--max-steps", str(args.max_steps)]
+    return opts
+
+
+def replay_command(args: argparse.Namespace, record: dict[str, Any]) -> str:
+    """The command that runs ``record``'s course again, with the same seeds and options."""
+    course = record["course"]
+    return shlex.join(["awesomedog", "evaluate", "--suite", str(course["suite"]), "--course-index", str(course["index"]),
+                       "--seed", str(args.seed), *_options(args)])
+
+
+def resume_command(args: argparse.Namespace, path: str) -> str:
+    where = ["--course-index", str(args.course_index)] if args.course_index is not None else (
+        ["--courses", str(args.courses)] if args.courses is not None else [])
+    return shlex.join(["awesomedog", "evaluate", "--suite", args.suite, *where, "--seed", str(args.seed), *_options(args),
+                       "--resume", path])
+
+
+def evaluate_suite_main(args: argparse.Namespace) -> int:
+    """The suite evaluation: bad input -> one line on stderr and 2; Ctrl-C -> what is kept and how to resume, 130."""
+    try:
+        return _evaluate(args)
+    except ValueError as exc:  # _Usage, SuiteError, ModelFileError, bad JSON, bad ExpertConfig field
+        print(f"awesomedog evaluate: {exc}", file=sys.stderr)
+        return 2
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from awesomedog_gym.train.suite_eval import run_local, run_ray
+    from awesomedog_gym.train.suite_results import ResultFile, failure, format_summary, load_for_resume
+
+    run = build_run(args)
+    jobs = run.jobs()
+    done = load_for_resume(args.resume, run.to_dict(), jobs) if args.resume else []
+    out = args.json or args.resume
+    ray_started = False
+    if args.ray or args.ray_address:
+        try:
+            import ray
+        except ImportError:
+            raise _Usage("--ray needs Ray: pip install 'awesomedog-gym[distributed]'") from None
+        if not ray.is_initialized():
+            try:
+                ray.init(address=args.ray_address, include_dashboard=False, log_to_driver=False, logging_level="ERROR")
+            except Exception as exc:  # Ray raises several kinds for an address it cannot reach
+                raise _Usage(f"--ray-address {args.ray_address}: cannot start or reach Ray ({type(exc).__name__}: {exc})") from None
+            ray_started = True
+    results = ResultFile(out, run.to_dict(), len(jobs), done) if out else None
+    kept: dict[int, dict[str, Any]] = {int(r["job"]): r for r in done}
+    todo = [j for j in jobs if j.index not in kept]
+    bar = tqdm(total=len(jobs), initial=len(kept), desc="courses", unit="ep", disable=args.quiet, file=sys.stderr, dynamic_ncols=True)
+
+    def on_record(record: dict[str, Any]) -> None:
+        kept[int(record["job"])] = record
+        if results is not None:
+            results.add(record)
+        bar.update(1)
+        bar.set_postfix(finished=sum(1 for r in kept.values() if failure(r) is None), refresh=False)
+
+    def report(message: str) -> None:
+        bar.write(f"awesomedog evaluate: {message}", file=sys.stderr)
+
+    try:
+        if results is not None:
+            results.write()
+        if args.ray or args.ray_address:
+            run_ray(todo, address=args.ray_address, on_record=on_record, report=report)
+        else:
+            run_local(todo, workers=args.workers, on_record=on_record, report=report)
+    except KeyboardInterrupt:
+        bar.close()
+        where = f"kept in {out}; resume: {resume_command(args, out)}" if out else "not kept (no --json)"
+        print(f"awesomedog evaluate: interrupted; {len(kept)} of {len(jobs)} records {where}", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    finally:
+        bar.close()
+        if ray_started:
+            import ray
+
+            ray.shutdown()
+    from awesomedog_gym.train.suite_results import summarise_records
+
+    records = [kept[k] for k in sorted(kept)]
+    print(f"{run.policy} on {', '.join(run.suites)}: {len(records)} episodes, seeds {run.seed} + course index")
+    print(format_summary(summarise_records(records)))
+    failed = [(r, failure(r)) for r in records if failure(r) is not None]
+    if failed:
+        print(f"not finished: {len(failed)} of {len(records)} (replay each with the command after it)")
+        for r, why in failed:
+            label = f"{r['course'].get('suite')}/{r['course'].get('index')}" + (f" episode {r['episode']}" if r["episode"] else "")
+            print(f"  {label} seed {r['seed']}: {why}\n    {replay_command(args, r)}")
+    if out:
+        print(f"wrote {out}")
+    return 0
