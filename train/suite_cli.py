@@ -161,7 +161,8 @@ def _evaluate(args: argparse.Namespace) -> int:
     results = ResultFile(out, run.to_dict(), len(jobs), done) if out else None
     kept: dict[int, dict[str, Any]] = {int(r["job"]): r for r in done}
     todo = [j for j in jobs if j.index not in kept]
-    bar = tqdm(total=len(jobs), initial=len(kept), desc="courses", unit="ep", disable=args.quiet, file=sys.stderr, dynamic_ncols=True)
+    bar = tqdm(total=len(jobs), initial=len(kept), desc="courses", unit="ep", disable=args.quiet, file=sys.stderr,
+               dynamic_ncols=True, leave=False)
 
     def on_record(record: dict[str, Any]) -> None:
         kept[int(record["job"])] = record
@@ -194,7 +195,8 @@ def _evaluate(args: argparse.Namespace) -> int:
     from awesomedog_gym.train.suite_results import summarise_records
 
     records = [kept[k] for k in sorted(kept)]
-    print(f"{run.policy} on {', '.join(run.suites)}: {len(records)} episodes, seeds {run.seed} + course index")
+    seeds = f"{run.seed} + course index" + (" + episode x 100000" if run.episodes_per_course > 1 else "")
+    print(f"{run.policy} on {', '.join(run.suites)}: {len(records)} episodes, seeds {seeds}")
     print(format_summary(summarise_records(records)))
     failed = [(r, failure(r)) for r in records if failure(r) is not None]
     if failed:

@@ -214,10 +214,14 @@ def error_record(job: EvalJob, message: str, attempts: int) -> dict[str, Any]:
             "error": message, "attempts": attempts}
 
 
-def _single_threaded_torch() -> None:
+def job_in_worker(job: EvalJob) -> dict[str, Any]:
+    """:func:`run_job` in a runner's worker process, single-threaded: the worker's environment has
+    ``THREAD_ENV`` (OpenMP, OpenBLAS, MKL; torch reads ``OMP_NUM_THREADS`` when a job first imports
+    it), and a torch already imported is set to one thread (``torch.set_num_threads``)."""
     torch = sys.modules.get("torch")  # loaded by an SB3 model or gait; not imported for the expert alone
     if torch is not None and torch.get_num_threads() != 1:
         torch.set_num_threads(1)
+    return run_job(job)
 
 
 def run_job(job: EvalJob) -> dict[str, Any]:
@@ -226,13 +230,10 @@ def run_job(job: EvalJob) -> dict[str, Any]:
     from awesomedog_gym.metrics import run_episode
     from awesomedog_gym.train.policies import expert_config, make_env_and_policy
 
-    for key, value in THREAD_ENV.items():  # for libraries that read it at load time, after this
-        os.environ.setdefault(key, value)
     course = CourseSpec.from_dict(job.course)
     config = expert_config(job.expert_config) if PolicySpec.parse(job.policy).kind == "expert" else None
     env, policy = make_env_and_policy(job.policy, job.env_id, {**job.env_kwargs, "track": course.track()}, gait=job.gait,
                                       gait_fallback=job.gait_fallback, expert_config=config, max_steps=job.max_steps)
-    _single_threaded_torch()
     on_step = None
     if job.fault is not None and job.fault.arm(job.index):
         steps = [0]
@@ -274,7 +275,7 @@ def _worker_loop(conn: Any) -> None:
         if job is None:
             return
         try:
-            reply = ("ok", run_job(job))
+            reply = ("ok", job_in_worker(job))
         except Exception as exc:
             reply = ("error", failure_message(exc))
         conn.send(reply)
@@ -414,7 +415,7 @@ def run_ray(jobs: Iterable[EvalJob], address: str | None = None, on_record: OnRe
     started = not ray.is_initialized()
     if started:
         ray.init(address=address, include_dashboard=False, log_to_driver=False, logging_level="ERROR")
-    task = ray.remote(run_job).options(num_cpus=1, max_retries=MAX_ATTEMPTS - 1, retry_exceptions=True,
+    task = ray.remote(job_in_worker).options(num_cpus=1, max_retries=MAX_ATTEMPTS - 1, retry_exceptions=True,
                                        runtime_env={"env_vars": dict(THREAD_ENV)})
     pending = {task.remote(job): job for job in jobs}
     records: list[dict[str, Any]] = []
