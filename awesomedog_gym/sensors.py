@@ -60,10 +60,9 @@ class DepthCamera:
 
     def __init__(self, model: mujoco.MjModel, camera_name: str = "depth_camera", width: int = 320, height: int = 240,
                  max_range: float = 10.0) -> None:
+        self.camera_name = camera_name
         self.model = model
-        self.camera_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera_name)
-        if self.camera_id < 0:
-            raise ValueError(f"model has no camera named {camera_name!r}")
+        self.camera_id = self._camera_id(model)
         fovy = float(model.cam_fovy[self.camera_id])
         self.intrinsics = CameraIntrinsics.from_fovy(width, height, fovy, max_range)
         rays_optical = self.intrinsics.pixel_rays()
@@ -76,6 +75,22 @@ class DepthCamera:
         self._dist = np.empty(n)
         self._groups = np.zeros(6, dtype=np.uint8)
         self._groups[[GROUP_WORLD, GROUP_CONES]] = 1
+
+    def _camera_id(self, model: mujoco.MjModel) -> int:
+        camera_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, self.camera_name)
+        if camera_id < 0:
+            raise ValueError(f"model has no camera named {self.camera_name!r}")
+        return camera_id
+
+    def bind(self, model: mujoco.MjModel) -> None:
+        """Cast from now on in ``model`` (another world with the same robot, e.g. the env's next
+        course), keeping the ray buffers; ``ValueError`` if its camera has another field of view."""
+        camera_id = self._camera_id(model)
+        fovy = float(model.cam_fovy[camera_id])
+        expected = CameraIntrinsics.from_fovy(self.intrinsics.width, self.intrinsics.height, fovy, self.intrinsics.max_range)
+        if expected != self.intrinsics:
+            raise ValueError(f"camera {self.camera_name!r} of the new model has fovy {fovy} deg, not this camera's")
+        self.model, self.camera_id = model, camera_id
 
     @property
     def shape(self) -> tuple[int, int]:

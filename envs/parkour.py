@@ -63,6 +63,8 @@ uniform spawn jitter), ``frame_skip`` (physics steps per action), ``timestep``,
 from __future__ import annotations
 
 import math
+from collections.abc import Hashable
+from dataclasses import dataclass
 from typing import Any
 
 import gymnasium as gym
@@ -71,14 +73,16 @@ import numpy as np
 from gymnasium import spaces
 
 from awesomedog_gym.clipping import clip
+from awesomedog_gym.course_pool import CoursePool, LRUCache, course_key
 from awesomedog_gym.height_scan import HeightScanner
 from awesomedog_gym.observation import STATE_DIM, pack_proprio
 from awesomedog_gym.progress import CenterlineProgress
 from awesomedog_gym.rendering import RENDER_MODES, LazyRenderer
 from awesomedog_gym.robot import DEFAULT_POSE, N_JOINTS, NOMINAL_HEIGHT, RobotReader, RobotState
 from awesomedog_gym.sensors import DepthCamera
+from awesomedog_gym.suites import CourseSpec
 from awesomedog_gym.track import Track
-from awesomedog_gym.world import build_world
+from awesomedog_gym.world import WorldIds, build_world
 
 COMMAND_LOW = np.array([-1.0, -6.0, 0.5], dtype=np.float32)
 COMMAND_HIGH = np.array([1.0, 6.0, 2.0], dtype=np.float32)
@@ -89,12 +93,50 @@ MAX_TILT_COS = math.cos(math.radians(60.0))
 FINISH_PROGRESS_SLACK = 1.5
 # Trunk centre to the farthest robot point (a swinging front foot, 0.42 m) plus a cone's base radius.
 CONE_REACH = 0.55
+# Compiled courses kept per env (least recently used dropped): a model of the course is about
+# 1.6 MB, so 8 cost ~13 MB per env; a suite cycle or a pool of up to 8 courses then never recompiles.
+COURSE_CACHE_SIZE = 8
+# The keys ``reset(options=...)`` reads.
+RESET_OPTIONS = frozenset({"course_index"})
 
 
 def yaw_of(quat: np.ndarray) -> float:
     """Yaw (rad) of a (w, x, y, z) quaternion."""
     w, x, y, z = quat
     return math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+
+
+@dataclass(frozen=True)
+class _CourseWorld:
+    """What a course compiles to, kept in the env's cache: the model and the lookups built from it and the track."""
+
+    track: Track
+    model: mujoco.MjModel
+    ids: WorldIds
+    reader: RobotReader
+    root_qpos: int
+    progress: CenterlineProgress
+    finish_s: float  # m along the centre line
+    cone_of_geom: np.ndarray  # geom id -> cone index (-1 if not a cone)
+    is_robot_geom: np.ndarray  # geom id -> whether a robot geom
+    cone_buckets: dict[tuple[int, int], list[tuple[float, float]]]  # 1 m cell -> cones within CONE_REACH of it
+
+    @classmethod
+    def build(cls, track: Track, dynamic_cones: bool, timestep: float | None) -> "_CourseWorld":
+        model, ids = build_world(track, dynamic_cones=dynamic_cones, timestep=timestep)
+        cone_of_geom = np.full(model.ngeom, -1, dtype=np.int64)
+        cone_of_geom[ids.cone_geoms] = np.arange(len(ids.cone_geoms))
+        is_robot_geom = np.zeros(model.ngeom, dtype=bool)
+        is_robot_geom[ids.robot_geoms] = True
+        buckets: dict[tuple[int, int], list[tuple[float, float]]] = {}
+        for cx, cy, _ in track.cones:
+            for bx in range(math.floor(cx - CONE_REACH), math.floor(cx + CONE_REACH) + 1):
+                for by in range(math.floor(cy - CONE_REACH), math.floor(cy + CONE_REACH) + 1):
+                    buckets.setdefault((bx, by), []).append((float(cx), float(cy)))
+        progress = CenterlineProgress(track.centerline)
+        root_qpos = int(model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, "root")])
+        return cls(track, model, ids, RobotReader(model), root_qpos, progress, progress.project(track.finish_point),
+                   cone_of_geom, is_robot_geom, buckets)
 
 
 class ParkourEnv(gym.Env):
@@ -124,20 +166,20 @@ class ParkourEnv(gym.Env):
         height: int = 480,
         camera_name: str = "follow",
         gait: Any = None,
+        difficulty: str | None = None,
+        num_courses: int = 0,
+        start_course: int = 0,
+        course_cache_size: int = COURSE_CACHE_SIZE,
     ) -> None:
         if frame_skip < 1 or depth_every < 1:
             raise ValueError("frame_skip and depth_every must be >= 1")
         if min(odometry_noise, odometry_yaw_noise, reset_noise_scale) < 0:
             raise ValueError("odometry_noise, odometry_yaw_noise and reset_noise_scale must be >= 0")
-        self.track = track if isinstance(track, Track) else Track.load(track)
-        self.model, self.ids = build_world(self.track, dynamic_cones=dynamic_cones, timestep=timestep)
-        self.data = mujoco.MjData(self.model)
+        self.courses = CoursePool.from_keywords(track, difficulty, num_courses, start_course)
+        self._course_cache: LRUCache[Hashable, _CourseWorld] = LRUCache(course_cache_size)
+        self._cycle = 0  # resets so far that took the pool's next course (not an explicit course_index)
+        self.timestep = timestep
         self.frame_skip = int(frame_skip)
-        self.dt = self.model.opt.timestep * self.frame_skip
-        self.metadata = {**self.metadata, "render_fps": int(round(1.0 / self.dt))}
-        self.reader = RobotReader(self.model)
-        self.progress_tracker = CenterlineProgress(self.track.centerline)
-        self.finish_s = self.progress_tracker.project(self.track.finish_point)
         self.odometry_noise = float(odometry_noise)
         self.odometry_yaw_noise = float(odometry_yaw_noise)
         self.reset_noise_scale = float(reset_noise_scale)
@@ -150,38 +192,66 @@ class ParkourEnv(gym.Env):
         self.render_mode = render_mode
         self.width, self.height, self.camera_name = width, height, camera_name
         self._render = LazyRenderer(render_mode, width, height, camera_name)
-
         self._init_action(gait)
         self._act_low = self.action_space.low.astype(np.float64)
         self._act_high = self.action_space.high.astype(np.float64)
         self.depth_every = int(depth_every)
         self.camera: DepthCamera | None = None
+        self._depth_size = None if not depth else (DEFAULT_DEPTH_SIZE if depth is True else depth)
+
+        self.course: CourseSpec | None = None
+        self._load_course(self.courses.first())
+        self.dt = self.model.opt.timestep * self.frame_skip
+        self.metadata = {**self.metadata, "render_fps": int(round(1.0 / self.dt))}
         obs_spaces: dict[str, spaces.Space] = {
             "proprio": spaces.Box(-np.inf, np.inf, (STATE_DIM + self.action_space.shape[0],), np.float32),
             "pose": spaces.Box(-np.inf, np.inf, (4,), np.float32),
         }
-        if depth:
-            w, h = DEFAULT_DEPTH_SIZE if depth is True else depth
-            self.camera = DepthCamera(self.model, "depth_camera", int(w), int(h))
-            obs_spaces["depth"] = spaces.Box(0.0, self.camera.intrinsics.max_range, (int(h), int(w)), np.float32)
+        if self.camera is not None:
+            w, h = self.camera.intrinsics.width, self.camera.intrinsics.height
+            obs_spaces["depth"] = spaces.Box(0.0, self.camera.intrinsics.max_range, (h, w), np.float32)
         self.observation_space = spaces.Dict(obs_spaces)
-
-        # Lookups for cone hits: geom id -> cone index (-1 if not a cone), geom id -> is robot.
-        self._cone_of_geom = np.full(self.model.ngeom, -1, dtype=np.int64)
-        self._cone_of_geom[self.ids.cone_geoms] = np.arange(len(self.ids.cone_geoms))
-        self._is_robot_geom = np.zeros(self.model.ngeom, dtype=bool)
-        self._is_robot_geom[self.ids.robot_geoms] = True
-        self._cone_hit = np.zeros(len(self.ids.cone_geoms), dtype=bool)
-        # Cones listed in every 1 m bucket within CONE_REACH of them, for a cheap "any cone near?".
-        self._cone_buckets: dict[tuple[int, int], list[tuple[float, float]]] = {}
-        for cx, cy, _ in self.track.cones:
-            for bx in range(math.floor(cx - CONE_REACH), math.floor(cx + CONE_REACH) + 1):
-                for by in range(math.floor(cy - CONE_REACH), math.floor(cy + CONE_REACH) + 1):
-                    self._cone_buckets.setdefault((bx, by), []).append((float(cx), float(cy)))
-        self._root_qpos = self.model.jnt_qposadr[mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, "root")]
         self._proprio = np.zeros(STATE_DIM + self.action_space.shape[0], dtype=np.float32)
         self._depth_image: np.ndarray | None = None
         self._steps = 0
+
+    # ------------------------------------------------------------- courses
+    def _load_course(self, spec: CourseSpec | None) -> None:
+        """Make ``spec`` (None: the pool's fixed track) the current course, compiled or from the cache."""
+        if spec is None:
+            world = self._course_cache.get_or_make(None, lambda: self._compile(self.courses.fixed))
+        else:
+            world = self._course_cache.get_or_make(course_key(spec), lambda: self._compile(spec.track()))
+        self.course = spec if spec is not None else self.courses.fixed_spec()
+        self._course_info = self.course.to_dict() if self.course is not None else None
+        self._load_track(world)
+
+    def _compile(self, track: Track) -> _CourseWorld:
+        return _CourseWorld.build(track, dynamic_cones=self.dynamic_cones, timestep=self.timestep)
+
+    def _load_track(self, world: _CourseWorld) -> None:
+        """Point everything that depends on the track at ``world``: the one place it is set up.
+
+        The model, ids, reader, cone tables and centre line come with ``world`` (cached per
+        course); the ``MjData``, depth camera binding and height scanner are made here (the
+        renderer follows the model by itself).
+        """
+        self._world = world
+        self.track = world.track
+        self.model, self.ids, self.reader = world.model, world.ids, world.reader
+        self.data = mujoco.MjData(self.model)
+        self.progress_tracker, self.finish_s = world.progress, world.finish_s
+        self._cone_of_geom, self._is_robot_geom, self._cone_buckets = world.cone_of_geom, world.is_robot_geom, world.cone_buckets
+        self._root_qpos = world.root_qpos
+        self._cone_hit = np.zeros(len(world.ids.cone_geoms), dtype=bool)
+        if self._depth_size is not None:
+            if self.camera is None:
+                w, h = self._depth_size
+                self.camera = DepthCamera(self.model, "depth_camera", int(w), int(h))
+            else:
+                self.camera.bind(self.model)
+        pattern = getattr(self.gait, "height_scan_pattern", None)  # a gait that reads the terrain ahead
+        self._scanner = HeightScanner(self.track.ground_height, pattern) if pattern is not None else None
 
     # ------------------------------------------------------------ actions
     def _init_action(self, gait: Any) -> None:
@@ -192,8 +262,6 @@ class ParkourEnv(gym.Env):
             gait = ScriptedGait()
         self.gait = gait
         self.action_space = spaces.Box(COMMAND_LOW, COMMAND_HIGH, dtype=np.float32)
-        pattern = getattr(gait, "height_scan_pattern", None)  # a gait that reads the terrain ahead
-        self._scanner = HeightScanner(self.track.ground_height, pattern) if pattern is not None else None
 
     def _joint_targets(self, action: np.ndarray, state: RobotState) -> np.ndarray:
         return self.gait.targets(action, state)
@@ -213,6 +281,7 @@ class ParkourEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
         rng = self.np_random
+        self._next_course(options)
         mujoco.mj_resetData(self.model, self.data)
         spawn = self.track.spawn
         jx, jyaw = self.start_jitter
@@ -283,6 +352,23 @@ class ParkourEnv(gym.Env):
         if self.render_mode == "human":
             self.render()
         return obs, float(reward), terminated, False, info
+
+    def _next_course(self, options: dict[str, Any] | None) -> None:
+        """Switch to this reset's course: ``options["course_index"]`` or the pool's next (drawn
+        from ``np_random`` when generated; a fixed track draws nothing and never reloads)."""
+        options = options or {}
+        unknown = sorted(set(options) - RESET_OPTIONS)
+        if unknown:
+            raise ValueError(f"unknown reset option(s) {', '.join(map(repr, unknown))}; options: {', '.join(sorted(RESET_OPTIONS))}")
+        if "course_index" in options:
+            spec = self.courses.chosen(options["course_index"])
+        elif self.courses.fixed is not None:
+            return
+        else:
+            spec = self.courses.pick(self._cycle, self.np_random)
+            self._cycle += 1
+        if spec != self.course:
+            self._load_course(spec)
 
     # ----------------------------------------------------------- internals
     def _physics(self, nstep: int) -> bool:
@@ -364,6 +450,7 @@ class ParkourEnv(gym.Env):
             "physics_error": physics_error,
             "true_pose": self.true_pose(),
             "sim_time": float(self.data.time),
+            "course": dict(self._course_info) if self._course_info is not None else None,
         }
 
     @property

@@ -39,9 +39,11 @@ class ParkourJointEnv(ParkourEnv):
 
     def _init_action(self, gait: Any) -> None:
         self.gait = None
-        self._scanner = None
         self.action_space = spaces.Box(-1.0, 1.0, (N_JOINTS,), dtype=np.float32)
-        lo, hi = self.model.actuator_ctrlrange.T
+
+    def _load_track(self, world: Any) -> None:
+        super()._load_track(world)
+        lo, hi = self.model.actuator_ctrlrange.T  # the robot's joint ranges (the same on every course)
         self._ctrl_low, self._ctrl_high = lo.copy(), hi.copy()
 
     def _joint_targets(self, action: np.ndarray, state: RobotState) -> np.ndarray:

@@ -249,7 +249,16 @@ class ExpertPolicy:
             raise ValueError("this gait reads a height scan of the terrain, which ParkourJoint-v0's observation does not "
                              "carry: give the gait to Parkour-v0 (gym.make(..., gait=gait)), which scans the track for it")
         self.gait = gait
-        b = track.bounds
+        self.controller = Controller(heading_source=c.heading_source, **c.controller)
+        self.env: Any = None  # set by for_env: the env whose current track the expert follows
+        self._set_track(track)
+        self.reset()
+
+    def _set_track(self, track: Track) -> None:
+        """Build what depends on the track: the mapper over its bounds, the route (centre line,
+        then the final goal ``goal_offset`` m past the finish) and the state machine's initial yaw (the spawn's)."""
+        c = self.config
+        self.track = track
         self.mapper = Mapper(
             bounds=track.bounds,
             resolution=c.map_resolution,
@@ -257,29 +266,38 @@ class ExpertPolicy:
             map1_z=(c.map1_min_z, c.max_z),
             map2_z=(c.map2_min_z, c.max_z),
             max_range=c.map_max_range,
-            mount=mount,
+            mount=self.mount,
         )
         self.final_goal = track.finish_point + c.goal_offset * np.asarray(track.finish.direction)
         route = np.vstack([track.centerline, self.final_goal])
         self.route = CenterlineProgress(route)
         self._route_points = route
-        self.controller = Controller(heading_source=c.heading_source, **c.controller)
         self.fsm = StateMachine(detection=c.detection, climb_backwards=c.climb_backwards, initial_yaw=track.spawn.yaw, **c.fsm)
-        self.reset()
+
+    def _follow_env(self) -> bool:
+        """With an env (:meth:`for_env`) whose course changed since, rebuild for its current track; True if it did."""
+        current = getattr(self.env, "track", None) if self.env is not None else None
+        if current is None or current is self.track:
+            return False
+        self._set_track(current)
+        return True
 
     @classmethod
     def for_env(cls, env: Any, gait: Any = None, config: ExpertConfig | None = None) -> "ExpertPolicy":
-        """An expert for a (wrapped) Parkour-v0 / ParkourJoint-v0 env: track, camera and interface from it."""
+        """An expert for a (wrapped) Parkour-v0 / ParkourJoint-v0 env: track, camera and interface from it.
+        It keeps a reference to the env and follows its course when a reset changes it."""
         u = env.unwrapped
         if getattr(u, "camera", None) is None:
             raise ValueError("the expert needs the depth camera: make the env with depth=True or depth=(width, height)")
         if u.action_kind == "command" and gait is not None:
             raise ValueError("in Parkour-v0 the env's gait walks the dog: pass gait= to gym.make, or use ParkourJoint-v0")
         config = config or ExpertConfig(depth_size=(u.camera.intrinsics.width, u.camera.intrinsics.height), map_every=u.depth_every)
-        return cls(
+        expert = cls(
             u.track, u.camera.intrinsics, CameraMount.from_model(u.model), config=config, gait=gait,
             action_kind=u.action_kind, control_dt=u.dt, joint_action_scale=getattr(u, "action_scale", 0.6),
         )
+        expert.env = u  # the env may change its course at reset (track="generated" or "suite:..."): follow it
+        return expert
 
     @staticmethod
     def env_kwargs(config: ExpertConfig | None = None) -> dict[str, Any]:
@@ -289,8 +307,10 @@ class ExpertPolicy:
 
     # ------------------------------------------------------------------ API
     def reset(self) -> None:
-        """Clear maps, plan, state machine, gait and telemetry."""
-        self.mapper.reset()
+        """Clear maps, plan, state machine, gait and telemetry; an expert made by :meth:`for_env`
+        first rebuilds for the env's track if the env changed course (see :meth:`predict`)."""
+        if not self._follow_env():
+            self.mapper.reset()
         self.fsm.reset()
         if self.gait is not None:
             self.gait.reset()
@@ -320,7 +340,10 @@ class ExpertPolicy:
         """One control step: the command (Parkour-v0) or joint action (ParkourJoint-v0).
 
         Takes one observation, or a batch of one as a ``DummyVecEnv`` gives it (SB3's
-        ``evaluate_policy``); the action comes back batched alike.
+        ``evaluate_policy``); the action comes back batched alike. At an episode's first step
+        (``episode_start``, or the first call after :meth:`reset`) an expert made by
+        :meth:`for_env` re-reads the env's track and, if the course changed, rebuilds its
+        mapper, route, final goal and state machine for it.
         """
         if np.ndim(observation["pose"]) == 2:
             if np.shape(observation["pose"])[0] != 1:
@@ -329,6 +352,10 @@ class ExpertPolicy:
             action, state = self.predict(single, state, episode_start, deterministic)
             return action[None], state
         if episode_start is not None and bool(np.asarray(episode_start).reshape(-1)[0]) and self.step_count > 0:
+            self.reset()
+        elif self.step_count == 0 and self._follow_env():
+            # An episode's first step: the env's reset may have changed the course after our reset()
+            # (metrics.run_episode resets the policy, then the env).
             self.reset()
         if "depth" not in observation:
             raise ValueError("the expert needs observation['depth']: make the env with depth=True or depth=(width, height)")
