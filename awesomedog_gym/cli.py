@@ -201,6 +201,42 @@ def cmd_map(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_course(args: argparse.Namespace) -> int:
+    """Write a course as a top-down PNG and/or a track JSON: a suite's course, a generated one, or a track."""
+    from awesomedog_gym.suites import CourseSpec, SuiteError
+    from awesomedog_gym.track import Track, TrackError
+
+    given = [args.suite is not None, args.generator_seed is not None, args.track is not None]
+    if sum(given) != 1:
+        raise SystemExit("awesomedog course: give one of --suite (with --index), --generator-seed (with --difficulty) or --track")
+    if not (args.png or args.out):
+        raise SystemExit("awesomedog course: nothing to write: give --png FILE and/or --out FILE")
+    try:
+        if args.track is not None:
+            track, label = Track.load(args.track), args.track
+        elif args.suite is not None:
+            spec = CourseSpec(suite=args.suite, index=args.index)
+            track, label = spec.track(), spec.label
+        else:
+            spec = CourseSpec(generator_seed=args.generator_seed, difficulty=args.difficulty)
+            track, label = spec.track(), spec.label
+    except (SuiteError, TrackError, ValueError) as exc:
+        raise SystemExit(f"awesomedog course: {exc}") from None
+    if args.out:
+        out = Path(args.out)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = out.with_name(out.name + ".tmp")
+        tmp.write_text(track.to_json())
+        tmp.replace(out)
+        print(f"wrote {out}")
+    if args.png:
+        from awesomedog_gym.course_plot import plot_course
+
+        plot_course(track, args.png, title=f"{label}: {track.description or track.name}")
+        print(f"wrote {args.png}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="awesomedog", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="verb", required=True)
@@ -227,6 +263,16 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--backend", choices=("numpy", "octomap"), default="numpy")
     m.add_argument("--seed", type=int, default=0)
     m.set_defaults(func=cmd_map)
+
+    c = sub.add_parser("course", help="write a course (a suite's, a generated one or a track) as a top-down PNG and/or JSON")
+    c.add_argument("--suite", default=None, help="a suite name, e.g. test-medium (with --index)")
+    c.add_argument("--index", type=int, default=0, help="the course's index in --suite")
+    c.add_argument("--generator-seed", type=int, default=None, help="a generated course's seed (with --difficulty)")
+    c.add_argument("--difficulty", default="medium", help="easy, medium or hard (with --generator-seed)")
+    c.add_argument("--track", default=None, help="a packaged track name or a track file")
+    c.add_argument("--png", default=None, help="write the top-down picture here")
+    c.add_argument("--out", default=None, help="write the track JSON (format version 2) here")
+    c.set_defaults(func=cmd_course)
 
     e = sub.add_parser("evaluate", help="run laps with a policy and report lap time, cones hit, falls")
     e.add_argument("--policy", default="expert", help="'expert' or the path of a saved stable-baselines3 model")
