@@ -7,7 +7,9 @@ slope hump and a two-tier stair, and a narrow final corridor to the finish line.
 traffic cones line the track. The agent sends the course's gait command; a scripted
 gait (:class:`awesomedog_gym.gait.ScriptedGait`) turns it into joint targets at 50 Hz.
 ``AwesomeDog/ParkourJoint-v0`` (``envs/parkour_joint.py``) is the same task with joint
-targets as the action.
+targets as the action. Other courses: ``track="generated"`` draws a generated course
+(:mod:`awesomedog_gym.course_gen`) at each reset, ``track="suite:<name>"`` runs a suite's
+courses in order (:mod:`awesomedog_gym.suites`, :mod:`awesomedog_gym.course_pool`).
 
 ## Action space
 ``Box(low=[-1, -6, 0.5], high=[1, 6, 2], float32)``: ``(speed, turn, amplitude)``.
@@ -38,19 +40,37 @@ cone_hit_weight`` per newly hit cone ``- fall_weight`` on a fall. Each term is i
 
 ## Episode end
 ``terminated`` on a fall (trunk lower than ``fall_height`` over the *local* ground, or
-tilted more than 60°), at the finish line (crossed northwards, with the progress along the
+tilted more than 60°), at the finish line (crossed in its direction, northwards on the course, with the progress along the
 centre line within 1.5 m of the finish: a lap around the outside of the cones does not
 count), or on a physics error
 (``info["physics_error"]``). Truncation by the registered ``max_episode_steps``
 (9000 steps = 180 s of sim time).
 
-## Info (every step)
+## Info (at reset and every step)
 ``lap_time`` (sim s since reset, frozen once finished), ``finished``, ``cones_hit``,
 ``fallen``, ``progress`` (m along the centre line), ``distance_to_finish`` (m along the
-centre line), ``physics_error``, ``true_pose`` (noise-free x, y, z, yaw), ``sim_time``.
+centre line), ``physics_error``, ``true_pose`` (noise-free x, y, z, yaw), ``sim_time``,
+``course`` (which course: :meth:`awesomedog_gym.suites.CourseSpec.to_dict`, e.g.
+``{"suite": "test-medium", "index": 3, "generator_seed": ..., "difficulty": "medium"}``,
+``{"generator_seed": 17, "difficulty": "medium"}`` for a generated course,
+``{"suite": "course", "index": 0}`` for the original; None for a track of no suite;
+``CourseSpec.from_dict(info["course"]).track()`` rebuilds it).
 
 ## Keywords
-``track`` (name or path), ``dynamic_cones`` (free cones that can be knocked over),
+``track``: a packaged track name or a path to a track file (default ``"course"``), a
+:class:`~awesomedog_gym.track.Track`, ``"generated"`` or ``"suite:<name>"``;
+``difficulty`` (``easy``, ``medium``, ``hard``; with ``track="generated"`` only, and needed
+there); ``num_courses`` / ``start_course`` (as Procgen's ``num_levels`` / ``start_level``):
+with ``track="generated"`` the course of each reset is generator seed
+``TRAIN_SEEDS[start_course + k]``, ``k`` drawn uniformly from ``0..num_courses-1`` with
+``np_random`` (``num_courses=0``: unlimited, any train seed from ``start_course`` on; the
+generated pool never reaches the test seeds, which only their suites run); with
+``track="suite:<name>"`` the k-th reset runs index ``(start_course + k) mod len(suite)``
+(``num_courses`` N > 0: ``start_course + (k mod N)``). ``reset(options={"course_index": i})``
+runs index ``i`` of the suite (``"generated"``: of ``train-<difficulty>``) instead, without
+advancing the cycle. A changed course is compiled at reset, or taken from a cache of the
+last ``course_cache_size`` (8) compiled courses (``benchmarks/course_switch.py``); a fixed
+track is never rebuilt. ``dynamic_cones`` (free cones that can be knocked over),
 ``depth`` (True, False or ``(width, height)``), ``depth_every``, ``odometry_noise``,
 ``odometry_yaw_noise``,
 ``reset_noise_scale`` (joint-angle noise at reset, rad), ``start_jitter`` ((metres, rad)
@@ -58,6 +78,12 @@ uniform spawn jitter), ``frame_skip`` (physics steps per action), ``timestep``,
 ``render_mode``, ``width``/``height``/``camera_name`` (rendering), ``*_weight``,
 ``fall_height``, ``gait`` (Parkour-v0 only; a gait whose ``height_scan_pattern`` is set gets
 ``RobotState.height_scan`` read from the track each step, :mod:`awesomedog_gym.height_scan`).
+
+## Version History
+- v0: the original course; generated courses and suites (``track="generated"``,
+  ``"suite:<name>"``, ``difficulty``, ``num_courses``, ``start_course``,
+  ``course_cache_size``, ``info["course"]``) added without changing the default task,
+  which stays v0.
 """
 
 from __future__ import annotations
