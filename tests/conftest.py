@@ -18,7 +18,7 @@ def flat_track(cones=None, boxes=(), ramps=()) -> Track:
         boxes=tuple(boxes),
         ramps=tuple(ramps),
         spawn=Pose2D(0.0, 0.0, 0.0),
-        finish=FinishLine(-1.0, 1.0, 9.0),
+        finish=FinishLine.northward(-1.0, 1.0, 9.0),
         bounds=Bounds(-10.0, 10.0, -10.0, 10.0),
         centerline=np.array([[0.0, 0.0], [10.0, 0.0]]),
     )
