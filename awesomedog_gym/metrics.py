@@ -7,7 +7,6 @@ is called at each episode start.
 
 from __future__ import annotations
 
-import json
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -48,6 +47,22 @@ class EpisodeResult:
         d = asdict(self)
         d["real_time_factor"] = self.real_time_factor
         return d
+
+
+def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """Wilson score interval (lo, hi) for a success rate of ``successes`` in ``n`` trials.
+
+    ``z``: the normal quantile, 1.96 for a 95% interval. Unlike the normal approximation it stays
+    within [0, 1] and is not empty at 0 or n successes (5 of 10: about 0.237..0.763)."""
+    if isinstance(n, bool) or isinstance(successes, bool) or n < 1 or not 0 <= successes <= n:
+        raise ValueError(f"wilson_interval needs 0 <= successes <= n and n >= 1, got {successes} of {n}")
+    if not z > 0:
+        raise ValueError(f"wilson_interval needs z > 0, got {z}")
+    p = successes / n
+    z2 = z * z
+    centre = (p + z2 / (2 * n)) / (1 + z2 / n)
+    half = z * float(np.sqrt(p * (1 - p) / n + z2 / (4 * n * n))) / (1 + z2 / n)
+    return max(0.0, centre - half), min(1.0, centre + half)
 
 
 def summarise(results: list[EpisodeResult]) -> dict[str, Any]:
@@ -126,16 +141,9 @@ def run_episode(
 def write_json(path: str | Path, results: list[EpisodeResult], meta: dict[str, Any] | None = None) -> Path:
     """Write ``{"episodes": [...], "summary": {...}, "meta": {...}}`` atomically; ``meta`` gains
     ``provenance`` (versions, commit, command, date, machine: :mod:`awesomedog_gym.provenance`)."""
-    from awesomedog_gym.provenance import provenance
+    from awesomedog_gym.provenance import write_result_json
 
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    payload = {"episodes": [r.to_dict() for r in results], "summary": summarise(results),
-               "meta": {**(meta or {}), "provenance": provenance()}}
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(payload, indent=2, default=float))
-    tmp.replace(path)
-    return path
+    return write_result_json(path, {"episodes": [r.to_dict() for r in results], "summary": summarise(results), "meta": dict(meta or {})})
 
 
 def format_table(results: list[EpisodeResult]) -> str:

@@ -7,6 +7,7 @@ so a table can be traced to the code and the physics it was measured with.
 from __future__ import annotations
 
 import datetime as _dt
+import json
 import os
 import platform
 import subprocess
@@ -63,3 +64,21 @@ def provenance(command: list[str] | None = None) -> dict[str, Any]:
         "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
         "machine": machine(),
     }
+
+
+def write_result_json(path: str | Path, payload: dict[str, Any], command: list[str] | None = None) -> Path:
+    """Write ``payload`` (a JSON object) to ``path`` with :func:`provenance` under ``meta.provenance``.
+
+    Atomic: a temporary file beside ``path`` replaces it, so a reader never sees half a file;
+    parent folders are created. ``payload`` itself is not changed (its ``meta``, if any, is copied);
+    ``command``: as for :func:`provenance`. Non-JSON numbers (numpy scalars) are written as floats."""
+    path = Path(path)
+    meta = payload.get("meta", {})
+    if not isinstance(meta, dict):
+        raise ValueError(f"{path}: the result's 'meta' must be an object, got {type(meta).__name__}")
+    out = {**payload, "meta": {**meta, "provenance": provenance(command)}}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(out, indent=2, default=float))
+    tmp.replace(path)
+    return path

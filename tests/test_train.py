@@ -66,6 +66,13 @@ def test_training_writes_the_run_and_the_loaded_model_acts_the_same(trained):
     assert list((run / "monitor").glob("*.monitor.csv"))
     evaluation = json.loads((run / "evaluation.json").read_text())
     assert evaluation["overall"]["scripted"]["speed_error"] > 0 and evaluation["overall"]["speed_error_ratio"] > 0
+    import mujoco
+
+    config = json.loads((run / "config.json").read_text())
+    assert config["cli"]["timesteps"] == 1024
+    for written in (config["meta"]["provenance"], evaluation["meta"]["provenance"], read_metadata(run / "model.zip")["provenance"]):
+        assert written["versions"]["mujoco"] == mujoco.__version__ and written["versions"]["stable-baselines3"]
+        assert written["command"] and written["date"]
 
     loaded, meta, _ = load_sb3_model(run / "model.zip")
     assert meta["task"] == "residual" and meta["obs_dim"] == 46 and meta["residual_scale"] == load_config("residual", "ppo")["env"]["residual_scale"]

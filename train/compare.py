@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import json
 import sys
 from pathlib import Path
 from typing import Any
@@ -356,12 +355,12 @@ def compare_main(args: argparse.Namespace) -> int:
     print(f"{where}, seeds {args.seed}..{args.seed + args.episodes - 1}")
     print(format_compare_table(rows, walk))
     if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        from awesomedog_gym.provenance import write_result_json
+
         payload = {"env": args.env, "terrain": args.terrain, "track": args.track, "seed": args.seed,
                    "expert_config": expert_overrides,
                    "rows": rows}
-        Path(args.json).write_text(json.dumps(payload, indent=2, default=float))
-        print(f"wrote {args.json}")
+        print(f"wrote {write_result_json(args.json, payload)}")  # meta.provenance: versions, commit, command, date, machine
     if args.plot:
         print(f"wrote {plot_bars(rows, walk, args.plot)}")
         if args.runs:

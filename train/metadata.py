@@ -10,7 +10,11 @@ member, ``awesomedog_meta.json`` (SB3 ignores members it does not know)::
      "action_dim": 8, "action_scale": 0.6, "residual_scale": 0.15,
      "phase_period": 0.45, "dt": 0.02, "yaw_rate_per_turn": 0.2,
      "command_ranges": {"speed": [-0.5, 1.0], "turn": [-4.0, 4.0], "amplitude": [1.0, 1.3]},
-     "base_gait": {"class": "ScriptedGait", "config": {...}}}
+     "base_gait": {"class": "ScriptedGait", "config": {...}},
+     "provenance": {"versions": {...}, "commit": ..., "command": ..., "date": ..., "machine": ...}}
+
+(``provenance``: what trained it, :func:`awesomedog_gym.provenance.provenance`; models saved
+before it existed lack it.)
 
 Errors (:class:`ModelFileError`, a ``ValueError``) name the file and what is wrong.
 """

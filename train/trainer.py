@@ -2,7 +2,9 @@
 
 What a run writes to ``out``:
 
-- ``config.json``: the configuration used (the task's JSON config with the CLI overrides);
+- ``config.json``: the configuration used (the task's JSON config with the CLI overrides), with
+  ``meta.provenance`` (versions, commit, command, date, machine: :mod:`awesomedog_gym.provenance`),
+  as ``evaluation.json`` and the model's metadata (``provenance``) have;
 - ``monitor/*.monitor.csv``: per-episode returns and lengths of the training envs (SB3 Monitor);
 - ``tb/``: TensorBoard logs (SB3's ``rollout/``, ``train/``, ``eval/`` plus ``walk/speed_error``
   and ``walk/yaw_rate_error``, the mean tracking errors over each rollout);
@@ -42,7 +44,6 @@ the evaluation env keeps the full ``info``.
 
 from __future__ import annotations
 
-import json
 import os
 import time
 from dataclasses import asdict
@@ -376,7 +377,9 @@ def train(task: str, algo: str = "ppo", timesteps: int | None = None, seed: int 
     eval_kwargs = {**cfg["eval_env"], "residual": residual}
     run_cfg = {**cfg, "cli": {"timesteps": timesteps, "seed": seed, "n_envs": n_envs, "vec": vec, "max_minutes": max_minutes,
                               "stop_at_steps": stop_at_steps}}
-    (out / "config.json").write_text(json.dumps(run_cfg, indent=2))
+    from awesomedog_gym.provenance import provenance, write_result_json
+
+    write_result_json(out / "config.json", run_cfg)  # meta.provenance: versions, commit, command, date, machine
 
     (out / "monitor").mkdir(exist_ok=True)
     fns = [make_env_fn(training_env_kwargs(env_kwargs, i, cfg.get("terrain_seed_per_env", False)), seed, i, out / "monitor")
@@ -398,6 +401,7 @@ def train(task: str, algo: str = "ppo", timesteps: int | None = None, seed: int 
     TrackingLogger, WallClockLimit, StepLimit, TqdmProgress, GaitCheckpoint, BestModelMetadata = _callbacks()
     meta = walk_metadata(task, algo, cfg["env"])
     meta["seed"] = seed
+    meta["provenance"] = provenance()  # what trained it: versions (MuJoCo's physics), commit, command, date, machine
     freq = int(eval_freq or cfg["eval"].get("freq", 20000))
     callbacks = [
         TrackingLogger(),
@@ -434,7 +438,7 @@ def train(task: str, algo: str = "ppo", timesteps: int | None = None, seed: int 
                                       int(fe.get("episodes", 3)), int(fe.get("seed", 10000)), residual, include_scripted=True,
                                       include_random=task == "gait", progress=progress_bar, max_steps=fe.get("max_steps"))
         evaluation.update(model=str(model_path), task=task, algo=algo, timesteps=int(model.num_timesteps), train_wall_s=wall)
-        (out / "evaluation.json").write_text(json.dumps(evaluation, indent=2, default=float))
+        write_result_json(out / "evaluation.json", evaluation)
         ratio = evaluation["overall"]["speed_error_ratio"]
         print(f"speed-tracking error vs the scripted gait on the same seeds: x{ratio:.3f}; wrote {out / 'evaluation.json'}")
         result["evaluation"] = evaluation
