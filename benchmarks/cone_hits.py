@@ -2,7 +2,7 @@
 (each episode's ``extra.cones_hit_xy``, world x, y in metres). Prints the cones by how often
 they were hit and, with ``--plot``, a top-down PNG of the course with the hit cones sized by count.
 
-    .venv/bin/python benchmarks/cone_hits.py docs/results/*.json [--plot cone_hits.png]
+    .venv/bin/python benchmarks/cone_hits.py docs/experiments/*/*.json [--plot cone_hits.png]
 
 Files without per-cone positions (written before the field existed) are counted only where
 none of their laps hit a cone; the others are named and skipped, so the tally covers laps whose

@@ -2,8 +2,8 @@
 one file per 10-seed set) matched by their first seed, one row per set and a row over all laps.
 
     .venv/bin/python benchmarks/lap_sets.py \\
-        --column "scripted default" docs/results/expert_jitter.json docs/results/lap_seeds*_scr_def_*.json \\
-        --column "AB seed 2, brake" docs/results/lap_seeds*_ABs2fb_fastnarrow35_brake.json
+        --column "scripted default" docs/experiments/expert-lap/expert_jitter.json docs/experiments/expert-lap/lap_seeds*_scr_def_*.json \\
+        --column "AB seed 2, brake" docs/experiments/lap-target/lap_seeds*_ABs2fb_fastnarrow35_brake.json
 
 The first ``--column`` is the reference. Each cell: mean lap time over the finished laps (s) /
 falls / cones hit; the other columns add their lap-time change against the reference and "meets"
