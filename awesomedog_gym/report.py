@@ -1,0 +1,290 @@
+"""Result tables regenerated from the result JSONs, and the markdown blocks that hold them.
+
+A table is a function of the repository root (the checkout holding ``docs/experiments/``)
+that returns markdown, registered under a name in :data:`TABLES`::
+
+    @register_table("suite-baselines")
+    def suite_baselines(root: Path) -> str:
+        return lap_table(root, [LapRow("expert", "awesomedog evaluate ...", ("suites/expert_*.json",))])
+
+In a markdown file (the README) a generated table sits between two markers, and only the text
+between them is rewritten::
+
+    <!-- table:NAME -->
+    ...generated...
+    <!-- /table:NAME -->
+
+:func:`stale_tables` names the blocks whose text differs from what the generator gives now,
+:func:`rewrite` replaces them; ``benchmarks/report.py --check`` / ``--write`` is the command line.
+Paths in row specs are globs relative to ``docs/experiments/``.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+from awesomedog_gym.metrics import EpisodeResult, summarise, wilson_interval
+
+TableFn = Callable[[Path], str]
+
+#: The registered tables: name -> function(repository root) -> markdown.
+TABLES: dict[str, TableFn] = {}
+
+EXPERIMENTS = Path("docs") / "experiments"
+
+#: Laps below which a rate is printed without its interval: one seed set, the course's unit of
+#: evaluation (10 jittered starts, seeds 100-109 in the original benchmark). With fewer the 95%
+#: interval spans most of [0, 1] (1 of 1: 0.21-1.00) and says nothing.
+MIN_LAPS_FOR_INTERVAL = 10
+
+_NAME = r"[A-Za-z0-9_.-]+"
+_OPEN = re.compile(rf"^<!-- table:({_NAME}) -->[ \t]*$", re.M)
+_CLOSE = re.compile(rf"^<!-- /table:({_NAME}) -->[ \t]*$", re.M)
+
+
+class ReportError(ValueError):
+    """A table cannot be generated or a markdown file's markers are malformed; the message says where."""
+
+
+def register_table(name: str) -> Callable[[TableFn], TableFn]:
+    """Decorator: register ``fn(root) -> markdown`` as table ``name`` (letters, digits, ``_.-``)."""
+    if not re.fullmatch(_NAME, name):
+        raise ValueError(f"table name {name!r}: use letters, digits, '_', '.', '-'")
+
+    def add(fn: TableFn) -> TableFn:
+        if name in TABLES:
+            raise ValueError(f"table {name!r} is registered twice")
+        TABLES[name] = fn
+        return fn
+
+    return add
+
+
+def default_root() -> Path:
+    """The checkout this package runs from (an editable install: the folder above ``awesomedog_gym/``)."""
+    return Path(__file__).resolve().parents[1]
+
+
+# ----------------------------------------------------------------------------- markdown blocks
+def blocks(text: str, source: str = "markdown") -> dict[str, tuple[int, int]]:
+    """Each generated block of ``text``: name -> (start, end) of the text between its markers.
+
+    Raises :class:`ReportError` for an opening marker without its closing one (or the reverse),
+    a block inside another, or a name used twice."""
+    found: dict[str, tuple[int, int]] = {}
+    closes = {m.start(): m for m in _CLOSE.finditer(text)}
+    pos = 0
+    for m in _OPEN.finditer(text):
+        name = m.group(1)
+        line = text.count("\n", 0, m.start()) + 1
+        if m.start() < pos:
+            raise ReportError(f"{source}:{line}: table {name!r} opens inside another table's block")
+        end = next((c for start, c in sorted(closes.items()) if start > m.end()), None)
+        if end is None or end.group(1) != name:
+            raise ReportError(f"{source}:{line}: table {name!r} has no closing <!-- /table:{name} --> before the next marker")
+        if name in found:
+            raise ReportError(f"{source}:{line}: table {name!r} appears twice")
+        found[name] = (m.end() + 1, end.start())
+        closes.pop(end.start())
+        pos = end.end()
+    if closes:
+        start, c = min(closes.items())
+        raise ReportError(f"{source}:{text.count(chr(10), 0, start) + 1}: <!-- /table:{c.group(1)} --> closes no open table")
+    return found
+
+
+def render(name: str, root: Path | None = None) -> str:
+    """Table ``name`` as it is generated now (ending in one newline)."""
+    if name not in TABLES:
+        raise ReportError(f"table {name!r} is not registered (known: {', '.join(sorted(TABLES)) or 'none'})")
+    return TABLES[name](default_root() if root is None else Path(root)).rstrip("\n") + "\n"
+
+
+def stale_tables(text: str, root: Path | None = None, source: str = "markdown") -> list[str]:
+    """Names of the blocks in ``text`` whose contents differ from the generator's, in file order."""
+    return [name for name, (a, b) in blocks(text, source).items() if text[a:b] != render(name, root)]
+
+
+def rewrite(text: str, root: Path | None = None, source: str = "markdown") -> tuple[str, list[str]]:
+    """``text`` with every generated block replaced by the generator's, and the names that changed."""
+    spans = blocks(text, source)
+    changed = [name for name, (a, b) in spans.items() if text[a:b] != render(name, root)]
+    out, pos = [], 0
+    for name, (a, b) in sorted(spans.items(), key=lambda kv: kv[1]):
+        out += [text[pos:a], render(name, root)]
+        pos = b
+    out.append(text[pos:])
+    return "".join(out), changed
+
+
+# ----------------------------------------------------------------------------- reading results
+def experiment_files(root: Path, patterns: Iterable[str]) -> list[Path]:
+    """The files under ``root/docs/experiments`` matching each glob, in name order; a glob that
+    matches nothing is an error (a table must not silently lose its data)."""
+    base = Path(root) / EXPERIMENTS
+    out: list[Path] = []
+    for pattern in patterns:
+        matched = sorted(base.glob(pattern))
+        if not matched:
+            raise ReportError(f"no result file matches {EXPERIMENTS / pattern} under {root}")
+        out += matched
+    return out
+
+
+def read_json(path: Path) -> dict[str, Any]:
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ReportError(f"cannot read {path}: {exc}") from None
+    if not isinstance(data, dict):
+        raise ReportError(f"{path}: the top level must be an object")
+    return data
+
+
+_EPISODE_FIELDS = {f.name for f in fields(EpisodeResult)}
+
+
+def read_laps(path: Path) -> list[EpisodeResult]:
+    """The laps of a lap JSON (``awesomedog evaluate --json``)."""
+    episodes = read_json(path).get("episodes")
+    if not isinstance(episodes, list) or not episodes:
+        raise ReportError(f"{path} holds no laps")
+    try:
+        return [EpisodeResult(**{k: v for k, v in e.items() if k in _EPISODE_FIELDS}) for e in episodes]
+    except TypeError as exc:
+        raise ReportError(f"{path}: a lap lacks a field ({exc})") from None
+
+
+def provenance_note(paths: list[Path]) -> str:
+    """One line: what ``meta.provenance`` of ``paths`` records (MuJoCo, commit, dates, machine)."""
+    records = [read_json(p).get("meta", {}).get("provenance") for p in paths]
+    have = [r for r in records if isinstance(r, dict)]
+    if not have:
+        these = "This JSON file predates" if len(paths) == 1 else f"These {len(paths)} JSON files predate"
+        return f"{these} `meta.provenance` (versions, commit, date, machine unrecorded)."
+
+    def values(get: Callable[[dict[str, Any]], Any]) -> str:
+        return ", ".join(sorted({str(get(r)) for r in have}))
+
+    dates = sorted(str(r.get("date", ""))[:10] for r in have)
+    span = dates[0] if dates[0] == dates[-1] else f"{dates[0]} to {dates[-1]}"
+    which = "all" if len(have) == len(paths) else f"{len(have)} of"
+    return (f"Recorded in {which} {len(paths)} JSON files: {span}, MuJoCo {values(lambda r: r.get('versions', {}).get('mujoco'))}, "
+            f"commit {values(lambda r: str(r.get('commit'))[:12])}, {values(lambda r: r.get('machine'))}.")
+
+
+# ----------------------------------------------------------------------------- formatting
+def rate(successes: int, n: int) -> str:
+    """``k/n``, and with at least :data:`MIN_LAPS_FOR_INTERVAL` trials the percentage and its Wilson 95% interval."""
+    if n < MIN_LAPS_FOR_INTERVAL:
+        return f"{successes}/{n}"
+    lo, hi = wilson_interval(successes, n)
+    return f"{successes}/{n} = {100 * successes / n:.0f}% ({100 * lo:.0f}-{100 * hi:.0f}%)"
+
+
+def seed_ranges(seeds: Iterable[int]) -> str:
+    """Seeds as ranges of consecutive values (``100-109, 300-309``); many ranges shortened to first ... last."""
+    ordered = sorted(set(seeds))
+    runs: list[list[int]] = []
+    for s in ordered:
+        if runs and s == runs[-1][-1] + 1:
+            runs[-1].append(s)
+        else:
+            runs.append([s])
+    text = [f"{r[0]}-{r[-1]}" if len(r) > 1 else f"{r[0]}" for r in runs]
+    if len(text) > 3:
+        return f"{len(text)} sets: {text[0]}, {text[1]}, ..., {text[-1]}"
+    return ", ".join(text)
+
+
+@dataclass(frozen=True)
+class LapRow:
+    """One row of a lap table: a label, the command that made its JSONs, globs under docs/experiments."""
+
+    label: str
+    command: str
+    files: tuple[str, ...]
+
+
+def lap_table(root: Path, rows: list[LapRow]) -> str:
+    """Laps, finished and clean (finished with no cone hit) rates with Wilson 95% intervals, falls,
+    cones per lap and the mean lap time of the finished laps (sim s), one row per :class:`LapRow`;
+    then the commands and the provenance the JSONs record."""
+    lines = ["| run | seeds | laps | finished | finished, no cone | falls | cones per lap | mean lap (s) |",
+             "|---|---|---:|---|---|---:|---:|---:|"]
+    commands, all_paths = [], []
+    for row in rows:
+        paths = experiment_files(root, row.files)
+        all_paths += paths
+        laps = [lap for p in paths for lap in read_laps(p)]
+        s = summarise(laps)
+        lap = f"{s['mean_lap_time']:.1f}" if s["mean_lap_time"] is not None else "-"
+        cones = sum(r.cones_hit for r in laps) / len(laps)
+        lines.append(f"| {row.label} | {seed_ranges(r.seed for r in laps)} | {len(laps)} | {rate(s['finished'], len(laps))} | "
+                     f"{rate(s['finished_clean'], len(laps))} | {s['falls']} | {cones:.2f} | {lap} |")
+        commands.append(f"- {row.label}: `{row.command}` ({', '.join(f'`{EXPERIMENTS / f}`' for f in row.files)})")
+    return "\n".join([*lines, "", *commands, "", provenance_note(all_paths)]) + "\n"
+
+
+# ----------------------------------------------------------------------------- the README's tables
+JITTER = "--start-jitter 0.1 --start-jitter-deg 10"
+SEED_SETS = "S = 100, 300, ..., 2500"
+FAST_EXPERT = ('{"corner_speed": [0.3, 1.0], "controller": {"max_speed": 1.0}, "narrow_speed": [0.35, 0.4], '
+               '"climb_exit_brake": true}')
+
+EXPERT_ROWS = [
+    LapRow("expert, exact start", "awesomedog evaluate --policy expert --seed 0", ("expert-lap/expert_seed0.json",)),
+    LapRow("expert, start jitter 0.1 m, 10 deg", f"awesomedog evaluate --policy expert --episodes 10 --seed S {JITTER}; {SEED_SETS}",
+           ("expert-lap/expert_jitter.json", "expert-lap/lap_seeds*_scr_def_s*.json")),
+    LapRow("expert, jitter + odometry drift 0.03 m/m",
+           f"awesomedog evaluate --policy expert --episodes 10 --seed 100 {JITTER} --odometry-noise 0.03",
+           ("expert-lap/expert_noise.json",)),
+    LapRow("expert + residual gait (AB seed 2), a faster expert, jitter",
+           f"awesomedog evaluate --policy expert --gait runs/AB2/model.zip --gait-fallback amplitude --episodes 10 --seed S {JITTER} "
+           f"--expert-config '{FAST_EXPERT}'; {SEED_SETS}; the model: see docs/experiments/lap-target",
+           ("lap-target/lap_seeds*_ABs2fb_fastnarrow35_brake.json",)),
+]
+
+
+@register_table("expert")
+def expert_table(root: Path) -> str:
+    """The expert on the original course (Parkour-v0, static cones)."""
+    return lap_table(root, EXPERT_ROWS)
+
+
+WALK30 = "residual-tracking/residual_walk30.json"
+WALK_ROWS = [("scripted gait", "scripted"), ("residual, packaged recipe, seed 0", "runs/res_T/model.zip"),
+             ("residual, packaged recipe, seed 1", "runs/res_T1/model.zip"),
+             ("residual, packaged recipe, seed 2", "runs/res_T2/model.zip")]
+
+
+@register_table("walk-tracking")
+def walk_tracking_table(root: Path) -> str:
+    """Walk-v0 speed tracking, the scripted gait against the packaged residual recipe, 30 seeds per terrain."""
+    path = experiment_files(root, [WALK30])[0]
+    data = read_json(path)
+    summaries: dict[str, dict[str, dict[str, Any]]] = {}
+    for terrain in ("flat", "steps"):
+        rows = data.get(terrain, {}).get("rows")
+        if not isinstance(rows, list):
+            raise ReportError(f"{path}: no {terrain!r} rows")
+        summaries[terrain] = {r["policy"]: r["summary"] for r in rows}
+    lines = ["| gait | flat: speed error (m/s) | steps: speed error (m/s) | falls on steps | error against the scripted gait |",
+             "|---|---:|---:|---:|---:|"]
+    ref = summaries["flat"]["scripted"]["speed_error"] + summaries["steps"]["scripted"]["speed_error"]
+    for label, policy in WALK_ROWS:
+        try:
+            flat, steps = summaries["flat"][policy], summaries["steps"][policy]
+        except KeyError:
+            raise ReportError(f"{path}: no row for policy {policy!r}") from None
+        lines.append(f"| {label} | {flat['speed_error']:.3f} | {steps['speed_error']:.3f} | {steps['falls']}/{steps['episodes']} | "
+                     f"{(flat['speed_error'] + steps['speed_error']) / ref:.2f} |")
+    seeds = data["flat"].get("seed")
+    return "\n".join([*lines, "", f"Seeds {seeds}-{seeds + summaries['flat']['scripted']['episodes'] - 1} on each terrain "
+                      f"(`{EXPERIMENTS / WALK30}`); the last column: (flat + steps error) / the scripted gait's. "
+                      + provenance_note([path])]) + "\n"

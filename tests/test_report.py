@@ -1,0 +1,101 @@
+"""The README's result tables are the generator's (awesomedog_gym.report, benchmarks/report.py)."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from awesomedog_gym import report
+from awesomedog_gym.report import LapRow, ReportError, blocks, lap_table, rewrite, stale_tables
+
+ROOT = Path(__file__).resolve().parents[1]
+README = ROOT / "README.md"
+HEADLINE = ("expert", "walk-tracking")
+
+
+def test_the_readme_tables_are_what_the_generator_makes_from_the_jsons():
+    text = README.read_text()
+    assert set(HEADLINE) <= set(blocks(text, "README.md"))
+    assert stale_tables(text, ROOT, "README.md") == []
+
+
+def test_an_edited_readme_table_is_named_and_rewritten(tmp_path):
+    text = README.read_text()
+    a, b = blocks(text)["expert"]
+    body = text[a:b]
+    assert "| 130 |" in body
+    edited = text[:a] + body.replace("| 130 |", "| 131 |", 1) + text[b:]
+    assert stale_tables(edited, ROOT) == ["expert"]
+    fixed, changed = rewrite(edited, ROOT)
+    assert changed == ["expert"] and fixed == text
+    path = tmp_path / "README.md"
+    path.write_text(edited)
+    cli = [sys.executable, str(ROOT / "benchmarks" / "report.py"), "--root", str(ROOT)]
+    done = subprocess.run([*cli, "--check", str(path)], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 1 and "table 'expert' differs" in done.stderr and "walk-tracking" not in done.stderr
+    assert subprocess.run([*cli, "--write", str(path)], capture_output=True, text=True, timeout=120).returncode == 0
+    assert path.read_text() == text
+    assert subprocess.run([*cli, "--check", str(path)], capture_output=True, text=True, timeout=120).returncode == 0
+
+
+def _laps(path: Path, seed: int, laps: list[tuple[bool, bool, int, float]]) -> None:
+    """A lap JSON as ``awesomedog evaluate --json`` writes it: (finished, fell, cones, lap time s) per lap."""
+    episodes = [{"seed": seed + k, "finished": fin, "lap_time": t, "cones_hit": c, "fell": fell, "sim_time": t, "wall_time": 1.0,
+                 "path_length": 19.0, "progress": 19.6 if fin else 9.0, "steps": 100} for k, (fin, fell, c, t) in enumerate(laps)]
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps({"episodes": episodes, "summary": {}, "meta": {"seed": seed}}))
+
+
+def test_lap_table_counts_rates_intervals_and_names_missing_files(tmp_path):
+    study = tmp_path / "docs" / "experiments" / "study"
+    _laps(study / "a.json", 100, [(True, False, 0, 40.0)] * 4 + [(True, False, 2, 50.0)] + [(False, True, 0, 9.0)] * 5)
+    _laps(study / "one.json", 0, [(True, False, 1, 44.0)])
+    table = lap_table(tmp_path, [LapRow("ten", "cmd A", ("study/a.json",)), LapRow("one", "cmd B", ("study/one.json",))])
+    rows = table.splitlines()
+    # 5 of 10 finished: Wilson 95% 24-76%; 4 clean: 17-69%; the fallen laps' times are not averaged
+    assert rows[2] == "| ten | 100-109 | 10 | 5/10 = 50% (24-76%) | 4/10 = 40% (17-69%) | 5 | 0.20 | 42.0 |"
+    assert rows[3] == "| one | 0 | 1 | 1/1 | 0/1 | 0 | 1.00 | 44.0 |"  # one lap: no interval
+    assert "- ten: `cmd A` (`docs/experiments/study/a.json`)" in rows
+    assert rows[-1] == "These 2 JSON files predate `meta.provenance` (versions, commit, date, machine unrecorded)."
+    with pytest.raises(ReportError, match="no result file matches docs/experiments/study/missing"):
+        lap_table(tmp_path, [LapRow("gone", "cmd", ("study/missing_*.json",))])
+
+
+def test_lap_table_reports_the_recorded_provenance(tmp_path):
+    from awesomedog_gym.metrics import EpisodeResult, write_json
+
+    lap = EpisodeResult(seed=3, finished=True, lap_time=50.0, cones_hit=0, fell=False, sim_time=50.0, wall_time=5.0,
+                        path_length=19.0, progress=19.6, steps=2500)
+    write_json(tmp_path / "docs" / "experiments" / "s" / "lap.json", [lap])
+    import mujoco
+
+    last = lap_table(tmp_path, [LapRow("x", "cmd", ("s/lap.json",))]).splitlines()[-1]
+    assert last.startswith("Recorded in all 1 JSON files:") and f"MuJoCo {mujoco.__version__}" in last
+
+
+@pytest.mark.parametrize("text, message", [
+    ("<!-- table:expert -->\n| a |\n", "table 'expert' has no closing"),
+    ("<!-- table:expert -->\n<!-- table:walk-tracking -->\n<!-- /table:walk-tracking -->\n<!-- /table:expert -->\n",
+     "table 'expert' has no closing"),
+    ("x\n<!-- /table:expert -->\n", "closes no open table"),
+    ("<!-- table:expert -->\n<!-- /table:expert -->\n<!-- table:expert -->\n<!-- /table:expert -->\n", "appears twice"),
+])
+def test_malformed_markers_are_refused_with_the_line(text, message):
+    with pytest.raises(ReportError, match=message):
+        blocks(text, "R.md")
+
+
+def test_an_unregistered_table_is_refused():
+    with pytest.raises(ReportError, match="table 'nope' is not registered"):
+        stale_tables("<!-- table:nope -->\n<!-- /table:nope -->\n", ROOT)
+
+
+def test_register_table_adds_a_table_that_rewrite_fills(monkeypatch):
+    monkeypatch.setattr(report, "TABLES", dict(report.TABLES))
+    report.register_table("tiny")(lambda root: "| a |\n|---|\n| 1 |")
+    with pytest.raises(ValueError, match="registered twice"):
+        report.register_table("tiny")(lambda root: "")
+    text, changed = rewrite("before\n<!-- table:tiny -->\nold\n<!-- /table:tiny -->\nafter\n", ROOT)
+    assert changed == ["tiny"] and text == "before\n<!-- table:tiny -->\n| a |\n|---|\n| 1 |\n<!-- /table:tiny -->\nafter\n"
