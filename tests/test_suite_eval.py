@@ -11,11 +11,11 @@ import json
 
 import pytest
 
+from awesomedog_gym.metrics import wilson_interval
 from awesomedog_gym.train import suite_eval
 from awesomedog_gym.train.suite_eval import (EPISODE_SEED_STRIDE, FaultInjection, SuiteRun, run_job, run_local,
                                              run_ray)
-from awesomedog_gym.train.suite_results import (ResultFile, load_for_resume, summarise_records, wilson_interval,
-                                                without_wall_clock)
+from awesomedog_gym.train.suite_results import ResultFile, load_for_resume, summarise_records, without_wall_clock
 
 STEPS = 60
 WALL = ("wall_time", "real_time_factor")
@@ -72,14 +72,9 @@ def test_summary_counts_an_error_as_an_episode_that_did_not_finish():
     assert s["success_rate"] == pytest.approx(1 / 3) and s["mean_lap_time"] == 40.0
     assert s["by_suite"]["test-easy"]["success_rate"] == 0.5 and s["by_suite"]["test-hard"]["success_rate"] == 0.0
     assert s["by_suite"]["test-hard"]["errors"] == 1
-
-
-@pytest.mark.parametrize("k, n", [(0, 4), (4, 4), (1, 3), (81, 263), (50, 100)])
-def test_wilson_interval_matches_scipy(k, n):
-    from scipy.stats import binomtest
-
-    ref = binomtest(k, n).proportion_ci(confidence_level=0.95, method="wilson")
-    assert wilson_interval(k, n) == pytest.approx((ref.low, ref.high), abs=1e-12)
+    assert s["success_rate_ci95"] == pytest.approx(wilson_interval(1, 3)) and s["by_suite"]["test-easy"]["success_rate_ci95"] == \
+        pytest.approx(wilson_interval(1, 2))
+    assert summarise_records([])["success_rate_ci95"] is None  # the file written before the first record
 
 
 # ----------------------------------------------------------------------------- local pool, faults

@@ -19,29 +19,16 @@ episodes) and is counted under ``errors``; success and clean-lap rates carry Wil
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
-from awesomedog_gym.metrics import EpisodeResult, summarise, write_json
+from awesomedog_gym.metrics import EpisodeResult, summarise, wilson_interval
+from awesomedog_gym.provenance import write_result_json
 
-#: Two-sided 95%: the standard normal's 97.5% quantile.
-Z_95 = 1.959963984540054
 #: Record fields that depend on the wall clock, not on the episode.
 WALL_CLOCK_FIELDS = ("wall_time", "real_time_factor")
 _RESULT_FIELDS = tuple(f.name for f in fields(EpisodeResult))
-
-
-def wilson_interval(successes: int, n: int, z: float = Z_95) -> tuple[float, float]:
-    """Wilson score interval of a binomial proportion (95% for the default ``z``); (0, 1) for n = 0."""
-    if n <= 0:
-        return 0.0, 1.0
-    p = successes / n
-    denom = 1.0 + z * z / n
-    centre = (p + z * z / (2 * n)) / denom
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
-    return max(0.0, centre - half), min(1.0, centre + half)
 
 
 def is_error(record: dict[str, Any]) -> bool:
@@ -57,7 +44,8 @@ def group_name(record: dict[str, Any]) -> str:
 def summarise_records(records: list[dict[str, Any]]) -> dict[str, Any]:
     """:func:`awesomedog_gym.metrics.summarise` over the episodes that ran, with ``episodes``,
     ``success_rate`` and ``clean_success_rate`` over all records (an error: not finished), their
-    Wilson 95% intervals (``*_ci95``), ``errors``, and the same per suite under ``by_suite``."""
+    Wilson 95% intervals (``*_ci95``, :func:`~awesomedog_gym.metrics.wilson_interval`), ``errors``,
+    and the same per suite under ``by_suite``."""
     out = _summary(records)
     groups: dict[str, list[dict[str, Any]]] = {}
     for r in records:
@@ -72,8 +60,8 @@ def _summary(records: list[dict[str, Any]]) -> dict[str, Any]:
     n = len(records)
     finished, clean = s.get("finished", 0), s.get("finished_clean", 0)
     s.update(episodes=n, errors=n - len(ran), finished=finished, finished_clean=clean,
-             success_rate=finished / n if n else None, success_rate_ci95=list(wilson_interval(finished, n)),
-             clean_success_rate=clean / n if n else None, clean_success_rate_ci95=list(wilson_interval(clean, n)),
+             success_rate=finished / n if n else None, success_rate_ci95=list(wilson_interval(finished, n)) if n else None,
+             clean_success_rate=clean / n if n else None, clean_success_rate_ci95=list(wilson_interval(clean, n)) if n else None,
              falls=s.get("falls", 0))
     s.setdefault("mean_lap_time", None)
     return s
@@ -121,16 +109,14 @@ def without_wall_clock(payload: dict[str, Any]) -> dict[str, Any]:
 
 
 class ResultFile:
-    """The result JSON of one run, rewritten atomically (with the summary so far) after every record."""
+    """The result JSON of one run, rewritten atomically (with the summary so far) after every record
+    (:func:`awesomedog_gym.provenance.write_result_json`: ``meta.provenance`` is the last write's)."""
 
     def __init__(self, path: str | Path, run: dict[str, Any], jobs: int, records: list[dict[str, Any]] = ()) -> None:
-        from awesomedog_gym.provenance import provenance
-
         self.path = Path(path)
         self.run = run
         self.jobs = int(jobs)
         self.records = {int(r["job"]): r for r in records}
-        self.provenance = provenance()  # once: the file is rewritten after every record
 
     def add(self, record: dict[str, Any]) -> None:
         self.records[int(record["job"])] = record
@@ -142,7 +128,7 @@ class ResultFile:
     def write(self) -> Path:
         records = self.sorted_records()
         meta = {"run": self.run, "jobs": self.jobs, "complete": len(records) == self.jobs}
-        return write_json(self.path, records, meta=meta, summary=summarise_records(records), provenance_info=self.provenance)
+        return write_result_json(self.path, {"episodes": records, "summary": summarise_records(records), "meta": meta})
 
 
 def load_for_resume(path: str | Path, run: dict[str, Any], jobs: list[Any]) -> list[dict[str, Any]]:
