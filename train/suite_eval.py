@@ -330,7 +330,8 @@ def run_local(jobs: Iterable[EvalJob], workers: int | None = None, on_record: On
     A worker that dies holding a job is reported (``report``) and replaced; the job goes back to the
     front of the queue until it has had :data:`MAX_ATTEMPTS` tries, then gives an error record. If
     ``on_record`` raises (or Ctrl-C), the workers are stopped and the exception propagates: what
-    ``on_record`` had kept is every finished record."""
+    ``on_record`` had kept is every finished record. Workers start with ``spawn`` (a fresh
+    interpreter each), so a script that calls this needs the usual ``if __name__ == "__main__":``."""
     queue = deque(jobs)
     if workers is None:
         workers = default_workers()
