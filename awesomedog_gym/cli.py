@@ -17,6 +17,9 @@ from typing import Any
 
 import numpy as np
 
+from awesomedog_gym.cli_args import COUNT, NON_NEGATIVE, SEED, OneLineParser, output_dir, output_file, report_usage_error
+from awesomedog_gym.env_keywords import env_keywords
+from awesomedog_gym.errors import UsageError
 from awesomedog_gym.json_object import parse_json_object
 
 # A fixed command script (seconds, speed, turn, amplitude) for the start of the course:
@@ -85,10 +88,7 @@ def expert_config(overrides_json: str | None) -> Any:
 
     if overrides_json is None:
         return ExpertConfig()
-    try:
-        return ExpertConfig().with_overrides(parse_json_object(overrides_json, "--expert-config"))
-    except ValueError as exc:
-        raise SystemExit(f"awesomedog evaluate: {exc}") from None
+    return ExpertConfig().with_overrides(parse_json_object(overrides_json, "--expert-config", UsageError))
 
 
 def make_policy(spec: str, env: Any, gait: Any = None, config: Any = None) -> Any:
@@ -98,12 +98,23 @@ def make_policy(spec: str, env: Any, gait: Any = None, config: Any = None) -> An
         from awesomedog_gym.experts.expert_policy import ExpertPolicy
 
         return ExpertPolicy.for_env(env, gait=gait, config=config)
-    path = Path(spec)
-    if not (path.exists() or path.with_suffix(".zip").exists()):
-        raise SystemExit(f"--policy must be 'expert' or the path of a saved SB3 model; {spec!r} is neither")
+    check_policy_file(spec)
     from awesomedog_gym.train.loading import load_sb3_policy
 
-    return load_sb3_policy(path, env)
+    return load_sb3_policy(Path(spec), env)
+
+
+def check_policy_file(spec: str) -> None:
+    """A :class:`~awesomedog_gym.errors.UsageError` unless ``spec`` is ``expert`` or names a readable SB3 model
+    archive (checked without loading it, so before any env is built)."""
+    if spec == "expert":
+        return
+    path = Path(spec)
+    if not (path.exists() or path.with_name(path.name + ".zip").exists()):
+        raise UsageError(f"--policy must be 'expert' or the path of a saved SB3 model; {spec!r} is neither")
+    from awesomedog_gym.train.metadata import read_metadata
+
+    read_metadata(path)  # a ModelFileError names the file if it is not a model archive
 
 
 def evaluation_meta(args: argparse.Namespace) -> dict[str, Any]:
@@ -123,8 +134,10 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     import awesomedog_gym  # noqa: F401
     from awesomedog_gym.metrics import format_table, run_episode, summarise, write_json
 
-    if args.episodes < 1:
-        raise SystemExit(f"awesomedog evaluate: --episodes must be >= 1, got {args.episodes}")
+    if "track" not in env_keywords(args.env):
+        raise UsageError(f"--env: {args.env} has no track; evaluate runs laps on the parkour envs "
+                         "(AwesomeDog/Parkour-v0, AwesomeDog/ParkourJoint-v0)")
+    check_policy_file(args.policy)
     env_kwargs: dict[str, Any] = {"track": args.track, "odometry_noise": args.odometry_noise,
                                   "start_jitter": (args.start_jitter, math.radians(args.start_jitter_deg))}
     policy_gait = args.gait
@@ -137,17 +150,14 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         if args.gait is not None:
             from awesomedog_gym.train.gaits import load_gait
 
-            try:
-                policy_gait = load_gait(args.gait, fallback=args.gait_fallback)
-            except ValueError as exc:
-                raise SystemExit(f"awesomedog evaluate: {exc}") from None
+            policy_gait = load_gait(args.gait, fallback=args.gait_fallback)
             if args.env.endswith("/Parkour-v0"):
                 env_kwargs["gait"] = policy_gait  # in Parkour-v0 the env's gait walks the dog
                 policy_gait = None
         elif args.gait_fallback:
-            raise SystemExit("--gait-fallback goes with --gait")
+            raise UsageError("--gait-fallback goes with --gait")
     elif args.gait is not None or args.expert_config is not None or args.gait_fallback:
-        raise SystemExit("--gait, --gait-fallback and --expert-config go with --policy expert")
+        raise UsageError("--gait, --gait-fallback and --expert-config go with --policy expert")
     env = gym.make(args.env, **env_kwargs)
     policy = make_policy(args.policy, env, policy_gait, config)
     results = []
@@ -202,30 +212,30 @@ def cmd_map(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="awesomedog", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = OneLineParser(prog="awesomedog", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="verb", required=True)
 
     d = sub.add_parser("drive", help="drive the start of the course with a fixed command script and print what happened")
     d.add_argument("--track", default="course")
-    d.add_argument("--seed", type=int, default=0)
+    d.add_argument("--seed", type=SEED, default=0)
     d.set_defaults(func=cmd_drive)
 
     r = sub.add_parser("render", help="write a PNG of the dog on the course")
     r.add_argument("--track", default="course")
-    r.add_argument("--out", default="docs/dog.png")
-    r.add_argument("--seconds", type=float, default=1.0, help="walk this long before the picture")
+    r.add_argument("--out", type=output_file, default="docs/dog.png")
+    r.add_argument("--seconds", type=NON_NEGATIVE, default=1.0, help="walk this long before the picture")
     r.add_argument("--camera", default="follow")
-    r.add_argument("--width", type=int, default=800)
-    r.add_argument("--height", type=int, default=500)
-    r.add_argument("--seed", type=int, default=0)
+    r.add_argument("--width", type=COUNT, default=800)
+    r.add_argument("--height", type=COUNT, default=500)
+    r.add_argument("--seed", type=SEED, default=0)
     r.set_defaults(func=cmd_render)
 
     m = sub.add_parser("map", help="drive a lap with the expert and write map 1 and map 2 as PNG")
     m.add_argument("--track", default="course")
-    m.add_argument("--out", default="maps")
-    m.add_argument("--seconds", type=float, default=0.0, help="stop after this much sim time (0: the whole lap)")
+    m.add_argument("--out", type=output_dir, default="maps")
+    m.add_argument("--seconds", type=NON_NEGATIVE, default=0.0, help="stop after this much sim time (0: the whole lap)")
     m.add_argument("--backend", choices=("numpy", "octomap"), default="numpy")
-    m.add_argument("--seed", type=int, default=0)
+    m.add_argument("--seed", type=SEED, default=0)
     m.set_defaults(func=cmd_map)
 
     e = sub.add_parser("evaluate", help="run laps with a policy and report lap time, cones hit, falls")
@@ -239,15 +249,15 @@ def build_parser() -> argparse.ArgumentParser:
                         "\"controller\": {\"max_speed\": 1.0}}' (controller/fsm merged key by key)")
     e.add_argument("--env", default="AwesomeDog/Parkour-v0")
     e.add_argument("--track", default="course")
-    e.add_argument("--episodes", type=int, default=1)
-    e.add_argument("--seed", type=int, default=0)
-    e.add_argument("--odometry-noise", type=float, default=0.0, help="pose drift, metres per metre travelled")
-    e.add_argument("--start-jitter", type=float, default=0.0, help="uniform spawn jitter, metres")
-    e.add_argument("--start-jitter-deg", type=float, default=0.0, help="uniform spawn yaw jitter, degrees")
-    e.add_argument("--json", default=None, help="write the results as JSON")
-    e.add_argument("--video", default=None, help="write an MP4 of the first lap with the plan and trajectory drawn in")
-    e.add_argument("--video-every", type=int, default=2, help="render every N-th control step into the video")
-    e.add_argument("--plot", default=None, help="write a top-down PNG of the first lap (maps, plans, trajectory by state)")
+    e.add_argument("--episodes", type=COUNT, default=1)
+    e.add_argument("--seed", type=SEED, default=0)
+    e.add_argument("--odometry-noise", type=NON_NEGATIVE, default=0.0, help="pose drift, metres per metre travelled")
+    e.add_argument("--start-jitter", type=NON_NEGATIVE, default=0.0, help="uniform spawn jitter, metres")
+    e.add_argument("--start-jitter-deg", type=NON_NEGATIVE, default=0.0, help="uniform spawn yaw jitter, degrees")
+    e.add_argument("--json", type=output_file, default=None, help="write the results as JSON")
+    e.add_argument("--video", type=output_file, default=None, help="write an MP4 of the first lap with the plan and trajectory drawn in")
+    e.add_argument("--video-every", type=COUNT, default=2, help="render every N-th control step into the video")
+    e.add_argument("--plot", type=output_file, default=None, help="write a top-down PNG of the first lap (maps, plans, trajectory by state)")
     e.add_argument("--quiet", action="store_true", help="no progress bar")
     e.set_defaults(func=cmd_evaluate)
 
@@ -260,8 +270,15 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run one verb; bad input (argparse's, or raised while the verb runs) is one line on stderr and exit code 2."""
     args = build_parser().parse_args(argv)
-    return int(args.func(args) or 0)
+    try:
+        return int(args.func(args) or 0)
+    except Exception as exc:
+        code = report_usage_error(f"awesomedog {args.verb}", exc)
+        if code is None:
+            raise  # not bad input but a bug: its traceback
+        return code
 
 
 if __name__ == "__main__":

@@ -13,15 +13,34 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 
+from awesomedog_gym.errors import UsageError, check_number
+
 RENDER_MODES = ["human", "rgb_array", "depth_array"]
+
+
+def check_view(model: mujoco.MjModel, width: Any, height: Any, camera_name: Any) -> None:
+    """A :class:`~awesomedog_gym.errors.UsageError` unless ``width`` x ``height`` px fits the model's
+    offscreen framebuffer and ``camera_name`` names one of its cameras (or is a camera index)."""
+    check_number("width", width, 1, maximum=model.vis.global_.offwidth, integer=True)
+    check_number("height", height, 1, maximum=model.vis.global_.offheight, integer=True)
+    if isinstance(camera_name, str):
+        if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera_name) < 0:
+            names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_CAMERA, i) for i in range(model.ncam)]
+            raise UsageError(f"camera_name {camera_name!r} is not a camera of the model; cameras: {', '.join(filter(None, names))}")
+    elif isinstance(camera_name, bool) or not isinstance(camera_name, int) or not -1 <= camera_name < model.ncam:
+        raise UsageError(f"camera_name must be a camera's name or index (-1: the free camera), got {camera_name!r}")
 
 
 class LazyRenderer:
     """Renders ``data`` of ``model`` from ``camera_name`` at ``width`` x ``height`` px."""
 
-    def __init__(self, render_mode: str | None, width: int, height: int, camera_name: str) -> None:
+    def __init__(self, render_mode: str | None, width: int, height: int, camera_name: str,
+                 model: mujoco.MjModel | None = None) -> None:
+        """With ``model``, the view is checked against it (see :func:`check_view`)."""
         if render_mode is not None and render_mode not in RENDER_MODES:
-            raise ValueError(f"render_mode must be one of {RENDER_MODES}, got {render_mode!r}")
+            raise UsageError(f"render_mode must be one of {RENDER_MODES}, got {render_mode!r}")
+        if model is not None:
+            check_view(model, width, height, camera_name)
         self.render_mode = render_mode
         self.width, self.height, self.camera_name = int(width), int(height), camera_name
         self._renderer: mujoco.Renderer | None = None

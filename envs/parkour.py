@@ -71,6 +71,7 @@ import numpy as np
 from gymnasium import spaces
 
 from awesomedog_gym.clipping import clip
+from awesomedog_gym.errors import check_number, check_pair
 from awesomedog_gym.height_scan import HeightScanner
 from awesomedog_gym.observation import STATE_DIM, pack_proprio
 from awesomedog_gym.progress import CenterlineProgress
@@ -89,6 +90,25 @@ MAX_TILT_COS = math.cos(math.radians(60.0))
 FINISH_PROGRESS_SLACK = 1.5
 # Trunk centre to the farthest robot point (a swinging front foot, 0.42 m) plus a cone's base radius.
 CONE_REACH = 0.55
+
+
+def check_keywords(frame_skip: Any, depth: Any, depth_every: Any, odometry_noise: Any, odometry_yaw_noise: Any,
+                   reset_noise_scale: Any, start_jitter: Any, progress_weight: Any, cone_hit_weight: Any, fall_weight: Any,
+                   fall_height: Any) -> None:
+    """Refuse meaningless keywords with one :class:`~awesomedog_gym.errors.UsageError` naming the keyword:
+    counts and depth-image sizes are whole numbers >= 1, noise scales, jitters, weights and the fall height
+    finite and >= 0 (``timestep`` is checked by the world, ``track`` by the track loader, the render view by
+    :func:`~awesomedog_gym.rendering.check_view`)."""
+    for name, value in (("frame_skip", frame_skip), ("depth_every", depth_every)):
+        check_number(name, value, 1, integer=True)
+    if not isinstance(depth, bool):
+        for i, v in enumerate(check_pair("depth", depth, 1)):
+            check_number(f"depth[{i}]", v, integer=True)
+    for name, value in (("odometry_noise", odometry_noise), ("odometry_yaw_noise", odometry_yaw_noise),
+                        ("reset_noise_scale", reset_noise_scale), ("progress_weight", progress_weight),
+                        ("cone_hit_weight", cone_hit_weight), ("fall_weight", fall_weight), ("fall_height", fall_height)):
+        check_number(name, value, 0)
+    check_pair("start_jitter", start_jitter, 0)
 
 
 def yaw_of(quat: np.ndarray) -> float:
@@ -125,10 +145,10 @@ class ParkourEnv(gym.Env):
         camera_name: str = "follow",
         gait: Any = None,
     ) -> None:
-        if frame_skip < 1 or depth_every < 1:
-            raise ValueError("frame_skip and depth_every must be >= 1")
-        if min(odometry_noise, odometry_yaw_noise, reset_noise_scale) < 0:
-            raise ValueError("odometry_noise, odometry_yaw_noise and reset_noise_scale must be >= 0")
+        check_keywords(frame_skip=frame_skip, depth=depth, depth_every=depth_every, odometry_noise=odometry_noise,
+                       odometry_yaw_noise=odometry_yaw_noise, reset_noise_scale=reset_noise_scale, start_jitter=start_jitter,
+                       progress_weight=progress_weight, cone_hit_weight=cone_hit_weight, fall_weight=fall_weight,
+                       fall_height=fall_height)
         self.track = track if isinstance(track, Track) else Track.load(track)
         self.model, self.ids = build_world(self.track, dynamic_cones=dynamic_cones, timestep=timestep)
         self.data = mujoco.MjData(self.model)
@@ -149,7 +169,7 @@ class ParkourEnv(gym.Env):
         self.dynamic_cones = dynamic_cones
         self.render_mode = render_mode
         self.width, self.height, self.camera_name = width, height, camera_name
-        self._render = LazyRenderer(render_mode, width, height, camera_name)
+        self._render = LazyRenderer(render_mode, width, height, camera_name, self.model)
 
         self._init_action(gait)
         self._act_low = self.action_space.low.astype(np.float64)

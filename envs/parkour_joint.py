@@ -19,6 +19,7 @@ import numpy as np
 from gymnasium import spaces
 
 from awesomedog_gym.envs.parkour import ParkourEnv
+from awesomedog_gym.errors import check_number
 from awesomedog_gym.robot import DEFAULT_POSE, N_JOINTS, RobotState
 from awesomedog_gym.robot import JOINT_ACTION_SCALE as DEFAULT_ACTION_SCALE
 from awesomedog_gym.robot import joint_action_from_targets  # noqa: F401  (re-exported: the action for given targets)
@@ -32,8 +33,7 @@ class ParkourJointEnv(ParkourEnv):
     def __init__(self, *args: Any, action_scale: float = DEFAULT_ACTION_SCALE, **kwargs: Any) -> None:
         if kwargs.get("gait") is not None:
             raise ValueError("ParkourJoint-v0 takes joint targets; a gait belongs to the policy (e.g. ExpertPolicy(gait=...))")
-        if action_scale <= 0:
-            raise ValueError(f"action_scale must be > 0, got {action_scale}")
+        check_number("action_scale", action_scale, 0, above=True)
         self.action_scale = float(action_scale)
         super().__init__(*args, **kwargs)
 

@@ -139,6 +139,7 @@ from gymnasium import spaces
 from gymnasium.envs.registration import register, registry
 
 from awesomedog_gym.clipping import clip
+from awesomedog_gym.errors import UsageError, check_number, check_pair
 from awesomedog_gym.height_scan import HeightScanner, HeightScanPattern
 from awesomedog_gym.rendering import RENDER_MODES, LazyRenderer
 from awesomedog_gym.robot import DEFAULT_POSE, FOOT_RADIUS, JOINT_ACTION_SCALE, LEGS, N_JOINTS, NOMINAL_HEIGHT, RobotReader, RobotState
@@ -491,21 +492,26 @@ class WalkEnv(gym.Env):
         mix_kinds = tuple(mix_kinds)
         if not mix_kinds or any(k not in MIX_KINDS for k in mix_kinds):
             raise ValueError(f"mix_kinds must be a non-empty list of {', '.join(MIX_KINDS)}, got {list(mix_kinds)}")
-        if n_terrains < 1 or frame_skip < 1:
-            raise ValueError("n_terrains and frame_skip must be >= 1")
-        if action_scale <= 0 or residual_scale <= 0:
-            raise ValueError(f"action_scale and residual_scale must be > 0, got {action_scale}, {residual_scale}")
-        if command_interval <= 0 or (phase_period is not None and phase_period <= 0):
-            raise ValueError("command_interval and phase_period must be > 0")
+        for name, value in (("n_terrains", n_terrains), ("frame_skip", frame_skip)):
+            check_number(name, value, 1, integer=True)
+        check_number("terrain_seed", terrain_seed, 0, integer=True)
+        for name, value in (("action_scale", action_scale), ("residual_scale", residual_scale), ("command_interval", command_interval),
+                            ("yaw_rate_per_turn", yaw_rate_per_turn), ("tracking_sigma_lin", tracking_sigma_lin),
+                            ("tracking_sigma_yaw", tracking_sigma_yaw)) + ((("phase_period", phase_period),) if phase_period is not None else ()):
+            check_number(name, value, 0, above=True)
+        for name, value in (("p_zero_speed", p_zero_speed), ("p_zero_turn", p_zero_turn)):
+            check_number(name, value, 0, maximum=1)
+        check_number("fall_height", fall_height, 0)
         if gait is not None and not residual:
             raise ValueError("gait= is the base of the residual: pass residual=True with it")
-        for name, (lo, hi) in (("speed_range", speed_range), ("turn_range", turn_range), ("amplitude_range", amplitude_range)):
-            if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
-                raise ValueError(f"{name} must be a finite (low, high) with low <= high, got {(lo, hi)}")
-        if not (0 <= max_step_height <= 0.2) or not (0 <= max_slope_deg <= 20):
-            raise ValueError("max_step_height must be within [0, 0.2] m and max_slope_deg within [0, 20]")
-        if reset_noise_scale < 0 or start_yaw_jitter < 0:
-            raise ValueError("reset_noise_scale and start_yaw_jitter must be >= 0")
+        for name, pair in (("speed_range", speed_range), ("turn_range", turn_range), ("amplitude_range", amplitude_range)):
+            lo, hi = check_pair(name, pair)
+            if not lo <= hi:
+                raise UsageError(f"{name} must be a finite (low, high) with low <= high, got {(lo, hi)}")
+        check_number("max_step_height", max_step_height, 0, maximum=0.2)
+        check_number("max_slope_deg", max_slope_deg, 0, maximum=20)
+        for name, value in (("reset_noise_scale", reset_noise_scale), ("start_yaw_jitter", start_yaw_jitter)):
+            check_number(name, value, 0)
         self.dr = self._parse_dr(domain_randomization)
 
         self.terrain = terrain
@@ -558,7 +564,7 @@ class WalkEnv(gym.Env):
             raise ValueError(f"foot_clearance_height must be a finite height >= 0 (m), got {foot_clearance_height}")
         self.foot_clearance_height = float(foot_clearance_height)
         self.width, self.height, self.camera_name = width, height, camera_name
-        self._render = LazyRenderer(render_mode, width, height, camera_name)
+        self._render = LazyRenderer(render_mode, width, height, camera_name, self._v.model)
 
         self.action_space = spaces.Box(-1.0, 1.0, (N_JOINTS,), dtype=np.float32)
         self.observe_foot_contact = bool(observe_foot_contact)

@@ -27,3 +27,34 @@ def flat_track(cones=None, boxes=(), ramps=()) -> Track:
 @pytest.fixture
 def course() -> Track:
     return Track.load("course")
+
+
+@pytest.fixture
+def run_cli(capsys):
+    """``run_cli([...])`` runs ``awesomedog ...`` in this process: ``(exit code, stdout, stderr)``
+    (argparse's ``SystemExit`` counted as an exit code; any other exception propagates)."""
+    from awesomedog_gym.cli import main
+
+    def run(argv):
+        try:
+            code = main([str(a) for a in argv])
+        except SystemExit as exc:
+            code = exc.code
+        out, err = capsys.readouterr()
+        return code, out, err
+
+    return run
+
+
+@pytest.fixture(scope="session")
+def offscreen_gl():
+    """Skip (naming the cause) where no offscreen OpenGL context can be made (MUJOCO_GL=egl without EGL);
+    only making the context is guarded, so a rendering bug still fails its test."""
+    import mujoco
+
+    try:
+        context = mujoco.GLContext(64, 48)
+        context.make_current()
+    except (ImportError, RuntimeError, mujoco.FatalError) as exc:
+        pytest.skip(f"no offscreen OpenGL context (MUJOCO_GL={os.environ.get('MUJOCO_GL')}): {type(exc).__name__}: {exc}")
+    context.free()

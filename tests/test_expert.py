@@ -212,10 +212,10 @@ def test_narrow_passage_caps_the_speed_command(monkeypatch):
 def test_evaluate_cli_rejects_bad_expert_config_json():
     from awesomedog_gym.cli import expert_config
 
-    with pytest.raises(SystemExit, match="not valid JSON"):
+    with pytest.raises(ValueError, match="not valid JSON"):
         expert_config("{corner_speed: 1")
-    with pytest.raises(SystemExit, match="unknown ExpertConfig field"):
+    with pytest.raises(ValueError, match="unknown ExpertConfig field"):
         expert_config('{"speed": 2}')
-    with pytest.raises(SystemExit, match="--expert-config: the top level must be an object"):
+    with pytest.raises(ValueError, match="--expert-config: the top level must be an object"):
         expert_config("[0.3, 1.0]")
     assert expert_config('{"goal_offset": 0.5}').goal_offset == 0.5

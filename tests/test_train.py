@@ -3,6 +3,7 @@ driving Parkour-v0, the observation the gaits rebuild, loading errors, compare a
 
 import argparse
 import json
+import re
 import zipfile
 
 import gymnasium as gym
@@ -320,17 +321,15 @@ def test_fallback_errors_and_ranges(trained):
         training_command_ranges({**meta, "command_ranges": {"speed": [0, 1]}}, "m.zip")
 
 
-def test_fallback_on_the_command_line(trained):
-    from awesomedog_gym.cli import build_parser, evaluation_meta, main
+def test_fallback_on_the_command_line(trained, run_cli):
+    from awesomedog_gym.cli import build_parser, evaluation_meta
     from awesomedog_gym.train.compare import evaluate_parkour_specs
 
     path = trained["residual"]["model_path"]
-    with pytest.raises(SystemExit, match="unknown fallback command field.*'amp'"):
-        main(["evaluate", "--gait", path, "--gait-fallback", "amp"])  # refused before any env is built
-    with pytest.raises(SystemExit, match="--gait-fallback goes with --gait"):
-        main(["evaluate", "--gait-fallback", "amplitude"])
-    with pytest.raises(SystemExit, match="--episodes must be >= 1, got 0"):
-        main(["evaluate", "--episodes", "0"])
+    code, _, err = run_cli(["evaluate", "--gait", path, "--gait-fallback", "amp"])  # refused before any env is built
+    assert code == 2 and re.search("unknown fallback command field.*'amp'", err)
+    code, _, err = run_cli(["evaluate", "--gait-fallback", "amplitude"])
+    assert code == 2 and "--gait-fallback goes with --gait" in err
     args = build_parser().parse_args(["evaluate", "--gait", path, "--gait-fallback", "amplitude", "--seed", "100",
                                       "--expert-config", '{"narrow_speed": [0.3, 0.4]}', "--start-jitter", "0.1"])
     meta = evaluation_meta(args)  # what --json records: enough to rerun the command
@@ -541,9 +540,8 @@ def test_load_sb3_policy_for_a_parkour_agent(tmp_path):
 
 # ----------------------------------------------------------------------------- compare, configs
 def test_compare_walk_table_and_plots(trained, tmp_path, capsys):
-    from awesomedog_gym.train.compare import compare_main
+    from awesomedog_gym.train.compare import compare_main, learning_curves
 
-    run_dir = str(tmp_path.parent)  # not a run: curves come from the trained run below
     run = trained["residual"]["model_path"].rsplit("/", 1)[0]
     args = argparse.Namespace(policies=["scripted", trained["residual"]["model_path"], trained["gait"]["model_path"]],
                               env=WALK_ENV_ID, track="course", terrain="flat", episodes=2, seed=0, max_steps=40,
@@ -555,7 +553,11 @@ def test_compare_walk_table_and_plots(trained, tmp_path, capsys):
     rows = json.loads((tmp_path / "cmp.json").read_text())["rows"]
     # same seeds: the scripted gait and the (nearly zero) residual see the same commands
     assert [e["seed"] for e in rows[0]["episodes"]] == [e["seed"] for e in rows[1]["episodes"]] == [0, 1]
-    assert run_dir
+    assert [r["policy"] for r in rows] == args.policies
+    curves = learning_curves(run)  # what cmp_curves.png draws: the run's evaluations and its training episodes
+    steps, returns = curves["eval_return"]
+    assert len(steps) == len(returns) >= 1 and steps[-1] <= trained["residual"]["timesteps"]
+    assert len(curves["train_return"][0]) >= 1
 
 
 def test_compare_runs_each_model_with_its_own_action_scale(trained):
@@ -577,23 +579,16 @@ def test_compare_runs_each_model_with_its_own_action_scale(trained):
 
     assert row["episodes"][0]["speed_error"] == speed_error(meta["residual_scale"]) != speed_error(DEFAULT_RESIDUAL_SCALE)
 
-def test_compare_reports_bad_policies(tmp_path, capsys):
-    from awesomedog_gym.train.compare import compare_main
-
-    args = argparse.Namespace(policies=["scripted", str(tmp_path / "missing.zip")], env=WALK_ENV_ID, track="course", terrain="flat",
-                              episodes=1, seed=0, max_steps=5, plot=None, runs=[], json=None, quiet=True, env_kwargs=None)
-    assert compare_main(args) == 2
-    assert "missing.zip does not exist" in capsys.readouterr().err
+def test_compare_reports_bad_policies(tmp_path, run_cli):
+    code, out, err = run_cli(["compare", "scripted", tmp_path / "missing.zip", "--env", WALK_ENV_ID, "--episodes", 1, "--max-steps", 5])
+    assert code == 2 and "missing.zip does not exist" in err
+    assert out == ""  # refused before the first policy ran
 
 
 @pytest.mark.parametrize("text, message", [("{terrain: 1", "not valid JSON"), ("[1, 2]", "the top level must be an object")])
-def test_compare_rejects_bad_env_kwargs(capsys, text, message):
-    from awesomedog_gym.train.compare import compare_main
-
-    args = argparse.Namespace(policies=["scripted"], env=WALK_ENV_ID, track="course", terrain="flat", episodes=1, seed=0,
-                              max_steps=5, plot=None, runs=[], json=None, quiet=True, env_kwargs=text)
-    assert compare_main(args) == 2
-    assert f"--env-kwargs: {message}" in capsys.readouterr().err
+def test_compare_rejects_bad_env_kwargs(run_cli, text, message):
+    code, _, err = run_cli(["compare", "scripted", "--env", WALK_ENV_ID, "--episodes", 1, "--max-steps", 5, "--env-kwargs", text])
+    assert code == 2 and f"--env-kwargs: {message}" in err
 
 
 def test_compare_on_parkour_with_sb3_and_scripted(tmp_path, capsys):
@@ -610,6 +605,10 @@ def test_compare_on_parkour_with_sb3_and_scripted(tmp_path, capsys):
     assert compare_main(args) == 0
     out = capsys.readouterr().out
     assert "finished" in out and "cmd_agent.zip" in out
+    from awesomedog_gym.cli import make_policy  # what `awesomedog evaluate --policy PATH` drives with
+
+    policy = make_policy(str(path), env)
+    assert policy.predict(env.reset(seed=0)[0])[0].shape == (3,)
 
 
 def test_config_errors(tmp_path):
@@ -676,25 +675,18 @@ def test_cli_parsers():
     assert c.policies == ["expert", "expert:gait=m.zip", "m2.zip"] and c.plot == "p.png"
 
 
-def test_compare_expert_with_a_residual_gait(trained, capsys):
+def test_compare_expert_with_a_residual_gait(trained, run_cli, tmp_path):
     """`expert:gait=PATH` on Parkour-v0: the env walks with the residual gait, the expert commands it."""
-    from awesomedog_gym.train.compare import compare_main
-
-    expert_mod = pytest.importorskip("awesomedog_gym.experts.expert_policy")
-    try:
-        env = gym.make("AwesomeDog/Parkour-v0", **expert_mod.ExpertPolicy.env_kwargs())
-        expert_mod.ExpertPolicy.for_env(env)
-    except Exception as exc:  # the expert is developed elsewhere; this test only needs it to build
-        pytest.skip(f"the expert cannot be built here: {type(exc).__name__}: {exc}")
     spec = f"expert:gait={trained['residual']['model_path']},fallback=amplitude"
-    args = argparse.Namespace(policies=[spec], env="AwesomeDog/Parkour-v0",
-                              track="course", terrain="flat", episodes=1, seed=0, max_steps=100, plot=None, runs=[], json=None,
-                              quiet=True, env_kwargs=None, expert_config='{"narrow_speed": [0.3, 0.4]}')
-    assert compare_main(args) == 0
-    assert "expert:gait=" in capsys.readouterr().out
-    args.expert_config = '{"narrow_speed": [0.3]}'
-    assert compare_main(args) == 2
-    assert "narrow_speed must be (speed m/s, clearance m)" in capsys.readouterr().err
+    argv = ["compare", spec, "--episodes", 1, "--max-steps", 100, "--quiet", "--json", tmp_path / "cmp.json"]
+    code, out, _ = run_cli([*argv, "--expert-config", '{"narrow_speed": [0.3, 0.4]}'])
+    assert code == 0 and "expert:gait=" in out
+    payload = json.loads((tmp_path / "cmp.json").read_text())
+    assert payload["expert_config"] == {"narrow_speed": [0.3, 0.4]}
+    (episode,) = payload["rows"][0]["episodes"]
+    assert episode["progress"] > 0.5  # 2 s of the expert driving the residual gait: it walked up the start corridor
+    code, _, err = run_cli([*argv, "--expert-config", '{"narrow_speed": [0.3]}'])
+    assert code == 2 and "narrow_speed must be (speed m/s, clearance m)" in err
 
 
 def test_cycle_error_averages_out_a_swing_within_the_period_but_not_a_bias():

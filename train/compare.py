@@ -156,6 +156,37 @@ def evaluate_parkour_specs(specs: list[str], env_id: str, track: str, episodes: 
     return rows
 
 
+def expert_options(spec: str) -> tuple[str | None, str]:
+    """``(gait path or None, fallback fields comma-separated)`` of an ``expert[:gait=PATH[,fallback=F+G]]`` spec."""
+    if spec == "expert":
+        return None, ""
+    opts = dict(part.split("=", 1) for part in spec[len("expert:"):].split(",") if "=" in part)
+    if "gait" not in opts or set(opts) - {"gait", "fallback"}:
+        raise ValueError(f"policy {spec!r}: expected expert:gait=PATH[,fallback=FIELD[+FIELD]]")
+    return opts["gait"], opts.get("fallback", "").replace("+", ",")
+
+
+def check_specs(specs: list[str], walk: bool) -> None:
+    """Refuse a malformed spec, or one naming a file that is not a model archive, before anything is evaluated
+    (a typo in the last spec then costs no laps of the first ones)."""
+    from awesomedog_gym.train.metadata import read_metadata
+
+    for spec in specs:
+        if spec == "scripted":
+            continue
+        if spec == "expert" or spec.startswith("expert:"):
+            if walk:
+                raise ValueError(f"policy {spec!r}: the expert drives the parkour envs, not {WALK_ID} "
+                                 "(compare gaits there as saved models or 'scripted')")
+            gait_path, _ = expert_options(spec)
+            if gait_path is not None:
+                read_metadata(gait_path)
+        elif _is_model_path(spec):
+            read_metadata(spec)
+        else:
+            raise ValueError(f"policy {spec!r} is neither 'expert', 'expert:gait=PATH', 'scripted' nor the path of a saved model")
+
+
 def _parkour_env_and_policy(spec: str, env_id: str, kw: dict[str, Any], max_steps: int | None,
                             expert_config: Any = None) -> tuple[Any, Any]:
     """The env (built for this policy: the expert gets the camera it expects) and the policy.
@@ -168,12 +199,7 @@ def _parkour_env_and_policy(spec: str, env_id: str, kw: dict[str, Any], max_step
 
     limit = {"max_episode_steps": max_steps} if max_steps else {}
     if spec == "expert" or spec.startswith("expert:"):
-        gait_path, fallback = None, ""
-        if spec.startswith("expert:"):
-            opts = dict(part.split("=", 1) for part in spec[len("expert:"):].split(",") if "=" in part)
-            if "gait" not in opts or set(opts) - {"gait", "fallback"}:
-                raise ValueError(f"policy {spec!r}: expected expert:gait=PATH[,fallback=FIELD[+FIELD]]")
-            gait_path, fallback = opts["gait"], opts.get("fallback", "").replace("+", ",")
+        gait_path, fallback = expert_options(spec)
         from awesomedog_gym.experts.expert_policy import ExpertPolicy
 
         kw = {**ExpertPolicy.env_kwargs(expert_config), **kw}
@@ -326,32 +352,28 @@ def plot_curves(run_dirs: list[str], path: str | Path) -> Path:
 
 # ----------------------------------------------------------------------------- CLI
 def compare_main(args: argparse.Namespace) -> int:
-    from awesomedog_gym.train.metadata import ModelFileError
+    """The ``compare`` verb; bad input raises a ``ValueError`` naming it (``awesomedog_gym.cli.main`` prints it as one line)."""
+    from awesomedog_gym.env_keywords import check_env_kwargs
+    from awesomedog_gym.errors import UsageError
 
     env_kwargs, expert_overrides = None, {}
-    try:
-        if getattr(args, "env_kwargs", None):
-            env_kwargs = parse_json_object(args.env_kwargs, "--env-kwargs")
-        if getattr(args, "expert_config", None):
-            expert_overrides = parse_json_object(args.expert_config, "--expert-config")
-    except ValueError as exc:
-        print(f"awesomedog compare: {exc}", file=sys.stderr)
-        return 2
+    if getattr(args, "env_kwargs", None):
+        env_kwargs = parse_json_object(args.env_kwargs, "--env-kwargs", UsageError)
+    check_env_kwargs(args.env, env_kwargs or {})
+    if getattr(args, "expert_config", None):
+        expert_overrides = parse_json_object(args.expert_config, "--expert-config", UsageError)
     walk = args.env == WALK_ID
-    try:
-        if walk:
-            rows = evaluate_walk_specs(args.policies, args.terrain, args.episodes, args.seed, env_kwargs, args.max_steps, args.quiet)
-        else:
-            config = None
-            if expert_overrides:
-                from awesomedog_gym.experts.expert_policy import ExpertConfig
+    check_specs(args.policies, walk)
+    if walk:
+        rows = evaluate_walk_specs(args.policies, args.terrain, args.episodes, args.seed, env_kwargs, args.max_steps, args.quiet)
+    else:
+        config = None
+        if expert_overrides:
+            from awesomedog_gym.experts.expert_policy import ExpertConfig
 
-                config = ExpertConfig().with_overrides(expert_overrides)
-            rows = evaluate_parkour_specs(args.policies, args.env, args.track, args.episodes, args.seed, env_kwargs, args.max_steps,
-                                          args.quiet, config)
-    except (ModelFileError, ValueError) as exc:
-        print(f"awesomedog compare: {exc}", file=sys.stderr)
-        return 2
+            config = ExpertConfig().with_overrides(expert_overrides)
+        rows = evaluate_parkour_specs(args.policies, args.env, args.track, args.episodes, args.seed, env_kwargs, args.max_steps,
+                                      args.quiet, config)
     where = f"{args.env} terrain={args.terrain}" if walk else f"{args.env} track={args.track}"
     print(f"{where}, seeds {args.seed}..{args.seed + args.episodes - 1}")
     print(format_compare_table(rows, walk))
@@ -366,9 +388,5 @@ def compare_main(args: argparse.Namespace) -> int:
         print(f"wrote {plot_bars(rows, walk, args.plot)}")
         if args.runs:
             p = Path(args.plot)
-            try:
-                print(f"wrote {plot_curves(args.runs, p.with_name(p.stem + '_curves.png'))}")
-            except ValueError as exc:
-                print(f"awesomedog compare: {exc}", file=sys.stderr)
-                return 2
+            print(f"wrote {plot_curves(args.runs, p.with_name(p.stem + '_curves.png'))}")
     return 0

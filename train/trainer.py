@@ -103,8 +103,29 @@ def load_config(task: str, algo: str, path: str | Path | None = None) -> dict[st
     for key in ("normalize_reward", "terrain_seed_per_env"):
         if not isinstance(cfg.get(key, False), bool):
             raise ValueError(f"{source}: {key} must be true or false, got {cfg[key]!r}")
+    check_config_keywords(cfg, algo, source)
     cfg["task"], cfg["algo"], cfg["source"] = task, algo, source
     return cfg
+
+
+def check_config_keywords(cfg: dict[str, Any], algo: str, source: str) -> None:
+    """Refuse, by name, an env keyword Walk-v0 does not take (``env``, ``eval_env``, ``final_eval.env``) or a
+    hyperparameter the SB3 algorithm does not take, before any env is built."""
+    import inspect
+
+    from awesomedog_gym.env_keywords import check_env_kwargs
+    from awesomedog_gym.envs.walk import WALK_ENV_ID, register_walk
+
+    register_walk()
+    for where, kwargs in (("env", cfg["env"]), ("eval_env", cfg["eval_env"]), ("final_eval.env", cfg["final_eval"].get("env", {}))):
+        check_env_kwargs(WALK_ENV_ID, kwargs, f"{source}: {where}")
+    import stable_baselines3 as sb3
+
+    taken = set(inspect.signature({"ppo": sb3.PPO, "sac": sb3.SAC}[algo]).parameters) - {"policy", "env", "seed", "device", "verbose",
+                                                                                           "tensorboard_log", "policy_kwargs"}
+    unknown = sorted(set(cfg["hyperparams"]) - taken)
+    if unknown:
+        raise ValueError(f"{source}: hyperparams {', '.join(map(repr, unknown))} are not {algo.upper()} parameters")
 
 
 def walk_metadata(task: str, algo: str, env_kwargs: dict[str, Any]) -> dict[str, Any]:
