@@ -81,6 +81,37 @@ def test_out_of_box_actions_are_clipped():
     assert np.all(obs["proprio"][STATE_DIM:] == 1.0)
 
 
+@pytest.mark.parametrize("kwargs, match", [
+    ({"start_jitter": (float("nan"), 0.0)}, r"start_jitter\[0\] must be a finite number"),
+    ({"start_jitter": (0.1, -0.2)}, r"start_jitter\[1\] must be >= 0"),
+    ({"start_jitter": 0.1}, "start_jitter must be a pair of numbers"),
+    ({"odometry_noise": -1.0}, "odometry_noise must be >= 0"),
+    ({"odometry_noise": float("nan")}, "odometry_noise must be a finite number"),
+    ({"odometry_yaw_noise": float("inf")}, "odometry_yaw_noise must be a finite number"),
+    ({"reset_noise_scale": -0.1}, "reset_noise_scale must be >= 0"),
+    ({"frame_skip": 0}, "frame_skip must be >= 1"),
+    ({"depth_every": 1.5}, "depth_every must be a whole number"),
+    ({"depth": (0, 40)}, r"depth\[0\] must be >= 1"),
+    ({"fall_height": "low"}, "fall_height must be a number"),
+    ({"cone_hit_weight": float("nan")}, "cone_hit_weight must be a finite number"),
+    ({"timestep": float("nan")}, "timestep must be within"),
+    ({"width": 0}, "width must be >= 1"),
+    ({"height": 5000}, "height must be <= 1080"),
+    ({"camera_name": "nope"}, "camera_name 'nope' is not a camera of the model"),
+    ({"render_mode": "rgb"}, "render_mode must be one of"),
+])
+def test_meaningless_keywords_are_refused_by_name(kwargs, match):
+    """One ValueError naming the keyword (not numpy's OverflowError from a NaN jitter at reset, nor a later crash)."""
+    with pytest.raises(ValueError, match=match):
+        _make("AwesomeDog/Parkour-v0", **kwargs)
+
+
+@pytest.mark.parametrize("scale, match", [(0.0, "action_scale must be > 0"), (float("nan"), "action_scale must be a finite number")])
+def test_action_scale_of_the_joint_env_is_checked(scale, match):
+    with pytest.raises(ValueError, match=match):
+        _make("AwesomeDog/ParkourJoint-v0", action_scale=scale)
+
+
 def test_unknown_track_lists_the_known_ones():
     with pytest.raises(TrackError, match="course"):
         _make(track="moon")
@@ -127,19 +158,49 @@ def test_physics_error_ends_the_episode_and_reset_recovers():
     assert not info["physics_error"] and not terminated
 
 
+def _touches_cone(env, index):
+    """Whether a robot geom touches cone ``index`` now, read from MuJoCo's contact list (not the env's bookkeeping)."""
+    u = env.unwrapped
+    cone, robot = u.ids.cone_geoms[index], set(u.ids.robot_geoms.tolist())
+    return any((a == cone and b in robot) or (b == cone and a in robot) for a, b in u.data.contact.geom[: u.data.ncon])
+
+
 def test_sliding_into_a_cone_counts_it_once():
-    env = _make()
+    """A cone touched over many steps is one hit and one penalty (``cone_hit_weight``), not one per contact step."""
+    env = _make(cone_hit_weight=2.5)
     env.reset(seed=0)
     cone = env.unwrapped.track.cones[0]  # (-0.75, -0.26), start corridor, west edge
     # Facing -x, the right legs swing in the plane 0.165 m north of the trunk: put the cone in it.
     _teleport(env, cone[0] + 0.30, cone[1] - 0.165, math.pi, vel=(-2.0, 0.0))
     assert env.step(np.zeros(8))[4]["cones_hit"] == 0  # not touching yet
-    hits = []
+    hits, penalties, touching = [], [], []
     for _ in range(40):
         _, reward, terminated, _, info = env.step(np.zeros(8))
         hits.append(info["cones_hit"])
+        penalties.append(info["reward_cones"])
+        touching.append(_touches_cone(env, 0))
+    assert sum(touching) >= 10  # in contact for many steps...
     assert hits[-1] == 1 and max(hits) == 1
+    assert sum(penalties) == pytest.approx(-2.5)  # ...penalised once
+    assert penalties[touching.index(True)] == pytest.approx(-2.5)  # on the step of the first touch
     assert env.unwrapped.cones_hit_mask[0]
+
+
+def test_a_touch_by_a_rear_leg_counts_on_its_first_contact():
+    """Walking backwards into a cone behind the left rear leg: the shank touches it with the trunk centre about
+    0.33 m from the cone's axis (beyond the trunk's own reach), and that step counts the hit."""
+    env = _make()
+    env.reset(seed=0)
+    cone = env.unwrapped.track.cones[0]
+    _teleport(env, cone[0] + 0.38, cone[1] - 0.165, 0.0, vel=(-1.5, 0.0))  # facing +x: the left legs 0.165 m north
+    for step in range(25):
+        _, _, _, _, info = env.step(np.zeros(8))
+        if _touches_cone(env, 0):
+            break
+    else:
+        pytest.fail("the rear leg never touched the cone")
+    assert math.dist(info["true_pose"][:2], cone[:2]) > 0.31
+    assert info["cones_hit"] == 1 and info["reward_cones"] == -1.0
 
 
 def test_episode_result_names_the_cones_hit():

@@ -150,3 +150,27 @@ def test_cost_is_potential_of_free_straight_path():
     start, goal = cm.cell_to_world(10, 10), cm.cell_to_world(60, 10)
     r = plan_path(cm, start, goal)
     assert r.cost == pytest.approx(50 * 2.5)  # 50 per metre of free space
+
+
+def test_potential_is_the_octile_distance_in_free_space():
+    """Free space costs 50 per metre; a diagonal step is sqrt(2) cells long: the potential of cell (row, col)
+    from the source is 50 x res x (sqrt(2) min(dr, dc) + |dr - dc|)."""
+    from awesomedog_gym.experts.planner import potential_from
+
+    trav = np.full((9, 12), 50.0)
+    dist, pred = potential_from(trav, 0, RES)
+    rows, cols = np.divmod(np.arange(trav.size), trav.shape[1])
+    octile = np.sqrt(2.0) * np.minimum(rows, cols) + np.abs(rows - cols)
+    assert dist == pytest.approx(50 * RES * octile, rel=1e-12)
+    assert pred[0] == -9999 and np.all(pred[1:] >= 0)
+
+
+def test_edge_weight_is_the_mean_of_the_two_cells():
+    """Along one row of traversal costs 50, 130, 50, 210 the potential grows by res x each pair's mean."""
+    from awesomedog_gym.experts.planner import potential_from
+
+    trav = np.array([[50.0, 130.0, 50.0, 210.0]])
+    dist, _ = potential_from(trav, 0, RES)
+    assert dist == pytest.approx(RES * np.array([0.0, 90.0, 180.0, 310.0]))
+    back, _ = potential_from(trav, 3, RES)  # the same edges walked the other way weigh the same
+    assert back == pytest.approx(RES * np.array([310.0, 220.0, 130.0, 0.0]))

@@ -14,7 +14,6 @@ from awesomedog_gym.experts.state_machine import (
     Mode,
     State,
     StateMachine,
-    YawGoal,
     wrap_angle,
 )
 
@@ -56,26 +55,62 @@ def run_entry(table_name, key):
     return sm, out
 
 
-TABLE_CASES = [("seed", k) for k in TRANSITIONS] + [("forward", k) for k in TRANSITIONS_FORWARD_CLIMB]
+SOUTH = -NORTH
+S, C, M = State, Condition, Mode
+# What each (state, condition) must lead to, written from the original stack's description (stack.md
+# section 6, the seed's report section 3), not read from the tables under test:
+# (table, state, condition) -> (new state, SET_YAW's pending state, SET_YAW's target yaw, controller mode).
+# The scenarios put the dog at yaw NORTH on a northward path (UPSTAIR/DOWN_STAIR: facing SOUTH, climbing backwards).
+EXPECTED = {
+    # SET_YAW: once turned, on to the pending next_state (the scenario's: UPSTAIR, backwards in the seed's machine)
+    ("seed", S.SET_YAW, C.YAW_REACHED): (S.UPSTAIR, None, None, M.UPSTAIR),
+    # INITIAL: a short walk forward, then FOLLOW_PATH
+    ("seed", S.INITIAL, C.INITIAL_DONE): (S.FOLLOW_PATH, None, None, M.DEFAULT),
+    # END near the goal: STOP
+    ("seed", S.FOLLOW_PATH, C.NEAR_GOAL): (S.END, None, None, M.STOP),
+    # step detected: SET_YAW facing away from it (heading + pi), then UPSTAIR
+    ("seed", S.FOLLOW_PATH, C.OBSTACLE_STEP): (S.SET_YAW, S.UPSTAIR, SOUTH, None),
+    # slope detected: SLOPE, forward with the raised amplitude
+    ("seed", S.FOLLOW_PATH, C.OBSTACLE_SLOPE): (S.SLOPE, None, None, M.SLOPE),
+    # past the step: DOWN_STAIR
+    ("seed", S.UPSTAIR, C.PAST_OBSTACLE): (S.DOWN_STAIR, None, None, None),
+    # DOWN_STAIR: SET_YAW back to the heading the dog approached with, then FOLLOW_PATH
+    ("seed", S.DOWN_STAIR, C.DOWN_DONE): (S.SET_YAW, S.FOLLOW_PATH, NORTH, None),
+    # about 1.2 m of slope walked: back to FOLLOW_PATH
+    ("seed", S.SLOPE, C.PAST_OBSTACLE): (S.FOLLOW_PATH, None, None, M.DEFAULT),
+    # climb_backwards=False (this project's addition, state_machine's docstring): the same machine, but the
+    # step is climbed forwards (UPSTAIR_FORWARD), no turn-around and no DOWN_STAIR
+    ("forward", S.SET_YAW, C.YAW_REACHED): (S.UPSTAIR, None, None, M.UPSTAIR_FORWARD),
+    ("forward", S.INITIAL, C.INITIAL_DONE): (S.FOLLOW_PATH, None, None, M.DEFAULT),
+    ("forward", S.FOLLOW_PATH, C.NEAR_GOAL): (S.END, None, None, M.STOP),
+    ("forward", S.FOLLOW_PATH, C.OBSTACLE_STEP): (S.UPSTAIR, None, None, M.UPSTAIR_FORWARD),
+    ("forward", S.FOLLOW_PATH, C.OBSTACLE_SLOPE): (S.SLOPE, None, None, M.SLOPE),
+    ("forward", S.UPSTAIR, C.PAST_OBSTACLE): (S.FOLLOW_PATH, None, None, M.DEFAULT),
+    ("forward", S.SLOPE, C.PAST_OBSTACLE): (S.FOLLOW_PATH, None, None, M.DEFAULT),
+}
+del S, C, M
+TABLE_CASES = sorted(EXPECTED, key=lambda k: (k[0], k[1], k[2].value))
 
 
-def test_every_table_entry_has_a_scenario():
+def test_the_tables_hold_exactly_the_expected_transitions():
+    """An entry added to or dropped from a table fails here; what each entry does is checked below."""
+    assert set(TRANSITIONS) == {(s, c) for t, s, c in EXPECTED if t == "seed"}
+    assert set(TRANSITIONS_FORWARD_CLIMB) == {(s, c) for t, s, c in EXPECTED if t == "forward"}
     assert set(TRANSITIONS) | set(TRANSITIONS_FORWARD_CLIMB) <= set(SCENARIOS)
 
 
-@pytest.mark.parametrize("table_name,key", TABLE_CASES, ids=[f"{t}:{k[0].name}+{k[1].name}" for t, k in TABLE_CASES])
-def test_transition_from_table(table_name, key):
-    table = TRANSITIONS if table_name == "seed" else TRANSITIONS_FORWARD_CLIMB
-    tr = table[key]
-    sm, out = run_entry(table_name, key)
-    expected = tr.to if tr.to is not None else SCENARIOS[key][0]["next_state"]
-    assert out.state is expected
-    assert out.transitions == [(key[0], key[1], expected)]
-    if expected is State.SET_YAW:
-        assert out.next_state is tr.then
-        want = {YawGoal.FACE_AWAY: wrap_angle(NORTH + math.pi), YawGoal.APPROACH: NORTH}[tr.yaw]
-        assert out.target_yaw == pytest.approx(want)
-        assert out.mode in (Mode.CLOCKWISE_TURN, Mode.COUNTERCLOCKWISE_TURN)
+@pytest.mark.parametrize("table_name,state,cond", TABLE_CASES, ids=[f"{t}:{s.name}+{c.name}" for t, s, c in TABLE_CASES])
+def test_transition_from_table(table_name, state, cond):
+    to, then, target_yaw, mode = EXPECTED[table_name, state, cond]
+    sm, out = run_entry(table_name, (state, cond))
+    assert out.state is to
+    assert out.transitions == [(state, cond, to)]
+    if to is State.SET_YAW:
+        assert out.next_state is then
+        assert wrap_angle(out.target_yaw - target_yaw) == pytest.approx(0.0, abs=1e-9)
+        assert out.mode in (Mode.CLOCKWISE_TURN, Mode.COUNTERCLOCKWISE_TURN)  # turning on the spot
+    if mode is not None:
+        assert out.mode is mode
 
 
 @pytest.mark.parametrize(

@@ -12,7 +12,9 @@ import pytest
 from awesomedog_gym.track import Track, TrackError
 from awesomedog_gym.world import build_world
 
-REFERENCE_CSV = Path(__file__).resolve().parents[1].parent / "shared" / "reference" / "course_cones.csv"
+# The course's cone positions as the original project published them (a copy of shared/reference/course_cones.csv,
+# shipped with the tests so the check runs everywhere; the track file is built from it, not the other way round).
+REFERENCE_CSV = Path(__file__).resolve().parent / "data" / "course_cones.csv"
 COURSE_JSON = Path(__file__).resolve().parents[1] / "awesomedog_gym" / "data" / "tracks" / "course.json"
 
 
@@ -21,7 +23,6 @@ def _reference_cones() -> np.ndarray:
     return np.array([[float(r["x"]), float(r["y"]), float(r["z_base"])] for r in csv.DictReader(lines)])
 
 
-@pytest.mark.skipif(not REFERENCE_CSV.exists(), reason="shared/reference not beside the checkout")
 def test_world_has_110_cones_at_the_reference_positions(course):
     ref = _reference_cones()
     model, ids = build_world(course)

@@ -294,6 +294,19 @@ def test_mix_kinds_weight_the_terrain_variants():
     ({"max_step_height": 0.5}, "max_step_height"),
     ({"terrain": "mix", "mix_kinds": ["flat", "stairs"]}, "mix_kinds must be a non-empty list of flat, steps, slopes"),
     ({"terrain": "mix", "mix_kinds": []}, "mix_kinds"),
+    ({"reset_noise_scale": float("nan")}, "reset_noise_scale must be a finite number"),
+    ({"start_yaw_jitter": -0.1}, "start_yaw_jitter must be >= 0"),
+    ({"n_terrains": 2.5}, "n_terrains must be a whole number"),
+    ({"terrain_seed": -1}, "terrain_seed must be >= 0"),
+    ({"phase_period": float("nan")}, "phase_period must be a finite number"),
+    ({"command_interval": 0.0}, "command_interval must be > 0"),
+    ({"p_zero_turn": 1.5}, "p_zero_turn must be <= 1"),
+    ({"turn_range": (0.0, float("inf"))}, r"turn_range\[1\] must be a finite number"),
+    ({"amplitude_range": 1.0}, "amplitude_range must be a pair"),
+    ({"tracking_sigma_lin": 0.0}, "tracking_sigma_lin must be > 0"),
+    ({"fall_height": float("nan")}, "fall_height must be a finite number"),
+    ({"width": 0}, "width must be >= 1"),
+    ({"camera_name": "nope"}, "camera_name 'nope'"),
 ])
 def test_bad_keywords_raise(kwargs, match):
     with pytest.raises(ValueError, match=match):
@@ -308,18 +321,22 @@ def test_bad_actions_raise(bad):
         env.step(np.array(bad, dtype=float))
 
 
-def test_rgb_render_switches_models():
+def test_rgb_render_switches_models(offscreen_gl):
+    """Each episode's terrain is drawn: the renderer follows the variant's model as reset swaps it."""
     env = WalkEnv(terrain="mix", n_terrains=3, render_mode="rgb_array", width=64, height=48)
+    frames, kinds = [], []
     try:
-        frames = []
         for s in range(3):
             env.reset(seed=s)
-            frames.append(env.render())
-    except Exception as exc:  # no GL on this machine
-        pytest.skip(f"no offscreen rendering: {exc}")
+            frames.append(env.render().astype(int))
+            kinds.append(env._v.kind)
     finally:
         env.close()
     assert all(f.shape == (48, 64, 3) for f in frames)
+    assert kinds == ["slopes", "steps", "slopes"]  # the variants seeds 0-2 pick (a steps terrain between two slopes)
+    same_terrain = np.abs(frames[0] - frames[2]).mean()  # only the dog's reset noise differs
+    other_terrain = np.abs(frames[0] - frames[1]).mean()
+    assert other_terrain > 5 * same_terrain
 
 
 @pytest.mark.parametrize("residual", [False, True])
