@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 export MUJOCO_GL ?= egl
 
-.PHONY: setup run test bench clean
+.PHONY: setup run test mutation bench clean
 
 setup: $(STAMP)
 
@@ -22,6 +22,10 @@ run: setup
 
 test: setup
 	$(PY) -m pytest -q
+
+# Deliberate small bugs, one at a time: each must fail a test (benchmarks/mutation_check.py; about 30 s).
+mutation: setup
+	$(PY) benchmarks/mutation_check.py
 
 bench: setup
 	$(PY) benchmarks/env_throughput.py

@@ -237,6 +237,24 @@ def test_crossing_the_finish_line_finishes_and_stops_the_clock():
     assert info["distance_to_finish"] == pytest.approx(0.0, abs=0.15)
 
 
+def test_crossing_the_finish_line_off_the_course_does_not_finish():
+    """A dog that reaches the finish line without having walked the course (its progress along the
+    centre line still at the start, as after a way round the outside of the cones) has not finished."""
+    env = _make()
+    env.reset(seed=0)
+    _teleport(env, 2.47, 9.4, math.pi / 2, vel=(0.0, 2.5))  # the finishing test's run-in ...
+    u = env.unwrapped
+    u._progress = u.progress_tracker.project(np.array([-0.02, -0.72]))  # ... but with the spawn's progress
+    crossed = False
+    for _ in range(8):  # it crosses y = 9.5 within 3 steps (before the flung dog falls, about step 12)
+        prev = u.true_pose()[:2]
+        _, _, terminated, _, info = env.step(np.zeros(8))
+        crossed = crossed or u.track.finish.crossed(prev, info["true_pose"][:2])
+        assert not terminated and not info["finished"]
+    assert crossed
+    assert info["distance_to_finish"] > 10.0
+
+
 def test_fall_is_measured_against_the_local_ground():
     env = _make()
     env.reset(seed=0)

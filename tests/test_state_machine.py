@@ -235,3 +235,13 @@ def test_distance_in_state_counts_from_the_entry_point_or_takes_odometry():
     sm.force(State.SLOPE, 1.0, 2.0, NORTH)
     assert sm.distance_in_state(FsmInputs(4.0, 6.0, NORTH)) == pytest.approx(5.0)
     assert sm.distance_in_state(FsmInputs(4.0, 6.0, NORTH, travelled=0.7)) == pytest.approx(0.7)
+
+
+@pytest.mark.parametrize("error, reached", [(0.04, True), (-0.049, True), (0.06, False), (-0.2, False)])
+def test_set_yaw_ends_within_the_seeds_tolerance(error, reached):
+    """The seed turned on the spot while |yaw error| > 0.05 rad (stack.md section 6)."""
+    sm = StateMachine(max_chain=1)
+    sm.force(State.SET_YAW, 0, 0, 0.0, next_state=State.FOLLOW_PATH, target_yaw=NORTH)
+    out = sm.step(FsmInputs(0, 0, NORTH - error, path=PATH_NORTH))
+    assert (out.state is State.FOLLOW_PATH) == reached
+    assert (out.mode in (Mode.CLOCKWISE_TURN, Mode.COUNTERCLOCKWISE_TURN)) == (not reached)

@@ -322,21 +322,30 @@ def test_bad_actions_raise(bad):
 
 
 def test_rgb_render_switches_models(offscreen_gl):
-    """Each episode's terrain is drawn: the renderer follows the variant's model as reset swaps it."""
-    env = WalkEnv(terrain="mix", n_terrains=3, render_mode="rgb_array", width=64, height=48)
-    frames, kinds = [], []
+    """Each episode's terrain is drawn: the renderer follows the variant's model as reset swaps it, so an
+    episode's picture does not depend on the episodes rendered before it."""
+
+    def frame(env, seed):
+        env.reset(seed=seed)
+        return env.render().astype(int), env._v.kind
+
+    def fresh_env():
+        return WalkEnv(terrain="mix", n_terrains=3, render_mode="rgb_array", width=64, height=48)
+
+    env = fresh_env()
     try:
-        for s in range(3):
-            env.reset(seed=s)
-            frames.append(env.render().astype(int))
-            kinds.append(env._v.kind)
+        frames, kinds = zip(*(frame(env, s) for s in range(3)))
     finally:
         env.close()
     assert all(f.shape == (48, 64, 3) for f in frames)
-    assert kinds == ["slopes", "steps", "slopes"]  # the variants seeds 0-2 pick (a steps terrain between two slopes)
-    same_terrain = np.abs(frames[0] - frames[2]).mean()  # only the dog's reset noise differs
-    other_terrain = np.abs(frames[0] - frames[1]).mean()
-    assert other_terrain > 5 * same_terrain
+    assert kinds == ("slopes", "steps", "slopes")  # the variants seeds 0-2 pick (a steps terrain between two slopes)
+    assert np.abs(frames[0] - frames[1]).mean() > 5 * np.abs(frames[0] - frames[2]).mean()  # the terrain shows
+    for seed in (1, 2):  # the same episode rendered by an env that drew nothing before
+        alone = fresh_env()
+        try:
+            assert np.abs(frame(alone, seed)[0] - frames[seed]).mean() < 0.05
+        finally:
+            alone.close()
 
 
 @pytest.mark.parametrize("residual", [False, True])
