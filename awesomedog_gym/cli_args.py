@@ -55,7 +55,7 @@ def number(minimum: float | None = None, *, above: bool = False, whole: bool = F
     return parse
 
 
-SEED = number(0, whole=True)  # numpy takes random seeds >= 0
+SEED = number(0, whole=True)  # numpy takes random seeds >= 0 (also indices: >= 0)
 COUNT = number(1, whole=True)  # episodes, steps, envs, threads
 NON_NEGATIVE = number(0)  # seconds, metres, noise rates: finite and >= 0
 

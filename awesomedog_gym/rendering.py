@@ -34,13 +34,10 @@ def check_view(model: mujoco.MjModel, width: Any, height: Any, camera_name: Any)
 class LazyRenderer:
     """Renders ``data`` of ``model`` from ``camera_name`` at ``width`` x ``height`` px."""
 
-    def __init__(self, render_mode: str | None, width: int, height: int, camera_name: str,
-                 model: mujoco.MjModel | None = None) -> None:
-        """With ``model``, the view is checked against it (see :func:`check_view`)."""
+    def __init__(self, render_mode: str | None, width: int, height: int, camera_name: str) -> None:
+        """The view is not checked here (no model yet): the envs call :func:`check_view` once they have one."""
         if render_mode is not None and render_mode not in RENDER_MODES:
             raise UsageError(f"render_mode must be one of {RENDER_MODES}, got {render_mode!r}")
-        if model is not None:
-            check_view(model, width, height, camera_name)
         self.render_mode = render_mode
         self.width, self.height, self.camera_name = int(width), int(height), camera_name
         self._renderer: mujoco.Renderer | None = None

@@ -141,7 +141,7 @@ from gymnasium.envs.registration import register, registry
 from awesomedog_gym.clipping import clip
 from awesomedog_gym.errors import UsageError, check_number, check_pair
 from awesomedog_gym.height_scan import HeightScanner, HeightScanPattern
-from awesomedog_gym.rendering import RENDER_MODES, LazyRenderer
+from awesomedog_gym.rendering import RENDER_MODES, LazyRenderer, check_view
 from awesomedog_gym.robot import DEFAULT_POSE, FOOT_RADIUS, JOINT_ACTION_SCALE, LEGS, N_JOINTS, NOMINAL_HEIGHT, RobotReader, RobotState
 from awesomedog_gym.track import Bounds, Box, FinishLine, Pose2D, Ramp, Track
 from awesomedog_gym.world import build_world
@@ -330,7 +330,7 @@ def _profile_track(name: str, boxes: list[Box], ramps: list[Ramp], y_lo: float, 
         boxes=tuple(boxes),
         ramps=tuple(ramps),
         spawn=Pose2D(0.0, 0.0, math.pi / 2),
-        finish=FinishLine(-half_x, half_x, y_hi + 100.0),  # never reached
+        finish=FinishLine.northward(-half_x, half_x, y_hi + 100.0),  # never reached
         bounds=Bounds(-half_x, half_x, y_lo, y_hi),
         centerline=np.array([[0.0, y_lo], [0.0, y_hi]]),
         description=f"Walk-v0 terrain ({name})",
@@ -564,7 +564,8 @@ class WalkEnv(gym.Env):
             raise ValueError(f"foot_clearance_height must be a finite height >= 0 (m), got {foot_clearance_height}")
         self.foot_clearance_height = float(foot_clearance_height)
         self.width, self.height, self.camera_name = width, height, camera_name
-        self._render = LazyRenderer(render_mode, width, height, camera_name, self._v.model)
+        check_view(self._v.model, width, height, camera_name)
+        self._render = LazyRenderer(render_mode, width, height, camera_name)
 
         self.action_space = spaces.Box(-1.0, 1.0, (N_JOINTS,), dtype=np.float32)
         self.observe_foot_contact = bool(observe_foot_contact)

@@ -35,6 +35,13 @@ ROWS = [
     (["map", "--out", "{tmp}/file.txt"], "not a directory"),
     (["map", "--backend", "voxels"], "invalid choice"),
     (["map", "--track", "no_such_track", "--out", "{tmp}/maps"], "no_such_track"),
+    # course
+    (["course", "--png", "{tmp}/c.png"], "give one of"),
+    (["course", "--suite", "test-easy"], "nothing to write"),
+    (["course", "--suite", "test-nope", "--png", "{tmp}/c.png"], "unknown suite 'test-nope'"),
+    (["course", "--suite", "test-easy", "--index", "-1", "--png", "{tmp}/c.png"], "--index"),
+    (["course", "--track", "{tmp}/badtrack.json", "--png", "{tmp}/c.png"], "badtrack.json"),
+    (["course", "--suite", "test-easy", "--out", "{tmp}"], "is a directory"),
     # evaluate
     (["evaluate", "--track", "no_such_track"], "no_such_track"),
     (["evaluate", "--track", "{tmp}/badtrack.json"], "badtrack.json"),
