@@ -138,6 +138,21 @@ def write_json(path: str | Path, results: list[EpisodeResult], meta: dict[str, A
     return path
 
 
+def read_json(path: str | Path) -> tuple[dict[str, Any], list[dict[str, Any]]] | None:
+    """``(meta, episodes)`` of a lap JSON as :func:`write_json` writes it (episodes as plain dicts);
+    None for a JSON that holds no laps (e.g. a training evaluation). Raises ``ValueError`` naming
+    the file when it cannot be read or is not JSON."""
+    try:
+        data = json.loads(Path(path).read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"cannot read {path}: {exc}") from None
+    episodes = data.get("episodes") if isinstance(data, dict) else None
+    if not isinstance(episodes, list):
+        return None
+    meta = data.get("meta", {})
+    return (meta if isinstance(meta, dict) else {}), episodes
+
+
 def format_table(results: list[EpisodeResult]) -> str:
     """A plain-text table, one row per episode, then the summary."""
     header = f"{'seed':>5} {'finished':>8} {'lap[s]':>7} {'cones':>5} {'fell':>5} {'path[m]':>7} {'progress[m]':>11} {'RTF':>6}"

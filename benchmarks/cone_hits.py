@@ -14,7 +14,7 @@ from __future__ import annotations
 import argparse
 from collections import Counter
 
-from lap_json import read_laps
+from awesomedog_gym.metrics import read_json
 
 
 def tally(paths: list[str]) -> tuple[Counter, int, list[str]]:
@@ -23,7 +23,10 @@ def tally(paths: list[str]) -> tuple[Counter, int, list[str]]:
     laps = 0
     skipped = []
     for p in paths:
-        laps_file = read_laps(p, "cone_hits")
+        try:
+            laps_file = read_json(p)
+        except ValueError as exc:
+            raise SystemExit(f"cone_hits: {exc}") from None
         if laps_file is None:
             continue  # not a lap results file (e.g. a training evaluation)
         episodes = laps_file[1]

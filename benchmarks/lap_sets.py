@@ -16,7 +16,7 @@ from __future__ import annotations
 import argparse
 from dataclasses import dataclass
 
-from lap_json import read_laps
+from awesomedog_gym.metrics import read_json
 
 
 @dataclass
@@ -41,7 +41,10 @@ def read_column(paths: list[str]) -> dict[int, LapSet]:
     """Lap sets by first seed (``meta.seed``, else the first episode's seed)."""
     sets: dict[int, LapSet] = {}
     for path in paths:
-        laps_file = read_laps(path, "lap_sets")
+        try:
+            laps_file = read_json(path)
+        except ValueError as exc:
+            raise SystemExit(f"lap_sets: {exc}") from None
         if laps_file is None:
             raise SystemExit(f"lap_sets: {path} holds no laps")
         meta, episodes = laps_file

@@ -1,13 +1,23 @@
 """benchmarks/lap_sets.py: the per-set lap-target table the README prints from lap JSONs."""
 
+import importlib.util
 import json
 import sys
 from pathlib import Path
 
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-import lap_sets  # noqa: E402
+
+def load_script(path: Path):
+    """A benchmark script as a module, loaded from its file (benchmarks/ is not a package)."""
+    spec = importlib.util.spec_from_file_location(f"benchmark_{path.stem}", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses look their module up there
+    spec.loader.exec_module(module)
+    return module
+
+
+lap_sets = load_script(Path(__file__).resolve().parents[1] / "benchmarks" / "lap_sets.py")
 
 
 def write_laps(path: Path, seed: int, laps: list[tuple[float, bool, int]]) -> str:
@@ -37,3 +47,9 @@ def test_a_file_without_laps_or_a_second_file_for_a_set_is_refused(tmp_path):
     a = write_laps(tmp_path / "a.json", 100, [(50.0, False, 0)])
     with pytest.raises(SystemExit, match="two files for seeds 100"):
         lap_sets.main(["--column", "ref", a, a])
+
+
+def test_an_unreadable_file_is_named_in_one_line(tmp_path):
+    (tmp_path / "broken.json").write_text('{"episodes": [')
+    with pytest.raises(SystemExit, match=r"^lap_sets: cannot read .*broken\.json: "):
+        lap_sets.main(["--column", "ref", str(tmp_path / "broken.json")])

@@ -1,0 +1,47 @@
+"""benchmarks/: scripts that run from any directory on the installed package alone (no sys.path patches)."""
+
+import ast
+import importlib.util
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
+SCRIPTS = sorted(BENCHMARKS.glob("*.py"))
+
+
+def imported_modules(path: Path) -> set[str]:
+    """Top-level module names a script imports (absolute imports, anywhere in the file)."""
+    names = set()
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            names.update(a.name.split(".")[0] for a in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            names.add(node.module.split(".")[0])
+    return names
+
+
+def test_there_are_benchmarks():
+    assert len(SCRIPTS) >= 5
+
+
+@pytest.mark.parametrize("script", SCRIPTS, ids=lambda p: p.name)
+def test_a_benchmark_imports_only_installed_modules(script):
+    """Every import resolves without benchmarks/ on sys.path: no script imports a sibling script."""
+    assert "sys.path" not in script.read_text(), f"{script.name} patches sys.path"
+    siblings = {p.stem for p in SCRIPTS}
+    assert not imported_modules(script) & siblings, f"{script.name} imports a sibling script"
+    missing = [m for m in imported_modules(script) if importlib.util.find_spec(m) is None]
+    assert not missing, f"{script.name} imports {missing}, not installed"
+
+
+def test_a_lap_benchmark_runs_as_a_script_from_another_directory(tmp_path):
+    (tmp_path / "laps.json").write_text(
+        '{"meta": {"seed": 100}, "episodes": [{"seed": 100, "finished": true, "lap_time": 48.0, "fell": false,'
+        ' "cones_hit": 1}]}')
+    out = subprocess.run([sys.executable, str(BENCHMARKS / "lap_sets.py"), "--column", "ref", "laps.json"],
+                         cwd=tmp_path, capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert "| 100-100 | 48.0 / 0 / 1 |" in out.stdout
