@@ -5,16 +5,20 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 export MUJOCO_GL ?= egl
 
-.PHONY: setup run test bench clean
+.PHONY: setup run test bench lock clean
+
+# Exact versions from constraints.txt (the ones the stored results were measured with); `make lock` upgrades them.
+CONSTRAINTS := constraints.txt
+EXTRAS := train,octomap,video,zoo,dev
 
 setup: $(STAMP)
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml $(CONSTRAINTS)
 	python3 -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	@echo "Installing torch 2.13.0 (the CPU build on this machine's disk; any other torch release pulls a multi-GB CUDA build)"
-	$(PY) -m pip install --quiet torch==2.13.0
-	$(PY) -m pip install --quiet -e ".[train,octomap,video,dev]"
+	@echo "Installing torch first, as pinned in $(CONSTRAINTS) (the CPU build on this machine's disk; any other torch release pulls a multi-GB CUDA build)"
+	$(PY) -m pip install --quiet -c $(CONSTRAINTS) torch
+	$(PY) -m pip install --quiet -c $(CONSTRAINTS) -e ".[$(EXTRAS)]"
 	touch $(STAMP)
 
 run: setup
@@ -29,5 +33,20 @@ bench: setup
 	$(PY) benchmarks/gait_tracking.py
 	$(PY) benchmarks/lap_tracking.py
 
+# Upgrade the pins: install the newest releases pyproject.toml allows in a scratch venv (torch stays
+# at its pin) and rewrite each `name==version` line of constraints.txt with what was installed.
+# Then: `make setup`, re-measure the headline results (docs/ecosystem.md, "Pinned versions"), `make test`, commit.
+LOCK_VENV := .venv-lock
+lock:
+	rm -rf $(LOCK_VENV)
+	python3 -m venv $(LOCK_VENV)
+	$(LOCK_VENV)/bin/python -m pip install --quiet --upgrade pip
+	$(LOCK_VENV)/bin/python -m pip install --quiet "$$(grep '^torch==' $(CONSTRAINTS))"
+	$(LOCK_VENV)/bin/python -m pip install --quiet -e ".[$(EXTRAS)]"
+	$(LOCK_VENV)/bin/python -c 'import re, importlib.metadata as md; p = "$(CONSTRAINTS)"; t = open(p).read(); \
+	    new = re.sub(r"(?m)^([A-Za-z0-9_.-]+)==(\S+)", lambda m: m[1] + "==" + md.version(m[1]).split("+")[0], t); open(p, "w").write(new)'
+	rm -rf $(LOCK_VENV)
+	git diff --stat -- $(CONSTRAINTS)
+
 clean:
-	rm -rf $(VENV) build *.egg-info
+	rm -rf $(VENV) $(LOCK_VENV) build *.egg-info
