@@ -7,6 +7,7 @@ is called at each episode start.
 
 from __future__ import annotations
 
+import json
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
