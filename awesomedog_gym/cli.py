@@ -17,6 +17,9 @@ from typing import Any
 
 import numpy as np
 
+from awesomedog_gym.cli_args import COUNT, NON_NEGATIVE, SEED, OneLineParser, output_dir, output_file, report_usage_error
+from awesomedog_gym.env_keywords import env_keywords
+from awesomedog_gym.errors import UsageError
 from awesomedog_gym.json_object import parse_json_object
 
 # A fixed command script (seconds, speed, turn, amplitude) for the start of the course:
@@ -79,16 +82,6 @@ def cmd_render(args: argparse.Namespace) -> int:
     return 0
 
 
-def expert_config(overrides_json: str | None) -> Any:
-    """The expert's configuration: defaults, with a JSON object of field overrides on top."""
-    from awesomedog_gym.train.policies import expert_config as build_expert_config
-
-    try:
-        return build_expert_config(overrides_json)
-    except ValueError as exc:
-        raise SystemExit(f"awesomedog evaluate: {exc}") from None
-
-
 def evaluation_meta(args: argparse.Namespace) -> dict[str, Any]:
     """What ``evaluate --json`` records beside the episodes: enough to rerun the command."""
     meta: dict[str, Any] = {"policy": args.policy, "track": args.track, "env": args.env, "seed": args.seed,
@@ -106,12 +99,19 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     import awesomedog_gym  # noqa: F401
     from awesomedog_gym.metrics import format_table, run_episode, summarise, write_json
 
+    from awesomedog_gym.train.policies import build_policy, check_policy_spec, expert_config
+
     if args.suite is not None:  # courses of suites, in parallel: awesomedog_gym.train.suite_cli
         from awesomedog_gym.train.suite_cli import evaluate_suite_main
 
         return evaluate_suite_main(args)
-    if args.episodes < 1:
-        raise SystemExit(f"awesomedog evaluate: --episodes must be >= 1, got {args.episodes}")
+    if "track" not in env_keywords(args.env):
+        raise UsageError(f"--env: {args.env} has no track; evaluate runs laps on the parkour envs "
+                         "(AwesomeDog/Parkour-v0, AwesomeDog/ParkourJoint-v0)")
+    try:
+        check_policy_spec(args.policy)  # before any env is built
+    except ValueError as exc:
+        raise UsageError(f"--policy: {exc}") from None
     env_kwargs: dict[str, Any] = {"track": args.track, "odometry_noise": args.odometry_noise,
                                   "start_jitter": (args.start_jitter, math.radians(args.start_jitter_deg))}
     policy_gait = args.gait
@@ -124,25 +124,16 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         if args.gait is not None:
             from awesomedog_gym.train.gaits import load_gait
 
-            try:
-                policy_gait = load_gait(args.gait, fallback=args.gait_fallback)
-            except ValueError as exc:
-                raise SystemExit(f"awesomedog evaluate: {exc}") from None
+            policy_gait = load_gait(args.gait, fallback=args.gait_fallback)
             if args.env.endswith("/Parkour-v0"):
                 env_kwargs["gait"] = policy_gait  # in Parkour-v0 the env's gait walks the dog
                 policy_gait = None
         elif args.gait_fallback:
-            raise SystemExit("--gait-fallback goes with --gait")
+            raise UsageError("--gait-fallback goes with --gait")
     elif args.gait is not None or args.expert_config is not None or args.gait_fallback:
-        raise SystemExit("--gait, --gait-fallback and --expert-config go with --policy expert")
-    from awesomedog_gym.train.policies import build_policy
-
+        raise UsageError("--gait, --gait-fallback and --expert-config go with --policy expert")
     env = gym.make(args.env, **env_kwargs)
-    try:
-        policy = build_policy(args.policy, env, policy_gait, config)
-    except ValueError as exc:  # unknown spec, missing file, not a model, spaces that do not fit
-        print(f"awesomedog evaluate: {exc}", file=sys.stderr)
-        return 2
+    policy = build_policy(args.policy, env, policy_gait, config)
     results = []
     recorder = None
     for i in _progress(range(args.episodes), args.episodes, "episodes", not args.quiet):
@@ -196,25 +187,22 @@ def cmd_map(args: argparse.Namespace) -> int:
 
 def cmd_course(args: argparse.Namespace) -> int:
     """Write a course as a top-down PNG and/or a track JSON: a suite's course, a generated one, or a track."""
-    from awesomedog_gym.suites import CourseSpec, SuiteError
-    from awesomedog_gym.track import Track, TrackError
+    from awesomedog_gym.suites import CourseSpec
+    from awesomedog_gym.track import Track
 
     given = [args.suite is not None, args.generator_seed is not None, args.track is not None]
     if sum(given) != 1:
-        raise SystemExit("awesomedog course: give one of --suite (with --index), --generator-seed (with --difficulty) or --track")
+        raise UsageError("give one of --suite (with --index), --generator-seed (with --difficulty) or --track")
     if not (args.png or args.out):
-        raise SystemExit("awesomedog course: nothing to write: give --png FILE and/or --out FILE")
-    try:
-        if args.track is not None:
-            track, label = Track.load(args.track), args.track
-        elif args.suite is not None:
-            spec = CourseSpec(suite=args.suite, index=args.index)
-            track, label = spec.track(), spec.label
-        else:
-            spec = CourseSpec(generator_seed=args.generator_seed, difficulty=args.difficulty)
-            track, label = spec.track(), spec.label
-    except (SuiteError, TrackError, ValueError) as exc:
-        raise SystemExit(f"awesomedog course: {exc}") from None
+        raise UsageError("nothing to write: give --png FILE and/or --out FILE")
+    if args.track is not None:  # a SuiteError or TrackError names the problem (main prints it as one line)
+        track, label = Track.load(args.track), args.track
+    elif args.suite is not None:
+        spec = CourseSpec(suite=args.suite, index=args.index)
+        track, label = spec.track(), spec.label
+    else:
+        spec = CourseSpec(generator_seed=args.generator_seed, difficulty=args.difficulty)
+        track, label = spec.track(), spec.label
     if args.out:
         out = Path(args.out)
         out.parent.mkdir(parents=True, exist_ok=True)
@@ -231,40 +219,40 @@ def cmd_course(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="awesomedog", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = OneLineParser(prog="awesomedog", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="verb", required=True)
 
     d = sub.add_parser("drive", help="drive the start of the course with a fixed command script and print what happened")
     d.add_argument("--track", default="course")
-    d.add_argument("--seed", type=int, default=0)
+    d.add_argument("--seed", type=SEED, default=0)
     d.set_defaults(func=cmd_drive)
 
     r = sub.add_parser("render", help="write a PNG of the dog on the course")
     r.add_argument("--track", default="course")
-    r.add_argument("--out", default="docs/dog.png")
-    r.add_argument("--seconds", type=float, default=1.0, help="walk this long before the picture")
+    r.add_argument("--out", type=output_file, default="docs/dog.png")
+    r.add_argument("--seconds", type=NON_NEGATIVE, default=1.0, help="walk this long before the picture")
     r.add_argument("--camera", default="follow")
-    r.add_argument("--width", type=int, default=800)
-    r.add_argument("--height", type=int, default=500)
-    r.add_argument("--seed", type=int, default=0)
+    r.add_argument("--width", type=COUNT, default=800)
+    r.add_argument("--height", type=COUNT, default=500)
+    r.add_argument("--seed", type=SEED, default=0)
     r.set_defaults(func=cmd_render)
 
     m = sub.add_parser("map", help="drive a lap with the expert and write map 1 and map 2 as PNG")
     m.add_argument("--track", default="course")
-    m.add_argument("--out", default="maps")
-    m.add_argument("--seconds", type=float, default=0.0, help="stop after this much sim time (0: the whole lap)")
+    m.add_argument("--out", type=output_dir, default="maps")
+    m.add_argument("--seconds", type=NON_NEGATIVE, default=0.0, help="stop after this much sim time (0: the whole lap)")
     m.add_argument("--backend", choices=("numpy", "octomap"), default="numpy")
-    m.add_argument("--seed", type=int, default=0)
+    m.add_argument("--seed", type=SEED, default=0)
     m.set_defaults(func=cmd_map)
 
     c = sub.add_parser("course", help="write a course (a suite's, a generated one or a track) as a top-down PNG and/or JSON")
     c.add_argument("--suite", default=None, help="a suite name, e.g. test-medium (with --index)")
-    c.add_argument("--index", type=int, default=0, help="the course's index in --suite")
-    c.add_argument("--generator-seed", type=int, default=None, help="a generated course's seed (with --difficulty)")
+    c.add_argument("--index", type=SEED, default=0, help="the course's index in --suite")
+    c.add_argument("--generator-seed", type=SEED, default=None, help="a generated course's seed (with --difficulty)")
     c.add_argument("--difficulty", default="medium", help="easy, medium or hard (with --generator-seed)")
     c.add_argument("--track", default=None, help="a packaged track name or a track file")
-    c.add_argument("--png", default=None, help="write the top-down picture here")
-    c.add_argument("--out", default=None, help="write the track JSON (format version 2) here")
+    c.add_argument("--png", type=output_file, default=None, help="write the top-down picture here")
+    c.add_argument("--out", type=output_file, default=None, help="write the track JSON (format version 2) here")
     c.set_defaults(func=cmd_course)
 
     e = sub.add_parser("evaluate", help="run laps with a policy and report lap time, cones hit, falls")
@@ -278,15 +266,15 @@ def build_parser() -> argparse.ArgumentParser:
                         "\"controller\": {\"max_speed\": 1.0}}' (controller/fsm merged key by key)")
     e.add_argument("--env", default="AwesomeDog/Parkour-v0")
     e.add_argument("--track", default="course")
-    e.add_argument("--episodes", type=int, default=1)
-    e.add_argument("--seed", type=int, default=0)
-    e.add_argument("--odometry-noise", type=float, default=0.0, help="pose drift, metres per metre travelled")
-    e.add_argument("--start-jitter", type=float, default=0.0, help="uniform spawn jitter, metres")
-    e.add_argument("--start-jitter-deg", type=float, default=0.0, help="uniform spawn yaw jitter, degrees")
-    e.add_argument("--json", default=None, help="write the results as JSON")
-    e.add_argument("--video", default=None, help="write an MP4 of the first lap with the plan and trajectory drawn in")
-    e.add_argument("--video-every", type=int, default=2, help="render every N-th control step into the video")
-    e.add_argument("--plot", default=None, help="write a top-down PNG of the first lap (maps, plans, trajectory by state)")
+    e.add_argument("--episodes", type=COUNT, default=1)
+    e.add_argument("--seed", type=SEED, default=0)
+    e.add_argument("--odometry-noise", type=NON_NEGATIVE, default=0.0, help="pose drift, metres per metre travelled")
+    e.add_argument("--start-jitter", type=NON_NEGATIVE, default=0.0, help="uniform spawn jitter, metres")
+    e.add_argument("--start-jitter-deg", type=NON_NEGATIVE, default=0.0, help="uniform spawn yaw jitter, degrees")
+    e.add_argument("--json", type=output_file, default=None, help="write the results as JSON")
+    e.add_argument("--video", type=output_file, default=None, help="write an MP4 of the first lap with the plan and trajectory drawn in")
+    e.add_argument("--video-every", type=COUNT, default=2, help="render every N-th control step into the video")
+    e.add_argument("--plot", type=output_file, default=None, help="write a top-down PNG of the first lap (maps, plans, trajectory by state)")
     e.add_argument("--quiet", action="store_true", help="no progress bar")
     e.set_defaults(func=cmd_evaluate)
 
@@ -302,8 +290,15 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run one verb; bad input (argparse's, or raised while the verb runs) is one line on stderr and exit code 2."""
     args = build_parser().parse_args(argv)
-    return int(args.func(args) or 0)
+    try:
+        return int(args.func(args) or 0)
+    except Exception as exc:
+        code = report_usage_error(f"awesomedog {args.verb}", exc)
+        if code is None:
+            raise  # not bad input but a bug: its traceback
+        return code
 
 
 if __name__ == "__main__":

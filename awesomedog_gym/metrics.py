@@ -7,6 +7,7 @@ is called at each episode start.
 
 from __future__ import annotations
 
+import json
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -144,6 +145,21 @@ def write_json(path: str | Path, results: list[EpisodeResult], meta: dict[str, A
     from awesomedog_gym.provenance import write_result_json
 
     return write_result_json(path, {"episodes": [r.to_dict() for r in results], "summary": summarise(results), "meta": dict(meta or {})})
+
+
+def read_json(path: str | Path) -> tuple[dict[str, Any], list[dict[str, Any]]] | None:
+    """``(meta, episodes)`` of a lap JSON as :func:`write_json` writes it (episodes as plain dicts);
+    None for a JSON that holds no laps (e.g. a training evaluation). Raises ``ValueError`` naming
+    the file when it cannot be read or is not JSON."""
+    try:
+        data = json.loads(Path(path).read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"cannot read {path}: {exc}") from None
+    episodes = data.get("episodes") if isinstance(data, dict) else None
+    if not isinstance(episodes, list):
+        return None
+    meta = data.get("meta", {})
+    return (meta if isinstance(meta, dict) else {}), episodes
 
 
 def format_table(results: list[EpisodeResult]) -> str:

@@ -100,10 +100,11 @@ from gymnasium import spaces
 
 from awesomedog_gym.clipping import clip
 from awesomedog_gym.course_pool import CoursePool, LRUCache, course_key
+from awesomedog_gym.errors import check_number, check_pair
 from awesomedog_gym.height_scan import HeightScanner
 from awesomedog_gym.observation import STATE_DIM, pack_proprio
 from awesomedog_gym.progress import CenterlineProgress
-from awesomedog_gym.rendering import RENDER_MODES, LazyRenderer
+from awesomedog_gym.rendering import RENDER_MODES, LazyRenderer, check_view
 from awesomedog_gym.robot import DEFAULT_POSE, N_JOINTS, NOMINAL_HEIGHT, RobotReader, RobotState
 from awesomedog_gym.sensors import DepthCamera
 from awesomedog_gym.suites import CourseSpec
@@ -124,6 +125,25 @@ CONE_REACH = 0.55
 COURSE_CACHE_SIZE = 8
 # The keys ``reset(options=...)`` reads.
 RESET_OPTIONS = frozenset({"course_index"})
+
+
+def check_keywords(frame_skip: Any, depth: Any, depth_every: Any, odometry_noise: Any, odometry_yaw_noise: Any,
+                   reset_noise_scale: Any, start_jitter: Any, progress_weight: Any, cone_hit_weight: Any, fall_weight: Any,
+                   fall_height: Any) -> None:
+    """Refuse meaningless keywords with one :class:`~awesomedog_gym.errors.UsageError` naming the keyword:
+    counts and depth-image sizes are whole numbers >= 1, noise scales, jitters, weights and the fall height
+    finite and >= 0 (``timestep`` is checked by the world, ``track`` by the track loader, the render view by
+    :func:`~awesomedog_gym.rendering.check_view`)."""
+    for name, value in (("frame_skip", frame_skip), ("depth_every", depth_every)):
+        check_number(name, value, 1, integer=True)
+    if not isinstance(depth, bool):
+        for i, v in enumerate(check_pair("depth", depth, 1)):
+            check_number(f"depth[{i}]", v, integer=True)
+    for name, value in (("odometry_noise", odometry_noise), ("odometry_yaw_noise", odometry_yaw_noise),
+                        ("reset_noise_scale", reset_noise_scale), ("progress_weight", progress_weight),
+                        ("cone_hit_weight", cone_hit_weight), ("fall_weight", fall_weight), ("fall_height", fall_height)):
+        check_number(name, value, 0)
+    check_pair("start_jitter", start_jitter, 0)
 
 
 def yaw_of(quat: np.ndarray) -> float:
@@ -197,10 +217,10 @@ class ParkourEnv(gym.Env):
         start_course: int = 0,
         course_cache_size: int = COURSE_CACHE_SIZE,
     ) -> None:
-        if frame_skip < 1 or depth_every < 1:
-            raise ValueError("frame_skip and depth_every must be >= 1")
-        if min(odometry_noise, odometry_yaw_noise, reset_noise_scale) < 0:
-            raise ValueError("odometry_noise, odometry_yaw_noise and reset_noise_scale must be >= 0")
+        check_keywords(frame_skip=frame_skip, depth=depth, depth_every=depth_every, odometry_noise=odometry_noise,
+                       odometry_yaw_noise=odometry_yaw_noise, reset_noise_scale=reset_noise_scale, start_jitter=start_jitter,
+                       progress_weight=progress_weight, cone_hit_weight=cone_hit_weight, fall_weight=fall_weight,
+                       fall_height=fall_height)
         self.courses = CoursePool.from_keywords(track, difficulty, num_courses, start_course)
         self._course_cache: LRUCache[Hashable, _CourseWorld] = LRUCache(course_cache_size)
         self._cycle = 0  # resets so far that took the pool's next course (not an explicit course_index)
@@ -227,6 +247,7 @@ class ParkourEnv(gym.Env):
 
         self.course: CourseSpec | None = None
         self._load_course(self.courses.first())
+        check_view(self.model, width, height, camera_name)  # every course is built with the same cameras and framebuffer
         self.dt = self.model.opt.timestep * self.frame_skip
         self.metadata = {**self.metadata, "render_fps": int(round(1.0 / self.dt))}
         obs_spaces: dict[str, spaces.Space] = {

@@ -27,6 +27,6 @@ def test_course_writes_json_that_reloads_to_the_suite_course_and_a_png(tmp_path)
 def test_course_bad_input_is_one_line(tmp_path, args, word):
     run = subprocess.run([sys.executable, "-m", "awesomedog_gym.cli", "course", *args], cwd=tmp_path,
                          capture_output=True, text=True, timeout=120)
-    assert run.returncode != 0
+    assert run.returncode == 2
     assert word in run.stderr and "Traceback" not in run.stderr and len(run.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "x.png").exists()

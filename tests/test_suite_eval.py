@@ -207,17 +207,24 @@ def _result_file_of(tmp_path, name: str) -> str:
 BAD_INPUT = [
     (["--suite", "no-such-suite"], "unknown suite 'no-such-suite'"),
     (["--suite", "test-extreme"], "unknown difficulty 'extreme'"),
-    (["--suite", "test-medium", "--courses", "0"], "--courses must be >= 1, got 0"),
+    (["--suite", "test-medium", "--courses", "0"], "argument --courses: must be a whole number >= 1, got '0'"),
     (["--suite", "test-medium", "--courses", "201"], "suite 'test-medium' has 200 course(s)"),
     (["--suite", "test-medium", "--course-index", "200"], "course index 200 out of range for suite 'test-medium' (0..199)"),
-    (["--suite", "course", "--course-index", "-1"], "course index -1 out of range for suite 'course'"),
-    (["--suite", "test-medium", "--workers", "0"], "--workers must be >= 1, got 0"),
-    (["--suite", "test-medium", "--episodes-per-course", "0"], "--episodes-per-course must be >= 1"),
-    (["--suite", "test-medium", "--policy", "nonsense"], "policy 'nonsense' is not 'expert'"),
+    (["--suite", "course", "--course-index", "1"], "course index 1 out of range for suite 'course' (0..0)"),
+    (["--suite", "course", "--course-index", "-1"], "argument --course-index: must be a whole number >= 0"),
+    (["--suite", "test-medium", "--courses", "3", "--course-index", "1"], "--courses and --course-index: give one"),
+    (["--suite", "test-medium", "--workers", "0"], "argument --workers: must be a whole number >= 1, got '0'"),
+    (["--suite", "test-medium", "--episodes-per-course", "0"], "argument --episodes-per-course: must be a whole number >= 1"),
+    (["--suite", "test-medium", "--max-steps", "0"], "argument --max-steps: must be a whole number >= 1"),
+    (["--suite", "test-medium", "--env", "AwesomeDog/Walk-v0"], "a suite evaluation runs laps on AwesomeDog/Parkour-v0"),
+    (["--suite", "test-medium", "--policy", "scripted", "--expert-config", "{}"], "go with --policy expert"),
+    (["--suite", "test-medium", "--video", "lap.mp4"], "--video and --plot go without --suite"),
+    (["--suite", "test-medium", "--policy", "nonsense"], "--policy: policy 'nonsense' is not 'expert'"),
     (["--suite", "test-medium", "--policy", "runs/none/model.zip"], "model file runs/none/model.zip does not exist"),
     (["--suite", "test-medium", "--policy", "@not_a_zip"], "not_a_zip.zip is not a stable-baselines3 model"),
     (["--suite", "test-medium", "--expert-config", '{"speed": 2}'], "unknown ExpertConfig field(s) speed"),
-    (["--suite", "test-medium", "--odometry-noise", "-1"], "--odometry-noise must be a finite number >= 0"),
+    (["--suite", "test-medium", "--odometry-noise", "-1"], "argument --odometry-noise: must be a finite number >= 0"),
+    (["--suite", "test-medium", "--expert-config", "{bad"], "--expert-config: not valid JSON"),
     (["--suite", "test-medium", "--resume", "@missing"], "no such file"),
     (["--suite", "test-medium", "--resume", "@not_json"], "not a readable result JSON"),
     (["--suite", "test-medium", "--resume", "@not_a_zip"], "not the JSON of a suite evaluation"),
@@ -230,18 +237,15 @@ BAD_INPUT = [
 
 
 @pytest.mark.parametrize("argv, message", BAD_INPUT, ids=[" ".join(a) for a, _ in BAD_INPUT])
-def test_cli_bad_input_is_one_line_exit_2(argv, message, tmp_path, capsys):
-    from awesomedog_gym.cli import main
-
+def test_cli_bad_input_is_one_line_exit_2(argv, message, tmp_path, run_cli):
     not_a_zip = tmp_path / "not_a_zip.zip"
     not_a_zip.write_text("{}")
     not_json = tmp_path / "not_json.json"
     not_json.write_text("{truncated")
-    files = {"@not_a_zip": str(not_a_zip), "@not_json": str(not_json), "@missing": str(tmp_path / "missing.json"), "@run": _result_file_of(tmp_path, "run.json")}
-    argv = [files.get(a, a) for a in argv]
-    assert main(["evaluate", *argv, "--quiet"]) == 2
-    captured = capsys.readouterr()
-    lines = captured.err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("awesomedog evaluate: ") and "Traceback" not in captured.err
+    files = {"@not_a_zip": str(not_a_zip), "@not_json": str(not_json), "@missing": str(tmp_path / "missing.json"),
+             "@run": _result_file_of(tmp_path, "run.json")}
+    code, out, err = run_cli(["evaluate", *[files.get(a, a) for a in argv], "--quiet"])
+    lines = err.strip().splitlines()
+    assert code == 2 and len(lines) == 1 and lines[0].startswith("awesomedog evaluate: ") and "Traceback" not in err, err
     assert message in lines[0]
-    assert captured.out == ""
+    assert out == ""

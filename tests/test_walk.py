@@ -294,6 +294,19 @@ def test_mix_kinds_weight_the_terrain_variants():
     ({"max_step_height": 0.5}, "max_step_height"),
     ({"terrain": "mix", "mix_kinds": ["flat", "stairs"]}, "mix_kinds must be a non-empty list of flat, steps, slopes"),
     ({"terrain": "mix", "mix_kinds": []}, "mix_kinds"),
+    ({"reset_noise_scale": float("nan")}, "reset_noise_scale must be a finite number"),
+    ({"start_yaw_jitter": -0.1}, "start_yaw_jitter must be >= 0"),
+    ({"n_terrains": 2.5}, "n_terrains must be a whole number"),
+    ({"terrain_seed": -1}, "terrain_seed must be >= 0"),
+    ({"phase_period": float("nan")}, "phase_period must be a finite number"),
+    ({"command_interval": 0.0}, "command_interval must be > 0"),
+    ({"p_zero_turn": 1.5}, "p_zero_turn must be <= 1"),
+    ({"turn_range": (0.0, float("inf"))}, r"turn_range\[1\] must be a finite number"),
+    ({"amplitude_range": 1.0}, "amplitude_range must be a pair"),
+    ({"tracking_sigma_lin": 0.0}, "tracking_sigma_lin must be > 0"),
+    ({"fall_height": float("nan")}, "fall_height must be a finite number"),
+    ({"width": 0}, "width must be >= 1"),
+    ({"camera_name": "nope"}, "camera_name 'nope'"),
 ])
 def test_bad_keywords_raise(kwargs, match):
     with pytest.raises(ValueError, match=match):
@@ -308,18 +321,31 @@ def test_bad_actions_raise(bad):
         env.step(np.array(bad, dtype=float))
 
 
-def test_rgb_render_switches_models():
-    env = WalkEnv(terrain="mix", n_terrains=3, render_mode="rgb_array", width=64, height=48)
+def test_rgb_render_switches_models(offscreen_gl):
+    """Each episode's terrain is drawn: the renderer follows the variant's model as reset swaps it, so an
+    episode's picture does not depend on the episodes rendered before it."""
+
+    def frame(env, seed):
+        env.reset(seed=seed)
+        return env.render().astype(int), env._v.kind
+
+    def fresh_env():
+        return WalkEnv(terrain="mix", n_terrains=3, render_mode="rgb_array", width=64, height=48)
+
+    env = fresh_env()
     try:
-        frames = []
-        for s in range(3):
-            env.reset(seed=s)
-            frames.append(env.render())
-    except Exception as exc:  # no GL on this machine
-        pytest.skip(f"no offscreen rendering: {exc}")
+        frames, kinds = zip(*(frame(env, s) for s in range(3)))
     finally:
         env.close()
     assert all(f.shape == (48, 64, 3) for f in frames)
+    assert kinds == ("slopes", "steps", "slopes")  # the variants seeds 0-2 pick (a steps terrain between two slopes)
+    assert np.abs(frames[0] - frames[1]).mean() > 5 * np.abs(frames[0] - frames[2]).mean()  # the terrain shows
+    for seed in (1, 2):  # the same episode rendered by an env that drew nothing before
+        alone = fresh_env()
+        try:
+            assert np.abs(frame(alone, seed)[0] - frames[seed]).mean() < 0.05
+        finally:
+            alone.close()
 
 
 @pytest.mark.parametrize("residual", [False, True])

@@ -144,6 +144,18 @@ def evaluate_parkour_specs(specs: list[str], env_id: str, track: str, episodes: 
     return rows
 
 
+def check_specs(specs: list[str], walk: bool) -> None:
+    """Refuse a malformed spec, or one naming a file that is not a model archive, before anything is evaluated
+    (a typo in the last spec then costs no laps of the first ones)."""
+    from awesomedog_gym.train.policies import check_policy_spec
+
+    for spec in specs:
+        if walk and (spec == "expert" or spec.startswith("expert:")):
+            raise ValueError(f"policy {spec!r}: the expert drives the parkour envs, not {WALK_ID} "
+                             "(compare gaits there as saved models or 'scripted')")
+        check_policy_spec(spec)
+
+
 def format_compare_table(rows: list[dict[str, Any]], walk: bool) -> str:
     """One row per policy."""
     name_w = max(12, *(len(r["policy"]) for r in rows))
@@ -270,32 +282,28 @@ def plot_curves(run_dirs: list[str], path: str | Path) -> Path:
 
 # ----------------------------------------------------------------------------- CLI
 def compare_main(args: argparse.Namespace) -> int:
-    from awesomedog_gym.train.metadata import ModelFileError
+    """The ``compare`` verb; bad input raises a ``ValueError`` naming it (``awesomedog_gym.cli.main`` prints it as one line)."""
+    from awesomedog_gym.env_keywords import check_env_kwargs
+    from awesomedog_gym.errors import UsageError
 
     env_kwargs, expert_overrides = None, {}
-    try:
-        if getattr(args, "env_kwargs", None):
-            env_kwargs = parse_json_object(args.env_kwargs, "--env-kwargs")
-        if getattr(args, "expert_config", None):
-            expert_overrides = parse_json_object(args.expert_config, "--expert-config")
-    except ValueError as exc:
-        print(f"awesomedog compare: {exc}", file=sys.stderr)
-        return 2
+    if getattr(args, "env_kwargs", None):
+        env_kwargs = parse_json_object(args.env_kwargs, "--env-kwargs", UsageError)
+    check_env_kwargs(args.env, env_kwargs or {})
+    if getattr(args, "expert_config", None):
+        expert_overrides = parse_json_object(args.expert_config, "--expert-config", UsageError)
     walk = args.env == WALK_ID
-    try:
-        if walk:
-            rows = evaluate_walk_specs(args.policies, args.terrain, args.episodes, args.seed, env_kwargs, args.max_steps, args.quiet)
-        else:
-            config = None
-            if expert_overrides:
-                from awesomedog_gym.experts.expert_policy import ExpertConfig
+    check_specs(args.policies, walk)
+    if walk:
+        rows = evaluate_walk_specs(args.policies, args.terrain, args.episodes, args.seed, env_kwargs, args.max_steps, args.quiet)
+    else:
+        config = None
+        if expert_overrides:
+            from awesomedog_gym.experts.expert_policy import ExpertConfig
 
-                config = ExpertConfig().with_overrides(expert_overrides)
-            rows = evaluate_parkour_specs(args.policies, args.env, args.track, args.episodes, args.seed, env_kwargs, args.max_steps,
-                                          args.quiet, config)
-    except (ModelFileError, ValueError) as exc:
-        print(f"awesomedog compare: {exc}", file=sys.stderr)
-        return 2
+            config = ExpertConfig().with_overrides(expert_overrides)
+        rows = evaluate_parkour_specs(args.policies, args.env, args.track, args.episodes, args.seed, env_kwargs, args.max_steps,
+                                      args.quiet, config)
     where = f"{args.env} terrain={args.terrain}" if walk else f"{args.env} track={args.track}"
     print(f"{where}, seeds {args.seed}..{args.seed + args.episodes - 1}")
     print(format_compare_table(rows, walk))
@@ -310,9 +318,5 @@ def compare_main(args: argparse.Namespace) -> int:
         print(f"wrote {plot_bars(rows, walk, args.plot)}")
         if args.runs:
             p = Path(args.plot)
-            try:
-                print(f"wrote {plot_curves(args.runs, p.with_name(p.stem + '_curves.png'))}")
-            except ValueError as exc:
-                print(f"awesomedog compare: {exc}", file=sys.stderr)
-                return 2
+            print(f"wrote {plot_curves(args.runs, p.with_name(p.stem + '_curves.png'))}")
     return 0

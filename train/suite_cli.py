@@ -12,7 +12,7 @@ course, :func:`~awesomedog_gym.train.suite_eval.episode_seed`), so ``--course-in
 same ``--seed`` replays course I's record. The JSON (``--json``) is rewritten after every record
 (:mod:`~awesomedog_gym.train.suite_results`); ``--resume FILE`` checks that FILE came from the same
 run configuration and runs only its missing jobs, into FILE unless ``--json`` names another.
-Bad input: one line on stderr, exit code 2.
+Bad input: one line on stderr, exit code 2 (:mod:`awesomedog_gym.errors`).
 """
 
 from __future__ import annotations
@@ -23,6 +23,8 @@ import shlex
 import sys
 from typing import Any
 
+from awesomedog_gym.cli_args import COUNT, SEED
+from awesomedog_gym.errors import UsageError
 from awesomedog_gym.json_object import parse_json_object
 
 DEFAULT_ENV_ID = "AwesomeDog/Parkour-v0"
@@ -37,26 +39,17 @@ def add_suite_arguments(parser: argparse.ArgumentParser) -> None:
     g = parser.add_argument_group("suite evaluation", "with --suite: courses of suites, in parallel (awesomedog_gym.train.suite_cli)")
     g.add_argument("--suite", default=None, metavar="NAME[,NAME...]",
                    help="evaluate on these suites (course, train-<level>, test-<level>) instead of --track")
-    g.add_argument("--courses", type=int, default=None, metavar="N",
+    g.add_argument("--courses", type=COUNT, default=None, metavar="N",
                    help="the first N courses of each suite (default: 100, or the whole suite if smaller)")
-    g.add_argument("--course-index", type=int, default=None, metavar="I", help="only course I of each suite (a replay)")
-    g.add_argument("--episodes-per-course", type=int, default=1, metavar="K",
+    g.add_argument("--course-index", type=SEED, default=None, metavar="I", help="only course I of each suite (a replay)")
+    g.add_argument("--episodes-per-course", type=COUNT, default=1, metavar="K",
                    help="episodes on each course; episode e of course i has seed --seed + i + e * 100000")
-    g.add_argument("--workers", type=int, default=None, metavar="N", help="worker processes (default: the usable cores)")
-    g.add_argument("--max-steps", type=int, default=None, metavar="STEPS", help="cap each episode at STEPS control steps")
+    g.add_argument("--workers", type=COUNT, default=None, metavar="N", help="worker processes (default: the usable cores)")
+    g.add_argument("--max-steps", type=COUNT, default=None, metavar="STEPS", help="cap each episode at STEPS control steps")
     g.add_argument("--resume", default=None, metavar="FILE",
                    help="run only the jobs missing from FILE (the --json of an interrupted run with the same options)")
     g.add_argument("--ray", action="store_true", help="one Ray task per job on a local Ray (needs the 'distributed' extra)")
     g.add_argument("--ray-address", default=None, metavar="ADDR", help="one Ray task per job on the Ray cluster at ADDR")
-
-
-class _Usage(ValueError):
-    """Bad input to the suite evaluation: one line on stderr, exit code 2."""
-
-
-def _check_non_negative(name: str, value: float) -> None:
-    if not (math.isfinite(value) and value >= 0):
-        raise _Usage(f"{name} must be a finite number >= 0, got {value}")
 
 
 def build_run(args: argparse.Namespace) -> Any:
@@ -65,17 +58,18 @@ def build_run(args: argparse.Namespace) -> Any:
     from awesomedog_gym.train.suite_eval import SuiteRun
 
     if getattr(args, "video", None) or getattr(args, "plot", None):
-        raise _Usage("--video and --plot go without --suite (they draw one lap)")
+        raise UsageError("--video and --plot go without --suite (they draw one lap)")
     if args.env not in PARKOUR_ENV_IDS:
-        raise _Usage(f"--env {args.env}: a suite evaluation runs laps on {' or '.join(PARKOUR_ENV_IDS)}")
-    if args.workers is not None and args.workers < 1:
-        raise _Usage(f"--workers must be >= 1, got {args.workers}")
-    for name in ("odometry_noise", "start_jitter", "start_jitter_deg"):
-        _check_non_negative("--" + name.replace("_", "-"), getattr(args, name))
-    policy = check_policy_spec(args.policy)
+        raise UsageError(f"--env {args.env}: a suite evaluation runs laps on {' or '.join(PARKOUR_ENV_IDS)}")
+    try:
+        policy = check_policy_spec(args.policy)
+    except ValueError as exc:
+        raise UsageError(f"--policy: {exc}") from None
+    if policy.kind != "expert" and (args.gait is not None or args.expert_config is not None or args.gait_fallback):
+        raise UsageError("--gait, --gait-fallback and --expert-config go with --policy expert")
     overrides: dict[str, Any] = {}
     if args.expert_config is not None:
-        overrides = parse_json_object(args.expert_config, "--expert-config")
+        overrides = parse_json_object(args.expert_config, "--expert-config", UsageError)
     if policy.kind == "expert":
         expert_config(overrides)  # a bad field is refused here, not in every worker
     if args.gait is not None:
@@ -128,12 +122,9 @@ def resume_command(args: argparse.Namespace, path: str) -> str:
 
 
 def evaluate_suite_main(args: argparse.Namespace) -> int:
-    """The suite evaluation: bad input -> one line on stderr and 2; Ctrl-C -> what is kept and how to resume, 130."""
-    try:
-        return _evaluate(args)
-    except ValueError as exc:  # _Usage, SuiteError, ModelFileError, bad JSON, bad ExpertConfig field
-        print(f"awesomedog evaluate: {exc}", file=sys.stderr)
-        return 2
+    """The suite evaluation. Bad input raises a ``ValueError`` naming it (``awesomedog_gym.cli.main``
+    prints it as one line, exit code 2); Ctrl-C: what is kept and how to resume, exit code 130."""
+    return _evaluate(args)
 
 
 def _evaluate(args: argparse.Namespace) -> int:
@@ -151,12 +142,12 @@ def _evaluate(args: argparse.Namespace) -> int:
         try:
             import ray
         except ImportError:
-            raise _Usage("--ray needs Ray: pip install 'awesomedog-gym[distributed]'") from None
+            raise UsageError("--ray needs Ray: pip install 'awesomedog-gym[distributed]'") from None
         if not ray.is_initialized():
             try:
                 ray.init(address=args.ray_address, include_dashboard=False, log_to_driver=False, logging_level="ERROR")
             except Exception as exc:  # Ray raises several kinds for an address it cannot reach
-                raise _Usage(f"--ray-address {args.ray_address}: cannot start or reach Ray ({type(exc).__name__}: {exc})") from None
+                raise UsageError(f"--ray-address {args.ray_address}: cannot start or reach Ray ({type(exc).__name__}: {exc})") from None
             ray_started = True
     results = ResultFile(out, run.to_dict(), len(jobs), done) if out else None
     kept: dict[int, dict[str, Any]] = {int(r["job"]): r for r in done}
