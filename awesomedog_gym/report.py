@@ -288,3 +288,11 @@ def walk_tracking_table(root: Path) -> str:
     return "\n".join([*lines, "", f"Seeds {seeds}-{seeds + summaries['flat']['scripted']['episodes'] - 1} on each terrain "
                       f"(`{EXPERIMENTS / WALK30}`); the last column: (flat + steps error) / the scripted gait's. "
                       + provenance_note([path])]) + "\n"
+
+
+@register_table("difficulties")
+def difficulties_table(root: Path) -> str:
+    """The course generator's difficulty levels (awesomedog_gym.course_gen.DIFFICULTIES)."""
+    from awesomedog_gym.course_gen import difficulty_table
+
+    return difficulty_table() + "\n"

@@ -99,3 +99,11 @@ def test_register_table_adds_a_table_that_rewrite_fills(monkeypatch):
         report.register_table("tiny")(lambda root: "")
     text, changed = rewrite("before\n<!-- table:tiny -->\nold\n<!-- /table:tiny -->\nafter\n", ROOT)
     assert changed == ["tiny"] and text == "before\n<!-- table:tiny -->\n| a |\n|---|\n| 1 |\n<!-- /table:tiny -->\nafter\n"
+
+
+def test_docs_tables_are_the_generators_too():
+    """docs/courses.md's difficulty table is generated from course_gen.DIFFICULTIES: an edited range fails here."""
+    path = ROOT / "docs" / "courses.md"
+    text = path.read_text()
+    assert "difficulties" in blocks(text, str(path))
+    assert stale_tables(text, ROOT, str(path)) == []
