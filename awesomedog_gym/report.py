@@ -296,3 +296,33 @@ def difficulties_table(root: Path) -> str:
     from awesomedog_gym.course_gen import difficulty_table
 
     return difficulty_table() + "\n"
+
+
+SUITE_BASELINE = "suite-baseline/expert_{suite}.json"
+SUITE_BASELINE_SUITES = ("test-easy", "test-medium", "test-hard")
+
+
+def suite_row(path: Path, label: str) -> str:
+    """One row of a suite table from a suite-evaluation JSON: episodes, finished and clean rates with
+    Wilson 95% intervals (an error record counts as not finished), falls, errors, mean lap of the finished laps."""
+    episodes = read_json(path).get("episodes")
+    if not isinstance(episodes, list) or not episodes:
+        raise ReportError(f"{path} holds no laps")
+    ran = [EpisodeResult(**{k: v for k, v in e.items() if k in _EPISODE_FIELDS}) for e in episodes if "error" not in e]
+    s = summarise(ran) if ran else {"finished": 0, "finished_clean": 0, "falls": 0, "mean_lap_time": None}
+    n = len(episodes)
+    lap = f"{s['mean_lap_time']:.1f}" if s["mean_lap_time"] is not None else "-"
+    return (f"| {label} | {n} | {rate(s['finished'], n)} | {rate(s['finished_clean'], n)} | {s['falls']} | "
+            f"{n - len(ran)} | {lap} |")
+
+
+@register_table("suite-baseline")
+def suite_baseline_table(root: Path) -> str:
+    """The expert (default settings) on the held-out test suites, one lap per course, start jitter 0.1 m / 10 deg."""
+    lines = ["| suite | laps | finished | finished, no cone | falls | errors | mean lap (s) |",
+             "|---|---:|---|---|---:|---:|---:|"]
+    paths = [experiment_files(root, [SUITE_BASELINE.format(suite=s)])[0] for s in SUITE_BASELINE_SUITES]
+    lines += [suite_row(p, f"`{s}`") for p, s in zip(paths, SUITE_BASELINE_SUITES)]
+    command = (f"awesomedog evaluate --policy expert --suite SUITE --courses 100 --workers 2 --seed 0 {JITTER} "
+               f"--json docs/experiments/{SUITE_BASELINE.format(suite='SUITE')}")
+    return "\n".join([*lines, "", f"`{command}`", "", provenance_note(paths)]) + "\n"

@@ -34,6 +34,21 @@ def test_expert_finishes_the_course_with_no_cone_hit(course_lap):
     assert int(State.UPSTAIR) in visited
 
 
+def test_seed_0_lap_is_the_stored_one_step_for_step(course_lap):
+    """The original course's lap is unchanged: the same steps, lap time and path as the stored
+    headline JSON (made on the pinned MuJoCo; tests/test_pins.py fails first if that differs)."""
+    import json
+    from pathlib import Path
+
+    stored = json.loads((Path(__file__).resolve().parents[1] / "docs/experiments/expert-lap/expert_seed0.json").read_text())
+    lap = stored["episodes"][0]
+    result, _ = course_lap
+    assert (result.steps, result.cones_hit, result.finished) == (lap["steps"], lap["cones_hit"], lap["finished"])
+    assert result.lap_time == pytest.approx(lap["lap_time"], abs=1e-9)
+    assert result.path_length == pytest.approx(lap["path_length"], rel=1e-9)
+    assert result.progress == pytest.approx(lap["progress"], rel=1e-9)
+
+
 def test_expert_maps_show_the_course(course_lap):
     _, expert = course_lap
     track = expert.track
