@@ -9,7 +9,7 @@ export MUJOCO_GL ?= egl
 
 # Exact versions from constraints.txt (the ones the stored results were measured with); `make lock` upgrades them.
 CONSTRAINTS := constraints.txt
-EXTRAS := train,octomap,video,zoo,distributed,dev
+EXTRAS := train,octomap,video,zoo,distributed,viz,dev
 
 setup: $(STAMP)
 

@@ -101,6 +101,11 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
     from awesomedog_gym.train.policies import build_policy, check_policy_spec, expert_config
 
+    recording = None
+    if args.rerun or args.rerun_serve:  # a Rerun recording of the first lap (a UsageError if Rerun is missing)
+        from awesomedog_gym.experts.rerun_log import LapRecording
+
+        recording = LapRecording(args.rerun, serve=args.rerun_serve, web_port=args.rerun_port)
     if args.suite is not None:  # courses of suites, in parallel: awesomedog_gym.train.suite_cli
         from awesomedog_gym.train.suite_cli import evaluate_suite_main
 
@@ -143,7 +148,11 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
             recorder = LapRecorder(env, policy, every=args.video_every)  # its own renderer: the env renders nothing
             on_step = recorder.on_step
+        if recording is not None and i == 0:
+            on_step = recording.observe(env, policy, also=on_step, echo=print)
         results.append(run_episode(env, policy, seed=args.seed + i, on_step=on_step))
+        if recording is not None and i == 0:
+            recording.stop()
         if args.plot and i == 0 and hasattr(policy, "plot_lap"):
             policy.plot_lap(args.plot)
             print(f"wrote {args.plot}")
@@ -154,6 +163,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     if args.json:
         write_json(args.json, results, meta=evaluation_meta(args))
         print(f"wrote {args.json}")
+    if recording is not None:
+        recording.finish(echo=print)  # with --rerun-serve: serves until Ctrl-C
     s = summarise(results)
     return 0 if s["episodes"] else 1
 
@@ -275,6 +286,12 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--video", type=output_file, default=None, help="write an MP4 of the first lap with the plan and trajectory drawn in")
     e.add_argument("--video-every", type=COUNT, default=2, help="render every N-th control step into the video")
     e.add_argument("--plot", type=output_file, default=None, help="write a top-down PNG of the first lap (maps, plans, trajectory by state)")
+    e.add_argument("--rerun", type=output_file, default=None, metavar="FILE",
+                   help="record the first lap for the Rerun viewer (.rrd): what the expert saw and decided, on a sim-time "
+                        "timeline (docs/rerun.md; needs the 'viz' extra); with --suite: one course (--course-index), in-process")
+    e.add_argument("--rerun-serve", action="store_true",
+                   help="stream the first lap to the Rerun web viewer on localhost (the URL is printed), serving it until Ctrl-C")
+    e.add_argument("--rerun-port", type=SEED, default=9090, metavar="PORT", help="the web viewer's HTTP port (--rerun-serve)")
     e.add_argument("--quiet", action="store_true", help="no progress bar")
     e.set_defaults(func=cmd_evaluate)
 

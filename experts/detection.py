@@ -24,6 +24,11 @@ import numpy as np
 from awesomedog_gym.experts.occupancy_grid import OCCUPIED, OccupancyGrid
 
 
+#: The seed's detection window: the first 10 path points, "obstacle ahead" at 6 or more occupied (report 1.2).
+SEED_WINDOW_POINTS = 10
+SEED_MIN_OCCUPIED = 6
+
+
 class ObstacleKind(Enum):
     """What lies ahead on the path."""
 
@@ -34,7 +39,7 @@ class ObstacleKind(Enum):
 
 
 def seed_obstacle_ahead(
-    map2: OccupancyGrid, path: np.ndarray | None, n_points: int = 10, min_occupied: int = 6
+    map2: OccupancyGrid, path: np.ndarray | None, n_points: int = SEED_WINDOW_POINTS, min_occupied: int = SEED_MIN_OCCUPIED
 ) -> bool:
     """The seed's rule: at least ``min_occupied`` of the first ``n_points`` path points lie on occupied map-2 cells.
 
@@ -49,7 +54,7 @@ def seed_obstacle_ahead(
     return int(np.count_nonzero(values == OCCUPIED)) >= min_occupied
 
 
-def occupied_count(map2: OccupancyGrid, path: np.ndarray | None, n_points: int = 10) -> int:
+def occupied_count(map2: OccupancyGrid, path: np.ndarray | None, n_points: int = SEED_WINDOW_POINTS) -> int:
     """How many of the first ``n_points`` path points lie on occupied map-2 cells (for logging)."""
     if path is None or len(path) == 0:
         return 0

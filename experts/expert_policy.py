@@ -20,13 +20,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, fields, replace
-from typing import Any, Literal
+from typing import Any, Callable, Literal
 
 import numpy as np
 
 from awesomedog_gym.experts.controller import FIXED_COMMANDS, Command, Controller
 from awesomedog_gym.experts.costmap import Costmap, build_costmap, passes_near_obstacle
-from awesomedog_gym.experts.detection import ObstacleKind, classify_obstacle, height_profile, seed_obstacle_ahead
+from awesomedog_gym.experts.detection import (SEED_WINDOW_POINTS, ObstacleKind, classify_obstacle, height_profile,
+                                               seed_obstacle_ahead)
 from awesomedog_gym.experts.mapper import Mapper
 from awesomedog_gym.experts.occupancy_grid import OccupancyGrid
 from awesomedog_gym.experts.planner import PlanResult, plan_path
@@ -251,6 +252,9 @@ class ExpertPolicy:
         self.gait = gait
         self.controller = Controller(heading_source=c.heading_source, **c.controller)
         self.env: Any = None  # set by for_env: the env whose current track the expert follows
+        #: Called at the end of every :meth:`predict` with the expert and the observation it acted on
+        #: (a recorder of what it saw and decided, e.g. :mod:`awesomedog_gym.experts.rerun_log`); None: nothing.
+        self.on_predict: Callable[["ExpertPolicy", dict[str, np.ndarray]], None] | None = None
         self._set_track(track)
         self.reset()
 
@@ -323,6 +327,8 @@ class ExpertPolicy:
         self.mode = Mode.STOP
         self.no_path = False
         self.last_points: np.ndarray | None = None
+        self.fsm_inputs: FsmInputs | None = None  # the last step's state-machine inputs (detection verdict included)
+        self.detection_window: np.ndarray | None = None  # the path points the last detection read (None: it did not run)
         self._kind = ObstacleKind.NONE
         self._kind_frame = -1
         self._stuck_anchor = (0.0, 0.0, 0)
@@ -382,15 +388,18 @@ class ExpertPolicy:
             distance_to_goal=float(np.hypot(*(self.final_goal - (x, y)))),
             detection_enabled=self._detection_enabled(x, y),
         )
+        self.detection_window = None
         if path is not None and inputs.detection_enabled:
             # The seed's occupancy rule on map 2 triggers; "classify" then tells step, stair or
             # slope from the height profile of the latest point cloud along the path.
             ahead = self._path_ahead(path, c.detection_offset)
-            inputs.obstacle_ahead = seed_obstacle_ahead(self.mapper.map2, ahead)
+            self.detection_window = ahead[:SEED_WINDOW_POINTS]
+            inputs.obstacle_ahead = seed_obstacle_ahead(self.mapper.map2, self.detection_window)
             if c.detection == "classify" and inputs.obstacle_ahead:
                 inputs.obstacle_kind = self._classify(path)
         if self.fsm.state in (State.UPSTAIR, State.SLOPE):
             inputs.past_obstacle = self._past_obstacle(x, y, yaw, path)
+        self.fsm_inputs = inputs
         out = self.fsm.step(inputs)
         previous_mode = self.mode
         self.state, self.mode = out.state, out.mode
@@ -432,6 +441,8 @@ class ExpertPolicy:
         if self.action_kind == "joint":
             robot_state = unpack_proprio(proprio, time=self.step_count * self.control_dt)
             action = joint_action_from_targets(self.gait.targets(action, robot_state), self.joint_action_scale)
+        if self.on_predict is not None:
+            self.on_predict(self, observation)
         return action, state
 
     # ------------------------------------------------------------ internals

@@ -117,11 +117,11 @@ class OccupancyGrid:
     # ----------------------------------------------------------------- output
     def to_rgb(self) -> np.ndarray:
         """(height, width, 3) uint8 image, north up: unknown grey, free white, occupied black."""
-        img = np.full((self.height, self.width, 3), 128, dtype=np.uint8)
-        g = self.grid
-        img[g == FREE] = 255
-        img[g == OCCUPIED] = 0
-        return img[::-1]
+        grey = np.full(256, 128, dtype=np.uint8)  # indexed by the int8 cell value read as uint8
+        grey[FREE] = 255
+        grey[OCCUPIED] = 0
+        g = grey[self.grid[::-1].view(np.uint8)]
+        return np.repeat(g[:, :, None], 3, axis=2)
 
     def save_png(self, path: str | Path) -> Path:
         """Write the map as a PNG (one pixel per cell, north up)."""

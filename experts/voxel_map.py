@@ -251,6 +251,10 @@ class VoxelMap(ABC):
     def reset(self) -> None:
         """Forget everything (all voxels unknown)."""
 
+    @abstractmethod
+    def occupied_voxels(self) -> tuple[np.ndarray, np.ndarray]:
+        """Centres (N, 3) and edge lengths (N,) of the occupied voxels (OctoMap: leaves), world frame, m."""
+
     def _check_band(self, min_z: float, max_z: float) -> tuple[float, float]:
         min_z, max_z = float(min_z), float(max_z)
         if not (math.isfinite(min_z) and math.isfinite(max_z) and min_z < max_z):
@@ -329,6 +333,12 @@ class NumpyVoxelMap(VoxelMap):
     def logodds_grid(self) -> np.ndarray:
         """(nz, ny, nx) float32 view of the log-odds (NaN = unknown)."""
         return self.logodds.reshape(self._pshape)[1:-1, 1:-1, 1:-1]
+
+    def occupied_voxels(self) -> tuple[np.ndarray, np.ndarray]:
+        flat = np.flatnonzero(self.state == 1)  # the margin is never updated: all inside the volume
+        kz, ky, kx = np.unravel_index(flat, self._pshape)
+        keys = np.column_stack([kx, ky, kz]) + (np.asarray(self.volume.key_min) - 1)
+        return (keys + 0.5) * self.resolution, np.full(len(keys), self.resolution)
 
     def _storage_keys(self, points: np.ndarray) -> np.ndarray:
         """OctoMap's ``coordToKey`` (floor(float32(coord) / res)) relative to the storage, float64."""
@@ -700,6 +710,10 @@ class OctomapVoxelMap(VoxelMap):
         short, d = short[moving], d[moving]
         keys = self._keys(short)
         return short, keys
+
+    def occupied_voxels(self) -> tuple[np.ndarray, np.ndarray]:
+        x, y, z, size, occ = self._leaf_arrays()
+        return np.column_stack([x[occ], y[occ], z[occ]]), size[occ]
 
     # --------------------------------------------------------------- project
     def _leaf_arrays(self) -> tuple[np.ndarray, ...]:

@@ -347,3 +347,23 @@ def test_numpy_equals_octomap_voxel_for_voxel(seed):
     for lo, hi in [(0.15, 5.0), (0.0, 5.0)]:
         g1, g2 = nm.project(lo, hi).data, om.project(lo, hi).data
         assert np.sum(g1 != g2) <= 2e-4 * np.sum((g1 != UNKNOWN) | (g2 != UNKNOWN))
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_occupied_voxels_are_the_occupied_ones(backend):
+    """occupied_voxels (what a Rerun recording draws) lists exactly the voxels occupancy_at calls occupied."""
+    vm = make_voxel_map(backend, BOUNDS, max_range=8.0)
+    for pts, origin, ground in _random_scans(0):
+        vm.insert(pts, origin, ground)
+    centres, sizes = vm.occupied_voxels()
+    assert len(centres) > 100 and centres.shape == (len(sizes), 3)
+    assert np.all(vm.occupancy_at(centres) == OCCUPIED)
+    if backend == "numpy":
+        assert np.all(sizes == RES)
+        lo, hi = vm.volume.lower, vm.volume.upper
+        assert np.all((centres > lo) & (centres < hi))
+        assert len(centres) == int(np.count_nonzero(vm.state_grid == 1))
+    # The occupied columns are map 2's occupied cells (band z 0..5 m covers the volume above the floor).
+    grid = vm.project(vm.volume.lower[2], 5.0)
+    col, row = grid.world_to_cell(centres[:, 0], centres[:, 1])
+    assert np.all(grid.grid[row, col] == OCCUPIED)

@@ -6,10 +6,12 @@
     awesomedog evaluate --suite test-easy,test-medium --ray-address ray://head:10001 --json out.json
     awesomedog evaluate --suite test-medium --courses 100 --resume out.json   # after an interruption
     awesomedog evaluate --suite test-medium --course-index 3 --seed 0         # replay one course
+    awesomedog evaluate --suite test-medium --course-index 3 --seed 0 --rerun lap.rrd   # ... into a Rerun recording
 
 Episode seeds: ``--seed`` + course index (+ episode number x 100000 with several episodes per
 course, :func:`~awesomedog_gym.train.suite_eval.episode_seed`), so ``--course-index I`` with the
-same ``--seed`` replays course I's record. The JSON (``--json``) is rewritten after every record
+same ``--seed`` replays course I's record (with ``--rerun FILE`` / ``--rerun-serve``: in this process, recorded
+for Rerun, docs/rerun.md). The JSON (``--json``) is rewritten after every record
 (:mod:`~awesomedog_gym.train.suite_results`); ``--resume FILE`` checks that FILE came from the same
 run configuration and runs only its missing jobs, into FILE unless ``--json`` names another.
 Bad input: one line on stderr, exit code 2 (:mod:`awesomedog_gym.errors`).
@@ -121,6 +123,31 @@ def resume_command(args: argparse.Namespace, path: str) -> str:
                        "--resume", path])
 
 
+def _record_replay(args: argparse.Namespace, run: Any, jobs: list[Any]) -> int:
+    """``--rerun FILE`` / ``--rerun-serve`` with ``--suite``: re-run one course's episode here (not in a
+    worker pool) into a Rerun recording (:mod:`awesomedog_gym.experts.rerun_log`); ``--json`` gets its record."""
+    from awesomedog_gym.experts.rerun_log import LapRecording
+    from awesomedog_gym.train.suite_eval import run_job
+    from awesomedog_gym.train.suite_results import ResultFile, failure, format_summary, summarise_records
+
+    if run.course_index is None or len(jobs) != 1:
+        raise UsageError("--rerun with --suite records one episode: give --course-index I, one suite and one episode per course")
+    if args.ray or args.ray_address or args.resume:
+        raise UsageError("--rerun runs its one course in this process: not with --ray, --ray-address or --resume")
+    recording = LapRecording(args.rerun, serve=args.rerun_serve, web_port=args.rerun_port)
+    job = jobs[0]
+    record = run_job(job, observe=lambda env, policy: recording.observe(env, policy, echo=print))
+    recording.stop()
+    print(f"{job.label} seed {job.seed}: {failure(record) or 'finished'}")
+    print(format_summary(summarise_records([record])))
+    if args.json:
+        results = ResultFile(args.json, run.to_dict(), 1, [record])
+        results.write()
+        print(f"wrote {args.json}")
+    recording.finish(echo=print)
+    return 0
+
+
 def evaluate_suite_main(args: argparse.Namespace) -> int:
     """The suite evaluation. Bad input raises a ``ValueError`` naming it (``awesomedog_gym.cli.main``
     prints it as one line, exit code 2); Ctrl-C: what is kept and how to resume, exit code 130."""
@@ -135,6 +162,8 @@ def _evaluate(args: argparse.Namespace) -> int:
 
     run = build_run(args)
     jobs = run.jobs()
+    if getattr(args, "rerun", None) or getattr(args, "rerun_serve", False):
+        return _record_replay(args, run, jobs)
     done = load_for_resume(args.resume, run.to_dict(), jobs) if args.resume else []
     out = args.json or args.resume
     ray_started = False

@@ -224,9 +224,11 @@ def job_in_worker(job: EvalJob) -> dict[str, Any]:
     return run_job(job)
 
 
-def run_job(job: EvalJob) -> dict[str, Any]:
+def run_job(job: EvalJob, observe: Callable[[Any, Any], Any] | None = None) -> dict[str, Any]:
     """Run one job here and return its episode record (see the module docstring). Pure: everything
-    comes from ``job``; the course, env and policy are built here and closed after."""
+    comes from ``job``; the course, env and policy are built here and closed after. ``observe(env,
+    policy)``, called once they are built, may return an ``on_step`` that sees every step (a replay's
+    recording, :mod:`awesomedog_gym.experts.rerun_log`)."""
     from awesomedog_gym.metrics import run_episode
     from awesomedog_gym.train.policies import expert_config, make_env_and_policy
 
@@ -234,7 +236,7 @@ def run_job(job: EvalJob) -> dict[str, Any]:
     config = expert_config(job.expert_config) if PolicySpec.parse(job.policy).kind == "expert" else None
     env, policy = make_env_and_policy(job.policy, job.env_id, {**job.env_kwargs, "track": course.track()}, gait=job.gait,
                                       gait_fallback=job.gait_fallback, expert_config=config, max_steps=job.max_steps)
-    on_step = None
+    on_step = observe(env, policy) if observe is not None else None
     if job.fault is not None and job.fault.arm(job.index):
         steps = [0]
 
