@@ -88,7 +88,8 @@ class _FileHandler(http.server.SimpleHTTPRequestHandler):
         pass
 
 
-def screenshot(rrd: Path, out: Path, width: int, height: int, wait: float, at: float | None, browser: str) -> Path:
+def screenshot(rrd: Path, out: Path, width: int, height: int, wait: float, at: float | None, browser: str,
+               settle: float = 20.0) -> Path:
     import rerun as rr
 
     rrd = rrd.resolve()
@@ -130,6 +131,11 @@ def screenshot(rrd: Path, out: Path, width: int, height: int, wait: float, at: f
             call("Page.enable")
             call("Page.navigate", url=url)
             time.sleep(wait)
+            if at is None:  # the viewer's "End of timeline" (the End key): the cursor to the recording's end
+                call("Runtime.evaluate", expression="document.getElementById('the_canvas_id').focus()")
+                for kind in ("rawKeyDown", "keyUp"):
+                    call("Input.dispatchKeyEvent", type=kind, key="End", code="End", windowsVirtualKeyCode=35)
+                time.sleep(settle)
             data = call("Page.captureScreenshot", format="png")["data"]
         out.parent.mkdir(parents=True, exist_ok=True)
         tmp = out.with_name(out.name + ".tmp")
@@ -152,6 +158,7 @@ def main() -> int:
     p.add_argument("--height", type=int, default=1000)
     p.add_argument("--wait", type=float, default=40.0, help="seconds of real time for the viewer to load and draw")
     p.add_argument("--at", type=float, default=None, help="the time cursor, seconds of sim time (default: the recording's end)")
+    p.add_argument("--settle", type=float, default=20.0, help="seconds to let the viewer redraw after moving the time cursor")
     p.add_argument("--browser", default="chromium")
     args = p.parse_args()
     if not args.rrd.is_file():
@@ -161,7 +168,7 @@ def main() -> int:
         if shutil.which(tool) is None:
             print(f"rerun_screenshot: {tool} not found (Debian: apt-get install chromium xvfb)", file=sys.stderr)
             return 2
-    print(f"wrote {screenshot(args.rrd, args.out, args.width, args.height, args.wait, args.at, args.browser)}")
+    print(f"wrote {screenshot(args.rrd, args.out, args.width, args.height, args.wait, args.at, args.browser, args.settle)}")
     return 0
 
 

@@ -4,7 +4,7 @@
 
 - ``world/track/*`` (static, each toggleable): the true cones (cylinders), blocks (boxes), ramps
   (meshes), the finish line and the route; ``world/track/cones_hit``: the cones hit so far;
-- ``world/dog`` (the true trunk pose, every step) with ``world/dog/body`` (trunk and head boxes of the
+- ``world/dog`` (the true trunk pose, every step; ``world/follow``: its x, y, the 3D view's origin) with ``world/dog/body`` (trunk and head boxes of the
   MJCF) and ``world/dog/camera`` (the depth camera's frustum); ``world/feet``; ``world/trajectory``
   (true, at the mapping rate); ``world/pose_estimate`` (the pose the expert was given: with odometry
   drift it leaves the dog);
@@ -12,7 +12,9 @@
   inserted, coloured by height) and ``camera/depth`` (the depth image it came from);
 - at the replanning rate (``plan_every``): ``world/voxels`` (occupied voxels), ``world/plan`` (the
   planned path; no strip when no path was found), ``world/goal`` (the route carrot), and map 1, map 2
-  and the costmap as textured quads on the ground (``world/maps/map1``, ``map2``, ``costmap``);
+  and the costmap as PNG images on the ground (``world/maps/<name>/image``, placed by a pinhole camera
+  ``world/maps/<name>`` looking straight down from ``MAP_CAMERA_HEIGHT``, which also roots the 2D map
+  views: the world's plan, dog and cones are drawn over them, projected);
 - every step: ``world/target`` (the waypoint the controller steers to), ``world/detection`` (the seed's
   detection window on the path, points red where map 2 is occupied, labelled with the verdict),
   ``expert/state`` and ``expert/mode`` (state changes, for the state timeline, and as scalars under
@@ -54,8 +56,9 @@ MAP_Z = {"map1": 0.004, "map2": 0.008, "costmap": 0.012}
 MAP_CAMERA_HEIGHT = 100.0
 #: Height (m) at which 2D paths (plan, detection window, goal) are drawn: above the map quads.
 PATH_Z = 0.03
-#: Height range (m) of the point cloud's colour scale: the floor to the tallest block of the generated courses.
-CLOUD_Z_RANGE = (0.0, 0.6)
+#: Height range (m) of the point cloud's colour scale: the floor to just above a cone (0.187 m), the
+#: tallest thing on the courses (blocks and stair tiers stand at most 0.14 m), so steps differ in colour.
+CLOUD_Z_RANGE = (0.0, 0.25)
 
 COLOURS = {
     "cone": (255, 120, 0), "cone_hit": (230, 0, 0), "block": (150, 105, 60), "ramp": (70, 140, 70),
@@ -245,13 +248,13 @@ class RerunLapLogger:
         self._env_steps += 1
         step = self._env_steps
         if self.expert is None:
-            self._at(step)
             self._log_track(u.track)
+            if getattr(u, "action_kind", None) == "command":  # another policy's command, at its observation's time
+                self._expert_rows.add(step - 1, command=np.asarray(action, dtype=float).reshape(-1)[:3])
         d = u.data
         pos, q = d.xpos[self._trunk].copy(), d.xquat[self._trunk]  # MuJoCo quaternions are (w, x, y, z)
-        command = np.asarray(action, dtype=float).reshape(-1)[:3] if self.expert is None and u.action_kind == "command" else None
         self._env_rows.add(step, pos=pos, quat=(q[1], q[2], q[3], q[0]), feet=d.site_xpos[self._feet].copy(),
-                           cones_hit=float(info["cones_hit"]), progress=float(info["progress"]), command=command)
+                           cones_hit=float(info["cones_hit"]), progress=float(info["progress"]))
         self._trail.append(pos.astype(np.float32))
         ended = bool(info.get("fallen") or info.get("finished"))
         if int(info["cones_hit"]) != self._hits_seen or ended or step % self.flush_every == 0:
@@ -267,31 +270,35 @@ class RerunLapLogger:
             if self._hits_seen:
                 rec.log("expert/log", rr.TextLog(f"cone hit ({self._hits_seen} so far)", level=rr.TextLogLevel.WARN))
         if info.get("fallen"):
-            rec.log("expert/log", rr.TextLog("fell", level=rr.TextLogLevel.ERROR))
+            rec.log("expert/log", rr.TextLog(f"fell at {info['progress']:.2f} m", level=rr.TextLogLevel.ERROR))
+        elif info.get("finished"):
+            rec.log("expert/log", rr.TextLog(f"finished: lap {info['lap_time']:.2f} s"))
         if step % self.flush_every == 0 or ended:
             self.flush()
 
     def flush(self) -> None:
-        """Send the buffered per-step rows."""
+        """Send the buffered per-step rows (each buffer holds one set of keys)."""
         rr, rec = self.rr, self.rec
         steps, v = self._expert_rows.take()
         if len(steps):
             idx = self._indexes(steps)
-            rec.send_columns("world/pose_estimate", idx, _points_rows(rr, [p[None] for p in v["pose"]], COLOURS["estimate"]))
             rec.send_columns("command", idx, rr.Scalars.columns(scalars=np.asarray(v["command"], dtype=float)))
-            for name in ("state_id", "mode_id", "obstacle_ahead"):
-                rec.send_columns(f"expert/{name}", idx, rr.Scalars.columns(scalars=np.asarray(v[name], dtype=float)))
-            rec.send_columns("world/target", idx, _points_rows(rr, v["target"], COLOURS["target"]))
-            rec.send_columns("world/detection", idx, _points_rows(rr, v["window"], colours=v["window_colours"], labels=v["window_labels"]))
+            if "pose" in v:  # the expert's side, not only another policy's command
+                rec.send_columns("world/pose_estimate", idx, _points_rows(rr, [p[None] for p in v["pose"]], COLOURS["estimate"]))
+                for name in ("state_id", "mode_id", "obstacle_ahead"):
+                    rec.send_columns(f"expert/{name}", idx, rr.Scalars.columns(scalars=np.asarray(v[name], dtype=float)))
+                rec.send_columns("world/target", idx, _points_rows(rr, v["target"], COLOURS["target"]))
+                rec.send_columns("world/detection", idx, _points_rows(rr, v["window"], colours=v["window_colours"], labels=v["window_labels"]))
         steps, v = self._env_rows.take()
         if len(steps):
             idx = self._indexes(steps)
-            rec.send_columns("world/dog", idx, rr.Transform3D.columns(translation=np.asarray(v["pos"]), quaternion=np.asarray(v["quat"])))
+            pos = np.asarray(v["pos"])
+            rec.send_columns("world/dog", idx, rr.Transform3D.columns(translation=pos, quaternion=np.asarray(v["quat"])))
+            follow = np.column_stack([pos[:, :2], np.zeros(len(pos))])  # the dog's x, y on the floor, not turned
+            rec.send_columns("world/follow", idx, rr.Transform3D.columns(translation=follow))
             rec.send_columns("world/feet", idx, _points_rows(rr, v["feet"], COLOURS["feet"]))
             for name in ("cones_hit", "progress"):
                 rec.send_columns(f"lap/{name}", idx, rr.Scalars.columns(scalars=np.asarray(v[name], dtype=float)))
-            if v["command"][0] is not None:
-                rec.send_columns("command", idx, rr.Scalars.columns(scalars=np.asarray(v["command"], dtype=float)))
 
     # ------------------------------------------------------------ parts
     def _reset(self, expert: Any) -> None:
@@ -352,7 +359,8 @@ class RerunLapLogger:
             mount, k = self.expert.mount, cam.intrinsics
             rec.log("world/dog/camera", rr.Transform3D(translation=mount.offset, mat3x3=mount.rotation), static=True)
             rec.log("world/dog/camera", rr.Pinhole(focal_length=[k.fx, k.fy], principal_point=[k.cx, k.cy],
-                                                   width=k.width, height=k.height, image_plane_distance=0.3), static=True)
+                                                   width=k.width, height=k.height,
+                                                   image_plane_distance=0.3), static=True)  # frustum drawn 0.3 m deep: a marker
 
     def _log_perception(self, expert: Any, observation: dict[str, np.ndarray]) -> None:
         rr, rec = self.rr, self.rec
@@ -369,8 +377,8 @@ class RerunLapLogger:
             rec.log("world/plan", rr.LineStrips3D([np.column_stack([p, np.full(len(p), PATH_Z)])], radii=0.02, colors=[COLOURS["plan"]]))
         else:
             rec.log("world/plan", rr.LineStrips3D([]))
-            why = getattr(plan, "message", "") if plan is not None else ""
-            rec.log("expert/log", rr.TextLog(f"no path {why}".strip(), level=rr.TextLogLevel.WARN))
+            why = f": {plan.reason}" if plan is not None and plan.reason else ""
+            rec.log("expert/log", rr.TextLog(f"no path{why}", level=rr.TextLogLevel.WARN))
         rec.log("expert/no_path", rr.Scalars(float(bool(expert.no_path))))
         rec.log("world/goal", rr.Points3D([[*expert.goal, PATH_Z]], radii=0.06, colors=[COLOURS["goal"]], labels=["goal"]))
         centres, sizes = expert.mapper.voxels.occupied_voxels()
@@ -426,12 +434,15 @@ class RerunLapLogger:
                               window=points, window_colours=colours, window_labels=labels)
 
 
-def _series_styles(rr: Any, rec: Any) -> None:
-    """Names and colours of the scalar series (static)."""
+def _series_styles(rr: Any, rec: Any, expert: bool) -> None:
+    """Names and colours of the scalar series (static); the expert's only with the expert."""
     rec.log("command", rr.SeriesLines(names=["speed [m/s]", "turn [rad/s]", "amplitude"],
                                       colors=[(40, 90, 255), (255, 120, 0), (20, 170, 60)]), static=True)
-    for path, name in (("lap/cones_hit", "cones hit"), ("lap/progress", "progress [m]"), ("expert/state_id", "FSM state"),
-                       ("expert/mode_id", "controller mode"), ("expert/obstacle_ahead", "obstacle ahead"), ("expert/no_path", "no path")):
+    series = [("lap/cones_hit", "cones hit"), ("lap/progress", "progress [m]")]
+    if expert:
+        series += [("expert/state_id", "FSM state"), ("expert/mode_id", "controller mode"),
+                   ("expert/obstacle_ahead", "obstacle ahead"), ("expert/no_path", "no path")]
+    for path, name in series:
         rec.log(path, rr.SeriesLines(names=name), static=True)
 
 
@@ -444,19 +455,19 @@ def blueprint(track: Any = None) -> Any:
     """The default layout: the 3D scene; map 1 and map 2 side by side (top-down, with the plan, the
     target, the detection window, the dog and the true cones over them); the depth image; the plots.
 
-    ``track``: the 3D view starts behind the spawn, following the dog (None: the viewer's default eye)."""
+    The 3D view is rooted at ``world/follow`` (the dog's x, y on the floor, not turned): its eye follows the
+    dog, from behind and above the spawn's heading (``track``; None: the viewer's default eye)."""
     import rerun.blueprint as rrb
 
     eye = None
     if track is not None:
-        s = track.spawn
-        behind = np.array([math.cos(s.yaw), math.sin(s.yaw)])
-        eye = rrb.EyeControls3D(position=(*(np.array([s.x, s.y]) - 2.5 * behind), 2.0), look_target=(*(np.array([s.x, s.y]) + 1.5 * behind), 0.0),
-                                eye_up=(0.0, 0.0, 1.0), tracking_entity="world/dog")
+        ahead = np.array([math.cos(track.spawn.yaw), math.sin(track.spawn.yaw)])
+        eye = rrb.EyeControls3D(position=(*(-2.5 * ahead), 2.2), look_target=(*(1.0 * ahead), 0.0), eye_up=(0.0, 0.0, 1.0))
     # In 3D: map images on the ground without their cameras' frustums; map 1 shown, map 2 and the costmap to toggle.
     scene_overrides = {f"world/maps/{n}": rrb.EntityBehavior(visible=False) for n in MAP_Z}
     scene_overrides.update({f"world/maps/{n}/image": rrb.EntityBehavior(visible=n == "map1") for n in MAP_Z})
-    scene = rrb.Spatial3DView(name="scene (3D)", origin="world", eye_controls=eye, overrides=scene_overrides)
+    scene = rrb.Spatial3DView(name="scene (3D, following the dog)", origin="world/follow", contents=["/world/**"], eye_controls=eye,
+                              overrides=scene_overrides)
 
     def map_view(name: str, title: str, extra: tuple[str, ...] = ()) -> Any:
         return rrb.Spatial2DView(name=title, origin=f"world/maps/{name}", contents=["$origin/**", *extra, *(f"/{p}" for p in MAP_OVERLAY)])
@@ -526,8 +537,9 @@ class LapRecording:
             self.viewer_url = f"http://localhost:{self.web_port}/?url={server.uri}"
             if echo is not None:
                 echo(f"Rerun web viewer (the lap streams live): {self.viewer_url}")
-        _series_styles(rr, self.rec)
-        self.logger = RerunLapLogger(self.rec, env, policy if isinstance(policy, ExpertPolicy) else None)
+        expert = policy if isinstance(policy, ExpertPolicy) else None
+        _series_styles(rr, self.rec, expert is not None)
+        self.logger = RerunLapLogger(self.rec, env, expert)
         self.logger.attach()
         log_step = self.logger.on_step
         if also is None:

@@ -35,7 +35,7 @@ CONFIG = ExpertConfig(map_every=5, plan_every=15)
 
 ENTITIES = {
     "/world/track/cones", "/world/track/blocks", "/world/track/finish", "/world/track/route", "/world/track/cones_hit",
-    "/world/dog", "/world/dog/body", "/world/dog/camera", "/world/feet", "/world/trajectory", "/world/pose_estimate",
+    "/world/dog", "/world/follow", "/world/dog/body", "/world/dog/camera", "/world/feet", "/world/trajectory", "/world/pose_estimate",
     "/world/cloud", "/camera/depth", "/world/voxels", "/world/plan", "/world/goal", "/world/target", "/world/detection",
     "/world/maps/map1", "/world/maps/map1/image", "/world/maps/map2", "/world/maps/map2/image", "/world/maps/costmap",
     "/world/maps/costmap/image", "/expert/state", "/expert/mode", "/expert/state_id", "/expert/mode_id",
@@ -142,7 +142,7 @@ def test_the_blueprint_goes_with_the_recording(recorded):
     kinds = sorted(kind for kind, _ in views.values())
     assert kinds.count("3D") == 1 and kinds.count("TimeSeries") >= 2 and "StateTimeline" in kinds
     origins = {origin for _, origin in views.values()}
-    assert {"world", "world/maps/map1", "world/maps/map2", "camera/depth"} <= origins
+    assert {"world/follow", "world/maps/map1", "world/maps/map2", "camera/depth"} <= origins
 
 
 @needs_rerun
@@ -240,3 +240,54 @@ def test_serving_streams_the_lap_to_the_web_viewer_until_ctrl_c(tmp_path):
             proc.kill()
     assert proc.returncode == 0, err
     assert f"wrote {out}" in rest and out.is_file()
+
+
+@needs_rerun
+def test_another_policy_gets_the_env_side_and_its_command(tmp_path):
+    from awesomedog_gym.experts.rerun_log import recording_column, recording_times
+
+    out = tmp_path / "scripted.rrd"
+    assert main(["evaluate", "--policy", "scripted", "--suite", "test-easy", "--course-index", "0", "--max-steps", "40", "--quiet",
+                 "--rerun", str(out)]) == 0
+    times = recording_times(out)
+    dt = gym.make("AwesomeDog/Parkour-v0", track="course", depth=False).unwrapped.dt  # the env's control step, s
+    np.testing.assert_allclose(times["/command"], np.arange(40) * dt, atol=1e-9)  # at its observations' times
+    np.testing.assert_allclose(times["/world/dog"], np.arange(1, 41) * dt, atol=1e-9)
+    assert not any(p.startswith(("/expert", "/world/cloud", "/world/plan", "/world/maps")) for p in times)
+    _, command = recording_column(out, "/command", "Scalars:scalars")[-1]
+    assert command == [1.0, 0.0, 1.0]  # the scripted policy's constant command
+
+
+def test_a_map_camera_puts_each_cell_under_its_pixel():
+    """The top-down pinhole that places a map image: the image's pixel (col, row) lies over the grid cell of
+    row ``height - 1 - row`` (to_rgb is north up), at the image's height, whatever the grid's origin."""
+    from awesomedog_gym.experts.occupancy_grid import OccupancyGrid
+    from awesomedog_gym.experts.rerun_log import MAP_CAMERA_AXES, MAP_CAMERA_HEIGHT, map_camera
+
+    grid = OccupancyGrid(0.05, 40, 30, origin=(-1.3, 2.2))
+    z = 0.004
+    position, focal = map_camera(grid.origin, grid.width, grid.height, grid.resolution, z)
+    cols, rows = np.meshgrid(np.arange(grid.width), np.arange(grid.height))
+    x, y = grid.cell_to_world(cols.ravel(), rows.ravel())
+    world = np.column_stack([x, y, np.full(x.size, z)])
+    optical = (world - position) @ MAP_CAMERA_AXES  # world -> optical frame (the axes are orthonormal columns)
+    np.testing.assert_allclose(optical[:, 2], MAP_CAMERA_HEIGHT)  # on the image plane
+    u = focal * optical[:, 0] / optical[:, 2] + grid.width / 2
+    v = focal * optical[:, 1] / optical[:, 2] + grid.height / 2
+    np.testing.assert_allclose(u, cols.ravel() + 0.5, atol=1e-9)  # pixel centres
+    np.testing.assert_allclose(v, grid.height - 1 - rows.ravel() + 0.5, atol=1e-9)
+    assert np.linalg.det(MAP_CAMERA_AXES) == pytest.approx(1.0)  # a rotation, not a mirror
+
+
+@pytest.mark.parametrize("yaw", [0.0, -math.pi / 2, 0.7])
+def test_a_ramp_mesh_lies_on_the_ramp(yaw):
+    from awesomedog_gym.experts.rerun_log import ramp_mesh
+    from awesomedog_gym.track import Ramp
+
+    ramp = Ramp("r", 1.0, 2.0, 3.0, 3.6, 0.0, 0.09, yaw)
+    verts, tris = ramp_mesh(ramp)
+    top = verts[:4]
+    inward = top[:, :2] + 1e-6 * (np.asarray(ramp.center) - top[:, :2])  # just inside the footprint
+    np.testing.assert_allclose(ramp.height_at(inward[:, 0], inward[:, 1]), top[:, 2], atol=1e-6)
+    np.testing.assert_allclose(np.sort(top[:, :2], axis=0), np.sort(ramp.corners(), axis=0), atol=1e-9)
+    assert np.all(verts[4:, 2] == 0.0) and tris.max() == 7
