@@ -2,14 +2,13 @@
 
 ::
 
-    python benchmarks/rerun_screenshot.py lap.rrd docs/rerun_failure.png --at 9.6
+    python benchmarks/rerun_screenshot.py lap.rrd docs/rerun_failure.png --wait 480
 
 Serves the web viewer (``rerun.serve_web_viewer``) and ``lap.rrd`` on free localhost ports, opens them in Chromium on
 an Xvfb display (WebGL through SwiftShader, the CPU renderer: no GPU needed), waits ``--wait`` seconds
-of real time for the viewer to load and draw, and saves the page as PNG through the DevTools protocol.
-``--at S``: the time cursor at S seconds of sim time (the viewer URL's ``#when=sim@Ss`` fragment);
-default: the end of the recording. Needs ``chromium`` and ``Xvfb`` (Debian: ``apt-get install chromium
-xvfb``) and the ``viz`` extra.
+of real time for the viewer to load and draw, moves the time cursor to the recording's end (the
+viewer's End key: a failed lap ends where it failed) and saves the page as PNG through the DevTools
+protocol. Needs ``chromium`` and ``Xvfb`` (Debian: ``apt-get install chromium xvfb``) and the ``viz`` extra.
 
 Why not ``chromium --headless``: there the viewer's WebAssembly keeps the page's main thread busy, so
 a DevTools capture never returns, and ``--screenshot --virtual-time-budget`` shots show the loading
@@ -88,8 +87,7 @@ class _FileHandler(http.server.SimpleHTTPRequestHandler):
         pass
 
 
-def screenshot(rrd: Path, out: Path, width: int, height: int, wait: float, at: float | None, browser: str,
-               settle: float = 20.0) -> Path:
+def screenshot(rrd: Path, out: Path, width: int, height: int, wait: float, browser: str, settle: float = 20.0) -> Path:
     import rerun as rr
 
     rrd = rrd.resolve()
@@ -113,8 +111,6 @@ def screenshot(rrd: Path, out: Path, width: int, height: int, wait: float, at: f
         pages = json.loads(wait_for_http(f"http://127.0.0.1:{devtools}/json/list", 60))
         page = next(p for p in pages if p.get("type") == "page")
         url = f"http://127.0.0.1:{web}/?url={urllib.parse.quote(f'http://127.0.0.1:{files}/{rrd.name}', safe='')}"
-        if at is not None:
-            url += f"#when=sim@{at:g}s"
         with connect(page["webSocketDebuggerUrl"], max_size=None, open_timeout=30) as ws:
             calls = iter(range(1, 1 << 30))
 
@@ -131,11 +127,11 @@ def screenshot(rrd: Path, out: Path, width: int, height: int, wait: float, at: f
             call("Page.enable")
             call("Page.navigate", url=url)
             time.sleep(wait)
-            if at is None:  # the viewer's "End of timeline" (the End key): the cursor to the recording's end
-                call("Runtime.evaluate", expression="document.getElementById('the_canvas_id').focus()")
-                for kind in ("rawKeyDown", "keyUp"):
-                    call("Input.dispatchKeyEvent", type=kind, key="End", code="End", windowsVirtualKeyCode=35)
-                time.sleep(settle)
+            # The viewer's "End of timeline" (its End key): the time cursor to the recording's end.
+            call("Runtime.evaluate", expression="document.getElementById('the_canvas_id').focus()")
+            for kind in ("rawKeyDown", "keyUp"):
+                call("Input.dispatchKeyEvent", type=kind, key="End", code="End", windowsVirtualKeyCode=35)
+            time.sleep(settle)
             data = call("Page.captureScreenshot", format="png")["data"]
         out.parent.mkdir(parents=True, exist_ok=True)
         tmp = out.with_name(out.name + ".tmp")
@@ -157,7 +153,6 @@ def main() -> int:
     p.add_argument("--width", type=int, default=1600)
     p.add_argument("--height", type=int, default=1000)
     p.add_argument("--wait", type=float, default=40.0, help="seconds of real time for the viewer to load and draw")
-    p.add_argument("--at", type=float, default=None, help="the time cursor, seconds of sim time (default: the recording's end)")
     p.add_argument("--settle", type=float, default=20.0, help="seconds to let the viewer redraw after moving the time cursor")
     p.add_argument("--browser", default="chromium")
     args = p.parse_args()
@@ -168,7 +163,7 @@ def main() -> int:
         if shutil.which(tool) is None:
             print(f"rerun_screenshot: {tool} not found (Debian: apt-get install chromium xvfb)", file=sys.stderr)
             return 2
-    print(f"wrote {screenshot(args.rrd, args.out, args.width, args.height, args.wait, args.at, args.browser, args.settle)}")
+    print(f"wrote {screenshot(args.rrd, args.out, args.width, args.height, args.wait, args.browser, args.settle)}")
     return 0
 
 
