@@ -17,6 +17,8 @@
 - ``parkour:*``: 300 steps of Parkour-v0 (random commands inside the gait's limits, depth on)
   and ParkourJoint-v0 (random joint actions, odometry noise, jitter), and 40 resets over
   generated courses;
+- ``divergence:*``: each env made to diverge (velocities of 1e12) in the first step of an
+  episode and in its fourth: whether the step reports it, the step's sim time and hashes;
 - ``gait_sim:*``: ``gait_sim.simulate`` runs of the scripted gait (straight, turning, a line
   follower, a step) and of random joint-target "gaits" that fall, each run's trajectory hash
   and fall time;
@@ -106,6 +108,31 @@ def _rollout(env, actions: np.ndarray, seed: int) -> dict[str, Any]:
             hasher.add(obs, None, False, False, info)
     env.close()
     return hasher.result()
+
+
+def record_divergence() -> dict[str, Any]:
+    """Each env diverged on purpose (velocities of 1e12) in the first step of an episode and in a later one."""
+    import gymnasium as gym
+
+    import awesomedog_gym  # noqa: F401
+
+    envs = {"walk": ("AwesomeDog/Walk-v0", {}, np.zeros(8)), "parkour": ("AwesomeDog/Parkour-v0", {"depth": False}, np.array([0.5, 0.0, 1.0])),
+            "parkour_joint": ("AwesomeDog/ParkourJoint-v0", {"depth": False}, np.zeros(8))}
+    out = {}
+    for name, (env_id, kw, action) in envs.items():
+        for before in (0, 3):
+            env = gym.make(env_id, **kw)
+            hasher = _Hasher()
+            obs, info = env.reset(seed=0)
+            for _ in range(before):
+                env.step(action.astype(np.float32))
+            env.unwrapped.data.qvel[:] = 1e12
+            obs, reward, terminated, truncated, info = env.step(action.astype(np.float32))
+            hasher.add(obs, reward, terminated, truncated, info)
+            out[f"divergence:{name}_after_{before}_steps"] = {**hasher.result(), "terminated": bool(terminated),
+                                                              "sim_time": float(info["sim_time"])}
+            env.close()
+    return out
 
 
 def record_walk() -> dict[str, Any]:
@@ -275,7 +302,7 @@ def record(path: Path, skip_laps: bool, skip_train: bool) -> None:
     result: dict[str, Any] = {}
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
-        for part in (record_walk, record_parkour, record_gait_sim):
+        for part in (record_walk, record_parkour, record_divergence, record_gait_sim):
             print(f"recording {part.__name__[7:]} ...", file=sys.stderr)
             result.update(part())
         if not skip_train:
@@ -306,7 +333,7 @@ def compare(a_path: Path, b_path: Path) -> int:
             for f in a[k]:
                 if a[k][f] != b[k].get(f):
                     print(f"{'':<{width}}    {f}: {json.dumps(a[k][f])[:200]} -> {json.dumps(b[k].get(f))[:200]}")
-    only = sorted(set(a) ^ set(b) - {"_provenance"})
+    only = sorted((set(a) ^ set(b)) - {"_provenance"})
     if only:
         print(f"in one fingerprint only: {', '.join(only)}")
     print(f"{len(keys) - differ} of {len(keys)} entries the same (commits {a.get('_provenance', {}).get('commit')} -> "
