@@ -14,13 +14,17 @@ from gymnasium.envs.registration import register, registry
 
 __version__ = "0.1.0"
 
+PARKOUR_ENV_ID = "AwesomeDog/Parkour-v0"
+PARKOUR_JOINT_ENV_ID = "AwesomeDog/ParkourJoint-v0"
+WALK_ENV_ID = "AwesomeDog/Walk-v0"
 LAP_LIMIT_STEPS = 9000  # 180 s of sim time at 50 Hz
 WALK_LIMIT_STEPS = 1000  # 20 s of command tracking
 
+#: Every env of the package: id -> (entry point, max_episode_steps). The one place they are registered.
 _ENVS = {
-    "AwesomeDog/Parkour-v0": ("awesomedog_gym.envs.parkour:ParkourEnv", LAP_LIMIT_STEPS),
-    "AwesomeDog/ParkourJoint-v0": ("awesomedog_gym.envs.parkour_joint:ParkourJointEnv", LAP_LIMIT_STEPS),
-    "AwesomeDog/Walk-v0": ("awesomedog_gym.envs.walk:WalkEnv", WALK_LIMIT_STEPS),
+    PARKOUR_ENV_ID: ("awesomedog_gym.envs.parkour:ParkourEnv", LAP_LIMIT_STEPS),
+    PARKOUR_JOINT_ENV_ID: ("awesomedog_gym.envs.parkour_joint:ParkourJointEnv", LAP_LIMIT_STEPS),
+    WALK_ENV_ID: ("awesomedog_gym.envs.walk:WalkEnv", WALK_LIMIT_STEPS),
 }
 
 for _env_id, (_entry_point, _limit) in _ENVS.items():

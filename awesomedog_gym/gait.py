@@ -16,8 +16,9 @@ physics 10 x 0.002 s. ``command = (speed, turn, amplitude)`` as in the course (c
   at 1, 0.11 m at 1.4) with a lift-then-move swing and slows the walk (x0.5 at 1.4); below 1
   the apex shrinks.
 
-Commands are sanitised by :func:`clip_command`: speed to [-1, 1], turn to [-6, 6],
-amplitude to [0.5, 1.6]; NaN/inf entries become 0 (speed, turn) or 1 (amplitude); a short
+Commands are sanitised by :func:`~awesomedog_gym.control.clip_command` (the limits of
+:mod:`awesomedog_gym.control`, which Parkour-v0's action box shares): speed to [-1, 1], turn to
+[-6, 6], amplitude to [0.5, 1.6]; NaN/inf entries become 0 (speed, turn) or 1 (amplitude); a short
 command is padded with those values. A zero command (|speed| <= 0.02, |turn| <= 0.05)
 brings the dog to a standstill with all feet down.
 
@@ -48,13 +49,11 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from awesomedog_gym.clipping import clamp_scalar as _clamp
 from awesomedog_gym.clipping import clip
+from awesomedog_gym.control import (AMPLITUDE_RANGE, CONTROL_DT, SPEED_RANGE, TURN_RANGE,  # noqa: F401  (re-exported)
+                                    clip_command, clip_command_values)
 from awesomedog_gym.robot import FOOT_RADIUS, HIP_X, HIP_Y, NOMINAL_HEIGHT, SHANK_LENGTH, THIGH_LENGTH, RobotState, leg_ik
-
-CONTROL_DT = 0.02  # s, the env's control period (50 Hz)
-SPEED_RANGE = (-1.0, 1.0)
-TURN_RANGE = (-6.0, 6.0)
-AMPLITUDE_RANGE = (0.5, 1.6)
 
 # Leg geometry in LEGS order (FL, FR, RL, RR).
 LEG_X = np.array([HIP_X, HIP_X, -HIP_X, -HIP_X])
@@ -73,26 +72,6 @@ class Gait(Protocol):
     def reset(self) -> None: ...
 
     def targets(self, command: np.ndarray, state: RobotState) -> np.ndarray: ...
-
-
-def _clamp(value: float, lo: float, hi: float) -> float:
-    """Scalar clip without numpy's per-call overhead (this runs in the 50 Hz loop)."""
-    return lo if value < lo else (hi if value > hi else float(value))
-
-
-def clip_command_values(command) -> tuple[float, float, float]:
-    """:func:`clip_command` as three Python floats (the gait's 50 Hz loop works on scalars)."""
-    c = np.asarray(command, dtype=float).reshape(-1)
-    values = [0.0, 0.0, 1.0]  # also the neutral values of missing or non-finite entries
-    for i, v in enumerate(c[:3].tolist()):
-        if math.isfinite(v):
-            values[i] = v
-    return _clamp(values[0], *SPEED_RANGE), _clamp(values[1], *TURN_RANGE), _clamp(values[2], *AMPLITUDE_RANGE)
-
-
-def clip_command(command) -> np.ndarray:
-    """(speed, turn, amplitude) clipped to the sane ranges; NaN/inf -> neutral values."""
-    return np.array(clip_command_values(command))
 
 
 def _norm(v: np.ndarray) -> float:

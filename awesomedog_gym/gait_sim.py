@@ -3,7 +3,8 @@
 ``simulate(model, gait, commands, seconds, start_pose)`` spawns the dog at a pose with
 its trunk at the standing height over the ground and the joints at ``DEFAULT_POSE``,
 holds that pose for ``settle`` seconds, then runs the gait at 50 Hz (10 physics steps
-of 0.002 s per control step, as the env does) and records the trunk trajectory.
+of 0.002 s per control step, as the env does) and records the trunk trajectory. The spawn,
+the checked physics step and the fall rule are the envs' (:mod:`awesomedog_gym.physics`).
 
 ``commands`` is either a fixed ``(speed, turn, amplitude)`` or a callable
 ``commands(t, state, pose) -> (3,)`` (t: seconds since the gait started, pose: trunk
@@ -19,16 +20,15 @@ from typing import Callable
 import mujoco
 import numpy as np
 
+from awesomedog_gym.control import CONTROL_DT, FRAME_SKIP
 from awesomedog_gym.height_scan import HeightScanner
-from awesomedog_gym.robot import DEFAULT_POSE, NOMINAL_HEIGHT, RobotReader, RobotState
+from awesomedog_gym.physics import FALL_HEIGHT, DogPhysics, yaw_quat  # noqa: F401  (FALL_HEIGHT, yaw_quat re-exported)
+from awesomedog_gym.robot import NOMINAL_HEIGHT, RobotState
 from awesomedog_gym.track import Bounds, FinishLine, Pose2D, Track
 
-CONTROL_DT = 0.02
-SUBSTEPS = 10
-FALL_HEIGHT = 0.12  # trunk centre height over the ground below which the dog has fallen, m
-FALL_TILT = 1.0  # |roll| or |pitch| beyond which the dog has fallen, rad
-
-Command = np.ndarray | tuple[float, float, float] | Callable[[float, RobotState, np.ndarray], np.ndarray]
+#: What :func:`simulate` commands: one fixed ``(speed, turn, amplitude)``, or a schedule
+#: ``commands(t, state, pose) -> (3,)``.
+CommandSource = np.ndarray | tuple[float, float, float] | Callable[[float, RobotState, np.ndarray], np.ndarray]
 
 
 def flat_track(half_size: float = 15.0) -> Track:
@@ -58,6 +58,7 @@ class SimResult:
     height: np.ndarray  # (N,) trunk height over the ground below it, m
     fell: bool
     fall_time: float | None
+    physics_error: bool = False  # the physics diverged (the run stopped there)
 
     def displacement_body(self) -> np.ndarray:
         """(forward, left) displacement in the frame of the initial heading, m."""
@@ -105,20 +106,10 @@ def line_follower(point: tuple[float, float], heading: float, speed: float, ampl
     return command
 
 
-def yaw_quat(yaw: float) -> np.ndarray:
-    return np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
-
-
 def spawn(model: mujoco.MjModel, data: mujoco.MjData, x: float, y: float, yaw: float,
           ground: float = 0.0, height: float = NOMINAL_HEIGHT) -> None:
-    """Reset ``data`` and put the trunk at (x, y, ground + height), heading ``yaw``, joints at DEFAULT_POSE."""
-    mujoco.mj_resetData(model, data)
-    reader_q = RobotReader(model).qpos_adr
-    data.qpos[0:3] = [x, y, ground + height]
-    data.qpos[3:7] = yaw_quat(yaw)
-    data.qpos[reader_q] = DEFAULT_POSE
-    data.ctrl[:] = DEFAULT_POSE
-    mujoco.mj_forward(model, data)
+    """:meth:`DogPhysics.spawn` on ``data``: reset it, trunk at (x, y, ground + height), heading ``yaw``, joints at DEFAULT_POSE."""
+    DogPhysics(model, data).spawn(x, y, yaw, ground, height=height)
 
 
 def _euler(rot: np.ndarray) -> tuple[float, float, float]:
@@ -129,7 +120,7 @@ def _euler(rot: np.ndarray) -> tuple[float, float, float]:
     return roll, pitch, yaw
 
 
-def simulate(model: mujoco.MjModel, gait, commands: Command, seconds: float,
+def simulate(model: mujoco.MjModel, gait, commands: CommandSource, seconds: float,
              start_pose: tuple[float, float, float] = (0.0, 0.0, 0.0), track: Track | None = None,
              settle: float = 0.5, stop_on_fall: bool = True,
              until: Callable[[np.ndarray], bool] | None = None) -> SimResult:
@@ -138,20 +129,24 @@ def simulate(model: mujoco.MjModel, gait, commands: Command, seconds: float,
     ``track`` (optional) gives the ground height under the trunk (for spawning on a
     surface and for the fall check) and, for a gait with a ``height_scan_pattern``, the
     terrain its height scan reads; without it the ground is z = 0. ``until(xyz)``
-    ends the run early when it returns True.
+    ends the run early when it returns True. A divergence of the physics ends the run
+    (``physics_error``).
     """
-    data = mujoco.MjData(model)
-    reader = RobotReader(model)
+    physics = DogPhysics(model)
+    data, reader = physics.data, physics.reader
     ground_at = (lambda x, y: float(track.ground_height(x, y))) if track is not None else (lambda x, y: 0.0)
     pattern = getattr(gait, "height_scan_pattern", None)
     scanner = None
     if pattern is not None:
         scanner = HeightScanner(track.ground_height if track is not None else (lambda x, y: np.zeros(np.shape(x))), pattern)
     x0, y0, yaw0 = start_pose
-    spawn(model, data, x0, y0, yaw0, ground_at(x0, y0))
+    physics.spawn(x0, y0, yaw0, ground_at(x0, y0))
     n_settle = int(round(settle / CONTROL_DT))
+    physics_error = False
     for _ in range(n_settle):
-        mujoco.mj_step(model, data, nstep=SUBSTEPS)
+        if physics.step(FRAME_SKIP):
+            physics_error = True
+            break
     gait.reset()
     t0 = data.time
     n = int(round(seconds / CONTROL_DT))
@@ -175,19 +170,21 @@ def simulate(model: mujoco.MjModel, gait, commands: Command, seconds: float,
         return state
 
     state = record()
-    for _ in range(n):
+    for _ in range(0 if physics_error else n):
         if callable(commands):
             cmd = np.asarray(commands(data.time - t0, state, np.array([data.qpos[0], data.qpos[1], yaw_unwrapped])), dtype=float)
         else:
             cmd = np.asarray(commands, dtype=float)
         data.ctrl[:] = gait.targets(cmd, state)
-        mujoco.mj_step(model, data, nstep=SUBSTEPS)
+        if physics.step(FRAME_SKIP):
+            physics_error = True
+            break
         state = record()
-        if not fell and (state.height < FALL_HEIGHT or abs(rolls[-1]) > FALL_TILT or abs(pitches[-1]) > FALL_TILT):
+        if not fell and physics.fallen(state.height):
             fell, fall_time = True, times[-1]
             if stop_on_fall:
                 break
         if until is not None and until(xyz[-1]):
             break
     return SimResult(np.array(times), np.array(xyz), np.array(yaws), np.array(rolls), np.array(pitches),
-                     np.array(heights), fell, fall_time)
+                     np.array(heights), fell, fall_time, physics_error)

@@ -26,10 +26,9 @@ def _make(residual: bool, height_scan: bool = False, trim_info: bool = False):
     def _init():
         import gymnasium as gym
 
-        from awesomedog_gym.envs.walk import WALK_ENV_ID, register_walk
+        from awesomedog_gym import WALK_ENV_ID  # importing the package registers the envs
         from awesomedog_gym.train.info_filter import KeepInfoKeys
 
-        register_walk()
         env = gym.make(WALK_ENV_ID, terrain="mix", n_terrains=3, residual=residual, observe_height_scan=height_scan)
         return KeepInfoKeys(env) if trim_info else env
 

@@ -23,10 +23,9 @@ def step_errors(spec: str, terrain: str, episodes: int, seed: int) -> np.ndarray
     """(steps, 3): speed command, turn command, |v_x - v_cmd| of every step of ``episodes`` episodes."""
     import gymnasium as gym
 
-    from awesomedog_gym.envs.walk import WALK_ENV_ID, register_walk
+    from awesomedog_gym import WALK_ENV_ID  # importing the package registers the envs
     from awesomedog_gym.train.evaluate import run_walk_episode, sb3_predictor, zero_policy
 
-    register_walk()
     kw = {"terrain": terrain, "terrain_seed": 2, "n_terrains": 6}
     if spec == "scripted":
         env, predict = gym.make(WALK_ENV_ID, residual=True, **kw), zero_policy

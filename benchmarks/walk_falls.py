@@ -23,9 +23,8 @@ LOOK = 0.3  # m, how far ahead/behind along y the terrain is read
 def _policy(spec: str, kw: dict):
     import gymnasium as gym
 
-    from awesomedog_gym.envs.walk import WALK_ENV_ID, register_walk
+    from awesomedog_gym import WALK_ENV_ID  # importing the package registers the envs
 
-    register_walk()
     if spec == "scripted":
         env = gym.make(WALK_ENV_ID, residual=True, **kw)
         return env, lambda obs: np.zeros(8, dtype=np.float32)

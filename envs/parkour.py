@@ -12,10 +12,11 @@ targets as the action. Other courses: ``track="generated"`` draws a generated co
 courses in order (:mod:`awesomedog_gym.suites`, :mod:`awesomedog_gym.course_pool`).
 
 ## Action space
-``Box(low=[-1, -6, 0.5], high=[1, 6, 2], float32)``: ``(speed, turn, amplitude)``.
+``Box(low=[-1, -6, 0.5], high=[1, 6, 1.6], float32)``: ``(speed, turn, amplitude)``, the
+gait command's limits (:mod:`awesomedog_gym.control`, which the gait clips to).
 speed in [-1, 1] (1 is about 1 m/s, negative walks backwards), turn positive =
 clockwise (about ±4 nominal, ±6 to turn on the spot), amplitude 1 nominal (raise it to
-climb). Actions outside the box are clipped; NaN/inf or a wrong shape raise ``ValueError``.
+climb: 1.2 slope, 1.4 step). Actions outside the box are clipped; NaN/inf or a wrong shape raise ``ValueError``.
 
 ## Observation space
 ``Dict``:
@@ -23,7 +24,7 @@ climb). Actions outside the box are clipped; NaN/inf or a wrong shape raise ``Va
   velocities, body velocity, body angular velocity, gravity in the body frame, foot
   contacts, height over ground, previous action).
 - ``pose``: float32 ``(x, y, z, yaw)`` of the trunk in the world frame (x east, y north,
-  z up, m; yaw rad, 0 along +x, counter-clockwise), as the seed's stack used. With
+  z up, m; yaw rad, 0 along +x, counter-clockwise), as the original stack used. With
   ``odometry_noise > 0`` it drifts: per metre travelled the position error grows by
   ``odometry_noise`` metres along a slowly turning random direction, and with
   ``odometry_yaw_noise > 0`` the yaw error random-walks by that many rad per sqrt(metre);
@@ -40,11 +41,11 @@ cone_hit_weight`` per newly hit cone ``- fall_weight`` on a fall. Each term is i
 
 ## Episode end
 ``terminated`` on a fall (trunk lower than ``fall_height`` over the *local* ground, or
-tilted more than 60°), at the finish line (crossed in its direction, northwards on the course, with the progress along the
-centre line within 1.5 m of the finish: a lap around the outside of the cones does not
-count), or on a physics error
-(``info["physics_error"]``). Truncation by the registered ``max_episode_steps``
-(9000 steps = 180 s of sim time).
+tilted more than 60°: :func:`awesomedog_gym.physics.has_fallen`), at the finish line
+(crossed in its direction, northwards on the course, with the progress along the centre
+line within 1.5 m of the finish: a lap around the outside of the cones does not count), or
+on a physics error (``info["physics_error"]``: :meth:`awesomedog_gym.physics.DogPhysics.step`).
+Truncation by the registered ``max_episode_steps`` (9000 steps = 180 s of sim time).
 
 ## Info (at reset and every step)
 ``lap_time`` (sim s since reset, frozen once finished), ``finished``, ``cones_hit``,
@@ -83,7 +84,10 @@ uniform spawn jitter), ``frame_skip`` (physics steps per action), ``timestep``,
 - v0: the original course; generated courses and suites (``track="generated"``,
   ``"suite:<name>"``, ``difficulty``, ``num_courses``, ``start_course``,
   ``course_cache_size``, ``info["course"]``) added without changing the default task,
-  which stays v0.
+  which stays v0. The action box's amplitude high is 1.6, the gait's clip (it was 2.0, which
+  the gait clipped to 1.6: the walk is the same; only ``proprio``'s previous action reads 1.6
+  where it read up to 2.0); a divergence in the first step of an episode is now reported (it
+  went unseen).
 """
 
 from __future__ import annotations
@@ -93,27 +97,24 @@ from collections.abc import Hashable
 from dataclasses import dataclass
 from typing import Any
 
-import gymnasium as gym
 import mujoco
 import numpy as np
 from gymnasium import spaces
 
-from awesomedog_gym.clipping import clip
+from awesomedog_gym.control import COMMAND_HIGH, COMMAND_LOW, FRAME_SKIP, PHYSICS_TIMESTEP
 from awesomedog_gym.course_pool import CoursePool, LRUCache, course_key
+from awesomedog_gym.envs.base import DogEnv
 from awesomedog_gym.height_scan import HeightScanner
 from awesomedog_gym.observation import STATE_DIM, pack_proprio
+from awesomedog_gym.physics import FALL_HEIGHT, DogPhysics, yaw_of  # noqa: F401  (yaw_of re-exported)
 from awesomedog_gym.progress import CenterlineProgress
-from awesomedog_gym.rendering import RENDER_MODES, LazyRenderer
-from awesomedog_gym.robot import DEFAULT_POSE, N_JOINTS, NOMINAL_HEIGHT, RobotReader, RobotState
+from awesomedog_gym.robot import DEFAULT_POSE, N_JOINTS, RobotReader, RobotState
 from awesomedog_gym.sensors import DepthCamera
 from awesomedog_gym.suites import CourseSpec
 from awesomedog_gym.track import Track
 from awesomedog_gym.world import WorldIds, build_world
 
-COMMAND_LOW = np.array([-1.0, -6.0, 0.5], dtype=np.float32)
-COMMAND_HIGH = np.array([1.0, 6.0, 2.0], dtype=np.float32)
 DEFAULT_DEPTH_SIZE = (320, 240)
-MAX_TILT_COS = math.cos(math.radians(60.0))
 # A lap counts only if it was driven along the course: progress (windowed along the centre
 # line, so a shortcut outside the cones gains none) within this many metres of the finish.
 FINISH_PROGRESS_SLACK = 1.5
@@ -126,12 +127,6 @@ COURSE_CACHE_SIZE = 8
 RESET_OPTIONS = frozenset({"course_index"})
 
 
-def yaw_of(quat: np.ndarray) -> float:
-    """Yaw (rad) of a (w, x, y, z) quaternion."""
-    w, x, y, z = quat
-    return math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-
-
 @dataclass(frozen=True)
 class _CourseWorld:
     """What a course compiles to, kept in the env's cache: the model and the lookups built from it and the track."""
@@ -140,7 +135,6 @@ class _CourseWorld:
     model: mujoco.MjModel
     ids: WorldIds
     reader: RobotReader
-    root_qpos: int
     progress: CenterlineProgress
     finish_s: float  # m along the centre line
     cone_of_geom: np.ndarray  # geom id -> cone index (-1 if not a cone)
@@ -160,23 +154,21 @@ class _CourseWorld:
                 for by in range(math.floor(cy - CONE_REACH), math.floor(cy + CONE_REACH) + 1):
                     buckets.setdefault((bx, by), []).append((float(cx), float(cy)))
         progress = CenterlineProgress(track.centerline)
-        root_qpos = int(model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, "root")])
-        return cls(track, model, ids, RobotReader(model), root_qpos, progress, progress.project(track.finish_point),
+        return cls(track, model, ids, RobotReader(model), progress, progress.project(track.finish_point),
                    cone_of_geom, is_robot_geom, buckets)
 
 
-class ParkourEnv(gym.Env):
+class ParkourEnv(DogEnv):
     """The parkour task with the course's command interface (see the module docstring)."""
 
-    metadata = {"render_modes": RENDER_MODES, "render_fps": 50}
     action_kind = "command"
 
     def __init__(
         self,
         track: str | Track = "course",
         render_mode: str | None = None,
-        frame_skip: int = 10,
-        timestep: float = 0.002,
+        frame_skip: int = FRAME_SKIP,
+        timestep: float = PHYSICS_TIMESTEP,
         depth: bool | tuple[int, int] = True,
         depth_every: int = 1,
         odometry_noise: float = 0.0,
@@ -187,7 +179,7 @@ class ParkourEnv(gym.Env):
         progress_weight: float = 1.0,
         cone_hit_weight: float = 1.0,
         fall_weight: float = 10.0,
-        fall_height: float = 0.12,
+        fall_height: float = FALL_HEIGHT,
         width: int = 640,
         height: int = 480,
         camera_name: str = "follow",
@@ -205,7 +197,7 @@ class ParkourEnv(gym.Env):
         self._course_cache: LRUCache[Hashable, _CourseWorld] = LRUCache(course_cache_size)
         self._cycle = 0  # resets so far that took the pool's next course (not an explicit course_index)
         self.timestep = timestep
-        self.frame_skip = int(frame_skip)
+        self._init_dog(render_mode, width, height, camera_name, frame_skip, fall_height)
         self.odometry_noise = float(odometry_noise)
         self.odometry_yaw_noise = float(odometry_yaw_noise)
         self.reset_noise_scale = float(reset_noise_scale)
@@ -213,22 +205,16 @@ class ParkourEnv(gym.Env):
         self.progress_weight = progress_weight
         self.cone_hit_weight = cone_hit_weight
         self.fall_weight = fall_weight
-        self.fall_height = fall_height
         self.dynamic_cones = dynamic_cones
-        self.render_mode = render_mode
-        self.width, self.height, self.camera_name = width, height, camera_name
-        self._render = LazyRenderer(render_mode, width, height, camera_name)
         self._init_action(gait)
-        self._act_low = self.action_space.low.astype(np.float64)
-        self._act_high = self.action_space.high.astype(np.float64)
+        self._init_action_box()
         self.depth_every = int(depth_every)
         self.camera: DepthCamera | None = None
         self._depth_size = None if not depth else (DEFAULT_DEPTH_SIZE if depth is True else depth)
 
         self.course: CourseSpec | None = None
         self._load_course(self.courses.first())
-        self.dt = self.model.opt.timestep * self.frame_skip
-        self.metadata = {**self.metadata, "render_fps": int(round(1.0 / self.dt))}
+        self._init_control_rate()
         obs_spaces: dict[str, spaces.Space] = {
             "proprio": spaces.Box(-np.inf, np.inf, (STATE_DIM + self.action_space.shape[0],), np.float32),
             "pose": spaces.Box(-np.inf, np.inf, (4,), np.float32),
@@ -239,7 +225,6 @@ class ParkourEnv(gym.Env):
         self.observation_space = spaces.Dict(obs_spaces)
         self._proprio = np.zeros(STATE_DIM + self.action_space.shape[0], dtype=np.float32)
         self._depth_image: np.ndarray | None = None
-        self._steps = 0
 
     # ------------------------------------------------------------- courses
     def _load_course(self, spec: CourseSpec | None) -> None:
@@ -259,16 +244,15 @@ class ParkourEnv(gym.Env):
         """Point everything that depends on the track at ``world``: the one place it is set up.
 
         The model, ids, reader, cone tables and centre line come with ``world`` (cached per
-        course); the ``MjData``, depth camera binding and height scanner are made here (the
-        renderer follows the model by itself).
+        course); the physics (a new ``MjData``), depth camera binding and height scanner are
+        made here (the renderer follows the model by itself).
         """
         self._world = world
         self.track = world.track
-        self.model, self.ids, self.reader = world.model, world.ids, world.reader
-        self.data = mujoco.MjData(self.model)
+        self.ids, self.reader = world.ids, world.reader
+        self.physics = DogPhysics(world.model, reader=world.reader)
         self.progress_tracker, self.finish_s = world.progress, world.finish_s
         self._cone_of_geom, self._is_robot_geom, self._cone_buckets = world.cone_of_geom, world.is_robot_geom, world.cone_buckets
-        self._root_qpos = world.root_qpos
         self._cone_hit = np.zeros(len(world.ids.cone_geoms), dtype=bool)
         if self._depth_size is not None:
             if self.camera is None:
@@ -289,38 +273,26 @@ class ParkourEnv(gym.Env):
         self.gait = gait
         self.action_space = spaces.Box(COMMAND_LOW, COMMAND_HIGH, dtype=np.float32)
 
-    def _joint_targets(self, action: np.ndarray, state: RobotState) -> np.ndarray:
-        return self.gait.targets(action, state)
+    def _control(self, action: np.ndarray) -> np.ndarray:
+        return self.gait.targets(action, self._state)
 
     def _reset_action(self) -> None:
         self.gait.reset()
 
-    def _validate(self, action: Any) -> np.ndarray:
-        a = np.asarray(action, dtype=np.float64)
-        if a.shape != self.action_space.shape:
-            raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
-        if not math.isfinite(a.sum()):
-            raise ValueError(f"action must be finite, got {a.tolist()}")
-        return clip(a, self._act_low, self._act_high)
-
-    # ------------------------------------------------------------- gym API
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        super().reset(seed=seed)
+    # ------------------------------------------------------------ the task
+    def _initialize_episode(self, options: dict[str, Any] | None) -> None:
+        """This reset's course, the spawn (with ``start_jitter`` and ``reset_noise_scale``, drawn
+        from ``np_random`` in this order: x, y, yaw, joints, odometry direction) and a fresh lap."""
         rng = self.np_random
         self._next_course(options)
-        mujoco.mj_resetData(self.model, self.data)
         spawn = self.track.spawn
         jx, jyaw = self.start_jitter
         x = spawn.x + rng.uniform(-jx, jx)
         y = spawn.y + rng.uniform(-jx, jx)
         yaw = spawn.yaw + rng.uniform(-jyaw, jyaw)
-        q = self.data.qpos
-        r = self._root_qpos
-        q[r : r + 3] = (x, y, NOMINAL_HEIGHT + self.track.ground_height_at(x, y))
-        q[r + 3 : r + 7] = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
-        q[self.reader.qpos_adr] = DEFAULT_POSE + rng.uniform(-self.reset_noise_scale, self.reset_noise_scale, N_JOINTS)
-        self.data.ctrl[:] = DEFAULT_POSE
-        mujoco.mj_forward(self.model, self.data)
+        ground = self.track.ground_height_at(x, y)
+        joints = DEFAULT_POSE + rng.uniform(-self.reset_noise_scale, self.reset_noise_scale, N_JOINTS)
+        self.physics.spawn(x, y, yaw, ground, joints)
         self._reset_action()
 
         self._cone_hit[:] = False
@@ -328,27 +300,17 @@ class ParkourEnv(gym.Env):
         self._finished = False
         self._fallen = False
         self._lap_time = 0.0
-        self._progress = self.progress_tracker.project(q[r : r + 2])
-        self._prev_xy = q[r : r + 2].copy()
+        xy = self.physics.trunk_xy()
+        self._progress = self.progress_tracker.project(xy)
+        self._prev_xy = xy
         self._prev_action = np.zeros(self.action_space.shape, dtype=np.float32)
         self._odom_offset = np.zeros(3)  # x, y, yaw errors of the pose observation
         self._odom_dir = rng.uniform(-math.pi, math.pi)
         self._depth_image = None
-        self._state = self.reader.read(self.data, self.track.ground_height_at(x, y), self._scanner)
-        obs = self._observation()
-        info = self._info(physics_error=False)
-        if self.render_mode == "human":
-            self.render()
-        return obs, info
+        self._state = self.reader.read(self.data, ground, self._scanner)
 
-    def step(self, action: Any):
-        a = self._validate(action)
-        targets = self._joint_targets(a, self._state)
-        self.data.ctrl[:] = targets
-        physics_error = self._physics(self.frame_skip)
-        self._steps += 1
-        r = self._root_qpos
-        xy = self.data.qpos[r : r + 2].copy()
+    def _task_step(self, a: np.ndarray, physics_error: bool):
+        xy = self.physics.trunk_xy()
         ground = self.track.ground_height_at(xy[0], xy[1]) if not physics_error else 0.0
         self._state = self.reader.read(self.data, ground, self._scanner)
 
@@ -360,8 +322,7 @@ class ParkourEnv(gym.Env):
             self._lap_time = float(self.data.time)
             if self.track.finish.crossed(self._prev_xy, xy) and self._progress >= self.finish_s - FINISH_PROGRESS_SLACK:
                 self._finished = True
-        up_z = self.reader.rotation(self.data)[2, 2]
-        fell = (not physics_error) and (self._state.height < self.fall_height or up_z < MAX_TILT_COS)
+        fell = self._fell(self._state.height, physics_error)
         self._fallen = self._fallen or fell
         self._update_odometry(xy)
         self._prev_xy = xy
@@ -375,9 +336,7 @@ class ParkourEnv(gym.Env):
         obs = self._observation()
         info = self._info(physics_error=physics_error)
         info.update(reward_progress=reward_progress, reward_cones=reward_cones, reward_fall=reward_fall)
-        if self.render_mode == "human":
-            self.render()
-        return obs, float(reward), terminated, False, info
+        return obs, reward, terminated, info
 
     def _next_course(self, options: dict[str, Any] | None) -> None:
         """Switch to this reset's course: ``options["course_index"]`` or the pool's next (drawn
@@ -397,24 +356,6 @@ class ParkourEnv(gym.Env):
             self._load_course(spec)
 
     # ----------------------------------------------------------- internals
-    def _physics(self, nstep: int) -> bool:
-        """Advance the physics; True if it diverged.
-
-        MuJoCo resets ``MjData`` itself when a position, velocity or acceleration goes bad
-        (and warns), which sets the clock back to 0: that, or a non-finite state, is a
-        divergence (a reset in the very first substep of an episode goes unseen: the clock
-        then reads the same). The state is then left reset, so observations stay finite.
-        """
-        t_before = self.data.time
-        mujoco.mj_step(self.model, self.data, nstep=nstep)
-        reset_by_mujoco = abs(self.data.time - (t_before + nstep * self.model.opt.timestep)) > 0.5 * self.model.opt.timestep
-        if reset_by_mujoco or not math.isfinite(float(self.data.qvel.sum() + self.data.qpos.sum())):
-            mujoco.mj_resetData(self.model, self.data)
-            self.data.time = t_before + nstep * self.model.opt.timestep
-            mujoco.mj_forward(self.model, self.data)
-            return True
-        return False
-
     def _cones_nearby(self, xy: np.ndarray) -> bool:
         """Whether a static cone stands within the robot's reach (1 m buckets, then exact distances)."""
         x, y = float(xy[0]), float(xy[1])
@@ -448,12 +389,6 @@ class ParkourEnv(gym.Env):
         self._odom_offset[1] += self.odometry_noise * step * math.sin(self._odom_dir)
         self._odom_offset[2] += self.odometry_yaw_noise * math.sqrt(step) * rng.normal()
 
-    def true_pose(self) -> np.ndarray:
-        """Noise-free (x, y, z, yaw) of the trunk, world frame."""
-        r = self._root_qpos
-        q = self.data.qpos
-        return np.array([q[r], q[r + 1], q[r + 2], yaw_of(q[r + 3 : r + 7])])
-
     def _observation(self) -> dict[str, np.ndarray]:
         pose = self.true_pose()
         pose[[0, 1, 3]] += self._odom_offset
@@ -483,10 +418,3 @@ class ParkourEnv(gym.Env):
     def cones_hit_mask(self) -> np.ndarray:
         """(N,) bool: which cones of ``track.cones`` were hit this episode."""
         return self._cone_hit.copy()
-
-    # ------------------------------------------------------------ rendering
-    def render(self):
-        return self._render.render(self.model, self.data)
-
-    def close(self) -> None:
-        self._render.close()

@@ -19,7 +19,7 @@ import numpy as np
 from gymnasium import spaces
 
 from awesomedog_gym.envs.parkour import ParkourEnv
-from awesomedog_gym.robot import DEFAULT_POSE, N_JOINTS, RobotState
+from awesomedog_gym.robot import DEFAULT_POSE, N_JOINTS
 from awesomedog_gym.robot import JOINT_ACTION_SCALE as DEFAULT_ACTION_SCALE
 from awesomedog_gym.robot import joint_action_from_targets  # noqa: F401  (re-exported: the action for given targets)
 
@@ -46,7 +46,7 @@ class ParkourJointEnv(ParkourEnv):
         lo, hi = self.model.actuator_ctrlrange.T  # the robot's joint ranges (the same on every course)
         self._ctrl_low, self._ctrl_high = lo.copy(), hi.copy()
 
-    def _joint_targets(self, action: np.ndarray, state: RobotState) -> np.ndarray:
+    def _control(self, action: np.ndarray) -> np.ndarray:
         return np.clip(DEFAULT_POSE + self.action_scale * action, self._ctrl_low, self._ctrl_high)
 
     def _reset_action(self) -> None:

@@ -14,9 +14,8 @@ from awesomedog_gym.train.vec_env import ChunkedSubprocVecEnv  # noqa: E402
 
 def _make(i: int):
     def init():
-        from awesomedog_gym.envs.walk import WALK_ENV_ID, register_walk
+        from awesomedog_gym import WALK_ENV_ID  # importing the package registers the envs
 
-        register_walk()
         # short episodes and varied terrain so that resets and falls happen within the test
         return Monitor(gym.make(WALK_ENV_ID, terrain="mix", n_terrains=3, residual=True, terrain_seed=i, max_episode_steps=15 + 4 * i))
 

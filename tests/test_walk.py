@@ -242,14 +242,14 @@ def test_fall_terminates():
 def test_domain_randomization_within_ranges():
     env = WalkEnv(terrain="flat", domain_randomization={"friction": (0.5, 0.6), "kp": (1.2, 1.3), "mass": (0.9, 0.95)})
     v = env._v
-    kp0, m0 = v.kp0.copy(), v.mass0
+    kp0, m0 = v.nominal.kp.copy(), v.nominal.mass
     seen = []
     for s in range(4):
         env.reset(seed=s)
         kp = env.model.actuator_gainprm[0, 0] / kp0[0]
         assert 1.2 <= kp <= 1.3 and env.model.actuator_biasprm[0, 1] == pytest.approx(-env.model.actuator_gainprm[0, 0])
         assert 0.9 <= env.model.body_mass[v.ids.trunk_body] / m0 <= 0.95
-        assert 0.5 <= env.model.geom_friction[v.terrain_geoms[0], 0] / v.friction0[0] <= 0.6
+        assert 0.5 <= env.model.geom_friction[v.nominal.terrain_geoms[0], 0] / v.nominal.friction[0] <= 0.6
         seen.append(kp)
     assert len(set(seen)) == 4
     # sensor noise: the same seed and action give a different observation than without noise

@@ -100,9 +100,8 @@ def compare_tracking(predict: Predict, env_kwargs: dict[str, Any], terrains: lis
     scripted gait (and optionally a uniform random policy) on the same seeds, per terrain."""
     import gymnasium as gym
 
-    from awesomedog_gym.envs.walk import WALK_ENV_ID, register_walk
+    from awesomedog_gym import WALK_ENV_ID  # importing the package registers the envs
 
-    register_walk()
     out: dict[str, Any] = {"seeds": list(range(seed, seed + episodes)), "terrains": {}}
     seeds = out["seeds"]
     for terrain in terrains:

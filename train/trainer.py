@@ -109,8 +109,11 @@ def load_config(task: str, algo: str, path: str | Path | None = None) -> dict[st
 
 def walk_metadata(task: str, algo: str, env_kwargs: dict[str, Any]) -> dict[str, Any]:
     """The metadata stored inside a trained gait model (see :mod:`.metadata`)."""
-    from awesomedog_gym.envs.walk import (DEFAULT_ACTION_SCALE, DEFAULT_RESIDUAL_SCALE, DEFAULT_YAW_RATE_PER_TURN, OPTIONAL_FIELDS,
-                                          WALK_ENV_ID, command_ranges, default_phase_period, observation_dim, observation_layout)
+    from awesomedog_gym import WALK_ENV_ID
+    from awesomedog_gym.control import CONTROL_DT
+    from awesomedog_gym.envs.walk import (DEFAULT_ACTION_SCALE, DEFAULT_RESIDUAL_SCALE, DEFAULT_YAW_RATE_PER_TURN, command_ranges,
+                                          default_phase_period)
+    from awesomedog_gym.envs.walk_observation import OPTIONAL_FIELDS, observation_dim, observation_layout
     from awesomedog_gym.gait import ScriptedGait
 
     residual = task == "residual"
@@ -131,7 +134,7 @@ def walk_metadata(task: str, algo: str, env_kwargs: dict[str, Any]) -> dict[str,
         "phase_period": float(env_kwargs["phase_period"]),
         "yaw_rate_per_turn": float(env_kwargs.get("yaw_rate_per_turn", DEFAULT_YAW_RATE_PER_TURN)),
         "command_ranges": {k: list(v) for k, v in command_ranges(env_kwargs).items()},  # what training drew commands from
-        "dt": 0.002 * 10,
+        "dt": CONTROL_DT,  # the control period the policy acted at, s
     }
     if options["observe_height_scan"]:
         from awesomedog_gym.height_scan import HeightScanPattern
@@ -155,10 +158,9 @@ def make_env_fn(env_kwargs: dict[str, Any], seed: int, rank: int, monitor_dir: P
         import gymnasium as gym
         from stable_baselines3.common.monitor import Monitor
 
-        from awesomedog_gym.envs.walk import WALK_ENV_ID, register_walk
+        from awesomedog_gym import WALK_ENV_ID  # importing the package registers the envs
         from awesomedog_gym.train.info_filter import KeepInfoKeys
 
-        register_walk()
         env = KeepInfoKeys(gym.make(WALK_ENV_ID, **env_kwargs))  # SB3 copies every info each step: keep what training reads
         env = Monitor(env, str(monitor_dir / f"{rank}") if monitor_dir is not None else None)
         env.reset(seed=seed + rank)
@@ -351,7 +353,7 @@ def train(task: str, algo: str = "ppo", timesteps: int | None = None, seed: int 
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    from awesomedog_gym.envs.walk import WALK_ENV_ID, register_walk
+    from awesomedog_gym import WALK_ENV_ID  # importing the package registers the envs
     from awesomedog_gym.train.evaluate import compare_tracking, sb3_predictor
     from awesomedog_gym.train.metadata import write_metadata
 
@@ -368,7 +370,6 @@ def train(task: str, algo: str = "ppo", timesteps: int | None = None, seed: int 
     if stop_at_steps is not None and not 1 <= stop_at_steps <= timesteps:
         raise ValueError(f"stop_at_steps must be within 1..timesteps ({timesteps}), got {stop_at_steps}")
     torch.set_num_threads(int(torch_threads))
-    register_walk()
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     residual = task == "residual"

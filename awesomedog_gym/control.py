@@ -1,0 +1,76 @@
+"""The control interface of the course's dog: the gait command, its limits and the control period.
+
+One definition for the gait (:mod:`awesomedog_gym.gait`), the envs (Parkour-v0's action box,
+Walk-v0's command), the expert's controller and the simulation harness
+(:mod:`awesomedog_gym.gait_sim`).
+
+The command is ``(speed, turn, amplitude)``, as in the course (course.md):
+
+- ``speed`` in [-1, 1]: 1 asks for about 1 m/s forward along the body x axis, negative walks backwards;
+- ``turn`` in [-6, 6]: positive turns CLOCKWISE (negative yaw rate); +-4 nominal, +-6 turns on the spot;
+- ``amplitude`` in [0.5, 1.6]: 1 nominal; raised it lifts the feet higher (1.2 for a slope,
+  1.4 to climb). 1.6 is the top of the scripted trot's documented range: its swing apex rises
+  linearly from 0.045 m at 1 to 0.11 m at 1.4 and is extrapolated up to 1.6 (0.14 m, half the
+  leg's 0.28 m length), where it stops. The gait clips every command to these ranges, and
+  Parkour-v0's action box is the same ranges, so every action the box admits is a command the
+  gait carries out as sent (the box once reached amplitude 2.0, which the gait clipped to 1.6).
+
+Timing: the policy acts every ``CONTROL_DT`` = 0.02 s (50 Hz, the course's gait loop), which
+is ``FRAME_SKIP`` = 10 physics steps of ``PHYSICS_TIMESTEP`` = 0.002 s (robot.xml's
+``<option timestep>``). The envs take ``frame_skip`` and ``timestep`` keywords with these as
+defaults; a gait's clock advances by ``CONTROL_DT`` per call.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from awesomedog_gym.clipping import clamp_scalar
+
+PHYSICS_TIMESTEP = 0.002  # s, robot.xml's <option timestep>
+FRAME_SKIP = 10  # physics steps per control step
+CONTROL_DT = 0.02  # s, FRAME_SKIP * PHYSICS_TIMESTEP: the 50 Hz control period
+
+COMMAND_FIELDS = ("speed", "turn", "amplitude")
+SPEED_RANGE = (-1.0, 1.0)  # ~m/s
+TURN_RANGE = (-6.0, 6.0)  # positive clockwise; yaw rate asked for -0.2 rad/s per unit
+AMPLITUDE_RANGE = (0.5, 1.6)  # 1 nominal
+#: The neutral command: standing still at the nominal amplitude; also what a missing or
+#: non-finite entry of a command becomes.
+NEUTRAL_COMMAND = (0.0, 0.0, 1.0)
+#: The action box of the command envs (Parkour-v0): exactly the gait's limits.
+COMMAND_LOW = np.array([SPEED_RANGE[0], TURN_RANGE[0], AMPLITUDE_RANGE[0]], dtype=np.float32)
+COMMAND_HIGH = np.array([SPEED_RANGE[1], TURN_RANGE[1], AMPLITUDE_RANGE[1]], dtype=np.float32)
+
+
+@dataclass(frozen=True)
+class Command:
+    """A gait command: ``speed`` [-1, 1] (~m/s), ``turn`` (positive clockwise), ``amplitude`` (1 nominal)."""
+
+    speed: float
+    turn: float
+    amplitude: float = 1.0
+
+    def as_array(self) -> np.ndarray:
+        """``[speed, turn, amplitude]`` as float64 (the action of a command env)."""
+        return np.array([self.speed, self.turn, self.amplitude], dtype=float)
+
+
+def clip_command_values(command) -> tuple[float, float, float]:
+    """:func:`clip_command` as three Python floats (the gait's 50 Hz loop works on scalars)."""
+    c = np.asarray(command, dtype=float).reshape(-1)
+    values = list(NEUTRAL_COMMAND)  # also the values of missing or non-finite entries
+    for i, v in enumerate(c[:3].tolist()):
+        if math.isfinite(v):
+            values[i] = v
+    return (clamp_scalar(values[0], *SPEED_RANGE), clamp_scalar(values[1], *TURN_RANGE),
+            clamp_scalar(values[2], *AMPLITUDE_RANGE))
+
+
+def clip_command(command) -> np.ndarray:
+    """(speed, turn, amplitude) clipped to the ranges above; NaN/inf -> the neutral values;
+    a short command is padded with them."""
+    return np.array(clip_command_values(command))
