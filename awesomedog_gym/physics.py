@@ -56,7 +56,7 @@ def has_fallen(height: float, rotation: np.ndarray, fall_height: float = FALL_HE
     """The fall rule: the trunk centre lower than ``fall_height`` m over the ground under it, or
     the trunk tilted more than :data:`MAX_TILT_DEG` from the vertical (``rotation``: trunk body ->
     world, whose [2, 2] entry is the cosine of the tilt)."""
-    return height < fall_height or rotation[2, 2] < MAX_TILT_COS
+    return bool(height < fall_height or rotation[2, 2] < MAX_TILT_COS)
 
 
 class DogPhysics:

@@ -55,6 +55,9 @@ def _digest(parts) -> str:
 
 
 def _value_bytes(v: Any) -> bytes:
+    """A canonical byte string of a value (numpy bools as Python bools: values, not types, are compared)."""
+    if isinstance(v, np.bool_):
+        v = bool(v)
     if isinstance(v, (str, bool, type(None), int)):
         return repr(v).encode()
     if isinstance(v, dict):

@@ -108,7 +108,7 @@ from awesomedog_gym.height_scan import HeightScanner
 from awesomedog_gym.observation import STATE_DIM, pack_proprio
 from awesomedog_gym.physics import FALL_HEIGHT, DogPhysics, yaw_of  # noqa: F401  (yaw_of re-exported)
 from awesomedog_gym.progress import CenterlineProgress
-from awesomedog_gym.robot import DEFAULT_POSE, N_JOINTS, RobotReader, RobotState
+from awesomedog_gym.robot import DEFAULT_POSE, N_JOINTS, RobotReader
 from awesomedog_gym.sensors import DepthCamera
 from awesomedog_gym.suites import CourseSpec
 from awesomedog_gym.track import Track

@@ -138,7 +138,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from awesomedog_gym import WALK_ENV_ID
+from awesomedog_gym import WALK_ENV_ID  # noqa: F401  (re-exported)
 from awesomedog_gym import WALK_LIMIT_STEPS as WALK_MAX_EPISODE_STEPS  # noqa: F401  (re-exported)
 from awesomedog_gym.clipping import clip
 from awesomedog_gym.control import COMMAND_FIELDS, FRAME_SKIP, NEUTRAL_COMMAND, PHYSICS_TIMESTEP

@@ -1,4 +1,4 @@
-"""The seed's controller (report section 5, stack.md section 7).
+"""The original stack's controller (report section 5, stack.md section 7).
 
 World frame: x east, y north, metres. Output: the course's gait command
 ``(speed, turn, amplitude)``: speed in [-1, 1] (about m/s, negative walks
@@ -6,7 +6,7 @@ backwards), turn positive = CLOCKWISE (the course's convention), amplitude 1
 nominal.
 
 DEFAULT mode tracks a target point, with ``d = target - position`` and ``v``
-the heading vector (the velocity in the seed, ``heading_source="velocity"``;
+the heading vector (the velocity in the original, ``heading_source="velocity"``;
 the yaw's unit vector by default, ``"yaw"``):
 
 * speed = clamp(8 |d|, 0.2, 1.0); 0 (and no turn) when |d| < 0.01;
@@ -14,10 +14,10 @@ the yaw's unit vector by default, ``"yaw"``):
   ``turn = -sign(cross) * magnitude``;
 * magnitude = (4 + s) (1.3 - |cos theta|), s = min(4 |d|^2, 3) + 0.05 / (|d|^2 + 0.01);
 * cos theta < 0.8: speed 0.1 and turn hard: magnitude at least ``hard_turn``
-  (6, the seed's turn-on-the-spot rate; None = the formula alone). A target
+  (6, the original's turn-on-the-spot rate; None = the formula alone). A target
   straight behind (cross 0) turns counter-clockwise.
 
-The fixed modes send constant commands (``FIXED_COMMANDS``).
+The fixed modes send constant commands (``ORIGINAL_FIXED_COMMANDS``).
 
 ``law="tuned"`` (ours, measured on our dog's gait, whose yaw rate saturates near 0.9
 rad/s at |turn| 6 and whose turning radius at full speed is over 1.5 m) replaces the
@@ -33,28 +33,18 @@ wide into the cone walls at corners:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
 
+from awesomedog_gym.control import Command
 from awesomedog_gym.experts.state_machine import Mode, turn_mode, wrap_angle
+from awesomedog_gym.renamed import module_getattr, renamed_value
 
+LAWS = ("original", "tuned")
 
-@dataclass(frozen=True)
-class Command:
-    """A gait command: speed [-1, 1] (~m/s), turn (positive clockwise), amplitude (1 nominal)."""
-
-    speed: float
-    turn: float
-    amplitude: float = 1.0
-
-    def as_array(self) -> np.ndarray:
-        return np.array([self.speed, self.turn, self.amplitude], dtype=float)
-
-
-#: The seed's fixed modes as [speed, turn, amplitude]; UPSTAIR_FORWARD is ours (climb_backwards=False).
-FIXED_COMMANDS: dict[Mode, Command] = {
+#: The original's fixed modes as [speed, turn, amplitude]; UPSTAIR_FORWARD is ours (climb_backwards=False).
+ORIGINAL_FIXED_COMMANDS: dict[Mode, Command] = {
     Mode.CLOCKWISE_TURN: Command(0.0, 6.0, 1.0),
     Mode.COUNTERCLOCKWISE_TURN: Command(0.0, -6.0, 1.0),
     Mode.UPSTAIR: Command(-1.0, 0.0, 1.4),
@@ -65,7 +55,7 @@ FIXED_COMMANDS: dict[Mode, Command] = {
 
 
 class Controller:
-    """The seed's point-tracking law plus its fixed modes (see the module docstring)."""
+    """The original's point-tracking law plus its fixed modes (see the module docstring)."""
 
     def __init__(
         self,
@@ -82,12 +72,13 @@ class Controller:
         amplitude: float = 1.0,
         min_velocity: float = 0.02,
         fixed_commands: dict[Mode, Command] | None = None,
-        law: Literal["seed", "tuned"] = "seed",
+        law: Literal["original", "tuned"] = "original",
         turn_gain: float = 8.0,
         max_turn: float = 6.0,
     ) -> None:
-        if law not in ("seed", "tuned"):
-            raise ValueError(f"law must be 'seed' or 'tuned', got {law!r}")
+        law = renamed_value(law, "law")
+        if law not in LAWS:
+            raise ValueError(f"law must be 'original' or 'tuned', got {law!r}")
         self.law = law
         self.turn_gain = float(turn_gain)
         self.max_turn = float(max_turn)
@@ -105,7 +96,7 @@ class Controller:
         self.hard_turn = hard_turn
         self.amplitude = float(amplitude)
         self.min_velocity = float(min_velocity)
-        self.fixed_commands = dict(FIXED_COMMANDS if fixed_commands is None else fixed_commands)
+        self.fixed_commands = dict(ORIGINAL_FIXED_COMMANDS if fixed_commands is None else fixed_commands)
 
     # --------------------------------------------------------------- the laws
     def speed_for(self, distance: float) -> float:
@@ -116,7 +107,7 @@ class Controller:
 
     @staticmethod
     def distance_scaler(distance: float) -> float:
-        """The seed's scaler_distance2rot = min(4 d^2, 3) + 0.05 / (d^2 + 0.01)."""
+        """The original's scaler_distance2rot = min(4 d^2, 3) + 0.05 / (d^2 + 0.01)."""
         d2 = distance * distance
         return float(min(4.0 * d2, 3.0) + 0.05 / (d2 + 0.01))
 
@@ -195,3 +186,6 @@ class Controller:
     def set_yaw_command(self, yaw: float, target_yaw: float) -> Command:
         """SET_YAW: turn on the spot, CW or CCW by the sign of the yaw error (target - yaw)."""
         return self.fixed_commands[turn_mode(wrap_angle(target_yaw - yaw))]
+
+
+__getattr__ = module_getattr(__name__, {"FIXED_COMMANDS": "ORIGINAL_FIXED_COMMANDS"}, globals())

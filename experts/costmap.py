@@ -1,4 +1,4 @@
-"""Costmap: the seed's costmap_2d static layer + inflation layer, in numpy/scipy.
+"""Costmap: the original's costmap_2d static layer + inflation layer, in numpy/scipy.
 
 World frame: x east, y north, metres. Cells and geometry follow
 :class:`~awesomedog_gym.experts.occupancy_grid.OccupancyGrid` (``costs[row, col]``,
@@ -23,12 +23,12 @@ centre and the centre of the nearest lethal cell
 Merging the inflated cost into the static value is costmap_2d's
 ``InflationLayer::updateCosts``: a cell whose static value is 255 (unknown)
 takes the inflated cost only when it is >= 253 (``inflate_unknown=False``, the
-default and the seed's) or > 0 (``inflate_unknown=True``); otherwise it stays
+default and the original's) or > 0 (``inflate_unknown=True``); otherwise it stays
 255. Every other cell gets ``max(static, inflated)``. So unknown cells inside
 the 252 band stay 255; unknown cells within the inscribed radius become 253.
 
 costmap_2d itself cuts the inflation at ``ceil(inflation_radius / resolution)``
-cells (0.40 m for the seed's 0.352 m at 0.05 m/cell); stack.md's rule
+cells (0.40 m for the original's 0.352 m at 0.05 m/cell); stack.md's rule
 ``d <= inflation_radius`` is the default here (``radius_mode="exact"``),
 ``radius_mode="ceil"`` reproduces costmap_2d's rounding.
 """
@@ -42,6 +42,7 @@ import numpy as np
 from scipy.ndimage import distance_transform_edt
 
 from awesomedog_gym.experts.occupancy_grid import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
+from awesomedog_gym.renamed import module_getattr
 
 FREE_SPACE = 0
 INSCRIBED_INFLATED_OBSTACLE = 253
@@ -49,10 +50,10 @@ LETHAL_OBSTACLE = 254
 NO_INFORMATION = 255
 MAX_INFLATED = 252  # INSCRIBED_INFLATED_OBSTACLE - 1
 
-#: The seed's footprint (metres, robot frame x forward, y left), as written in the report.
-SEED_FOOTPRINT: tuple[tuple[float, float], ...] = ((-0.2, -0.2), (-0.2, 0.1), (0.2, 0.1), (0.2, -0.2))
-SEED_INFLATION_RADIUS = 0.352
-SEED_COST_SCALING_FACTOR = 0.0
+#: The original's footprint (metres, robot frame x forward, y left), as written in the report.
+ORIGINAL_FOOTPRINT: tuple[tuple[float, float], ...] = ((-0.2, -0.2), (-0.2, 0.1), (0.2, 0.1), (0.2, -0.2))
+ORIGINAL_INFLATION_RADIUS = 0.352
+ORIGINAL_COST_SCALING_FACTOR = 0.0
 
 _EPS = 1e-9
 
@@ -72,14 +73,14 @@ def pad_footprint(footprint: Sequence[Sequence[float]], padding: float) -> np.nd
     return fp + np.sign(fp) * padding
 
 
-def footprint_inscribed_radius(footprint: Sequence[Sequence[float]] = SEED_FOOTPRINT) -> float:
+def footprint_inscribed_radius(footprint: Sequence[Sequence[float]] = ORIGINAL_FOOTPRINT) -> float:
     """Distance (m) from the footprint's origin to its nearest edge (costmap_2d's inscribed radius)."""
     fp = np.asarray(footprint, dtype=float).reshape(-1, 2)
     a, b = fp, np.roll(fp, -1, axis=0)
     return float(_point_segment_distance(np.zeros_like(a), a, b).min())
 
 
-def footprint_circumscribed_radius(footprint: Sequence[Sequence[float]] = SEED_FOOTPRINT) -> float:
+def footprint_circumscribed_radius(footprint: Sequence[Sequence[float]] = ORIGINAL_FOOTPRINT) -> float:
     """Distance (m) from the footprint's origin to its farthest vertex."""
     fp = np.asarray(footprint, dtype=float).reshape(-1, 2)
     return float(np.linalg.norm(fp, axis=1).max())
@@ -174,10 +175,10 @@ def inflation_costs(
 
 def build_costmap(
     grid: OccupancyGrid,
-    inflation_radius: float = SEED_INFLATION_RADIUS,
-    cost_scaling_factor: float = SEED_COST_SCALING_FACTOR,
+    inflation_radius: float = ORIGINAL_INFLATION_RADIUS,
+    cost_scaling_factor: float = ORIGINAL_COST_SCALING_FACTOR,
     inscribed_radius: float | None = None,
-    footprint: Sequence[Sequence[float]] = SEED_FOOTPRINT,
+    footprint: Sequence[Sequence[float]] = ORIGINAL_FOOTPRINT,
     footprint_padding: float = 0.0,
     inflate_unknown: bool = False,
     radius_mode: Literal["exact", "ceil"] = "exact",
@@ -186,8 +187,8 @@ def build_costmap(
 
     Args:
         inflation_radius: metres; cells farther than this from a lethal cell keep their static value.
-        cost_scaling_factor: 1/m; 0 makes the whole band cost 252 (the seed).
-        inscribed_radius: metres; None = from ``footprint`` (0.1 m for the seed's), after
+        cost_scaling_factor: 1/m; 0 makes the whole band cost 252 (the original).
+        inscribed_radius: metres; None = from ``footprint`` (0.1 m for the original's), after
             ``footprint_padding`` (costmap_2d's default padding is 0.01 m; 0 here).
         inflate_unknown: costmap_2d's flag: unknown cells also take band costs (> 0).
         radius_mode: "exact" (d <= inflation_radius, stack.md) or "ceil"
@@ -239,3 +240,7 @@ def passes_near_obstacle(costmap: Costmap, points: np.ndarray, clearance: float,
     threshold = inflation_costs(np.array(float(clearance)), costmap.inscribed_radius, costmap.inflation_radius,
                                 cost_scaling_factor)
     return bool(int(costs.max()) >= max(int(threshold), FREE_SPACE + 1))
+
+
+__getattr__ = module_getattr(__name__, {"SEED_FOOTPRINT": "ORIGINAL_FOOTPRINT", "SEED_INFLATION_RADIUS": "ORIGINAL_INFLATION_RADIUS",
+                                        "SEED_COST_SCALING_FACTOR": "ORIGINAL_COST_SCALING_FACTOR"}, globals())

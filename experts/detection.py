@@ -1,12 +1,12 @@
-"""Step / slope detection: the seed's map-2 rule and a height-profile classifier.
+"""Step / slope detection: the original's map-2 rule and a height-profile classifier.
 
 World frame: x east, y north, z up, metres. Paths are (N, 2) world points from
 the robot towards the goal (as :func:`~awesomedog_gym.experts.planner.plan_path`
 returns them, about one map resolution apart).
 
-* :func:`seed_obstacle_ahead` - the seed's rule (report 1.2, stack.md 5): read
+* :func:`original_obstacle_ahead` - the original's rule (report 1.2, stack.md 5): read
   map 2 (ground filtered, z 0..5 m) at the first ``n_points`` path points with
-  the seed's index arithmetic; "obstacle ahead" when at least ``min_occupied``
+  the original's index arithmetic; "obstacle ahead" when at least ``min_occupied``
   (more than 5 of 10) are occupied. It cannot tell a step from a slope.
 * :func:`height_profile` + :func:`classify_obstacle` - the improvement: the
   maximum surface height along the path from the depth camera's points, and a
@@ -22,6 +22,7 @@ from enum import Enum
 import numpy as np
 
 from awesomedog_gym.experts.occupancy_grid import OCCUPIED, OccupancyGrid
+from awesomedog_gym.renamed import warn_renamed
 
 
 class ObstacleKind(Enum):
@@ -33,12 +34,12 @@ class ObstacleKind(Enum):
     STAIR = 3
 
 
-def seed_obstacle_ahead(
+def original_obstacle_ahead(
     map2: OccupancyGrid, path: np.ndarray | None, n_points: int = 10, min_occupied: int = 6
 ) -> bool:
-    """The seed's rule: at least ``min_occupied`` of the first ``n_points`` path points lie on occupied map-2 cells.
+    """The original's rule: at least ``min_occupied`` of the first ``n_points`` path points lie on occupied map-2 cells.
 
-    Cells by the seed's formulas (``OccupancyGrid.index``: col = (x - origin_x) /
+    Cells by the original's formulas (``OccupancyGrid.index``: col = (x - origin_x) /
     res, row = (y - origin_y) / res, index = row * width + col); points off the
     map read unknown (not occupied). Fewer than ``min_occupied`` path points: False.
     """
@@ -232,3 +233,9 @@ def classify_obstacle(
     if params.slope_min_deg <= angle <= params.slope_max_deg and rise >= params.slope_min_rise:
         return ObstacleKind.SLOPE
     return ObstacleKind.NONE
+
+
+def seed_obstacle_ahead(*args, **kwargs) -> bool:
+    """Deprecated name of :func:`original_obstacle_ahead` (for one release)."""
+    warn_renamed("seed_obstacle_ahead", "original_obstacle_ahead")
+    return original_obstacle_ahead(*args, **kwargs)

@@ -8,7 +8,7 @@ frame for roll and pitch; body velocity for the gait) and the ``depth`` image; o
 it knows the map bounds and the route (the track's centre line, a mission of the kind a
 navigation benchmark gives), never the cones or obstacles. The planner's goal is a carrot
 ``route_lookahead`` m ahead of the dog along the route (the last one past the finish line):
-with one fixed goal past the finish, as the seed had on its shorter course, the shortest
+with one fixed goal past the finish, as the original had on its shorter course, the shortest
 path on this course runs outside the cones.
 
 Rates (sim time): mapping every ``map_every`` control steps (the env should cast depth at
@@ -24,9 +24,10 @@ from typing import Any, Literal
 
 import numpy as np
 
-from awesomedog_gym.experts.controller import FIXED_COMMANDS, Command, Controller
+from awesomedog_gym.control import CONTROL_DT, Command
+from awesomedog_gym.experts.controller import ORIGINAL_FIXED_COMMANDS, Controller
 from awesomedog_gym.experts.costmap import Costmap, build_costmap, passes_near_obstacle
-from awesomedog_gym.experts.detection import ObstacleKind, classify_obstacle, height_profile, seed_obstacle_ahead
+from awesomedog_gym.experts.detection import ObstacleKind, classify_obstacle, height_profile, original_obstacle_ahead
 from awesomedog_gym.experts.mapper import Mapper
 from awesomedog_gym.experts.occupancy_grid import OccupancyGrid
 from awesomedog_gym.experts.planner import PlanResult, plan_path
@@ -35,14 +36,15 @@ from awesomedog_gym.experts.state_machine import FsmInputs, Mode, State, StateMa
 from awesomedog_gym.experts.trajectory import select_waypoint
 from awesomedog_gym.observation import SLICES, unpack_proprio
 from awesomedog_gym.progress import CenterlineProgress
-from awesomedog_gym.robot import joint_action_from_targets
+from awesomedog_gym.renamed import renamed_value
+from awesomedog_gym.robot import JOINT_ACTION_SCALE, joint_action_from_targets
 from awesomedog_gym.sensors import CameraIntrinsics
 from awesomedog_gym.track import Track
 
 
-#: The seed's fixed modes, but the SLOPE mode at speed 0.6 (the seed's 1.0 at amplitude 1.2 fell
+#: The original's fixed modes, but the SLOPE mode at speed 0.6 (the original's 1.0 at amplitude 1.2 fell
 #: on the hump in our measurements).
-OUR_FIXED_COMMANDS = {**FIXED_COMMANDS, Mode.SLOPE: Command(0.6, 0.0, 1.2)}
+OUR_FIXED_COMMANDS = {**ORIGINAL_FIXED_COMMANDS, Mode.SLOPE: Command(0.6, 0.0, 1.2)}
 
 #: The controller modes that climb (fixed speed and raised amplitude).
 CLIMB_MODES = (Mode.UPSTAIR, Mode.UPSTAIR_FORWARD, Mode.SLOPE)
@@ -79,30 +81,31 @@ def merge_fixed_commands(base: dict[Mode, Command], overrides: Any) -> dict[Mode
 
 @dataclass
 class ExpertConfig:
-    """The expert's knobs; the seed's values where the seed had one.
+    """The expert's knobs; the original's values where the original had one.
 
     ``depth_size`` (width, height) px and ``map_every`` (control steps) set the perception
     rate; ``map_max_range`` m: points farther away only clear space (octomap_server's
-    max_range; the seed's 15 m; a sweep of 3/4/5/6/15 m over 20 jittered laps, half with
+    max_range; the original's 15 m; a sweep of 3/4/5/6/15 m over 20 jittered laps, half with
     odometry drift, gave 11/10/14/10/12 clean laps, within the noise of 20 laps, so the
-    seed's value stays); ``plan_every`` control steps between replans (10 = 5 Hz at 50 Hz control);
+    original's value stays); ``plan_every`` control steps between replans (10 = 5 Hz at 50 Hz control);
     ``map1_min_z``/``map2_min_z``/``max_z`` the projection bands (m); ``inflation_radius``
-    and ``cost_scaling_factor`` as costmap_2d; ``detection`` "seed" (the seed's occupancy
-    rule, kinds by order) or "classify" (step/slope/stair from the height profile);
-    ``climb_backwards`` the seed's UPSTAIR trick; ``heading_source`` "velocity" (the seed)
+    and ``cost_scaling_factor`` as costmap_2d; ``detection`` "original" (the original's occupancy
+    rule, kinds by order; "seed", its old name, is accepted with a DeprecationWarning) or
+    "classify" (step/slope/stair from the height profile);
+    ``climb_backwards`` the original's UPSTAIR trick; ``heading_source`` "velocity" (the original)
     or "yaw"; ``goal_offset`` m past the finish line's middle (along its crossing direction) for the final goal
     (0.8 m: with 0.5 m a dog whose odometry had drifted 0.5 m reached END before the line);
     ``route_lookahead`` m along the route for the planner's goal; ``allow_unknown`` lets
     paths cross unknown cells as navfn does by default; ``plan_margin`` m around
     the box of dog and goal that the costmap and Dijkstra cover (None: the whole map; the
     window makes a replan several times cheaper); ``detection_offset`` m of
-    the path skipped before the seed's 10 detection points (the seed started at the body
+    the path skipped before the original's 10 detection points (the original started at the body
     centre; our dog's front feet are 0.25 m ahead of it and reached the step's riser
     before the rule fired); ``steer_climb``: in the forward climbing modes (SLOPE,
     UPSTAIR_FORWARD) keep the mode's speed and amplitude but steer along the path (turn
-    limited to ``climb_max_turn``) instead of the seed's fixed zero turn, under which our
+    limited to ``climb_max_turn``) instead of the original's fixed zero turn, under which our
     dog drifted off the side of the hump; ``waypoint_ahead`` (min, max) m of the waypoint
-    ahead on the path (the seed: 0.4..1.0 m; nearer cuts corners less with our dog's wide
+    ahead on the path (the original: 0.4..1.0 m; nearer cuts corners less with our dog's wide
     turns); ``corner_speed`` (at a bend of ``corner_full_bend`` rad or more, straight) speed
     limits interpolated by the path's heading change over the next ``corner_lookahead`` m
     (None: off; at 90 degrees for the full limit the dog still ran wide into the east wall
@@ -120,15 +123,15 @@ class ExpertConfig:
     outer wall of the diagonal corridor there);
     ``stuck_time``/``backup_time`` s: following the path without moving 5 cm for
     ``stuck_time`` (a leg caught on a cone) backs the dog up for ``backup_time`` (0 turns it
-    off; not in the seed); ``clear_ahead``/``min_climb`` m: a climbing state ends, after at
+    off; not in the original); ``clear_ahead``/``min_climb`` m: a climbing state ends, after at
     least ``min_climb``, once map 2 is clear from 0.35 m behind the trunk centre (the rear
     feet) to ``clear_ahead`` ahead (None: the distance rule alone); ``inscribed_radius`` m
-    (None: the seed footprint's 0.1 m; our dog with legs is 0.38 m wide, so a cone gap
+    (None: the original footprint's 0.1 m; our dog with legs is 0.38 m wide, so a cone gap
     needs 0.19 m plus a cone's base radius on each side); ``fsm`` keywords of the state
-    machine (the seed's 1.2 m of SLOPE and our 1.0 m default of UPSTAIR end on the obstacle
+    machine (the original's 1.2 m of SLOPE and our 1.0 m default of UPSTAIR end on the obstacle
     when detection fires ~0.55 m before it: 1.2 m long step and stair need 2.0 m, the
     1.0 m hump 1.6 m; detection looks ``detection_offset`` m ahead on the path, so the
-    seed's cooldown after a climb is not needed and would miss the hump 0.74 m after the step).
+    original's cooldown after a climb is not needed and would miss the hump 0.74 m after the step).
     """
 
     depth_size: tuple[int, int] = (120, 90)
@@ -142,9 +145,9 @@ class ExpertConfig:
     backend: Literal["numpy", "octomap"] = "numpy"
     inflation_radius: float = 0.5
     cost_scaling_factor: float = 2.0
-    inscribed_radius: float | None = 0.25  # None: from the seed's footprint (0.1 m)
+    inscribed_radius: float | None = 0.25  # None: from the original's footprint (0.1 m)
     relaxed_inscribed_radius: float | None = 0.12  # the retry when no path is found (None: no retry)
-    detection: Literal["seed", "classify"] = "classify"
+    detection: Literal["original", "classify"] = "classify"
     climb_backwards: bool = False
     heading_source: Literal["yaw", "velocity"] = "yaw"
     goal_offset: float = 0.8
@@ -171,6 +174,7 @@ class ExpertConfig:
     fsm: dict[str, Any] = field(default_factory=lambda: {"upstair_distance": 2.0, "slope_distance": 1.6, "detection_cooldown": 0.0})
 
     def __post_init__(self) -> None:
+        self.detection = renamed_value(self.detection, "ExpertConfig.detection", stacklevel=5)
         if self.narrow_speed is not None:
             ns = tuple(self.narrow_speed)
             if not _finite_numbers(ns, 2) or not all(v > 0 for v in ns):
@@ -230,8 +234,8 @@ class ExpertPolicy:
         config: ExpertConfig | None = None,
         gait: Any = None,
         action_kind: Literal["command", "joint"] = "command",
-        control_dt: float = 0.02,
-        joint_action_scale: float = 0.6,
+        control_dt: float = CONTROL_DT,
+        joint_action_scale: float = JOINT_ACTION_SCALE,
     ) -> None:
         self.config = config or ExpertConfig()
         c = self.config
@@ -294,7 +298,7 @@ class ExpertPolicy:
         config = config or ExpertConfig(depth_size=(u.camera.intrinsics.width, u.camera.intrinsics.height), map_every=u.depth_every)
         expert = cls(
             u.track, u.camera.intrinsics, CameraMount.from_model(u.model), config=config, gait=gait,
-            action_kind=u.action_kind, control_dt=u.dt, joint_action_scale=getattr(u, "action_scale", 0.6),
+            action_kind=u.action_kind, control_dt=u.dt, joint_action_scale=getattr(u, "action_scale", JOINT_ACTION_SCALE),
         )
         expert.env = u  # the env may change its course at reset (track="generated" or "suite:..."): follow it
         return expert
@@ -383,10 +387,10 @@ class ExpertPolicy:
             detection_enabled=self._detection_enabled(x, y),
         )
         if path is not None and inputs.detection_enabled:
-            # The seed's occupancy rule on map 2 triggers; "classify" then tells step, stair or
+            # The original's occupancy rule on map 2 triggers; "classify" then tells step, stair or
             # slope from the height profile of the latest point cloud along the path.
             ahead = self._path_ahead(path, c.detection_offset)
-            inputs.obstacle_ahead = seed_obstacle_ahead(self.mapper.map2, ahead)
+            inputs.obstacle_ahead = original_obstacle_ahead(self.mapper.map2, ahead)
             if c.detection == "classify" and inputs.obstacle_ahead:
                 inputs.obstacle_kind = self._classify(path)
         if self.fsm.state in (State.UPSTAIR, State.SLOPE):
@@ -588,7 +592,7 @@ class ExpertPolicy:
             s, zprof = height_profile(self.last_points, path)
             self._kind = classify_obstacle(s, zprof)
         if self._kind is ObstacleKind.NONE:
-            # The seed's rule saw something the profile cannot name (it may lie beyond the
+            # The original's rule saw something the profile cannot name (it may lie beyond the
             # latest frame): climb it as a step, the mode that also gets over a slope.
             self._kind = ObstacleKind.STEP
             self.telemetry.unclassified += 1

@@ -1,4 +1,4 @@
-"""The seed's perception: depth frames + body pose -> two projected 2D occupancy maps.
+"""The original's perception: depth frames + body pose -> two projected 2D occupancy maps.
 
 - **map 1** (path planning): the band z in [0.15, 5.0] m. Cones (0.187 m tall) show up;
   the step (0.054 m), the slope hump (0.086 m) and the stair (0.094 m) do not, so the
@@ -10,7 +10,7 @@ Design (see stack.md section 2 for the octomap_server semantics followed):
 
 - **One voxel map, two projections.** Every frame is inserted once, with the ground
   filter on; map 1 and map 2 are two projections of that same voxel map. This is exactly
-  what the seed's two octomap_server instances give, whether map 1's filtered the ground
+  what the original's two octomap_server instances give, whether map 1's filtered the ground
   or not: the filter only changes voxels that hold ground points (below
   ``ground_tolerance``), and those lie below map 1's band, so map 1's voxels get the same
   updates either way (checked in ``tests/test_mapper.py``). Half the work of two maps.
@@ -45,7 +45,7 @@ from awesomedog_gym.track import Track
 
 @dataclass(frozen=True)
 class MapperConfig:
-    """Mapper settings; the defaults are the seed's (octomap_server as in ``simulation.launch``).
+    """Mapper settings; the defaults are the original's (octomap_server as in ``simulation.launch``).
 
     ``resolution`` voxel / cell edge (m); ``max_range`` rays are cut there (m);
     ``map1_z`` / ``map2_z`` projection bands (m); ``filter_ground`` and

@@ -5,7 +5,7 @@ Fields follow nav_msgs/OccupancyGrid: ``resolution`` (m/cell), ``width``
 lower-left corner of cell (row 0, col 0), metres) and row-major ``data``
 (int8, 100 occupied, 0 free, -1 unknown, index = row * width + col).
 
-World <-> cell conversion is the seed's (``seed-awesomedog-report.txt`` 1.2):
+World <-> cell conversion is the original's (``seed-awesomedog-report.txt`` 1.2):
 ``col = (x - origin_x) / res``, ``row = (y - origin_y) / res`` (truncated to
 the cell that contains the point), ``index = row * width + col``.
 Lookups outside the map answer ``UNKNOWN``.
@@ -86,7 +86,7 @@ class OccupancyGrid:
 
     # ------------------------------------------------------------- conversion
     def world_to_cell(self, x: np.ndarray | float, y: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
-        """(col, row) integer cells of world points, the seed's formulas (may lie outside)."""
+        """(col, row) integer cells of world points, the original's formulas (may lie outside)."""
         col = np.floor((np.asarray(x, dtype=float) - self.origin[0]) / self.resolution).astype(np.int64)
         row = np.floor((np.asarray(y, dtype=float) - self.origin[1]) / self.resolution).astype(np.int64)
         return col, row
@@ -98,7 +98,7 @@ class OccupancyGrid:
         return x, y
 
     def index(self, x: np.ndarray | float, y: np.ndarray | float) -> np.ndarray:
-        """The seed's 1D index ``row * width + col``; -1 for points outside the map."""
+        """The original's 1D index ``row * width + col``; -1 for points outside the map."""
         col, row = self.world_to_cell(x, y)
         inside = (col >= 0) & (col < self.width) & (row >= 0) & (row < self.height)
         return np.where(inside, row * self.width + col, -1)

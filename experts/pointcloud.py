@@ -1,4 +1,4 @@
-"""Depth image -> point cloud -> world frame (the seed's ``depth_image_proc`` step).
+"""Depth image -> point cloud -> world frame (the original's ``depth_image_proc`` step).
 
 Frames (all metres):
 

@@ -1,12 +1,12 @@
-"""The seed's 7-state machine (stack.md section 6) with an explicit transition table.
+"""The original stack's 7-state machine (stack.md section 6) with an explicit transition table.
 
 World frame: x east, y north, metres; yaw in radians, 0 along +x,
 counter-clockwise positive.
 
-States and controller modes carry the seed's names. ``TRANSITIONS`` maps
+States and controller modes carry the original's names. ``TRANSITIONS`` maps
 (state, condition) to a :class:`Transition`; it is the single source of truth
 of the machine's behaviour. SET_YAW is entered with a target yaw and a pending
-``next_state`` (the seed's variable) that the table names in ``Transition.then``;
+``next_state`` (the original's variable) that the table names in ``Transition.then``;
 ``(SET_YAW, YAW_REACHED)`` has ``to=None``: "continue with the pending next
 state".
 
@@ -18,16 +18,17 @@ SET_YAW already at its target) do not cost a control tick.
 
 ``climb_backwards=False`` uses ``TRANSITIONS_FORWARD_CLIMB`` (no turn-around:
 UPSTAIR walks forwards with the raised amplitude, mode ``UPSTAIR_FORWARD``,
-an addition to the seed's 6 modes).
+an addition to the original's 6 modes).
 
-Detection: ``detection="seed"`` counts detections of the seed's occupancy rule
-(``FsmInputs.obstacle_ahead``) and takes their kind from ``seed_sequence`` by
-order (the seed: first = step, second = slope; later ones are ignored);
+Detection: ``detection="original"`` counts detections of the original's occupancy rule
+(``FsmInputs.obstacle_ahead``) and takes their kind from ``original_sequence`` by
+order (the original: first = step, second = slope; later ones are ignored);
 ``detection="classify"`` uses ``FsmInputs.obstacle_kind`` (STEP / STAIR ->
 climb, SLOPE -> slope). Detections count only in FOLLOW_PATH, when
-``FsmInputs.detection_enabled`` (the seed ran it only in the obstacle corridor)
+``FsmInputs.detection_enabled`` (the original ran it only in the obstacle corridor)
 and after ``detection_cooldown`` m of travel in FOLLOW_PATH (map 2 still shows
-the step's top right after climbing it).
+the step's top right after climbing it). ``detection="seed"`` and ``seed_sequence=`` are the
+deprecated names of ``"original"`` and ``original_sequence=`` (warned about, for one release).
 """
 
 from __future__ import annotations
@@ -40,10 +41,13 @@ from typing import Literal
 import numpy as np
 
 from awesomedog_gym.experts.detection import ObstacleKind
+from awesomedog_gym.renamed import renamed_value, warn_renamed
+
+DETECTIONS = ("original", "classify")
 
 
 class State(IntEnum):
-    """The seed's states (the integer is what the seed's waypoint carried in z)."""
+    """The original's states (the integer is what the original's waypoint carried in z)."""
 
     SET_YAW = 0
     END = 1
@@ -55,7 +59,7 @@ class State(IntEnum):
 
 
 class Mode(IntEnum):
-    """Controller modes: the seed's six, plus UPSTAIR_FORWARD (``climb_backwards=False``)."""
+    """Controller modes: the original's six, plus UPSTAIR_FORWARD (``climb_backwards=False``)."""
 
     DEFAULT = 0
     CLOCKWISE_TURN = 1
@@ -105,7 +109,7 @@ S, C = State, Condition
 #: The machine's start: turn to the initial heading, then INITIAL.
 START = Transition(S.SET_YAW, then=S.INITIAL, yaw=YawGoal.INITIAL)
 
-#: The seed's machine (climbing the step backwards).
+#: The original's machine (climbing the step backwards).
 TRANSITIONS: dict[tuple[State, Condition], Transition] = {
     (S.SET_YAW, C.YAW_REACHED): Transition(None),  # -> the pending next_state
     (S.INITIAL, C.INITIAL_DONE): Transition(S.FOLLOW_PATH),
@@ -164,7 +168,7 @@ class FsmInputs:
     y: float
     yaw: float
     path: np.ndarray | None = None
-    obstacle_ahead: bool = False  # the seed's rule (detection="seed")
+    obstacle_ahead: bool = False  # the original's rule (detection="original")
     obstacle_kind: ObstacleKind = ObstacleKind.NONE  # the classifier (detection="classify")
     distance_to_goal: float | None = None
     travelled: float | None = None
@@ -202,14 +206,14 @@ _STATE_MODES: dict[State, Mode] = {
 
 
 class StateMachine:
-    """The seed's state machine; see the module docstring.
+    """The original's state machine; see the module docstring.
 
     Distances in metres, angles in radians (world yaw).
     """
 
     def __init__(
         self,
-        detection: Literal["seed", "classify"] = "seed",
+        detection: Literal["original", "classify"] = "original",
         climb_backwards: bool = True,
         initial_yaw: float = math.pi / 2,  # the course's spawn faces north (+y)
         yaw_tolerance: float = 0.05,
@@ -219,11 +223,16 @@ class StateMachine:
         slope_distance: float = 1.2,
         goal_radius: float = 0.3,
         detection_cooldown: float = 0.5,
-        seed_sequence: tuple[ObstacleKind, ...] = (ObstacleKind.STEP, ObstacleKind.SLOPE),
+        original_sequence: tuple[ObstacleKind, ...] = (ObstacleKind.STEP, ObstacleKind.SLOPE),
         max_chain: int = 4,
+        seed_sequence: tuple[ObstacleKind, ...] | None = None,  # deprecated name of original_sequence
     ) -> None:
-        if detection not in ("seed", "classify"):
-            raise ValueError(f"detection must be 'seed' or 'classify', got {detection!r}")
+        if seed_sequence is not None:
+            warn_renamed("StateMachine(seed_sequence=...)", "StateMachine(original_sequence=...)")
+            original_sequence = seed_sequence
+        detection = renamed_value(detection, "detection")
+        if detection not in DETECTIONS:
+            raise ValueError(f"detection must be 'original' or 'classify', got {detection!r}")
         self.detection = detection
         self.climb_backwards = climb_backwards
         self.transitions = TRANSITIONS if climb_backwards else TRANSITIONS_FORWARD_CLIMB
@@ -235,7 +244,8 @@ class StateMachine:
         self.slope_distance = float(slope_distance)
         self.goal_radius = float(goal_radius)
         self.detection_cooldown = float(detection_cooldown)
-        self.seed_sequence = tuple(seed_sequence)
+        # kinds by enum or by name (a JSON config gives names: ["STEP", "SLOPE"])
+        self.original_sequence = tuple(ObstacleKind[k] if isinstance(k, str) else ObstacleKind(k) for k in original_sequence)
         self.max_chain = int(max_chain)
         self.reset()
 
@@ -313,10 +323,10 @@ class StateMachine:
 
     # ------------------------------------------------------------- conditions
     def _detected_kind(self, inp: FsmInputs) -> ObstacleKind:
-        if self.detection == "seed":
-            if not inp.obstacle_ahead or self.detections >= len(self.seed_sequence):
+        if self.detection == "original":
+            if not inp.obstacle_ahead or self.detections >= len(self.original_sequence):
                 return ObstacleKind.NONE
-            return self.seed_sequence[self.detections]
+            return self.original_sequence[self.detections]
         return inp.obstacle_kind
 
     def conditions(self, inp: FsmInputs, travelled: float) -> set[Condition]:

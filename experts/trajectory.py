@@ -1,6 +1,6 @@
 """Waypoint selection on the planned path (stack.md section 6, FOLLOW_PATH).
 
-World frame: x east, y north, metres. The seed's waypoint carried the state in
+World frame: x east, y north, metres. The original's waypoint carried the state in
 its z component; :class:`Waypoint` has a typed ``state`` and keeps ``z`` as
 that state's integer for fidelity.
 """
@@ -26,7 +26,7 @@ class Waypoint:
 
     @property
     def z(self) -> int:
-        """The seed's encoding: the state's integer in the waypoint's z."""
+        """The original's encoding: the state's integer in the waypoint's z."""
         return int(self.state)
 
     @property
@@ -34,7 +34,7 @@ class Waypoint:
         return np.array([self.x, self.y])
 
     def reached(self, position_xy: np.ndarray | tuple[float, float], radius: float = REACHED_RADIUS) -> bool:
-        """True within ``radius`` m (the seed: 0.2 m)."""
+        """True within ``radius`` m (the original: 0.2 m)."""
         p = np.asarray(position_xy, dtype=float)
         return bool(np.hypot(self.x - p[0], self.y - p[1]) <= radius)
 

@@ -1,4 +1,4 @@
-"""Pictures of an expert lap: a top-down plot and a video with the seed's rviz markers.
+"""Pictures of an expert lap: a top-down plot and a video with the original's rviz markers.
 
 ``plot_lap``: map 1 and map 2 side by side with the true cones and obstacle outlines, the
 path plans (a few, faded) and the driven trajectory coloured by FSM state.

@@ -1,4 +1,4 @@
-"""3D occupancy voxel maps and their 2D projections (the seed's ``octomap_server``).
+"""3D occupancy voxel maps and their 2D projections (the original's ``octomap_server``).
 
 Two backends behind one interface (:class:`VoxelMap`), built by :func:`make_voxel_map`:
 
@@ -63,7 +63,7 @@ def _logodds(p: float) -> np.float32:
 
 @dataclass(frozen=True)
 class SensorModel:
-    """Occupancy update probabilities (octomap_server's defaults, set by the seed)."""
+    """Occupancy update probabilities (octomap_server's defaults, set by the original)."""
 
     prob_hit: float = 0.7
     prob_miss: float = 0.4

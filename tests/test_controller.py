@@ -1,11 +1,12 @@
-"""Controller laws (seed section 5) and waypoint selection (stack.md 6)."""
+"""Controller laws (the original's report section 5) and waypoint selection (stack.md 6)."""
 
 import math
 
 import numpy as np
 import pytest
 
-from awesomedog_gym.experts.controller import FIXED_COMMANDS, Command, Controller
+from awesomedog_gym.control import Command
+from awesomedog_gym.experts.controller import ORIGINAL_FIXED_COMMANDS, Controller
 from awesomedog_gym.experts.state_machine import Mode, State
 from awesomedog_gym.experts.trajectory import Waypoint, select_waypoint
 
@@ -70,7 +71,7 @@ def test_off_heading_slows_and_turns_hard():
 def test_fixed_modes(mode, cmd):
     out = Controller().command(mode, (0, 0), (5, 5), yaw=1.0)
     assert out.as_array().tolist() == list(cmd)
-    assert FIXED_COMMANDS[mode] == Command(*cmd)
+    assert ORIGINAL_FIXED_COMMANDS[mode] == Command(*cmd)
 
 
 def test_heading_source_velocity_vs_yaw():
@@ -142,3 +143,18 @@ def test_tuned_law_slows_in_turns_and_turns_towards_the_target():
     assert behind.speed == 0.0 and behind.turn == pytest.approx(-6.0)  # turn on the spot, left
     with pytest.raises(ValueError, match="law"):
         Controller(law="fast")
+
+
+def test_old_names_of_the_original_law_and_commands_still_work_with_a_warning():
+    from awesomedog_gym.experts import controller
+
+    with pytest.warns(DeprecationWarning, match="law='seed' is deprecated.*law='original'"):
+        old = Controller(law="seed")
+    assert old.law == "original"
+    new = Controller(law="original")
+    for target in ((0.3, 0.4), (-1.0, 2.0), (0.0, -0.5)):
+        assert old.track((0.0, 0.0), target, (1.0, 0.0)) == new.track((0.0, 0.0), target, (1.0, 0.0))
+    with pytest.warns(DeprecationWarning, match="FIXED_COMMANDS is deprecated.*ORIGINAL_FIXED_COMMANDS"):
+        assert controller.FIXED_COMMANDS is controller.ORIGINAL_FIXED_COMMANDS
+    with pytest.raises(ValueError, match="law must be 'original' or 'tuned'"):
+        Controller(law="ours")

@@ -9,7 +9,7 @@ from awesomedog_gym.experts.costmap import (
     INSCRIBED_INFLATED_OBSTACLE,
     LETHAL_OBSTACLE,
     NO_INFORMATION,
-    SEED_FOOTPRINT,
+    ORIGINAL_FOOTPRINT,
     build_costmap,
     footprint_inscribed_radius,
     passes_near_obstacle,
@@ -36,8 +36,8 @@ def expected_cost(d, inscribed=0.1, radius=0.352, csf=0.0):
     return None  # untouched
 
 
-def test_seed_footprint_inscribed_radius():
-    assert footprint_inscribed_radius(SEED_FOOTPRINT) == pytest.approx(0.1)
+def test_original_footprint_inscribed_radius():
+    assert footprint_inscribed_radius(ORIGINAL_FOOTPRINT) == pytest.approx(0.1)
     assert footprint_inscribed_radius([[-0.25, -0.145], [-0.25, 0.145], [0.25, 0.145], [0.25, -0.145]]) == pytest.approx(0.145)
 
 
@@ -66,7 +66,7 @@ def test_inflation_matches_formula_on_all_cells(csf):
     assert np.all(cm.costs[d > 0.352] == 0)
 
 
-def test_seed_band_is_252_and_ends_at_radius():
+def test_original_band_is_252_and_ends_at_radius():
     cm = build_costmap(single_obstacle_grid())
     assert cm.costs[20, 20 + 7] == 252  # 0.35 m <= 0.352
     assert cm.costs[20, 20 + 8] == 0  # 0.40 m > 0.352
@@ -137,3 +137,15 @@ def test_occupancy_grid_crop_keeps_world_coordinates():
     assert sub.value_at(2.0, 0.5) == -1  # outside the crop: unknown
     with pytest.raises(ValueError, match="outside the map"):
         grid.crop(10.0, 10.0, 11.0, 11.0)
+
+
+@pytest.mark.parametrize("old, new", [("SEED_FOOTPRINT", "ORIGINAL_FOOTPRINT"), ("SEED_INFLATION_RADIUS", "ORIGINAL_INFLATION_RADIUS"),
+                                      ("SEED_COST_SCALING_FACTOR", "ORIGINAL_COST_SCALING_FACTOR")])
+def test_old_constant_names_still_work_with_a_warning(old, new):
+    from awesomedog_gym.experts import costmap
+
+    with pytest.warns(DeprecationWarning, match=f"{old} is deprecated.*{new}"):
+        value = getattr(costmap, old)
+    assert value == getattr(costmap, new)
+    with pytest.raises(AttributeError):
+        costmap.SEED_NOTHING  # noqa: B018

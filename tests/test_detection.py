@@ -1,4 +1,4 @@
-"""Step / slope detection: the seed's map-2 rule and the height-profile classifier."""
+"""Step / slope detection: the original's map-2 rule and the height-profile classifier."""
 
 import numpy as np
 import pytest
@@ -7,7 +7,7 @@ from awesomedog_gym.experts.detection import (
     ObstacleKind,
     classify_obstacle,
     height_profile,
-    seed_obstacle_ahead,
+    original_obstacle_ahead,
 )
 from awesomedog_gym.experts.occupancy_grid import OccupancyGrid
 
@@ -25,29 +25,29 @@ def map_with_occupied_path_points(k_occupied):
 
 
 @pytest.mark.parametrize("k,expected", [(0, False), (5, False), (6, True), (10, True)])
-def test_seed_rule_threshold(k, expected):
+def test_original_rule_threshold(k, expected):
     g, path = map_with_occupied_path_points(k)
-    assert seed_obstacle_ahead(g, path) is expected
+    assert original_obstacle_ahead(g, path) is expected
 
 
-def test_seed_rule_reads_only_first_ten_points():
+def test_original_rule_reads_only_first_ten_points():
     g, path = map_with_occupied_path_points(0)
     cols, rows = g.world_to_cell(path[10:20, 0], path[10:20, 1])
     g.grid[rows, cols] = 100  # occupied, but beyond the first 10 points
-    assert not seed_obstacle_ahead(g, path)
-    assert seed_obstacle_ahead(g, path, n_points=20)
+    assert not original_obstacle_ahead(g, path)
+    assert original_obstacle_ahead(g, path, n_points=20)
 
 
-def test_seed_rule_uses_seed_index_arithmetic_with_offset_origin():
+def test_original_rule_uses_original_index_arithmetic_with_offset_origin():
     g = OccupancyGrid(RES, 30, 20, (-1.0, 2.0))
     g.data[:] = 0
     path = np.column_stack([-0.875 + RES * np.arange(10), np.full(10, 2.51)])  # cell centres, not edges
     idx = int((2.51 - 2.0) // RES) * 30 + ((path[:, 0] + 1.0) // RES).astype(int)  # row * width + col
     g.data[idx[:6]] = 100
-    assert seed_obstacle_ahead(g, path)
+    assert original_obstacle_ahead(g, path)
     g.data[idx[5]] = 0
-    assert not seed_obstacle_ahead(g, path)
-    assert not seed_obstacle_ahead(g, None)
+    assert not original_obstacle_ahead(g, path)
+    assert not original_obstacle_ahead(g, None)
 
 
 S = (np.arange(30) + 0.5) * 0.05  # 1.5 m profile, 5 cm bins
@@ -113,3 +113,14 @@ def test_height_profile_follows_a_bent_path_and_ignores_points_behind():
     assert z[int(0.8 / 0.1)] == pytest.approx(0.07)
     assert z[2] == pytest.approx(0.01)
     assert np.isnan(z[0]) and np.nansum(z) == pytest.approx(0.08)
+
+
+def test_the_old_name_of_the_original_rule_still_works_with_a_warning():
+    from awesomedog_gym.experts.detection import seed_obstacle_ahead
+
+    g, path = map_with_occupied_path_points(6)
+    with pytest.warns(DeprecationWarning, match="seed_obstacle_ahead is deprecated.*original_obstacle_ahead"):
+        assert seed_obstacle_ahead(g, path) is True
+    g, path = map_with_occupied_path_points(5)
+    with pytest.warns(DeprecationWarning):
+        assert seed_obstacle_ahead(g, path) is False

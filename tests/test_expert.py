@@ -71,7 +71,7 @@ def test_no_path_is_reported_and_the_dog_stops():
     assert expert.no_path and expert.info["no_path"]
     assert not expert.plan.found and expert.plan.reason
     assert np.all(np.asarray(commands[-20:])[:, 0] == 0.0)  # it does not drive blind
-    # It walked the seed's INITIAL stretch (0.3 m, with run-out) and then held still inside the ring.
+    # It walked the original's INITIAL stretch (0.3 m, with run-out) and then held still inside the ring.
     assert np.hypot(*(info["true_pose"][:2])) < 0.75 and info["cones_hit"] == 0
 
 
@@ -219,3 +219,27 @@ def test_evaluate_cli_rejects_bad_expert_config_json():
     with pytest.raises(SystemExit, match="--expert-config: the top level must be an object"):
         expert_config("[0.3, 1.0]")
     assert expert_config('{"goal_offset": 0.5}').goal_offset == 0.5
+
+
+def test_configs_with_the_old_names_of_the_original_rules_still_load_with_a_warning():
+    """A JSON config written before "seed" was renamed "original" loads, warned, as the renamed one."""
+    import json
+
+    from awesomedog_gym.experts.detection import ObstacleKind
+
+    old_json = json.dumps({"detection": "seed", "controller": {"law": "seed"}, "fsm": {"seed_sequence": ["STEP"]}})
+    new_json = json.dumps({"detection": "original", "controller": {"law": "original"}, "fsm": {"original_sequence": ["STEP"]}})
+    with pytest.warns(DeprecationWarning, match="detection='seed' is deprecated"):
+        old = ExpertConfig().with_overrides(json.loads(old_json))
+    new = ExpertConfig().with_overrides(json.loads(new_json))
+    assert old.detection == new.detection == "original"
+    env = gym.make("AwesomeDog/Parkour-v0", **ExpertPolicy.env_kwargs(new))
+    with pytest.warns(DeprecationWarning) as warned:
+        old_policy = ExpertPolicy.for_env(env, config=old)
+    assert {"law='seed'", "seed_sequence"} <= {m for w in warned for m in ("law='seed'", "seed_sequence") if m in str(w.message)}
+    new_policy = ExpertPolicy.for_env(env, config=new)
+    for policy in (old_policy, new_policy):
+        assert policy.controller.law == "original" and policy.fsm.detection == "original"
+        assert policy.fsm.original_sequence == (ObstacleKind.STEP,)
+    with pytest.warns(DeprecationWarning, match="ExpertConfig.detection='seed'"):
+        assert ExpertConfig(detection="seed").detection == "original"

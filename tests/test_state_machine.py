@@ -49,14 +49,14 @@ SCENARIOS = {
 def run_entry(table_name, key):
     state, cond = key
     force_kw, sm_kw, inputs = SCENARIOS[key]
-    sm = StateMachine(climb_backwards=(table_name == "seed"), max_chain=1, **sm_kw)
+    sm = StateMachine(climb_backwards=(table_name == "original"), max_chain=1, **sm_kw)
     sm.force(state, 0.0, 0.0, NORTH, **force_kw)
     sm.approach_yaw = NORTH
     out = sm.step(inputs)
     return sm, out
 
 
-TABLE_CASES = [("seed", k) for k in TRANSITIONS] + [("forward", k) for k in TRANSITIONS_FORWARD_CLIMB]
+TABLE_CASES = [("original", k) for k in TRANSITIONS] + [("forward", k) for k in TRANSITIONS_FORWARD_CLIMB]
 
 
 def test_every_table_entry_has_a_scenario():
@@ -65,7 +65,7 @@ def test_every_table_entry_has_a_scenario():
 
 @pytest.mark.parametrize("table_name,key", TABLE_CASES, ids=[f"{t}:{k[0].name}+{k[1].name}" for t, k in TABLE_CASES])
 def test_transition_from_table(table_name, key):
-    table = TRANSITIONS if table_name == "seed" else TRANSITIONS_FORWARD_CLIMB
+    table = TRANSITIONS if table_name == "original" else TRANSITIONS_FORWARD_CLIMB
     tr = table[key]
     sm, out = run_entry(table_name, key)
     expected = tr.to if tr.to is not None else SCENARIOS[key][0]["next_state"]
@@ -127,8 +127,8 @@ def drive(sm, poses, **kw):
     return out
 
 
-def test_seed_run_step_then_slope_then_end():
-    sm = StateMachine(detection="seed")
+def test_original_run_step_then_slope_then_end():
+    sm = StateMachine(detection="original")
     seen = []
 
     def step(x, y, yaw, **kw):
@@ -158,7 +158,7 @@ def test_seed_run_step_then_slope_then_end():
     assert out.state is State.SLOPE and out.mode is Mode.SLOPE
     step(0, 3.95, NORTH)
     assert sm.state is State.FOLLOW_PATH
-    out = step(0, 5.0, NORTH, obstacle_ahead=True)  # third detection: the seed had none, ignored
+    out = step(0, 5.0, NORTH, obstacle_ahead=True)  # third detection: the original had none, ignored
     assert out.state is State.FOLLOW_PATH
     out = step(0, 8.0, NORTH, distance_to_goal=0.2)
     assert out.state is State.END and out.mode is Mode.STOP
@@ -200,3 +200,17 @@ def test_distance_in_state_counts_from_the_entry_point_or_takes_odometry():
     sm.force(State.SLOPE, 1.0, 2.0, NORTH)
     assert sm.distance_in_state(FsmInputs(4.0, 6.0, NORTH)) == pytest.approx(5.0)
     assert sm.distance_in_state(FsmInputs(4.0, 6.0, NORTH, travelled=0.7)) == pytest.approx(0.7)
+
+
+def test_old_names_of_the_original_detection_still_work_with_a_warning():
+    with pytest.warns(DeprecationWarning) as warned:
+        sm = StateMachine(detection="seed", seed_sequence=(ObstacleKind.SLOPE,))
+    messages = " ".join(str(w.message) for w in warned)
+    assert "detection='seed' is deprecated" in messages and "seed_sequence=...) is deprecated" in messages
+    assert sm.detection == "original" and sm.original_sequence == (ObstacleKind.SLOPE,)
+    states = []
+    for y, ahead in ((0.0, False), (0.4, False), (1.0, True), (1.0, True)):
+        states.append(sm.step(FsmInputs(0.0, y, NORTH, path=PATH_NORTH + [0.0, y], obstacle_ahead=ahead)).state)
+    assert states[1] is State.FOLLOW_PATH and states[-1] is State.SLOPE  # the first detection takes the given kind
+    with pytest.raises(ValueError, match="detection must be 'original' or 'classify'"):
+        StateMachine(detection="ours")

@@ -419,8 +419,8 @@ def test_a_scanning_residual_gait_sees_the_terrain_it_was_trained_with(scan_mode
     course.reset(seed=0)
     for _ in range(10):
         course.step(np.array([0.5, 0.0, 1.0], dtype=np.float32))
-    truth = HeightScanner(course.track.ground_height).scan(course.data.qpos[course._root_qpos : course._root_qpos + 3],
-                                                              course.reader.rotation(course.data))
+    r = course.physics.root_qpos
+    truth = HeightScanner(course.track.ground_height).scan(course.data.qpos[r : r + 3], course.physics.trunk_rotation())
     np.testing.assert_allclose(course._state.height_scan, truth)
     row = evaluate_walk_specs([str(scan_model)], "steps", 1, 5, env_kwargs={"command_interval": 1.0}, max_steps=30)
     assert row[0]["summary"]["episodes"] == 1

@@ -93,11 +93,9 @@ def evaluate_walk_specs(specs: list[str], terrain: str, episodes: int, seed: int
     """Each Walk-v0 policy spec on the same seeds: ``[{"policy", "summary", "episodes"}]``."""
     import gymnasium as gym
 
-    from awesomedog_gym.envs.walk import register_walk
     from awesomedog_gym.train.evaluate import run_walk_episode, sb3_predictor, summarise_walk, zero_policy
     from awesomedog_gym.train.metadata import ModelFileError, load_sb3_model
 
-    register_walk()
     base = {**_walk_base_kwargs(specs, env_kwargs), "terrain": terrain}
     seeds = list(range(seed, seed + episodes))
     rows = []
