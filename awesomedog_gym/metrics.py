@@ -50,6 +50,22 @@ class EpisodeResult:
         return d
 
 
+def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """Wilson score interval (lo, hi) for a success rate of ``successes`` in ``n`` trials.
+
+    ``z``: the normal quantile, 1.96 for a 95% interval. Unlike the normal approximation it stays
+    within [0, 1] and is not empty at 0 or n successes (5 of 10: about 0.237..0.763)."""
+    if isinstance(n, bool) or isinstance(successes, bool) or n < 1 or not 0 <= successes <= n:
+        raise ValueError(f"wilson_interval needs 0 <= successes <= n and n >= 1, got {successes} of {n}")
+    if not z > 0:
+        raise ValueError(f"wilson_interval needs z > 0, got {z}")
+    p = successes / n
+    z2 = z * z
+    centre = (p + z2 / (2 * n)) / (1 + z2 / n)
+    half = z * float(np.sqrt(p * (1 - p) / n + z2 / (4 * n * n))) / (1 + z2 / n)
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
 def summarise(results: list[EpisodeResult]) -> dict[str, Any]:
     """Success rate, mean lap time of finished laps, cones, falls, real-time factor."""
     if not results:
@@ -126,16 +142,24 @@ def run_episode(
 def write_json(path: str | Path, results: list[EpisodeResult], meta: dict[str, Any] | None = None) -> Path:
     """Write ``{"episodes": [...], "summary": {...}, "meta": {...}}`` atomically; ``meta`` gains
     ``provenance`` (versions, commit, command, date, machine: :mod:`awesomedog_gym.provenance`)."""
-    from awesomedog_gym.provenance import provenance
+    from awesomedog_gym.provenance import write_result_json
 
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    payload = {"episodes": [r.to_dict() for r in results], "summary": summarise(results),
-               "meta": {**(meta or {}), "provenance": provenance()}}
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(payload, indent=2, default=float))
-    tmp.replace(path)
-    return path
+    return write_result_json(path, {"episodes": [r.to_dict() for r in results], "summary": summarise(results), "meta": dict(meta or {})})
+
+
+def read_json(path: str | Path) -> tuple[dict[str, Any], list[dict[str, Any]]] | None:
+    """``(meta, episodes)`` of a lap JSON as :func:`write_json` writes it (episodes as plain dicts);
+    None for a JSON that holds no laps (e.g. a training evaluation). Raises ``ValueError`` naming
+    the file when it cannot be read or is not JSON."""
+    try:
+        data = json.loads(Path(path).read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"cannot read {path}: {exc}") from None
+    episodes = data.get("episodes") if isinstance(data, dict) else None
+    if not isinstance(episodes, list):
+        return None
+    meta = data.get("meta", {})
+    return (meta if isinstance(meta, dict) else {}), episodes
 
 
 def format_table(results: list[EpisodeResult]) -> str:

@@ -28,15 +28,15 @@ import numpy as np
 
 from awesomedog_gym.clipping import clip
 from awesomedog_gym.physics import DogPhysics
-from awesomedog_gym.rendering import RENDER_MODES, LazyRenderer
+from awesomedog_gym.rendering import RENDER_MODES, LazyRenderer, check_view
 
 
 class DogEnv(gym.Env):
     """The loop, physics, fall rule and rendering of the dog's envs (see the module docstring).
 
     A task calls :meth:`_init_dog` in its constructor, sets ``self.physics`` (and again
-    whenever it swaps worlds), ``self.action_space`` and then :meth:`_init_action_box` and
-    :meth:`_init_control_rate`, and implements the hooks.
+    whenever it swaps worlds), ``self.action_space`` and then :meth:`_init_action_box`,
+    :meth:`_init_control_rate` and :meth:`_check_view`, and implements the hooks.
     """
 
     metadata = {"render_modes": RENDER_MODES, "render_fps": 50}
@@ -61,6 +61,11 @@ class DogEnv(gym.Env):
         """``dt`` (s per action) and the render rate, from the physics' timestep and ``frame_skip``."""
         self.dt = self.physics.model.opt.timestep * self.frame_skip
         self.metadata = {**self.metadata, "render_fps": int(round(1.0 / self.dt))}
+
+    def _check_view(self) -> None:
+        """Refuse a ``width`` x ``height`` the framebuffer cannot hold or a ``camera_name`` the model
+        lacks (:func:`~awesomedog_gym.rendering.check_view`), once the physics is set."""
+        check_view(self.physics.model, self.width, self.height, self.camera_name)
 
     @property
     def model(self) -> mujoco.MjModel:
