@@ -82,41 +82,6 @@ def cmd_render(args: argparse.Namespace) -> int:
     return 0
 
 
-def expert_config(overrides_json: str | None) -> Any:
-    """The expert's configuration: defaults, with a JSON object of field overrides on top."""
-    from awesomedog_gym.experts.expert_policy import ExpertConfig
-
-    if overrides_json is None:
-        return ExpertConfig()
-    return ExpertConfig().with_overrides(parse_json_object(overrides_json, "--expert-config", UsageError))
-
-
-def make_policy(spec: str, env: Any, gait: Any = None, config: Any = None) -> Any:
-    """``expert`` -> the classical stack (``config``: an ExpertConfig; ``gait``: a gait object, for
-    the joint-action envs); a path -> a saved stable-baselines3 model."""
-    if spec == "expert":
-        from awesomedog_gym.experts.expert_policy import ExpertPolicy
-
-        return ExpertPolicy.for_env(env, gait=gait, config=config)
-    check_policy_file(spec)
-    from awesomedog_gym.train.loading import load_sb3_policy
-
-    return load_sb3_policy(Path(spec), env)
-
-
-def check_policy_file(spec: str) -> None:
-    """A :class:`~awesomedog_gym.errors.UsageError` unless ``spec`` is ``expert`` or names a readable SB3 model
-    archive (checked without loading it, so before any env is built)."""
-    if spec == "expert":
-        return
-    path = Path(spec)
-    if not (path.exists() or path.with_name(path.name + ".zip").exists()):
-        raise UsageError(f"--policy must be 'expert' or the path of a saved SB3 model; {spec!r} is neither")
-    from awesomedog_gym.train.metadata import read_metadata
-
-    read_metadata(path)  # a ModelFileError names the file if it is not a model archive
-
-
 def evaluation_meta(args: argparse.Namespace) -> dict[str, Any]:
     """What ``evaluate --json`` records beside the episodes: enough to rerun the command."""
     meta: dict[str, Any] = {"policy": args.policy, "track": args.track, "env": args.env, "seed": args.seed,
@@ -134,10 +99,19 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     import awesomedog_gym  # noqa: F401
     from awesomedog_gym.metrics import format_table, run_episode, summarise, write_json
 
+    from awesomedog_gym.train.policies import build_policy, check_policy_spec, expert_config
+
+    if args.suite is not None:  # courses of suites, in parallel: awesomedog_gym.train.suite_cli
+        from awesomedog_gym.train.suite_cli import evaluate_suite_main
+
+        return evaluate_suite_main(args)
     if "track" not in env_keywords(args.env):
         raise UsageError(f"--env: {args.env} has no track; evaluate runs laps on the parkour envs "
                          "(AwesomeDog/Parkour-v0, AwesomeDog/ParkourJoint-v0)")
-    check_policy_file(args.policy)
+    try:
+        check_policy_spec(args.policy)  # before any env is built
+    except ValueError as exc:
+        raise UsageError(f"--policy: {exc}") from None
     env_kwargs: dict[str, Any] = {"track": args.track, "odometry_noise": args.odometry_noise,
                                   "start_jitter": (args.start_jitter, math.radians(args.start_jitter_deg))}
     policy_gait = args.gait
@@ -159,7 +133,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     elif args.gait is not None or args.expert_config is not None or args.gait_fallback:
         raise UsageError("--gait, --gait-fallback and --expert-config go with --policy expert")
     env = gym.make(args.env, **env_kwargs)
-    policy = make_policy(args.policy, env, policy_gait, config)
+    policy = build_policy(args.policy, env, policy_gait, config)
     results = []
     recorder = None
     for i in _progress(range(args.episodes), args.episodes, "episodes", not args.quiet):
@@ -304,8 +278,11 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--quiet", action="store_true", help="no progress bar")
     e.set_defaults(func=cmd_evaluate)
 
-    # train / compare: plumbing in awesomedog_gym.train (torch and SB3 load only when they run).
+    # evaluate --suite, train, compare: plumbing in awesomedog_gym.train (torch and SB3 load only when they run).
     from awesomedog_gym.train.cli import add_compare_parser, add_train_parser
+    from awesomedog_gym.train.suite_cli import add_suite_arguments
+
+    add_suite_arguments(e)
 
     add_train_parser(sub)
     add_compare_parser(sub)

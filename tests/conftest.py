@@ -68,3 +68,13 @@ def offscreen_gl():
     except (ImportError, RuntimeError, mujoco.FatalError) as exc:
         pytest.skip(f"no offscreen OpenGL context (MUJOCO_GL={os.environ.get('MUJOCO_GL')}): {type(exc).__name__}: {exc}")
     context.free()
+
+
+@pytest.fixture(scope="session")
+def ray_cluster():
+    """A local Ray with 2 CPUs, started once and shared by every test that asks for it (skipped
+    only where Ray is not installed: it is the optional ``distributed`` extra)."""
+    ray = pytest.importorskip("ray")
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, logging_level="ERROR")
+    yield ray
+    ray.shutdown()

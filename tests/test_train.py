@@ -612,9 +612,9 @@ def test_compare_on_parkour_with_sb3_and_scripted(tmp_path, capsys):
     assert compare_main(args) == 0
     out = capsys.readouterr().out
     assert "finished" in out and "cmd_agent.zip" in out
-    from awesomedog_gym.cli import make_policy  # what `awesomedog evaluate --policy PATH` drives with
+    from awesomedog_gym.train.policies import build_policy  # what `awesomedog evaluate --policy PATH` drives with
 
-    policy = make_policy(str(path), env)
+    policy = build_policy(str(path), env)
     assert policy.predict(env.reset(seed=0)[0])[0].shape == (3,)
 
 
