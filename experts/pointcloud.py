@@ -164,7 +164,7 @@ def body_rotation_from_yaw_gravity(yaw: float, gravity_body: np.ndarray) -> np.n
     """Trunk -> world rotation (3, 3) from the pose's yaw (rad) and the gravity direction in the body frame.
 
     ``yaw`` is the heading of the trunk's x axis, ``atan2(R[1, 0], R[0, 0])`` (the ZYX Euler
-    yaw, as ``envs/parkour.py``'s ``yaw_of``), 0 along +x, counter-clockwise positive.
+    yaw, as :func:`awesomedog_gym.physics.yaw_of`), 0 along +x, counter-clockwise positive.
     ``gravity_body`` is the direction of gravity in the body frame (``(0, 0, -1)`` when
     level; any positive length, it is normalised): it fixes roll and pitch, since the
     third row of R is ``-gravity_body``. The result is ``Rz(yaw) Ry(pitch) Rx(roll)`` and
