@@ -17,7 +17,11 @@ the yaw's unit vector by default, ``"yaw"``):
   (6, the original's turn-on-the-spot rate; None = the formula alone). A target
   straight behind (cross 0) turns counter-clockwise.
 
-The fixed modes send constant commands (``ORIGINAL_FIXED_COMMANDS``).
+The fixed modes send constant commands (``ORIGINAL_FIXED_COMMANDS``; the expert's:
+``DEFAULT_FIXED_COMMANDS``).
+
+:class:`ControllerConfig` holds every value, with one default each (the expert's);
+:data:`ORIGINAL_CONTROLLER` is the original stack's law and commands.
 
 ``law="tuned"`` (ours, measured on our dog's gait, whose yaw rate saturates near 0.9
 rad/s at |turn| 6 and whose turning radius at full speed is over 1.5 m) replaces the
@@ -33,12 +37,14 @@ wide into the cone walls at corners:
 from __future__ import annotations
 
 import math
-from typing import Literal
+from dataclasses import dataclass, field, replace
+from typing import Any, Literal
 
 import numpy as np
 
 from awesomedog_gym.control import Command
 from awesomedog_gym.experts.state_machine import Mode, turn_mode, wrap_angle
+from awesomedog_gym.experts.typed_config import FROM_PLAIN, TO_PLAIN
 from awesomedog_gym.renamed import module_getattr, renamed_value
 
 LAWS = ("original", "tuned")
@@ -53,50 +59,139 @@ ORIGINAL_FIXED_COMMANDS: dict[Mode, Command] = {
     Mode.UPSTAIR_FORWARD: Command(1.0, 0.0, 1.4),
 }
 
+#: The expert's fixed modes: the original's, but SLOPE at speed 0.6 (the hump's amplitude 1.2 is the
+#: original's; our trot keeps its feet on the ramp at 0.6 m/s, not at the original's 1.0).
+DEFAULT_FIXED_COMMANDS: dict[Mode, Command] = {**ORIGINAL_FIXED_COMMANDS, Mode.SLOPE: Command(0.6, 0.0, 1.2)}
 
-class Controller:
-    """The original's point-tracking law plus its fixed modes (see the module docstring)."""
 
-    def __init__(
-        self,
-        heading_source: Literal["yaw", "velocity"] = "yaw",
-        speed_gain: float = 8.0,
-        min_speed: float = 0.2,
-        max_speed: float = 1.0,
-        stop_distance: float = 0.01,
-        turn_base: float = 4.0,
-        turn_offset: float = 1.3,
-        slow_cos: float = 0.8,
-        slow_speed: float = 0.1,
-        hard_turn: float | None = 6.0,
-        amplitude: float = 1.0,
-        min_velocity: float = 0.02,
-        fixed_commands: dict[Mode, Command] | None = None,
-        law: Literal["original", "tuned"] = "original",
-        turn_gain: float = 8.0,
-        max_turn: float = 6.0,
-    ) -> None:
-        law = renamed_value(law, "law")
+def _finite_numbers(value: Any, n: int) -> bool:
+    """Whether ``value`` is a list or tuple of ``n`` finite real numbers (bools excluded)."""
+    return isinstance(value, (list, tuple)) and len(value) == n and all(
+        isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value)
+
+
+def merge_fixed_commands(base: dict[Mode, Command], overrides: Any, where: str = "controller.fixed_commands") -> dict[Mode, Command]:
+    """``base`` with some fixed-mode commands replaced: ``overrides`` maps a mode (a ``Mode`` or
+    its name, e.g. ``"UPSTAIR_FORWARD"``) to a ``Command`` or ``[speed, turn, amplitude]``;
+    ``where`` names the field in errors."""
+    if not isinstance(overrides, dict):
+        raise ValueError(f"{where} overrides must be an object of mode: [speed, turn, amplitude], got {overrides!r}")
+    merged = dict(base)
+    for key, value in overrides.items():
+        try:
+            mode = key if isinstance(key, Mode) else Mode[str(key)]
+        except KeyError:
+            raise ValueError(f"{where}: unknown mode {key!r}; modes: "
+                             f"{', '.join(m.name for m in Mode if m is not Mode.DEFAULT)}") from None
+        if mode is Mode.DEFAULT:
+            raise ValueError(f"{where}: DEFAULT is the tracking law, not a fixed command")
+        if not isinstance(value, Command):
+            if not _finite_numbers(value, 3):
+                raise ValueError(f"{where}[{mode.name}] must be [speed, turn, amplitude] "
+                                 f"(finite numbers), got {value!r}")
+            value = Command(*(float(v) for v in value))
+        merged[mode] = value
+    return merged
+
+
+def _fixed_commands_plain(commands: dict[Mode, Command]) -> dict[str, list[float]]:
+    return {mode.name: [c.speed, c.turn, c.amplitude] for mode, c in commands.items()}
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """The waypoint law and the fixed modes' commands (see the module docstring for the laws).
+
+    Speeds are gait speed commands (about m/s), turns gait turn commands (positive clockwise,
+    |turn| 6 is the gait's turn-on-the-spot rate), distances m. The defaults are the expert's
+    (the ``tuned`` law); :data:`ORIGINAL_CONTROLLER` is the original stack's.
+    """
+
+    law: Literal["original", "tuned"] = "tuned"
+    """DEFAULT mode's law: "original" (the original's formula) or "tuned" (a heading P-law that
+    slows in turns: our trot's yaw rate saturates near 0.9 rad/s and its turning radius at full
+    speed is over 1.5 m, wider than the course's 0.78 m corridors)."""
+    heading_source: Literal["yaw", "velocity"] = "yaw"
+    """The steering reference: the pose's yaw, or the velocity vector as the original (noisy at low speed)."""
+    speed_gain: float = 8.0
+    """1/s: speed = gain x distance to the target before clamping (the original's 8)."""
+    min_speed: float = 0.2
+    """m/s: the lowest speed while tracking (the original's 0.2)."""
+    max_speed: float = 0.7
+    """m/s: the highest speed while tracking (the original: 1.0, the gait's top speed; 0.7 lets the
+    trot make the course's bends inside its corridors)."""
+    stop_distance: float = 0.01
+    """m: closer to the target than this, stop (the original's 0.01)."""
+    turn_base: float = 4.0
+    """The original law's turn magnitude base (its 4)."""
+    turn_offset: float = 1.3
+    """The original law's turn factor (1.3 - |cos theta|) offset (its 1.3)."""
+    slow_cos: float = 0.6
+    """cos of the heading error: the original law slows to ``slow_speed`` and turns hard below it
+    (the original's 0.8); the tuned law's speed falls to 0 at it (0.6: about 53 degrees)."""
+    slow_speed: float = 0.1
+    """m/s: the original law's speed when the target is well off the heading (its 0.1)."""
+    hard_turn: float | None = 6.0
+    """The original law's least turn magnitude when off the heading: the gait's turn-on-the-spot
+    rate (6); None: the formula alone."""
+    amplitude: float = 1.0
+    """The gait amplitude while tracking (1: nominal)."""
+    min_velocity: float = 0.02
+    """m/s: with ``heading_source="velocity"``, slower than this the yaw steers (the velocity's
+    direction is noise when standing)."""
+    turn_gain: float = 12.0
+    """Turn command per rad of heading error (tuned law): 12 saturates at ``max_turn`` from 0.5 rad
+    (29 degrees), so the trot turns at its full rate into any real bend."""
+    max_turn: float = 6.0
+    """The tuned law's largest turn command: the gait's turn-on-the-spot rate (6)."""
+    fixed_commands: dict[Mode, Command] = field(
+        default_factory=lambda: dict(DEFAULT_FIXED_COMMANDS),
+        metadata={TO_PLAIN: _fixed_commands_plain, FROM_PLAIN: merge_fixed_commands})
+    """The fixed modes' [speed, turn, amplitude]: the original's (report section 5), with SLOPE at
+    0.6 m/s (``DEFAULT_FIXED_COMMANDS``). In JSON, mode name -> list; an override replaces the named modes only."""
+
+    def __post_init__(self) -> None:
+        law = renamed_value(self.law, "law", stacklevel=5)
         if law not in LAWS:
             raise ValueError(f"law must be 'original' or 'tuned', got {law!r}")
-        self.law = law
-        self.turn_gain = float(turn_gain)
-        self.max_turn = float(max_turn)
-        if heading_source not in ("yaw", "velocity"):
-            raise ValueError(f"heading_source must be 'yaw' or 'velocity', got {heading_source!r}")
-        self.heading_source = heading_source
-        self.speed_gain = float(speed_gain)
-        self.min_speed = float(min_speed)
-        self.max_speed = float(max_speed)
-        self.stop_distance = float(stop_distance)
-        self.turn_base = float(turn_base)
-        self.turn_offset = float(turn_offset)
-        self.slow_cos = float(slow_cos)
-        self.slow_speed = float(slow_speed)
-        self.hard_turn = hard_turn
-        self.amplitude = float(amplitude)
-        self.min_velocity = float(min_velocity)
-        self.fixed_commands = dict(ORIGINAL_FIXED_COMMANDS if fixed_commands is None else fixed_commands)
+        object.__setattr__(self, "law", law)
+        if self.heading_source not in ("yaw", "velocity"):
+            raise ValueError(f"heading_source must be 'yaw' or 'velocity', got {self.heading_source!r}")
+
+
+#: The original stack's controller (stack.md section 7): its law and fixed commands, steering by velocity.
+ORIGINAL_CONTROLLER = ControllerConfig(law="original", heading_source="velocity", max_speed=1.0, slow_cos=0.8,
+                                       fixed_commands=dict(ORIGINAL_FIXED_COMMANDS))
+
+
+class Controller:
+    """The original's point-tracking law plus its fixed modes (see the module docstring).
+
+    ``config``: a :class:`ControllerConfig` (None: its defaults, the expert's); keyword arguments
+    replace some of its fields (``Controller(ORIGINAL_CONTROLLER, hard_turn=None)``).
+    """
+
+    def __init__(self, config: ControllerConfig | None = None, **overrides: Any) -> None:
+        config = config if config is not None else ControllerConfig()
+        if overrides:
+            config = replace(config, **overrides)
+        self.config = config
+        self.law = config.law
+        self.turn_gain = float(config.turn_gain)
+        self.max_turn = float(config.max_turn)
+        self.heading_source = config.heading_source
+        self.speed_gain = float(config.speed_gain)
+        self.min_speed = float(config.min_speed)
+        self.max_speed = float(config.max_speed)
+        self.stop_distance = float(config.stop_distance)
+        self.turn_base = float(config.turn_base)
+        self.turn_offset = float(config.turn_offset)
+        self.slow_cos = float(config.slow_cos)
+        self.slow_speed = float(config.slow_speed)
+        self.hard_turn = config.hard_turn
+        self.amplitude = float(config.amplitude)
+        self.min_velocity = float(config.min_velocity)
+        self.fixed_commands = dict(config.fixed_commands)
 
     # --------------------------------------------------------------- the laws
     def speed_for(self, distance: float) -> float:

@@ -205,48 +205,99 @@ _STATE_MODES: dict[State, Mode] = {
 }
 
 
+@dataclass(frozen=True)
+class StateMachineConfig:
+    """The state machine's settings (distances m, angles rad); one default each, the expert's.
+    :data:`ORIGINAL_STATE_MACHINE` is the original's machine."""
+
+    detection: Literal["original", "classify"] = "classify"
+    """How a detection's kind is known: "original" by order (``original_sequence``: the original's
+    first = step, second = slope), "classify" from ``FsmInputs.obstacle_kind`` (the height profile:
+    a generated course has its obstacles in any order)."""
+    climb_backwards: bool = False
+    """The original's trick: turn round and climb the step backwards (UPSTAIR, then DOWN_STAIR and a
+    turn back). False: climb forwards (UPSTAIR_FORWARD): the scripted trot climbs forwards."""
+    yaw_tolerance: float = 0.05
+    """rad: SET_YAW ends within this yaw error (the original's 0.05 rad)."""
+    initial_distance: float = 0.3
+    """m: INITIAL's straight walk before FOLLOW_PATH (the original's short walk forward, 0.3 m)."""
+    upstair_distance: float = 2.0
+    """m: the most UPSTAIR lasts, measured from where detection fired (about 0.55 m before the
+    obstacle): the approach, the original course's 1.2 m step and stair, and the trunk past
+    their far edge (a course's length, not the robot's: the climb exit test, map 2 clear, usually
+    ends the climb sooner)."""
+    down_stair_distance: float = 0.0
+    """m: DOWN_STAIR's walk (backwards climbing only; 0: it only turns back, as the original)."""
+    slope_distance: float = 1.6
+    """m: the most SLOPE lasts, from where detection fired: the approach (about 0.55 m) and the
+    original course's 1.0 m hump (the original's 1.2 m counted from the ramp's foot)."""
+    goal_radius: float = 0.3
+    """m: FOLLOW_PATH ends (END) this close to the goal: the original's reached radius (0.3 m)."""
+    detection_cooldown: float = 0.0
+    """m of FOLLOW_PATH travel before a detection counts (map 2 still shows a climbed block's top);
+    0: detection looks ``ExpertConfig.behaviour.detector.offset`` m ahead on the path, beyond the
+    block just climbed, so no cooldown is needed (a cooldown would miss obstacles close together)."""
+    original_sequence: tuple[ObstacleKind, ...] = (ObstacleKind.STEP, ObstacleKind.SLOPE)
+    """``detection="original"``: the kinds of the first, second, ... detection (the original's
+    course: the step, then the slope; later detections are ignored). Names allowed (``["STEP"]``)."""
+    max_chain: int = 4
+    """Transitions taken in one step at most, so zero-length states cost no control tick (4: the
+    longest chain, DOWN_STAIR -> SET_YAW -> FOLLOW_PATH -> ..., has 3)."""
+
+    def __post_init__(self) -> None:
+        detection = renamed_value(self.detection, "detection", stacklevel=5)
+        if detection not in DETECTIONS:
+            raise ValueError(f"detection must be 'original' or 'classify', got {detection!r}")
+        object.__setattr__(self, "detection", detection)
+        # kinds by enum or by name (a JSON config gives names: ["STEP", "SLOPE"])
+        object.__setattr__(self, "original_sequence", tuple(
+            ObstacleKind[k] if isinstance(k, str) else ObstacleKind(k) for k in self.original_sequence))
+        if int(self.max_chain) != self.max_chain or self.max_chain < 1:
+            raise ValueError(f"max_chain must be a positive integer, got {self.max_chain!r}")
+
+
+#: The original's machine (stack.md section 6): kinds by order, climbing the step backwards, 1.2 m
+#: of SLOPE; its UPSTAIR ran "until past the step" (1.0 m here) with a 0.5 m detection cooldown.
+ORIGINAL_STATE_MACHINE = StateMachineConfig(detection="original", climb_backwards=True, upstair_distance=1.0,
+                                            slope_distance=1.2, detection_cooldown=0.5)
+
+
 class StateMachine:
     """The original's state machine; see the module docstring.
 
-    Distances in metres, angles in radians (world yaw).
+    ``config``: a :class:`StateMachineConfig` (None: its defaults, the expert's); keyword arguments
+    replace some of its fields (``StateMachine(ORIGINAL_STATE_MACHINE, max_chain=1)``).
+    ``initial_yaw``: rad, the heading SET_YAW turns to at the start (the spawn's; the course's
+    faces north). Distances in metres, angles in radians (world yaw).
     """
 
     def __init__(
         self,
-        detection: Literal["original", "classify"] = "original",
-        climb_backwards: bool = True,
-        initial_yaw: float = math.pi / 2,  # the course's spawn faces north (+y)
-        yaw_tolerance: float = 0.05,
-        initial_distance: float = 0.3,
-        upstair_distance: float = 1.0,
-        down_stair_distance: float = 0.0,
-        slope_distance: float = 1.2,
-        goal_radius: float = 0.3,
-        detection_cooldown: float = 0.5,
-        original_sequence: tuple[ObstacleKind, ...] = (ObstacleKind.STEP, ObstacleKind.SLOPE),
-        max_chain: int = 4,
+        config: StateMachineConfig | None = None,
+        initial_yaw: float = math.pi / 2,
         seed_sequence: tuple[ObstacleKind, ...] | None = None,  # deprecated name of original_sequence
+        **overrides,
     ) -> None:
         if seed_sequence is not None:
             warn_renamed("StateMachine(seed_sequence=...)", "StateMachine(original_sequence=...)")
-            original_sequence = seed_sequence
-        detection = renamed_value(detection, "detection")
-        if detection not in DETECTIONS:
-            raise ValueError(f"detection must be 'original' or 'classify', got {detection!r}")
-        self.detection = detection
-        self.climb_backwards = climb_backwards
-        self.transitions = TRANSITIONS if climb_backwards else TRANSITIONS_FORWARD_CLIMB
+            overrides["original_sequence"] = seed_sequence
+        config = config if config is not None else StateMachineConfig()
+        if overrides:
+            config = replace(config, **overrides)
+        self.config = config
+        self.detection = config.detection
+        self.climb_backwards = config.climb_backwards
+        self.transitions = TRANSITIONS if config.climb_backwards else TRANSITIONS_FORWARD_CLIMB
         self.initial_yaw = float(initial_yaw)
-        self.yaw_tolerance = float(yaw_tolerance)
-        self.initial_distance = float(initial_distance)
-        self.upstair_distance = float(upstair_distance)
-        self.down_stair_distance = float(down_stair_distance)
-        self.slope_distance = float(slope_distance)
-        self.goal_radius = float(goal_radius)
-        self.detection_cooldown = float(detection_cooldown)
-        # kinds by enum or by name (a JSON config gives names: ["STEP", "SLOPE"])
-        self.original_sequence = tuple(ObstacleKind[k] if isinstance(k, str) else ObstacleKind(k) for k in original_sequence)
-        self.max_chain = int(max_chain)
+        self.yaw_tolerance = float(config.yaw_tolerance)
+        self.initial_distance = float(config.initial_distance)
+        self.upstair_distance = float(config.upstair_distance)
+        self.down_stair_distance = float(config.down_stair_distance)
+        self.slope_distance = float(config.slope_distance)
+        self.goal_radius = float(config.goal_radius)
+        self.detection_cooldown = float(config.detection_cooldown)
+        self.original_sequence = config.original_sequence
+        self.max_chain = int(config.max_chain)
         self.reset()
 
     # ------------------------------------------------------------------ state

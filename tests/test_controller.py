@@ -1,4 +1,5 @@
-"""Controller laws (the original's report section 5) and waypoint selection (stack.md 6)."""
+"""Controller laws (the original's report section 5) and waypoint selection (stack.md 6). The original's
+law is ``ORIGINAL_CONTROLLER``; ``Controller(ORIGINAL_CONTROLLER)`` is the expert's (the tuned law)."""
 
 import math
 
@@ -6,14 +7,14 @@ import numpy as np
 import pytest
 
 from awesomedog_gym.control import Command
-from awesomedog_gym.experts.controller import ORIGINAL_FIXED_COMMANDS, Controller
+from awesomedog_gym.experts.controller import ORIGINAL_CONTROLLER, ORIGINAL_FIXED_COMMANDS, Controller
 from awesomedog_gym.experts.state_machine import Mode, State
 from awesomedog_gym.experts.trajectory import Waypoint, select_waypoint
 
 
 @pytest.mark.parametrize("d,speed", [(0.005, 0.0), (0.02, 0.2), (0.1, 0.8), (0.125, 1.0), (2.0, 1.0)])
 def test_speed_gain_clamps(d, speed):
-    ctl = Controller()
+    ctl = Controller(ORIGINAL_CONTROLLER)
     assert ctl.speed_for(d) == pytest.approx(speed)
     cmd = ctl.command(Mode.DEFAULT, (0.0, 0.0), (d, 0.0), yaw=0.0)  # target straight ahead
     assert cmd.speed == pytest.approx(speed)
@@ -30,7 +31,7 @@ def test_distance_scaler_values(d, s):
 @pytest.mark.parametrize("side,sign", [(+1, -1), (-1, +1)])
 def test_rotation_sign(side, sign):
     """Target to the left (cross > 0) -> turn counter-clockwise = negative; right -> positive."""
-    ctl = Controller()
+    ctl = Controller(ORIGINAL_CONTROLLER)
     ang = math.radians(30.0) * side  # cos 0.866: the normal (not slowed) branch
     d = 0.5
     cmd = ctl.command(Mode.DEFAULT, (1.0, 2.0), (1.0 + d * math.cos(ang), 2.0 + d * math.sin(ang)), yaw=0.0)
@@ -40,20 +41,20 @@ def test_rotation_sign(side, sign):
 
 
 def test_rotation_sign_in_rotated_frame():
-    ctl = Controller()
+    ctl = Controller(ORIGINAL_CONTROLLER)
     # facing north: a target to the west is on the left -> counter-clockwise (negative)
     assert ctl.command(Mode.DEFAULT, (0, 0), (-0.3, 1.0), yaw=math.pi / 2).turn < 0
     assert ctl.command(Mode.DEFAULT, (0, 0), (0.3, 1.0), yaw=math.pi / 2).turn > 0
 
 
 def test_off_heading_slows_and_turns_hard():
-    ctl = Controller()
+    ctl = Controller(ORIGINAL_CONTROLLER)
     cmd = ctl.command(Mode.DEFAULT, (0, 0), (0.0, 0.5), yaw=0.0)  # 90 deg left
     assert cmd.speed == pytest.approx(0.1)
     assert cmd.turn == pytest.approx(-max((4.0 + Controller.distance_scaler(0.5)) * 1.3, 6.0))
     behind = ctl.command(Mode.DEFAULT, (0, 0), (-0.5, 0.0), yaw=0.0)
     assert behind.speed == pytest.approx(0.1) and behind.turn == pytest.approx(-6.0)
-    formula_only = Controller(hard_turn=None).command(Mode.DEFAULT, (0, 0), (-0.5, 0.0), yaw=0.0)
+    formula_only = Controller(ORIGINAL_CONTROLLER, hard_turn=None).command(Mode.DEFAULT, (0, 0), (-0.5, 0.0), yaw=0.0)
     assert formula_only.turn == pytest.approx(-(4.0 + Controller.distance_scaler(0.5)) * 0.3)
 
 
@@ -69,15 +70,15 @@ def test_off_heading_slows_and_turns_hard():
     ],
 )
 def test_fixed_modes(mode, cmd):
-    out = Controller().command(mode, (0, 0), (5, 5), yaw=1.0)
+    out = Controller(ORIGINAL_CONTROLLER).command(mode, (0, 0), (5, 5), yaw=1.0)
     assert out.as_array().tolist() == list(cmd)
     assert ORIGINAL_FIXED_COMMANDS[mode] == Command(*cmd)
 
 
 def test_heading_source_velocity_vs_yaw():
     target = (0.0, 0.5)
-    vel = Controller(heading_source="velocity")
-    yaw = Controller(heading_source="yaw")
+    vel = Controller(ORIGINAL_CONTROLLER, heading_source="velocity")
+    yaw = Controller(ORIGINAL_CONTROLLER, heading_source="yaw")
     # moving north while the body points east: the velocity says "on course", the yaw says "turn left"
     assert vel.command(Mode.DEFAULT, (0, 0), target, yaw=0.0, velocity_xy=(0.0, 0.3)).turn == 0.0
     assert yaw.command(Mode.DEFAULT, (0, 0), target, yaw=0.0, velocity_xy=(0.0, 0.3)).turn < 0.0
@@ -86,14 +87,14 @@ def test_heading_source_velocity_vs_yaw():
 
 
 def test_set_yaw_command_by_error_sign():
-    ctl = Controller()
+    ctl = Controller(ORIGINAL_CONTROLLER)
     assert ctl.set_yaw_command(0.0, 1.0).turn == -6.0  # target counter-clockwise
     assert ctl.set_yaw_command(0.0, -1.0).turn == 6.0
     assert ctl.set_yaw_command(3.0, -3.0).turn == -6.0  # short way across +-pi
 
 
 def test_gains_are_parameters():
-    ctl = Controller(speed_gain=2.0, max_speed=0.5, turn_base=1.0)
+    ctl = Controller(ORIGINAL_CONTROLLER, speed_gain=2.0, max_speed=0.5, turn_base=1.0)
     assert ctl.speed_for(0.2) == pytest.approx(0.4)
     assert ctl.speed_for(1.0) == pytest.approx(0.5)
 

@@ -157,12 +157,13 @@ def test_course_index_on_a_fixed_track_is_refused():
 
 def _expert_matches(expert: ExpertPolicy, track: Track) -> None:
     """The expert's track-dependent parts are those of ``track``."""
-    goal = track.finish_point + expert.config.goal_offset * np.asarray(track.finish.direction)
+    goal = track.finish_point + expert.config.planning.route.goal_offset * np.asarray(track.finish.direction)
     np.testing.assert_allclose(expert.final_goal, goal)
-    np.testing.assert_allclose(expert._route_points, np.vstack([track.centerline, goal]))
-    assert expert.route.length == pytest.approx(expert.route.seg_len.sum())
+    route = expert.planning.route
+    np.testing.assert_allclose(route.points, np.vstack([track.centerline, goal]))
+    assert route.progress.length == pytest.approx(route.progress.seg_len.sum())
     assert expert.fsm.initial_yaw == pytest.approx(track.spawn.yaw)
-    res = expert.config.map_resolution
+    res = expert.config.perception.resolution
     assert np.allclose(expert.map1.origin, (track.bounds.x_min, track.bounds.y_min), atol=res)
     assert abs(expert.map1.width * res - (track.bounds.x_max - track.bounds.x_min)) <= 2 * res
     assert abs(expert.map1.height * res - (track.bounds.y_max - track.bounds.y_min)) <= 2 * res

@@ -74,7 +74,7 @@ def _ring_track():
 
 def test_no_path_is_reported_and_the_dog_stops():
     """Inside a ring of cones, with unknown space not crossable, there is no way out."""
-    config = ExpertConfig(allow_unknown=False)
+    config = ExpertConfig.from_dict({"planning": {"planner": {"allow_unknown": False}}})
     env = gym.make("AwesomeDog/Parkour-v0", track=_ring_track(), **ExpertPolicy.env_kwargs(config))
     expert = ExpertPolicy.for_env(env, config=config)
     obs, _ = env.reset(seed=0)
@@ -133,10 +133,12 @@ def test_expert_needs_depth_and_rejects_gait_in_command_env():
 
 def test_config_overrides_merge_controller_and_reject_unknown_fields():
     base = ExpertConfig()
-    cfg = base.with_overrides({"corner_speed": [0.3, 1.0], "controller": {"max_speed": 1.0}})
-    assert cfg.corner_speed == (0.3, 1.0)
-    assert cfg.controller["max_speed"] == 1.0 and cfg.controller["turn_gain"] == base.controller["turn_gain"]
-    assert base.controller["max_speed"] == 0.7  # the defaults are untouched
+    with pytest.warns(DeprecationWarning, match="flat fields are deprecated"):
+        cfg = base.with_overrides({"corner_speed": [0.3, 1.0], "controller": {"max_speed": 1.0}})
+    assert cfg.control.speed_limits.corner_speed == (0.3, 1.0)
+    law, base_law = cfg.control.controller, base.control.controller
+    assert law.max_speed == 1.0 and law.turn_gain == base_law.turn_gain
+    assert base_law.max_speed == 0.7  # the defaults are untouched
     with pytest.raises(ValueError, match="no_such_knob"):
         base.with_overrides({"no_such_knob": 1})
     with pytest.raises(ValueError, match="controller"):
@@ -148,69 +150,32 @@ def test_config_overrides_replace_one_fixed_command_by_mode_name():
     from awesomedog_gym.experts.state_machine import Mode
 
     base = ExpertConfig()
-    cfg = base.with_overrides({"controller": {"fixed_commands": {"UPSTAIR_FORWARD": [0.7, 0, 1.4]}}})
-    fixed = cfg.controller["fixed_commands"]
+    cfg = base.with_overrides({"control": {"controller": {"fixed_commands": {"UPSTAIR_FORWARD": [0.7, 0, 1.4]}}}})
+    fixed = cfg.control.controller.fixed_commands
     assert fixed[Mode.UPSTAIR_FORWARD] == Command(0.7, 0.0, 1.4)
-    assert fixed[Mode.SLOPE] == base.controller["fixed_commands"][Mode.SLOPE]  # the others kept
-    assert base.controller["fixed_commands"][Mode.UPSTAIR_FORWARD].speed == 1.0  # the defaults are untouched
+    assert fixed[Mode.SLOPE] == base.control.controller.fixed_commands[Mode.SLOPE]  # the others kept
+    assert base.control.controller.fixed_commands[Mode.UPSTAIR_FORWARD].speed == 1.0  # the defaults are untouched
     policy = ExpertPolicy.for_env(gym.make("AwesomeDog/Parkour-v0", **ExpertPolicy.env_kwargs(cfg)), config=cfg)
     assert policy.controller.command(Mode.UPSTAIR_FORWARD) == Command(0.7, 0.0, 1.4)
-    with pytest.raises(ValueError, match="unknown mode 'UPSTAIRS'"):
-        base.with_overrides({"controller": {"fixed_commands": {"UPSTAIRS": [0.7, 0, 1.4]}}})
-    with pytest.raises(ValueError, match=r"fixed_commands\[SLOPE\] must be"):
-        base.with_overrides({"controller": {"fixed_commands": {"SLOPE": [0.7, 0]}}})
-    with pytest.raises(ValueError, match="DEFAULT"):
-        base.with_overrides({"controller": {"fixed_commands": {"DEFAULT": [0.7, 0, 1]}}})
-
-
-def test_climb_exit_brake_lifts_the_speed_slew_on_the_first_step_after_a_climb_only():
-    from awesomedog_gym.experts.controller import Command
-    from awesomedog_gym.experts.state_machine import Mode
-
-    def slewed(config: ExpertConfig, last_mode: Mode) -> float:
-        expert = ExpertPolicy.for_env(gym.make("AwesomeDog/Parkour-v0", **ExpertPolicy.env_kwargs(config)), config=config)
-        expert._last_command = Command(1.0, 0.0, 1.4)
-        return expert._slew(Command(0.35, 0.0, 1.0), last_mode).speed
-
-    off, on = ExpertConfig(), ExpertConfig(climb_exit_brake=True)
-    step = off.slew_rates[0] * 0.02  # the most the speed may fall in one 50 Hz control step
-    assert slewed(off, Mode.UPSTAIR_FORWARD) == pytest.approx(1.0 - step)
-    assert slewed(on, Mode.UPSTAIR_FORWARD) == pytest.approx(0.35)
-    assert slewed(on, Mode.SLOPE) == pytest.approx(0.35)
-    assert slewed(on, Mode.DEFAULT) == pytest.approx(1.0 - step)  # braking on the path stays slewed
-
-
-def test_narrow_passage_check_looks_along_the_path_ahead_only():
-    """``narrow_speed``: the path's next ``corner_lookahead`` m, from its point nearest the dog,
-    against the plan's costmap; an obstacle 0.3 m beside the path 2 m ahead is not yet narrow."""
-    from awesomedog_gym.experts.costmap import build_costmap
-    from awesomedog_gym.experts.occupancy_grid import OccupancyGrid
-
-    config = ExpertConfig().with_overrides({"narrow_speed": [0.25, 0.4]})
-    assert config.narrow_speed == (0.25, 0.4)
-    with pytest.raises(ValueError, match="narrow_speed must be"):
-        ExpertConfig().with_overrides({"narrow_speed": [0.25]})
-    expert = ExpertPolicy.for_env(gym.make("AwesomeDog/Parkour-v0", **ExpertPolicy.env_kwargs(config)), config=config)
-    grid = OccupancyGrid(0.05, 100, 40, (0.0, -1.0))
-    grid.data[:] = 0
-    col, row = grid.world_to_cell(3.0, 0.3)
-    grid.grid[row, col] = 100
-    path = np.column_stack([np.linspace(0.0, 4.5, 91), np.zeros(91)])
-    assert not expert._narrow_ahead(path, 0.0, 0.0)  # no costmap yet
-    expert.costmap = build_costmap(grid, inflation_radius=0.5, inscribed_radius=0.25)
-    assert not expert._narrow_ahead(path, 0.0, 0.0)  # 3 m ahead: beyond the 1 m window
-    assert expert._narrow_ahead(path, 2.5, 0.05)  # from x 2.5 the window reaches the obstacle
-    assert not expert._narrow_ahead(path, 3.5, 0.0)  # passed: behind the dog
+    law = {"control": {"controller": {"fixed_commands": None}}}
+    for commands, message in (({"UPSTAIRS": [0.7, 0, 1.4]}, "unknown mode 'UPSTAIRS'"),
+                              ({"SLOPE": [0.7, 0]}, r"fixed_commands\[SLOPE\] must be"),
+                              ({"DEFAULT": [0.7, 0, 1]}, "DEFAULT")):
+        law["control"]["controller"]["fixed_commands"] = commands
+        with pytest.raises(ValueError, match=message):
+            base.with_overrides(law)
 
 
 def test_narrow_passage_caps_the_speed_command(monkeypatch):
     """With every passage taken as narrow, the speed command up the start corridor stays at or
     under ``narrow_speed[0]``; without the cap the dog runs faster."""
+    from awesomedog_gym.experts import control_stage
+
     def speeds(narrow: bool) -> np.ndarray:
-        config = ExpertConfig(narrow_speed=(0.15, 0.4))
+        config = ExpertConfig.from_dict({"control": {"speed_limits": {"narrow_speed": [0.15, 0.4]}}})
         env = gym.make("AwesomeDog/Parkour-v0", **ExpertPolicy.env_kwargs(config))
         expert = ExpertPolicy.for_env(env, config=config)
-        monkeypatch.setattr(expert, "_narrow_ahead", lambda path, x, y: narrow)
+        monkeypatch.setattr(control_stage, "narrow_ahead", lambda *args: narrow)
         obs, _ = env.reset(seed=0)
         out = []
         for _ in range(80):  # the start corridor: DEFAULT mode throughout
@@ -233,7 +198,9 @@ def test_evaluate_cli_rejects_bad_expert_config_json():
         expert_config('{"speed": 2}')
     with pytest.raises(ValueError, match="--expert-config: the top level must be an object"):
         expert_config("[0.3, 1.0]")
-    assert expert_config('{"goal_offset": 0.5}').goal_offset == 0.5
+    assert expert_config('{"planning": {"route": {"goal_offset": 0.5}}}').planning.route.goal_offset == 0.5
+    with pytest.warns(DeprecationWarning):
+        assert expert_config('{"goal_offset": 0.5}').planning.route.goal_offset == 0.5
 
 
 def test_configs_with_the_old_names_of_the_original_rules_still_load_with_a_warning():
@@ -243,18 +210,19 @@ def test_configs_with_the_old_names_of_the_original_rules_still_load_with_a_warn
     from awesomedog_gym.experts.detection import ObstacleKind
 
     old_json = json.dumps({"detection": "seed", "controller": {"law": "seed"}, "fsm": {"seed_sequence": ["STEP"]}})
-    new_json = json.dumps({"detection": "original", "controller": {"law": "original"}, "fsm": {"original_sequence": ["STEP"]}})
-    with pytest.warns(DeprecationWarning, match="detection='seed' is deprecated"):
-        old = ExpertConfig().with_overrides(json.loads(old_json))
-    new = ExpertConfig().with_overrides(json.loads(new_json))
-    assert old.detection == new.detection == "original"
-    env = gym.make("AwesomeDog/Parkour-v0", **ExpertPolicy.env_kwargs(new))
+    new_json = json.dumps({"behaviour": {"state_machine": {"detection": "original", "original_sequence": ["STEP"]}},
+                           "control": {"controller": {"law": "original"}}})
     with pytest.warns(DeprecationWarning) as warned:
-        old_policy = ExpertPolicy.for_env(env, config=old)
-    assert {"law='seed'", "seed_sequence"} <= {m for w in warned for m in ("law='seed'", "seed_sequence") if m in str(w.message)}
-    new_policy = ExpertPolicy.for_env(env, config=new)
-    for policy in (old_policy, new_policy):
-        assert policy.controller.law == "original" and policy.fsm.detection == "original"
-        assert policy.fsm.original_sequence == (ObstacleKind.STEP,)
-    with pytest.warns(DeprecationWarning, match="ExpertConfig.detection='seed'"):
-        assert ExpertConfig(detection="seed").detection == "original"
+        old = ExpertConfig().with_overrides(json.loads(old_json))
+    messages = " ".join(str(w.message) for w in warned)
+    assert "detection='seed' is deprecated" in messages and "law='seed' is deprecated" in messages
+    assert "fsm.seed_sequence is deprecated" in messages
+    new = ExpertConfig().with_overrides(json.loads(new_json))
+    assert old == new and new.behaviour.state_machine.detection == "original"
+    policy = ExpertPolicy.for_env(gym.make("AwesomeDog/Parkour-v0", **ExpertPolicy.env_kwargs(new)), config=old)
+    assert policy.controller.law == "original" and policy.fsm.detection == "original"
+    assert policy.fsm.original_sequence == (ObstacleKind.STEP,)
+    with pytest.warns(DeprecationWarning) as warned:  # the flat keyword and the old value: both warned
+        assert ExpertConfig(detection="seed").behaviour.state_machine.detection == "original"
+    messages = " ".join(str(w.message) for w in warned)
+    assert "detection='seed' is deprecated" in messages and "flat fields are deprecated" in messages

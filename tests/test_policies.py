@@ -59,13 +59,13 @@ def test_scripted_sends_its_command_and_needs_the_command_interface():
 
 
 def test_the_expert_gets_its_camera_and_its_config():
-    config = expert_config('{"goal_offset": 0.5}')
-    assert config == expert_config({"goal_offset": 0.5}) and config.goal_offset == 0.5
+    config = expert_config('{"planning": {"route": {"goal_offset": 0.5}}}')
+    assert config == expert_config({"planning": {"route": {"goal_offset": 0.5}}}) and config.planning.route.goal_offset == 0.5
     with pytest.raises(ValueError, match="unknown ExpertConfig field"):
         expert_config({"speed": 2})
     env, policy = make_env_and_policy("expert", expert_config=config, max_steps=5)
-    assert (env.unwrapped.camera.intrinsics.width, env.unwrapped.camera.intrinsics.height) == tuple(config.depth_size)
-    assert policy.config.goal_offset == 0.5
+    assert (env.unwrapped.camera.intrinsics.width, env.unwrapped.camera.intrinsics.height) == tuple(config.perception.depth_size)
+    assert policy.config.planning.route.goal_offset == 0.5
     env.reset(seed=0)
     steps = 0
     while True:

@@ -1,4 +1,5 @@
-"""State machine: every transition of the tables from a constructed situation, plus whole runs."""
+"""State machine: every transition of the tables from a constructed situation, plus whole runs (the
+original's machine, ``ORIGINAL_STATE_MACHINE``, unless a test names other settings)."""
 
 import math
 
@@ -7,6 +8,7 @@ import pytest
 
 from awesomedog_gym.experts.detection import ObstacleKind
 from awesomedog_gym.experts.state_machine import (
+    ORIGINAL_STATE_MACHINE,
     TRANSITIONS,
     TRANSITIONS_FORWARD_CLIMB,
     Condition,
@@ -48,7 +50,7 @@ SCENARIOS = {
 def run_entry(table_name, key):
     state, cond = key
     force_kw, sm_kw, inputs = SCENARIOS[key]
-    sm = StateMachine(climb_backwards=(table_name == "original"), max_chain=1, **sm_kw)
+    sm = StateMachine(ORIGINAL_STATE_MACHINE, climb_backwards=(table_name == "original"), max_chain=1, **sm_kw)
     sm.force(state, 0.0, 0.0, NORTH, **force_kw)
     sm.approach_yaw = NORTH
     out = sm.step(inputs)
@@ -126,14 +128,14 @@ def test_transition_from_table(table_name, state, cond):
     ],
 )
 def test_no_transition_when_condition_false(state, inputs):
-    sm = StateMachine(max_chain=1)
+    sm = StateMachine(ORIGINAL_STATE_MACHINE, max_chain=1)
     sm.force(state, 0.0, 0.0, NORTH)
     out = sm.step(inputs)
     assert out.state is state and out.transitions == []
 
 
 def test_set_yaw_turn_direction_and_pending_state():
-    sm = StateMachine()
+    sm = StateMachine(ORIGINAL_STATE_MACHINE)
     sm.force(State.SET_YAW, 0, 0, 0.0, next_state=State.FOLLOW_PATH, target_yaw=1.0)
     assert sm.step(FsmInputs(0, 0, 0.0)).mode is Mode.COUNTERCLOCKWISE_TURN
     sm.force(State.SET_YAW, 0, 0, 0.0, next_state=State.FOLLOW_PATH, target_yaw=-1.0)
@@ -146,7 +148,7 @@ def test_set_yaw_turn_direction_and_pending_state():
 
 
 def test_start_turns_to_initial_heading_then_initial():
-    sm = StateMachine(initial_yaw=NORTH)
+    sm = StateMachine(ORIGINAL_STATE_MACHINE, initial_yaw=NORTH)
     out = sm.step(FsmInputs(0.0, 0.0, 0.0))
     assert out.state is State.SET_YAW and out.next_state is State.INITIAL
     assert out.target_yaw == pytest.approx(NORTH) and out.mode is Mode.COUNTERCLOCKWISE_TURN
@@ -163,7 +165,7 @@ def drive(sm, poses, **kw):
 
 
 def test_original_run_step_then_slope_then_end():
-    sm = StateMachine(detection="original")
+    sm = StateMachine(ORIGINAL_STATE_MACHINE, detection="original")
     seen = []
 
     def step(x, y, yaw, **kw):
@@ -200,7 +202,7 @@ def test_original_run_step_then_slope_then_end():
 
 
 def test_forward_climb_has_no_turn_around():
-    sm = StateMachine(climb_backwards=False)
+    sm = StateMachine(ORIGINAL_STATE_MACHINE, climb_backwards=False)
     sm.force(State.FOLLOW_PATH, 0, 0, NORTH)
     out = drive(sm, [(0, 1.0, NORTH)], obstacle_ahead=True)
     assert out.state is State.UPSTAIR and out.mode is Mode.UPSTAIR_FORWARD
@@ -213,7 +215,7 @@ def test_forward_climb_has_no_turn_around():
     [(ObstacleKind.STEP, State.SET_YAW), (ObstacleKind.STAIR, State.SET_YAW), (ObstacleKind.SLOPE, State.SLOPE), (ObstacleKind.NONE, State.FOLLOW_PATH)],
 )
 def test_classify_detection_maps_kinds(kind, state):
-    sm = StateMachine(detection="classify", max_chain=1)
+    sm = StateMachine(ORIGINAL_STATE_MACHINE, detection="classify", max_chain=1)
     sm.force(State.FOLLOW_PATH, 0, 0, NORTH)
     out = drive(sm, [(0, 1.0, NORTH)], obstacle_kind=kind, obstacle_ahead=True)
     assert out.state is state
@@ -222,7 +224,7 @@ def test_classify_detection_maps_kinds(kind, state):
 
 
 def test_follow_path_without_path_holds():
-    sm = StateMachine()
+    sm = StateMachine(ORIGINAL_STATE_MACHINE)
     sm.force(State.FOLLOW_PATH, 0, 0, NORTH)
     out = sm.step(FsmInputs(0, 0.1, NORTH, path=None))
     assert out.state is State.FOLLOW_PATH and out.mode is Mode.STOP
@@ -231,7 +233,7 @@ def test_follow_path_without_path_holds():
 
 
 def test_distance_in_state_counts_from_the_entry_point_or_takes_odometry():
-    sm = StateMachine(climb_backwards=False)
+    sm = StateMachine(ORIGINAL_STATE_MACHINE, climb_backwards=False)
     sm.force(State.SLOPE, 1.0, 2.0, NORTH)
     assert sm.distance_in_state(FsmInputs(4.0, 6.0, NORTH)) == pytest.approx(5.0)
     assert sm.distance_in_state(FsmInputs(4.0, 6.0, NORTH, travelled=0.7)) == pytest.approx(0.7)
@@ -239,7 +241,7 @@ def test_distance_in_state_counts_from_the_entry_point_or_takes_odometry():
 
 def test_old_names_of_the_original_detection_still_work_with_a_warning():
     with pytest.warns(DeprecationWarning) as warned:
-        sm = StateMachine(detection="seed", seed_sequence=(ObstacleKind.SLOPE,))
+        sm = StateMachine(ORIGINAL_STATE_MACHINE, detection="seed", seed_sequence=(ObstacleKind.SLOPE,))
     messages = " ".join(str(w.message) for w in warned)
     assert "detection='seed' is deprecated" in messages and "seed_sequence=...) is deprecated" in messages
     assert sm.detection == "original" and sm.original_sequence == (ObstacleKind.SLOPE,)
@@ -248,13 +250,13 @@ def test_old_names_of_the_original_detection_still_work_with_a_warning():
         states.append(sm.step(FsmInputs(0.0, y, NORTH, path=PATH_NORTH + [0.0, y], obstacle_ahead=ahead)).state)
     assert states[1] is State.FOLLOW_PATH and states[-1] is State.SLOPE  # the first detection takes the given kind
     with pytest.raises(ValueError, match="detection must be 'original' or 'classify'"):
-        StateMachine(detection="ours")
+        StateMachine(ORIGINAL_STATE_MACHINE, detection="ours")
 
 
 @pytest.mark.parametrize("error, reached", [(0.04, True), (-0.049, True), (0.06, False), (-0.2, False)])
 def test_set_yaw_ends_within_the_originals_tolerance(error, reached):
     """The original turned on the spot while |yaw error| > 0.05 rad (stack.md section 6)."""
-    sm = StateMachine(max_chain=1)
+    sm = StateMachine(ORIGINAL_STATE_MACHINE, max_chain=1)
     sm.force(State.SET_YAW, 0, 0, 0.0, next_state=State.FOLLOW_PATH, target_yaw=NORTH)
     out = sm.step(FsmInputs(0, 0, NORTH - error, path=PATH_NORTH))
     assert (out.state is State.FOLLOW_PATH) == reached

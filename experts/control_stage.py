@@ -1,0 +1,285 @@
+"""The expert's control stage: the state machine's mode and the path -> one gait command.
+
+In order: the waypoint on the path and the controller's law (or the mode's fixed command, steered
+along the path while climbing forwards), the speed limits before bends and in narrow passages,
+stuck recovery, and the slew limit on how fast the command may change. Commands are the gait's
+``(speed, turn, amplitude)``: speed about m/s, turn positive clockwise, amplitude 1 nominal.
+World frame: x east, y north, metres; yaw rad, CCW.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from awesomedog_gym.control import Command
+from awesomedog_gym.experts.controller import Controller, ControllerConfig
+from awesomedog_gym.experts.costmap import Costmap, passes_near_obstacle
+from awesomedog_gym.experts.state_machine import FsmOutput, Mode, State
+from awesomedog_gym.experts.trajectory import select_waypoint
+
+#: The controller modes that climb (fixed speed and raised amplitude).
+CLIMB_MODES = (Mode.UPSTAIR, Mode.UPSTAIR_FORWARD, Mode.SLOPE)
+
+#: The forward climbing modes, which ``ClimbSteeringConfig`` steers along the path.
+FORWARD_CLIMB_MODES = (Mode.SLOPE, Mode.UPSTAIR_FORWARD)
+
+
+@dataclass(frozen=True)
+class WaypointConfig:
+    """The target point on the path the law tracks."""
+
+    ahead: tuple[float, float] = (0.3, 0.6)
+    """(min, max) m ahead of the dog on the path (stack.md section 6: the original's 0.4..1.0 m). Nearer
+    than the original: our trot's turning radius is over 1.5 m at full speed, and a far target cuts
+    the corners of the course's 0.78 m corridors."""
+
+
+@dataclass(frozen=True)
+class ClimbSteeringConfig:
+    """Steering in the forward climbing modes (SLOPE, UPSTAIR_FORWARD)."""
+
+    enabled: bool = True
+    """Keep the mode's speed and amplitude but steer along the path, instead of the original's fixed
+    zero turn (the dog then walks off the side of a ramp it meets at an angle)."""
+    max_turn: float = 2.0
+    """The largest turn command while climbing: a third of the gait's turn-on-the-spot rate (6), for
+    corrections along the path, not turns, while the feet are on the obstacle."""
+
+@dataclass(frozen=True)
+class SpeedLimitConfig:
+    """Speed limits along the path ahead."""
+
+    corner_speed: tuple[float, float] | None = (0.2, 0.7)
+    """(at a bend of ``corner_full_bend`` or more, straight) m/s: speed limits interpolated by the
+    path's heading change over the next ``lookahead`` m; the straight limit is the law's top speed
+    and the bend's the law's least (``ControllerConfig.min_speed``); None: off."""
+    corner_full_bend: float = math.pi / 3
+    """rad of heading change over ``lookahead`` at which the bend's limit applies in full (60 degrees:
+    with 90 the trot still ran wide in the course's tightest corridor bends; see the expert-lap notes)."""
+    lookahead: float = 1.0
+    """m of path ahead (from its point nearest the dog) that the bend and narrow checks read: 1.4 s
+    of walking at the law's 0.7 m/s, time for the slewed speed to come down before the bend."""
+    narrow_speed: tuple[float, float] | None = None
+    """(speed m/s, clearance m): the speed limit while the path over the next ``lookahead`` m passes
+    within ``clearance`` of an obstacle cell of the last plan's costmap (read from its inflation
+    costs): a slowdown for narrow passages whatever their bends. None: off."""
+
+    def __post_init__(self) -> None:
+        if self.narrow_speed is not None:
+            ns = tuple(self.narrow_speed)
+            if not (len(ns) == 2 and all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+                                         and v > 0 for v in ns)):
+                raise ValueError(f"narrow_speed must be (speed m/s, clearance m), both > 0, or None; got {self.narrow_speed!r}")
+
+
+def path_window(path: np.ndarray, x: float, y: float, lookahead: float) -> np.ndarray:
+    """The path (N, 2) from its point nearest (x, y) over the next ``lookahead`` m."""
+    rel = path - (x, y)
+    seg = path[int(np.argmin(np.einsum("ij,ij->i", rel, rel))):]
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(seg, axis=0), axis=1))])
+    return seg[arc <= lookahead]
+
+
+def corner_speed_limit(config: SpeedLimitConfig, path: np.ndarray, x: float, y: float) -> float:
+    """m/s: the bend limit from the path's heading change over the next ``lookahead`` m (1.0, the
+    gait's top speed, with under 3 path points to measure a bend on)."""
+    seg = path_window(path, x, y, config.lookahead)
+    if len(seg) < 3:
+        return 1.0
+    d = np.diff(seg, axis=0)
+    headings = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
+    bend = float(np.ptp(headings))
+    lo, hi = config.corner_speed
+    return float(hi - (hi - lo) * min(1.0, bend / config.corner_full_bend))
+
+
+def narrow_ahead(config: SpeedLimitConfig, path: np.ndarray, x: float, y: float, costmap: Costmap | None,
+                 cost_scaling_factor: float) -> bool:
+    """Whether the path ahead passes within ``narrow_speed[1]`` m of an obstacle cell of ``costmap``
+    (built with ``cost_scaling_factor``; its inflation cost at that distance or more, unknown cells
+    aside). False without a costmap."""
+    if costmap is None:
+        return False
+    return passes_near_obstacle(costmap, path_window(path, x, y, config.lookahead), config.narrow_speed[1],
+                                cost_scaling_factor)
+
+
+def speed_limit(config: SpeedLimitConfig, path: np.ndarray, x: float, y: float, costmap: Costmap | None,
+                cost_scaling_factor: float) -> float:
+    """m/s: the lowest of the enabled limits at (x, y) on ``path`` (inf when none applies)."""
+    limit = corner_speed_limit(config, path, x, y) if config.corner_speed is not None else math.inf
+    if config.narrow_speed is not None and narrow_ahead(config, path, x, y, costmap, cost_scaling_factor):
+        limit = min(limit, config.narrow_speed[0])
+    return limit
+
+
+@dataclass(frozen=True)
+class SlewConfig:
+    """How fast the command may change."""
+
+    rates: tuple[float, float] | None = (2.0, 15.0)
+    """(speed per s, turn per s): the most the speed and turn commands may change (None: off). The
+    trot pitches over when its turn flips sign within a few steps at speed; at 15/s a turn goes from
+    one full turn (6) to the other in 0.8 s, and at 2/s the speed from the law's 0.7 m/s to 0 in 0.35 s."""
+    climb_exit_brake: bool = False
+    """Leaving a climbing mode, drop the speed at once to what the path law asks instead of at the
+    slew rate (a climb's fixed 1.0 carries the dog on for a few tenths of a metre while slewing down)."""
+
+
+class Slew:
+    """The slew limit, remembering the last command sent (``last``)."""
+
+    def __init__(self, config: SlewConfig, control_dt: float) -> None:
+        self.config = config
+        self.control_dt = control_dt
+        self.reset()
+
+    def reset(self) -> None:
+        self.last = Command(0.0, 0.0, 1.0)
+
+    def apply(self, command: Command, previous_mode: Mode) -> Command:
+        """``command`` within the slew rates of ``last`` (which it becomes); with ``climb_exit_brake``
+        the speed may fall freely when ``previous_mode`` (the last step's) climbed."""
+        if self.config.rates is None:
+            self.last = command
+            return command
+        ds, dt = (r * self.control_dt for r in self.config.rates)
+        last = self.last
+        brake = -math.inf if self.config.climb_exit_brake and previous_mode in CLIMB_MODES else -ds
+        speed = last.speed + float(np.clip(command.speed - last.speed, brake, ds))
+        turn = last.turn + float(np.clip(command.turn - last.turn, -dt, dt))
+        self.last = Command(speed, turn, command.amplitude)
+        return self.last
+
+
+@dataclass(frozen=True)
+class StuckRecoveryConfig:
+    """Backing up when following the path does not move the dog (not in the original)."""
+
+    stuck_time: float = 2.0
+    """s of forward commands that moved the dog under ``min_progress`` before it backs up: at the
+    law's least speed (0.2 m/s) 2 s of walking moves it 0.4 m, eight times ``min_progress``, so a dog
+    that moved less is held (a leg caught on a cone). 0 turns the recovery off."""
+    backup_time: float = 1.0
+    """s of backing up: at ``backup_speed`` half a metre, out of a cone's or a riser's reach."""
+    backup_speed: float = -0.5
+    """m/s (negative: backwards) while backing up: half the gait's top speed."""
+    min_progress: float = 0.05
+    """m the dog must move within ``stuck_time``: a map cell, above the pose's jitter while standing."""
+    forward_speed: float = 0.05
+    """m/s: commands faster than this count as driving (slower ones, turning on the spot, do not)."""
+
+
+class StuckRecovery:
+    """Backs the dog up for ``backup_time`` s when forward commands moved it under ``min_progress`` m
+    in ``stuck_time`` s (a leg caught on a cone). Steps count control ticks of ``control_dt`` s."""
+
+    def __init__(self, config: StuckRecoveryConfig, control_dt: float) -> None:
+        self.config = config
+        self.control_dt = control_dt
+        self.reset()
+
+    def reset(self) -> None:
+        self._anchor = (0.0, 0.0, 0)  # where and at which step the dog last made progress
+        self._backup_left = 0
+
+    def check(self, x: float, y: float, command: Command, step: int) -> tuple[Command, bool]:
+        """The command for control step ``step`` at (x, y) and whether a backup began on it."""
+        c = self.config
+        if self._backup_left > 0:
+            self._backup_left -= 1
+            return Command(c.backup_speed, 0.0, command.amplitude), False
+        if command.speed <= c.forward_speed or c.stuck_time <= 0:
+            self._anchor = (x, y, step)
+            return command, False
+        ax, ay, k = self._anchor
+        if math.hypot(x - ax, y - ay) > c.min_progress:
+            self._anchor = (x, y, step)
+        elif (step - k) * self.control_dt >= c.stuck_time:
+            self._backup_left = int(c.backup_time / self.control_dt)
+            self._anchor = (x, y, step + self._backup_left)
+            return command, True
+        return command, False
+
+
+@dataclass(frozen=True)
+class ControlConfig:
+    """The control stage: law, waypoint, climb steering, speed limits, slew and stuck recovery."""
+
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    waypoint: WaypointConfig = field(default_factory=WaypointConfig)
+    climb_steering: ClimbSteeringConfig = field(default_factory=ClimbSteeringConfig)
+    speed_limits: SpeedLimitConfig = field(default_factory=SpeedLimitConfig)
+    slew: SlewConfig = field(default_factory=SlewConfig)
+    stuck: StuckRecoveryConfig = field(default_factory=StuckRecoveryConfig)
+
+
+@dataclass
+class ControlStep:
+    """One step's command, the target it tracked (None: none) and whether a stuck backup began."""
+
+    command: Command
+    target: np.ndarray | None = None
+    backed_up: bool = False
+
+
+class Control:
+    """The state machine's output and the path -> the gait command, one control step at a time.
+
+    ``control_dt``: s per control step; ``cost_scaling_factor``: the planning costmap's (the narrow
+    check reads its inflation costs)."""
+
+    def __init__(self, config: ControlConfig, control_dt: float, cost_scaling_factor: float) -> None:
+        self.config = config
+        self.control_dt = control_dt
+        self.cost_scaling_factor = cost_scaling_factor
+        self.controller = Controller(config.controller)
+        self.slew = Slew(config.slew, control_dt)
+        self.stuck = StuckRecovery(config.stuck, control_dt)
+        self.reset()
+
+    def reset(self) -> None:
+        self.slew.reset()
+        self.stuck.reset()
+        self.last_mode = Mode.STOP  # the mode of the last step (the slew's climb exit brake reads it)
+
+    def waypoint(self, path: np.ndarray, x: float, y: float, yaw: float, state: State) -> np.ndarray:
+        """The target point (2,) world m on ``path`` for the dog at (x, y) facing ``yaw``."""
+        lo, hi = self.config.waypoint.ahead
+        return select_waypoint(path, (x, y), (math.cos(yaw), math.sin(yaw)), min_ahead=lo, max_ahead=hi, state=state).xy
+
+    def step(self, out: FsmOutput, x: float, y: float, yaw: float, velocity_xy: np.ndarray, path: np.ndarray | None,
+             costmap: Costmap | None, step: int) -> ControlStep:
+        """The command for the state machine's output ``out`` at pose (x, y, yaw), moving at
+        ``velocity_xy`` (world m/s), with the plan's ``path`` (None: none) and ``costmap``."""
+        c, ctl = self.config, self.controller
+        target = None
+        if out.state is State.SET_YAW:
+            command = ctl.set_yaw_command(yaw, out.target_yaw)
+        elif out.mode is Mode.DEFAULT:
+            if out.target_xy is not None:
+                target = out.target_xy
+            elif path is not None:
+                target = self.waypoint(path, x, y, yaw, out.state)
+            command = ctl.command(Mode.DEFAULT, (x, y), target, yaw=yaw, velocity_xy=velocity_xy)
+            if target is None:
+                command = ctl.command(Mode.STOP)
+            elif path is not None:
+                limit = speed_limit(c.speed_limits, path, x, y, costmap, self.cost_scaling_factor)
+                command = Command(min(command.speed, limit), command.turn, command.amplitude)
+        else:
+            command = ctl.command(out.mode)
+            if c.climb_steering.enabled and out.mode in FORWARD_CLIMB_MODES and path is not None:
+                target = self.waypoint(path, x, y, yaw, out.state)
+                steer = ctl.command(Mode.DEFAULT, (x, y), target, yaw=yaw)
+                turn = float(np.clip(steer.turn, -c.climb_steering.max_turn, c.climb_steering.max_turn))
+                command = Command(command.speed, turn, command.amplitude)
+        backed_up = False
+        if out.mode is Mode.DEFAULT:
+            command, backed_up = self.stuck.check(x, y, command, step)
+        command = self.slew.apply(command, self.last_mode)
+        self.last_mode = out.mode
+        return ControlStep(command, target, backed_up)

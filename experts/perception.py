@@ -1,0 +1,107 @@
+"""The expert's perception stage: depth image -> world point cloud -> voxel map -> map 1 and map 2.
+
+:class:`Perception` keeps the :class:`~awesomedog_gym.experts.mapper.Mapper` of one course and the
+latest point cloud (the detector reads its height profile). World frame: x east, y north, z up, m.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from awesomedog_gym.experts.mapper import Mapper, MapperConfig
+from awesomedog_gym.experts.occupancy_grid import OccupancyGrid
+from awesomedog_gym.experts.pointcloud import CameraMount, depth_to_world
+from awesomedog_gym.experts.voxel_map import BoundsLike
+from awesomedog_gym.sensors import CameraIntrinsics
+
+_MAPPER = MapperConfig()  # the mapper's own defaults (octomap_server's, as the original launched it)
+
+
+@dataclass(frozen=True)
+class PerceptionConfig:
+    """Camera rate and resolution, and the voxel map and its two projections.
+
+    Where the expert uses the mapper's value, the default is read from
+    :class:`~awesomedog_gym.experts.mapper.MapperConfig` (the original's octomap_server settings).
+    """
+
+    depth_size: tuple[int, int] = (120, 90)
+    """(width, height) px of the depth image the expert asks the env for. With the camera's 90 degree
+    vertical field of view the focal length is 45 px: a 0.05 m map cell gets a ray out to about
+    2.2 m, beyond which the planner reads cones from earlier frames; ray casting is the lap's
+    largest cost, so the image stays small."""
+    map_every: int = 10
+    """Control steps between inserted depth frames (10 = 5 Hz at the 50 Hz control rate; the env
+    casts depth at this rate too: ``ExpertPolicy.env_kwargs``)."""
+    resolution: float = _MAPPER.resolution
+    """m: voxel and map cell edge (octomap_server's 0.05 m in the original)."""
+    max_range: float = _MAPPER.max_range
+    """m: points farther away only clear space (octomap_server's max_range, the original's 15 m)."""
+    map1_min_z: float = 0.10
+    """m: map 1's (planning's) band floor: above the climbable steps, tiers and ramps (the course's
+    highest, the stair's upper tier, is 0.094 m), below a cone's 0.187 m. The original's 0.15 m
+    (the mapper's default) leaves only the top 3.7 cm of a cone in the band, which a 120x90 image
+    misses beyond about 2 m."""
+    map2_min_z: float = _MAPPER.map2_z[0]
+    """m: map 2's (detection's) band floor: the floor, ground points filtered (the original's 0)."""
+    max_z: float = _MAPPER.map1_z[1]
+    """m: both bands' ceiling (the original's 5 m: everything the camera sees)."""
+    backend: Literal["numpy", "octomap"] = "numpy"
+    """The voxel map: "numpy" (ours, vectorised) or "octomap" (OctoMap's own, the ``octomap`` extra)."""
+
+
+class Perception:
+    """Depth frames into the voxel map of one course; ``map1``, ``map2`` and the last cloud out.
+
+    ``bounds``: the mapped x-y area (``Track.bounds``); ``intrinsics``, ``mount``: the camera's.
+    """
+
+    def __init__(self, config: PerceptionConfig, intrinsics: CameraIntrinsics, mount: CameraMount,
+                 bounds: BoundsLike) -> None:
+        self.config = config
+        self.intrinsics = intrinsics
+        self.mount = mount
+        c = config
+        self.mapper = Mapper(
+            bounds=bounds,
+            resolution=c.resolution,
+            backend=c.backend,
+            map1_z=(c.map1_min_z, c.max_z),
+            map2_z=(c.map2_min_z, c.max_z),
+            max_range=c.max_range,
+            mount=mount,
+        )
+        self.last_points: np.ndarray | None = None  # world (N, 3) m: the latest inserted cloud
+
+    def reset(self) -> None:
+        """Forget the map and the last cloud."""
+        self.mapper.reset()
+        self.last_points = None
+
+    def due(self, step: int) -> bool:
+        """Whether control step ``step`` inserts a frame (every ``map_every`` steps, from 0)."""
+        return step % self.config.map_every == 0
+
+    def observe(self, depth: np.ndarray, body_position: np.ndarray, body_rotation: np.ndarray) -> None:
+        """Insert one depth frame (H, W) m seen from the trunk at ``body_position`` (3,) m with
+        ``body_rotation`` (3, 3) trunk -> world."""
+        points, origin = depth_to_world(np.asarray(depth), self.intrinsics, body_position, body_rotation, self.mount)
+        self.mapper.insert_points(points, origin)
+        self.last_points = points
+
+    @property
+    def frames_inserted(self) -> int:
+        return self.mapper.frames_inserted
+
+    @property
+    def map1(self) -> OccupancyGrid:
+        """The planning map (cones and walls; not what the dog climbs)."""
+        return self.mapper.map1
+
+    @property
+    def map2(self) -> OccupancyGrid:
+        """The detection map (ground filtered: steps, tiers, ramps, and everything taller)."""
+        return self.mapper.map2
