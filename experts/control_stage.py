@@ -19,6 +19,7 @@ from awesomedog_gym.experts.controller import Controller, ControllerConfig
 from awesomedog_gym.experts.costmap import Costmap, passes_near_obstacle
 from awesomedog_gym.experts.state_machine import FsmOutput, Mode, State
 from awesomedog_gym.experts.trajectory import select_waypoint
+from awesomedog_gym.experts.typed_config import FROM_PLAIN
 
 #: The controller modes that climb (fixed speed and raised amplitude).
 CLIMB_MODES = (Mode.UPSTAIR, Mode.UPSTAIR_FORWARD, Mode.SLOPE)
@@ -48,6 +49,15 @@ class ClimbSteeringConfig:
     """The largest turn command while climbing: a third of the gait's turn-on-the-spot rate (6), for
     corrections along the path, not turns, while the feet are on the obstacle."""
 
+def _pair_or_none(current: object, value: object, where: str) -> object:
+    """A plain ``[a, b]`` as a tuple of floats (other values as given: ``SpeedLimitConfig`` checks them)."""
+    if isinstance(value, list):
+        value = tuple(value)
+    if isinstance(value, tuple) and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+        value = tuple(float(v) for v in value)
+    return value
+
+
 @dataclass(frozen=True)
 class SpeedLimitConfig:
     """Speed limits along the path ahead."""
@@ -62,17 +72,19 @@ class SpeedLimitConfig:
     lookahead: float = 1.0
     """m of path ahead (from its point nearest the dog) that the bend and narrow checks read: 1.4 s
     of walking at the law's 0.7 m/s, time for the slewed speed to come down before the bend."""
-    narrow_speed: tuple[float, float] | None = None
+    narrow_speed: tuple[float, float] | None = field(default=None, metadata={FROM_PLAIN: _pair_or_none})
     """(speed m/s, clearance m): the speed limit while the path over the next ``lookahead`` m passes
     within ``clearance`` of an obstacle cell of the last plan's costmap (read from its inflation
     costs): a slowdown for narrow passages whatever their bends. None: off."""
 
     def __post_init__(self) -> None:
-        if self.narrow_speed is not None:
-            ns = tuple(self.narrow_speed)
-            if not (len(ns) == 2 and all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-                                         and v > 0 for v in ns)):
-                raise ValueError(f"narrow_speed must be (speed m/s, clearance m), both > 0, or None; got {self.narrow_speed!r}")
+        ns = self.narrow_speed
+        if isinstance(ns, list):
+            ns = tuple(ns)
+            object.__setattr__(self, "narrow_speed", ns)
+        if ns is not None and not (isinstance(ns, tuple) and len(ns) == 2 and all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0 for v in ns)):
+            raise ValueError(f"narrow_speed must be (speed m/s, clearance m), both > 0, or None; got {ns!r}")
 
 
 def path_window(path: np.ndarray, x: float, y: float, lookahead: float) -> np.ndarray:

@@ -19,6 +19,7 @@ docs/experiments record it) still loads, mapped onto the stages by :data:`FLAT_F
 
 from __future__ import annotations
 
+import copy
 import json
 import warnings
 from dataclasses import dataclass
@@ -107,7 +108,7 @@ def staged_overrides(overrides: dict[str, Any]) -> dict[str, Any]:
     """Plain overrides in the stages' form: the flat keys of before (:data:`FLAT_FIELDS`, and the
     ``controller``/``fsm`` dicts) moved to their stage; stage keys kept. Unknown keys are kept too
     (:meth:`ExpertConfig.with_overrides` refuses them)."""
-    out: dict[str, Any] = {k: (dict(v) if isinstance(v, dict) else v) for k, v in overrides.items() if not _is_flat(k)}
+    out: dict[str, Any] = copy.deepcopy({k: v for k, v in overrides.items() if not _is_flat(k)})  # the caller's stays as it was
     for key, value in overrides.items():
         if key in FLAT_FIELDS:
             _put(out, FLAT_FIELDS[key], value, key)
@@ -197,7 +198,7 @@ class ExpertConfig:
 
     def to_yaml(self) -> str:
         """YAML text (needs PyYAML, which the ``zoo``, ``distributed`` and ``train`` extras bring)."""
-        return _yaml().safe_dump(self.to_dict(), sort_keys=False)
+        return _yaml().safe_dump(self.to_dict(), sort_keys=False, default_flow_style=None)
 
     @classmethod
     def from_yaml(cls, text: str) -> "ExpertConfig":

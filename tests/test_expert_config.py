@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 
+from awesomedog_gym.experts.control_stage import SpeedLimitConfig
 from awesomedog_gym.experts.controller import Controller, ControllerConfig
 from awesomedog_gym.experts.detection import ObstacleKind
 from awesomedog_gym.experts.expert_config import FLAT_FIELDS, FLAT_GROUPS, ExpertConfig, staged_overrides
@@ -95,6 +96,8 @@ def test_unknown_keys_are_refused_naming_the_stage(overrides, message):
     ({"behaviour": {"state_machine": {"detection": "ours"}}}, "detection must be one of 'original', 'classify', got 'ours'"),
     ({"behaviour": {"state_machine": {"original_sequence": ["STEPS"]}}}, r"original_sequence\[0\] must be one of NONE, STEP"),
     ({"control": {"speed_limits": {"narrow_speed": [0.3, -1]}}}, "ExpertConfig.control.speed_limits: narrow_speed must be"),
+    ({"control": {"speed_limits": {"narrow_speed": [0.25]}}}, r"narrow_speed must be \(speed m/s, clearance m\), both > 0"),
+    ({"control": {"speed_limits": {"narrow_speed": "slow"}}}, "narrow_speed must be"),
 ])
 def test_bad_values_are_refused_naming_the_field(overrides, message):
     with pytest.raises(ValueError, match=message):
@@ -146,6 +149,9 @@ def test_the_old_flat_form_loads_to_the_same_config_as_the_stages_form():
     assert everything.control.controller.law == "original" and everything.behaviour.state_machine.upstair_distance == 1.0
     with pytest.raises(ValueError, match="control.speed_limits.corner_speed given twice"):
         quiet(ExpertConfig.from_dict, {"corner_speed": None, "control": {"speed_limits": {"corner_speed": None}}})
+    mixed = {"narrow_speed": [0.3, 0.4], "control": {"speed_limits": {"corner_speed": None}}}
+    assert quiet(ExpertConfig.from_dict, mixed).control.speed_limits == SpeedLimitConfig(corner_speed=None, narrow_speed=(0.3, 0.4))
+    assert mixed["control"] == {"speed_limits": {"corner_speed": None}}  # the caller's overrides are left as they were
 
 
 def test_every_expert_config_recorded_in_the_experiment_notes_loads():
