@@ -18,7 +18,7 @@ from dataclasses import fields, is_dataclass, replace
 from enum import Enum
 from typing import Any, Literal, Union, get_args, get_origin, get_type_hints
 
-from awesomedog_gym.renamed import renamed_value
+from awesomedog_gym.renamed import RENAMED_VALUES, renamed_value
 
 #: Field metadata keys: functions giving a field's own plain form (see the module docstring).
 TO_PLAIN = "to_plain"
@@ -93,7 +93,8 @@ def convert(value: Any, tp: Any, current: Any, where: str) -> Any:
             raise TypeError(f"{where}: unions of several types are not supported ({tp})")
         return convert(value, options[0], current, where)
     if origin is Literal:
-        value = renamed_value(value, where, stacklevel=6)
+        if isinstance(value, str) and value not in args and RENAMED_VALUES.get(value) in args:
+            value = renamed_value(value, where, stacklevel=6)
         if value not in args:
             raise ValueError(f"{where} must be one of {', '.join(repr(a) for a in args)}, got {value!r}")
         return value
