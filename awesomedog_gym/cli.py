@@ -165,9 +165,10 @@ def cmd_map(args: argparse.Namespace) -> int:
     import awesomedog_gym  # noqa: F401
     from awesomedog_gym.experts.expert_policy import ExpertConfig, ExpertPolicy
     from awesomedog_gym.experts.map_plot import plot_maps
+    from awesomedog_gym.experts.perception import PerceptionConfig
     from awesomedog_gym.metrics import run_episode
 
-    config = ExpertConfig(backend=args.backend)
+    config = ExpertConfig(perception=PerceptionConfig(backend=args.backend))
     env = gym.make("AwesomeDog/Parkour-v0", track=args.track, **ExpertPolicy.env_kwargs(config))
     expert = ExpertPolicy.for_env(env, config=config)
     max_steps = int(args.seconds / env.unwrapped.dt)
@@ -176,7 +177,7 @@ def cmd_map(args: argparse.Namespace) -> int:
     out = Path(args.out)
     expert.map1.save_png(out / "map1.png")
     expert.map2.save_png(out / "map2.png")
-    c = config
+    c = config.perception
     plot_maps(expert.map1, expert.map2, expert.track, out / "maps.png", trajectory=np.asarray(expert.telemetry.positions),
               paths=expert.telemetry.plans[-1:] or None,
               titles=(f"map 1: z {c.map1_min_z}-{c.max_z} m (planning: cones)", f"map 2: z {c.map2_min_z}-{c.max_z} m, ground filtered (step, slope, stair)"))
@@ -262,8 +263,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="with --gait (a residual): command fields, comma-separated (speed, turn, amplitude), outside "
                         "whose training range the scripted gait walks alone, e.g. 'amplitude' (the stair's 1.4)")
     e.add_argument("--expert-config", default=None, metavar="JSON",
-                   help="with --policy expert: ExpertConfig field overrides, e.g. '{\"corner_speed\": [0.3, 1.0], "
-                        "\"controller\": {\"max_speed\": 1.0}}' (controller/fsm merged key by key)")
+                   help="with --policy expert: ExpertConfig overrides by stage, merged key by key, e.g. "
+                        "'{\"control\": {\"speed_limits\": {\"corner_speed\": [0.3, 1.0]}, \"controller\": {\"max_speed\": 1.0}}}' "
+                        "(the older flat form still loads, with a warning)")
     e.add_argument("--env", default="AwesomeDog/Parkour-v0")
     e.add_argument("--track", default="course")
     e.add_argument("--episodes", type=COUNT, default=1)
