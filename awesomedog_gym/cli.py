@@ -86,7 +86,7 @@ def evaluation_meta(args: argparse.Namespace) -> dict[str, Any]:
     """What ``evaluate --json`` records beside the episodes: enough to rerun the command."""
     meta: dict[str, Any] = {"policy": args.policy, "track": args.track, "env": args.env, "seed": args.seed,
                             "episodes": args.episodes, "start_jitter": [args.start_jitter, args.start_jitter_deg],
-                            "odometry_noise": args.odometry_noise}
+                            "odometry_noise": args.odometry_noise, "max_steps": args.max_steps}
     if args.policy == "expert":
         meta.update(gait=args.gait, gait_fallback=args.gait_fallback,
                     expert_config=parse_json_object(args.expert_config, "--expert-config") if args.expert_config else {})
@@ -132,6 +132,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
             raise UsageError("--gait-fallback goes with --gait")
     elif args.gait is not None or args.expert_config is not None or args.gait_fallback:
         raise UsageError("--gait, --gait-fallback and --expert-config go with --policy expert")
+    if args.max_steps is not None:  # a lap cut short: the env's TimeLimit truncates it
+        env_kwargs["max_episode_steps"] = args.max_steps
     env = gym.make(args.env, **env_kwargs)
     policy = build_policy(args.policy, env, policy_gait, config)
     results = []

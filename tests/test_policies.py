@@ -82,3 +82,16 @@ def test_evaluate_cli_refuses_a_policy_file_that_is_not_a_model(not_a_zip, capsy
     assert main(["evaluate", "--policy", str(not_a_zip), "--quiet"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and f"model file {not_a_zip} is not a stable-baselines3 model" in err[0]
+
+
+def test_evaluate_without_a_suite_caps_each_lap_at_max_steps(run_cli, tmp_path):
+    """``--max-steps`` is not only a suite option: a plain ``evaluate`` truncates each lap there too
+    (before, it was accepted and ignored, and every lap ran to the finish or the 9,000-step limit)."""
+    import json
+
+    out = tmp_path / "laps.json"
+    code, _, err = run_cli(["evaluate", "--policy", "scripted", "--episodes", "2", "--max-steps", "7", "--quiet", "--json", out])
+    assert code == 0, err
+    data = json.loads(out.read_text())
+    assert [e["steps"] for e in data["episodes"]] == [7, 7] and not any(e["finished"] for e in data["episodes"])
+    assert data["meta"]["max_steps"] == 7

@@ -45,7 +45,7 @@ def add_suite_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--episodes-per-course", type=COUNT, default=1, metavar="K",
                    help="episodes on each course; episode e of course i has seed --seed + i + e * 100000")
     g.add_argument("--workers", type=COUNT, default=None, metavar="N", help="worker processes (default: the usable cores)")
-    g.add_argument("--max-steps", type=COUNT, default=None, metavar="STEPS", help="cap each episode at STEPS control steps")
+    g.add_argument("--max-steps", type=COUNT, default=None, metavar="STEPS", help="cap each episode at STEPS control steps (with or without --suite)")
     g.add_argument("--resume", default=None, metavar="FILE",
                    help="run only the jobs missing from FILE (the --json of an interrupted run with the same options)")
     g.add_argument("--ray", action="store_true", help="one Ray task per job on a local Ray (needs the 'distributed' extra)")
