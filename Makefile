@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 export MUJOCO_GL ?= egl
 
-.PHONY: setup run test mutation bench lock clean
+.PHONY: setup run test readme-check mutation bench lock clean
 
 # Exact versions from constraints.txt (the ones the stored results were measured with); `make lock` upgrades them.
 CONSTRAINTS := constraints.txt
@@ -26,6 +26,11 @@ run: setup
 
 test: setup
 	$(PY) -m pytest -q
+
+# Every command of README.md, run in a scratch copy of the checkout with tiny budgets, each rewrite and skip
+# listed with its reason (benchmarks/readme_commands.py; --list shows them without running; about 1.5 min on 2 cores).
+readme-check: setup
+	$(PY) benchmarks/readme_commands.py
 
 # Deliberate small bugs, one at a time: each must fail a test (benchmarks/mutation_check.py; about 30 s).
 mutation: setup
