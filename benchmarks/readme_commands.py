@@ -506,6 +506,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--keep", action="store_true", help="keep the scratch copy (its path is printed)")
     ap.add_argument("--readme", type=Path, default=README, help="the README to read (default: the checkout's)")
     ap.add_argument("--quiet", action="store_true", help="no progress bar")
+    ap.add_argument("--output", action="store_true", help="print every command's output after the table (else only the failures')")
     args = ap.parse_args(argv)
     if args.jobs < 1:
         ap.error(f"--jobs must be >= 1, got {args.jobs}")
@@ -532,7 +533,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"running the README's commands in a copy of the checkout ({n} files, {args.jobs} at a time): {scratch}",
               file=sys.stderr)
         bar = tqdm(total=sum(bool(s.argv) and s.same_as is None for s in steps), desc="README commands", file=sys.stderr,
-                   disable=args.quiet, leave=False)
+                   disable=args.quiet or not sys.stderr.isatty(), leave=False)
 
         def report(step: Step, o: Outcome) -> None:
             bar.update()
@@ -553,6 +554,10 @@ def main(argv: list[str] | None = None) -> int:
     print(f"\n{len(ran)} commands run ({args.jobs} at a time), {skipped} skipped, "
           f"{sum(s.same_as is not None for s in steps)} duplicates; {len(failed)} failed; "
           f"{total:.1f} s in all, {sum(o.cpu_seconds for o in ran):.1f} CPU s")
+    if args.output:
+        for s, o in zip(steps, outcomes):
+            if o.rc is not None and s.same_as is None:
+                print(f"\n--- rc {o.rc}, README.md line {s.command.line}: {s.command.label}\n{o.output.rstrip()}")
     for s, o in failed:
         print(f"\n--- FAILED (rc {o.rc}) README.md line {s.command.line}: {s.command.label}")
         if s.shown:
