@@ -53,8 +53,9 @@ from typing import Any
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
 #: Per command, seconds: the slowest (the training run with its final evaluation) takes 25 CPU
-#: seconds; a command far beyond that has a full budget and needs a rewrite.
-TIMEOUT_S = 240
+#: seconds, 70 s of wall time on 2 busy cores; a command far beyond that has a full budget (or
+#: serves until Ctrl-C) and needs a rewrite or a SKIP entry.
+TIMEOUT_S = 150
 #: The first word of an inline code span that makes it a command.
 COMMAND_WORDS = ("awesomedog", "make", "python", "python3", "pip")
 #: Fence languages: shell lines, a python session, or text that holds no commands.
@@ -166,17 +167,19 @@ def _line_of(text: str, offset: int) -> int:
 
 def _strip_comment(line: str) -> str:
     """``line`` without a shell comment (a ``#`` at the start of a word, outside quotes)."""
-    quote = None
-    for i, ch in enumerate(line):
+    quote, i = None, 0
+    while i < len(line):
+        ch = line[i]
+        if ch == "\\" and quote != "'":
+            i += 2  # an escaped character (outside single quotes) ends nothing
+            continue
         if quote:
-            if ch == quote:
-                quote = None
-            elif ch == "\\" and quote == '"':
-                continue
+            quote = None if ch == quote else quote
         elif ch in "'\"":
             quote = ch
         elif ch == "#" and (i == 0 or line[i - 1].isspace()):
             return line[:i].rstrip()
+        i += 1
     return line.rstrip()
 
 
@@ -480,6 +483,15 @@ def table(steps: list[Step], outcomes: list[Outcome]) -> str:
     return "\n".join(rows)
 
 
+def rewrites_legend(steps: list[Step]) -> str:
+    """Each rewrite with its reason and the rows (of :func:`table`) it changed."""
+    lines = ["rewrites (in the order applied):"]
+    for r in REWRITES:
+        rows = [str(i) for i, s in enumerate(steps, 1) if r.name in s.rewrites]
+        lines.append(f"  {r.name} (#{', #'.join(rows) if rows else ' none'}): /{r.pattern}/ -> {r.replacement!r}; {r.why}")
+    return "\n".join(lines)
+
+
 def select(steps: list[Step], words: list[str]) -> list[Step]:
     """The steps whose README text contains one of ``words``, and the earlier ones they depend on."""
     deps = dependencies(steps)
@@ -519,6 +531,7 @@ def main(argv: list[str] | None = None) -> int:
         steps = select(steps, args.only)
     if args.list:
         print(table(steps, [Outcome() for _ in steps]))
+        print("\n" + rewrites_legend(steps))
         return 0
     from tqdm import tqdm
 
@@ -548,6 +561,7 @@ def main(argv: list[str] | None = None) -> int:
             shutil.rmtree(scratch, ignore_errors=True)
     total = time.perf_counter() - t_start
     print(table(steps, outcomes))
+    print("\n" + rewrites_legend(steps))
     ran = [o for s, o in zip(steps, outcomes) if o.rc is not None and s.same_as is None]
     failed = [(s, o) for s, o in zip(steps, outcomes) if o.rc not in (None, 0) and s.same_as is None]
     skipped = sum(bool(s.skip) for s in steps)

@@ -172,3 +172,13 @@ def test_the_runner_reports_failures_and_a_python_block_that_prints_what_the_rea
     rows = [r for r in out.splitlines() if r.startswith("| ") and r[2].isdigit()]
     assert [r.split(" | ")[4] for r in rows] == ["3", "0", "0", "0", "1"]
     assert "printed '4', the README says '5'" in out and "5 commands run" in out and "2 failed" in out
+
+
+@pytest.mark.parametrize("line, command", [
+    ("awesomedog drive   # the start", "awesomedog drive"),
+    ("""awesomedog evaluate --expert-config '{"x": "#1"}' # c""", """awesomedog evaluate --expert-config '{"x": "#1"}'"""),
+    ('echo "a \\" # still quoted" # c', 'echo "a \\" # still quoted"'),
+    ("echo issue#23", "echo issue#23"),
+])
+def test_a_shell_comment_starts_at_a_hash_that_begins_a_word_outside_quotes(line, command):
+    assert rc._strip_comment(line) == command
