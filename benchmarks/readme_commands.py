@@ -19,8 +19,8 @@ run; every other one runs after the :data:`REWRITES` (regular expressions, appli
 each with its reason) made its budget tiny. A python block whose last line is ``print(...)  #
 TEXT`` must print TEXT as its last line of output. The commands run through ``bash -e -o pipefail
 -c`` in one scratch copy of the checkout's files (``git ls-files``: tracked and untracked-but-not-ignored
-files as they are on disk, modification times kept) with this interpreter's ``bin/`` first on
-``PATH`` and ``VENV`` naming its environment; ``--jobs`` (default: the usable cores) at a time, in
+files as they are on disk, modification times kept; ``.venv`` a link to this interpreter's
+environment) with its ``bin/`` first on ``PATH`` and ``VENV`` naming it; ``--jobs`` (default: the usable cores) at a time, in
 README order, each after the earlier commands that write a path it names or name a path it writes
 (:func:`dependencies`), so the one that reads the model an earlier one trained
 (``runs/res_T2/model.zip``) finds it. A command that appears twice runs once.
@@ -136,9 +136,9 @@ REWRITES: tuple[Rewrite, ...] = (
     Rewrite("verb_placeholder", r"^awesomedog VERB --help$",
             "for verb in " + " ".join(_cli_verbs()) + '; do awesomedog "$verb" --help > /dev/null; done',
             "`VERB` stands for each verb of the CLI's parser"),
-    Rewrite("make_run_venv", r"^make run$", 'make run -o "$VENV/.installed-stamp"',
-            "the Makefile's VENV is this check's environment (exported as VENV): a fresh clone's own `make setup` "
-            "installs for minutes; the lap itself runs whole (about 10 s)"),
+    Rewrite("make_this_venv", r"^make (?P<targets>[\w-]+( [\w-]+)*)$", r'make -o "$VENV/.installed-stamp" \g<targets>',
+            "the Makefile's VENV is this check's environment (exported as VENV) and its install is not redone: a fresh "
+            "clone's own `make setup` installs for minutes; `make run`'s lap runs whole (about 10 s)"),
     Rewrite("train_timesteps", r"--timesteps \d+", "--timesteps 2048",
             "2,048 env steps: one PPO update of the packaged recipe (32 envs x 64 steps)"),
     Rewrite("train_minutes", r"--max-minutes \d+(\.\d+)?", "--timesteps 2048 --max-minutes 1",
@@ -209,6 +209,12 @@ def _shell_commands(body: str, body_start: int, text: str) -> list[Command]:
     return commands
 
 
+def _command_word(code: str) -> str:
+    """The program a shell line starts (``VAR=value`` assignments passed, ``.venv/bin/`` dropped)."""
+    words = [w for w in code.split(" ") if not re.match(r"^[A-Za-z_]\w*=", w)]
+    return words[0].rsplit("/", 1)[-1] if words else ""
+
+
 def extract_commands(text: str) -> list[Command]:
     """The commands of a README's ``text`` in document order (see the module docstring)."""
     found: list[Command] = []
@@ -227,8 +233,7 @@ def extract_commands(text: str) -> list[Command]:
         if any(a <= m.start() < b for a, b in fenced):
             continue
         code = " ".join(m["code"].split())
-        first = code.split(" ", 1)[0]
-        if first in COMMAND_WORDS:
+        if _command_word(code) in COMMAND_WORDS:
             found.append(Command("shell", code, _line_of(text, m.start()), m.start("code"), m.end("code")))
         elif _GYM_CALL.match(code):
             found.append(Command("python-call", code, _line_of(text, m.start()), m.start("code"), m.end("code")))
@@ -543,6 +548,7 @@ def main(argv: list[str] | None = None) -> int:
         except ExtractionError as exc:
             print(f"readme_commands: {exc}", file=sys.stderr)
             return 2
+        (scratch / ".venv").symlink_to(sys.prefix, target_is_directory=True)  # `.venv/bin/awesomedog` works there too
         print(f"running the README's commands in a copy of the checkout ({n} files, {args.jobs} at a time): {scratch}",
               file=sys.stderr)
         bar = tqdm(total=sum(bool(s.argv) and s.same_as is None for s in steps), desc="README commands", file=sys.stderr,

@@ -35,7 +35,8 @@ awesomedog evaluate --expert-config '{"a": "#not a comment"}'
 ```
 
 Text with `awesomedog compare expert
-expert:gait=runs/x/model.zip --episodes 3` broken over two lines, a `--flag` and `awesomedog_gym/data`.
+expert:gait=runs/x/model.zip --episodes 3` broken over two lines, a `--flag` and `awesomedog_gym/data`,
+`MUJOCO_GL=egl awesomedog render --out d.png` and `.venv/bin/python -m pytest -q`.
 
 | verb | example |
 |---|---|
@@ -69,6 +70,8 @@ def test_the_extraction_reads_blocks_continuations_comments_table_cells_and_brok
         ("shell", "awesomedog train residual --seed 2 --out runs/x"),
         ("shell", """awesomedog evaluate --expert-config '{"a": "#not a comment"}'"""),
         ("shell", "awesomedog compare expert expert:gait=runs/x/model.zip --episodes 3"),
+        ("shell", "MUJOCO_GL=egl awesomedog render --out d.png"),
+        ("shell", ".venv/bin/python -m pytest -q"),
         ("shell", "awesomedog map --out maps/"),
         ("python", "import gymnasium as gym"),
         ("python", "print(1 + 1)  # 2"),
