@@ -98,7 +98,6 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
     import awesomedog_gym  # noqa: F401
     from awesomedog_gym.metrics import format_table, run_episode, summarise, write_json
-
     from awesomedog_gym.train.policies import build_policy, check_policy_spec, expert_config
 
     if args.suite is not None:  # courses of suites, in parallel: awesomedog_gym.train.suite_cli

@@ -27,7 +27,7 @@ from typing import Generic, TypeVar
 
 import numpy as np
 
-from awesomedog_gym.suites import ORIGINAL, TRAIN_SEEDS, CourseSpec, Suite, SuiteError, difficulties, get_suite
+from awesomedog_gym.suites import ORIGINAL, TRAIN_SEEDS, CourseSpec, Suite, difficulties, get_suite
 from awesomedog_gym.track import Track
 
 #: ``track`` value that draws generated courses.

@@ -51,8 +51,7 @@ import numpy as np
 
 from awesomedog_gym.clipping import clamp_scalar as _clamp
 from awesomedog_gym.clipping import clip
-from awesomedog_gym.control import (AMPLITUDE_RANGE, CONTROL_DT, SPEED_RANGE, TURN_RANGE,  # noqa: F401  (re-exported)
-                                    clip_command, clip_command_values)
+from awesomedog_gym.control import AMPLITUDE_RANGE, CONTROL_DT, SPEED_RANGE, TURN_RANGE, clip_command, clip_command_values  # noqa: F401  (re-exported)
 from awesomedog_gym.robot import FOOT_RADIUS, HIP_X, HIP_Y, NOMINAL_HEIGHT, SHANK_LENGTH, THIGH_LENGTH, RobotState, leg_ik
 
 # Leg geometry in LEGS order (FL, FR, RL, RR).

@@ -19,8 +19,8 @@ class CenterlineProgress:
         self.window = window
         # Plain-float copies for the per-step scalar path.
         self._segments = [
-            (float(a[0]), float(a[1]), float(d[0]), float(d[1]), float(l), float(s0))
-            for a, d, l, s0 in zip(self.start, self.seg, self.seg_len, self.s0)
+            (float(a[0]), float(a[1]), float(d[0]), float(d[1]), float(length), float(s0))
+            for a, d, length, s0 in zip(self.start, self.seg, self.seg_len, self.s0)
         ]
 
     def project(self, xy: np.ndarray, last_s: float | None = None) -> float:

@@ -71,7 +71,7 @@ def build_spec(track: Track, dynamic_cones: bool = False, timestep: float | None
     spec.stat.center = [3.0, 4.5, 0.0]
     spec.stat.extent = 6.0
 
-    tex = spec.add_texture(name="grid", type=mujoco.mjtTexture.mjTEXTURE_2D, builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
+    spec.add_texture(name="grid", type=mujoco.mjtTexture.mjTEXTURE_2D, builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
                            rgb1=[0.32, 0.36, 0.40], rgb2=[0.26, 0.30, 0.34], width=300, height=300)
     spec.add_material(name="floor", textures=["", "grid"], texrepeat=[2, 2], texuniform=True)
     spec.add_texture(name="sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX, builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,

@@ -25,6 +25,7 @@ is a left turn, as in the lap's corners) and ``--steady-only`` leaves out the ra
 from __future__ import annotations
 
 import argparse
+
 import gymnasium as gym
 import numpy as np
 
@@ -67,7 +68,7 @@ def random_commands(predict: Predict, env_kwargs: dict, terrain: str, episodes: 
     for ep in range(episodes):
         commands, errors = [], []
         run_walk_episode(env, predict, 10000 + ep,
-                         on_step=lambda obs, info: (commands.append(info["command"]), errors.append(info["speed_error"])))
+                         on_step=lambda obs, info: (commands.append(info["command"]), errors.append(info["speed_error"])))  # noqa: B023 (called within this iteration)
         c = np.array(commands)
         parts.append(np.column_stack([c[:, 0], c[:, 1], seconds_since_change(c, env.unwrapped.dt), errors]))
     env.close()

@@ -49,7 +49,7 @@ def main() -> None:
     args = p.parse_args()
     angles = [float(a) for a in args.angles.split(",")]
     runs = [float(r) for r in args.runs.split(",")]
-    print(f"| angle (deg) | ramp (m) | " + " | ".join(COMMANDS) + " |")
+    print("| angle (deg) | ramp (m) | " + " | ".join(COMMANDS) + " |")
     print("|---|---|" + "---|" * len(COMMANDS))
     for angle in angles:
         for run in runs:

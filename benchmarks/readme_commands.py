@@ -122,7 +122,7 @@ def _cli_verbs() -> tuple[str, ...]:
 SKIP: dict[str, str] = {
     "make test": "the test suite itself: .ci/run runs it just before this check",
     "make bench": "the benchmarks time throughput for minutes; tests/test_benchmarks.py checks that they import and run",
-    'pip install torch==2.13.0 && pip install -e ".[train,octomap,video,dev]"':
+    'pip install -c constraints.txt torch==2.13.0 && pip install -c constraints.txt -e ".[train,octomap,video,dev]"':
         "installs into the environment this check runs in (minutes, the network); `make setup` installs the same "
         "packages from constraints.txt and is how this environment was made",
     "pip install .": "installs into the environment this check runs in (see the line above); `make setup` covers it",

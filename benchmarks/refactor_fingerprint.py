@@ -273,7 +273,7 @@ def record_expert_amplitude() -> dict[str, Any]:
         expert = ExpertPolicy.for_env(env, config=config)
         sent: list[np.ndarray] = []
         for s in seeds:
-            run_episode(env, expert, seed=s, on_step=lambda obs, action, info: sent.append(np.asarray(action, dtype=float)))
+            run_episode(env, expert, seed=s, on_step=lambda obs, action, info: sent.append(np.asarray(action, dtype=float)))  # noqa: B023 (called within this iteration)
         a = np.array(sent)
         out[name] = {"max": a.max(axis=0).tolist(), "min": a.min(axis=0).tolist(), "steps": len(a)}
         env.close()

@@ -20,9 +20,12 @@ from gymnasium import spaces
 
 from awesomedog_gym.envs.parkour import ParkourEnv
 from awesomedog_gym.errors import check_number
-from awesomedog_gym.robot import DEFAULT_POSE, N_JOINTS
+from awesomedog_gym.robot import (
+    DEFAULT_POSE,
+    N_JOINTS,
+    joint_action_from_targets,  # noqa: F401  (re-exported: the action for given targets)
+)
 from awesomedog_gym.robot import JOINT_ACTION_SCALE as DEFAULT_ACTION_SCALE
-from awesomedog_gym.robot import joint_action_from_targets  # noqa: F401  (re-exported: the action for given targets)
 
 
 class ParkourJointEnv(ParkourEnv):

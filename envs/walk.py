@@ -170,8 +170,8 @@ from awesomedog_gym.envs.walk_randomization import (  # noqa: F401  (DR_DEFAULTS
     noisy_state,
     parse_domain_randomization,
 )
-from awesomedog_gym.errors import UsageError, check_number, check_pair
 from awesomedog_gym.envs.walk_terrain import TERRAIN_KINDS, TerrainVariant, make_terrain
+from awesomedog_gym.errors import UsageError, check_number, check_pair
 from awesomedog_gym.height_scan import HeightScanPattern
 from awesomedog_gym.physics import FALL_HEIGHT
 from awesomedog_gym.robot import DEFAULT_POSE, FOOT_RADIUS, JOINT_ACTION_SCALE, N_JOINTS, RobotState

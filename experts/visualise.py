@@ -64,7 +64,7 @@ def plot_lap(expert: Any, path: str | Path, max_plans: int = 6) -> Path:
                 m = states == int(st)
                 if m.any():
                     ax.scatter(pos[m, 0], pos[m, 1], s=3, color=colour)
-        for dx, dy, name in tel.detections:
+        for dx, dy, _name in tel.detections:
             ax.plot(dx, dy, "kx", ms=8)
         ax.set_title(title)
         ax.set_xlabel("x east [m]")

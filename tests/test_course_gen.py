@@ -7,8 +7,15 @@ import mujoco
 import numpy as np
 import pytest
 
-from awesomedog_gym.course_gen import (CLIMB_LIMIT, DIFFICULTIES, DOG_HALF_WIDTH, SLOPE_LIMIT_DEG, course_problems,
-                                       difficulty_table, generate_course)
+from awesomedog_gym.course_gen import (
+    CLIMB_LIMIT,
+    DIFFICULTIES,
+    DOG_HALF_WIDTH,
+    SLOPE_LIMIT_DEG,
+    course_problems,
+    difficulty_table,
+    generate_course,
+)
 from awesomedog_gym.track import Box, Track, route_clearance
 from awesomedog_gym.world import build_world
 

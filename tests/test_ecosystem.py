@@ -39,7 +39,6 @@ def test_module_prefixed_id_imports_the_package_in_a_fresh_interpreter():
                     reason="headless rendering needs libEGL")
 def test_record_video_writes_an_mp4_headless(tmp_path):
     import imageio
-
     from gymnasium.wrappers import RecordVideo
 
     frames = 10

@@ -11,7 +11,7 @@ from gymnasium.utils.env_checker import check_env
 
 import awesomedog_gym  # noqa: F401  (registers the envs)
 from awesomedog_gym.envs.parkour_joint import joint_action_from_targets
-from awesomedog_gym.observation import SLICES, STATE_DIM
+from awesomedog_gym.observation import STATE_DIM
 from awesomedog_gym.robot import NOMINAL_HEIGHT
 from awesomedog_gym.track import TrackError
 
@@ -193,7 +193,7 @@ def test_a_touch_by_a_rear_leg_counts_on_its_first_contact():
     env.reset(seed=0)
     cone = env.unwrapped.track.cones[0]
     _teleport(env, cone[0] + 0.38, cone[1] - 0.165, 0.0, vel=(-1.5, 0.0))  # facing +x: the left legs 0.165 m north
-    for step in range(25):
+    for _ in range(25):
         _, _, _, _, info = env.step(np.zeros(8))
         if _touches_cone(env, 0):
             break

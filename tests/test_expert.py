@@ -6,13 +6,12 @@ import math
 import gymnasium as gym
 import numpy as np
 import pytest
+from conftest import flat_track
 
 import awesomedog_gym  # noqa: F401
 from awesomedog_gym.experts.expert_policy import ExpertConfig, ExpertPolicy
 from awesomedog_gym.experts.state_machine import State
 from awesomedog_gym.metrics import run_episode
-
-from conftest import flat_track
 
 
 @pytest.fixture(scope="module")

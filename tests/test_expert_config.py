@@ -7,6 +7,7 @@ import warnings
 from pathlib import Path
 
 import pytest
+from conftest import flat_track
 
 from awesomedog_gym.experts.control_stage import SpeedLimitConfig
 from awesomedog_gym.experts.controller import Controller, ControllerConfig
@@ -15,8 +16,6 @@ from awesomedog_gym.experts.expert_config import FLAT_FIELDS, FLAT_GROUPS, Exper
 from awesomedog_gym.experts.expert_policy import ExpertPolicy
 from awesomedog_gym.experts.state_machine import Mode, StateMachine, StateMachineConfig
 from awesomedog_gym.sensors import CameraIntrinsics
-
-from conftest import flat_track
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -185,7 +184,7 @@ def test_flat_keywords_and_reads_of_before_still_work_warned():
     with pytest.warns(DeprecationWarning, match=r"ExpertConfig.map1_min_z is deprecated.*perception.map1_min_z"):
         assert config.map1_min_z == config.perception.map1_min_z == 0.10
     with pytest.raises(AttributeError, match="no_such_knob"):
-        config.no_such_knob
+        _ = config.no_such_knob
     with pytest.raises(TypeError, match="unknown keyword"):
         ExpertConfig(no_such_knob=1)
     with pytest.raises(TypeError, match="ExpertConfig.control must be a ControlConfig"):

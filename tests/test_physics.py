@@ -12,8 +12,17 @@ import pytest
 
 import awesomedog_gym
 from awesomedog_gym import physics as physics_module
-from awesomedog_gym.control import (AMPLITUDE_RANGE, COMMAND_HIGH, COMMAND_LOW, CONTROL_DT, FRAME_SKIP, PHYSICS_TIMESTEP,
-                                    SPEED_RANGE, TURN_RANGE, clip_command)
+from awesomedog_gym.control import (
+    AMPLITUDE_RANGE,
+    COMMAND_HIGH,
+    COMMAND_LOW,
+    CONTROL_DT,
+    FRAME_SKIP,
+    PHYSICS_TIMESTEP,
+    SPEED_RANGE,
+    TURN_RANGE,
+    clip_command,
+)
 from awesomedog_gym.gait import ScriptedGait
 from awesomedog_gym.gait_sim import flat_track, simulate
 from awesomedog_gym.physics import FALL_HEIGHT, MAX_TILT_DEG, DogPhysics, has_fallen, yaw_of

@@ -157,8 +157,8 @@ def test_world_points_lie_on_the_course_surfaces(scene):
         on_cone = d_cone < track.cone_shape.base_diameter / 2 + 2e-3
         # Box and ramp side faces: within their footprint (+ a hair) and below their top.
         def in_box(x0, x1, y0, y1, top, eps=2e-3):
-            return ((pts[:, 0] > x0 - eps) & (pts[:, 0] < x1 + eps) & (pts[:, 1] > y0 - eps) & (pts[:, 1] < y1 + eps)
-                    & (pts[:, 2] <= top + eps))
+            return ((pts[:, 0] > x0 - eps) & (pts[:, 0] < x1 + eps) & (pts[:, 1] > y0 - eps) & (pts[:, 1] < y1 + eps)  # noqa: B023 (called within this iteration)
+                    & (pts[:, 2] <= top + eps))  # noqa: B023 (called within this iteration)
 
         on_side = np.zeros(len(pts), dtype=bool)
         for b in track.boxes:

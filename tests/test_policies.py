@@ -7,8 +7,14 @@ import numpy as np
 import pytest
 
 import awesomedog_gym  # noqa: F401
-from awesomedog_gym.train.policies import (SCRIPTED_COMMAND, ConstantCommand, PolicySpec, build_policy, expert_config,
-                                           make_env_and_policy)
+from awesomedog_gym.train.policies import (
+    SCRIPTED_COMMAND,
+    ConstantCommand,
+    PolicySpec,
+    build_policy,
+    expert_config,
+    make_env_and_policy,
+)
 
 
 @pytest.fixture(scope="module")

@@ -5,13 +5,12 @@ import math
 import mujoco
 import numpy as np
 import pytest
+from conftest import flat_track
 
 from awesomedog_gym.robot import DEFAULT_POSE, NOMINAL_HEIGHT
 from awesomedog_gym.sensors import NO_HIT, CameraIntrinsics, DepthCamera
 from awesomedog_gym.track import Box
 from awesomedog_gym.world import build_world
-
-from conftest import flat_track
 
 WALL_X = 2.0  # near face of a wall across the camera's view
 

@@ -13,8 +13,7 @@ import pytest
 
 from awesomedog_gym.metrics import wilson_interval
 from awesomedog_gym.train import suite_eval
-from awesomedog_gym.train.suite_eval import (EPISODE_SEED_STRIDE, FaultInjection, SuiteRun, run_job, run_local,
-                                             run_ray)
+from awesomedog_gym.train.suite_eval import EPISODE_SEED_STRIDE, FaultInjection, SuiteRun, run_job, run_local, run_ray
 from awesomedog_gym.train.suite_results import ResultFile, load_for_resume, summarise_records, without_wall_clock
 
 STEPS = 60

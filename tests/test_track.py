@@ -19,7 +19,7 @@ COURSE_JSON = Path(__file__).resolve().parents[1] / "awesomedog_gym" / "data" / 
 
 
 def _reference_cones() -> np.ndarray:
-    lines = [l for l in REFERENCE_CSV.read_text().splitlines() if not l.startswith("#")]
+    lines = [line for line in REFERENCE_CSV.read_text().splitlines() if not line.startswith("#")]
     return np.array([[float(r["x"]), float(r["y"]), float(r["z_base"])] for r in csv.DictReader(lines)])
 
 

@@ -104,7 +104,7 @@ def test_one_hit_occupies_three_misses_free(backend):
     origin = centre((0, 0, 6))
     target = (10, 0, 6)
     vm.insert(centre(target)[None], origin)
-    for k in range(3):
+    for _ in range(3):
         assert state(vm, target) == OCCUPIED
         vm.insert(centre((20, 0, 6))[None], origin)  # passes through the target voxel
     assert state(vm, target) == FREE  # 0.847 - 3 * 0.405 < 0

@@ -7,10 +7,27 @@ import numpy as np
 import pytest
 
 from awesomedog_gym.envs.walk import WalkEnv
-from awesomedog_gym.envs.walk_observation import (FIELDS, OBS_FIELDS, OPTIONAL_FIELDS, TURN_SCALE, build_observation,
-                                                  field_slice, observation_dim, observation_layout, observed_options)
-from awesomedog_gym.envs.walk_randomization import (DR_DEFAULTS, DynamicsFactors, NominalDynamics, apply_dynamics, draw_factors,
-                                                    noisy_state, parse_domain_randomization, randomized_dynamics)
+from awesomedog_gym.envs.walk_observation import (
+    FIELDS,
+    OBS_FIELDS,
+    OPTIONAL_FIELDS,
+    TURN_SCALE,
+    build_observation,
+    field_slice,
+    observation_dim,
+    observation_layout,
+    observed_options,
+)
+from awesomedog_gym.envs.walk_randomization import (
+    DR_DEFAULTS,
+    DynamicsFactors,
+    NominalDynamics,
+    apply_dynamics,
+    draw_factors,
+    noisy_state,
+    parse_domain_randomization,
+    randomized_dynamics,
+)
 from awesomedog_gym.envs.walk_terrain import make_terrain
 from awesomedog_gym.robot import DEFAULT_POSE, RobotState
 

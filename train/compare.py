@@ -261,7 +261,7 @@ def plot_curves(run_dirs: list[str], path: str | Path) -> Path:
     fig, axes = plt.subplots(1, 3, figsize=(14, 3.8))
     for run in run_dirs:
         curves = learning_curves(run)
-        for ax, (key, title) in zip(axes, keys):
+        for ax, (key, _title) in zip(axes, keys):
             if key in curves:
                 x, y = curves[key]
                 if key in ("train_return", "speed_error") and len(y) > 20:

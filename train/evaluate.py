@@ -112,7 +112,7 @@ def compare_tracking(predict: Predict, env_kwargs: dict[str, Any], terrains: lis
             runs.append(("scripted", True, zero_policy))
         if include_random:
             rng = np.random.default_rng(seed)
-            runs.append(("random", residual, lambda obs: rng.uniform(-1, 1, 8).astype(np.float32)))
+            runs.append(("random", residual, lambda obs: rng.uniform(-1, 1, 8).astype(np.float32)))  # noqa: B023 (called within this iteration)
         for name, mode, fn in runs:
             env = gym.make(WALK_ENV_ID, **{**kw, "residual": mode}, **({"max_episode_steps": int(max_steps)} if max_steps else {}))
             eps = [run_walk_episode(env, fn, s) for s in seeds]

@@ -49,8 +49,14 @@ import numpy as np
 
 from awesomedog_gym.control import COMMAND_FIELDS, CONTROL_DT, clip_command
 from awesomedog_gym.envs.walk import DEFAULT_ACTION_SCALE, DEFAULT_RESIDUAL_SCALE, command_ranges
-from awesomedog_gym.envs.walk_observation import (PeriodMean, build_observation, gait_period_steps, observation_dim,
-                                                  observation_layout, observed_options)
+from awesomedog_gym.envs.walk_observation import (
+    PeriodMean,
+    build_observation,
+    gait_period_steps,
+    observation_dim,
+    observation_layout,
+    observed_options,
+)
 from awesomedog_gym.height_scan import HeightScanPattern
 from awesomedog_gym.robot import DEFAULT_POSE, RobotState
 from awesomedog_gym.train.metadata import ModelFileError, describe_space, load_sb3_model

@@ -132,8 +132,13 @@ def walk_metadata(task: str, algo: str, env_kwargs: dict[str, Any]) -> dict[str,
     """The metadata stored inside a trained gait model (see :mod:`.metadata`)."""
     from awesomedog_gym import WALK_ENV_ID
     from awesomedog_gym.control import CONTROL_DT
-    from awesomedog_gym.envs.walk import (DEFAULT_ACTION_SCALE, DEFAULT_RESIDUAL_SCALE, DEFAULT_YAW_RATE_PER_TURN, command_ranges,
-                                          default_phase_period)
+    from awesomedog_gym.envs.walk import (
+        DEFAULT_ACTION_SCALE,
+        DEFAULT_RESIDUAL_SCALE,
+        DEFAULT_YAW_RATE_PER_TURN,
+        command_ranges,
+        default_phase_period,
+    )
     from awesomedog_gym.envs.walk_observation import OPTIONAL_FIELDS, observation_dim, observation_layout
     from awesomedog_gym.gait import ScriptedGait
 

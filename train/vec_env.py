@@ -167,7 +167,7 @@ class ChunkedSubprocVecEnv(VecEnv):
     def close(self) -> None:
         if self.closed:
             return
-        for remote, process in zip(self.remotes, self.processes):
+        for remote, _process in zip(self.remotes, self.processes):
             try:
                 if self.waiting:
                     remote.recv()
