@@ -13,7 +13,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from awesomedog_gym.experts.detection import ObstacleKind, classify_obstacle, height_profile, original_obstacle_ahead
+from awesomedog_gym.experts.detection import (ORIGINAL_WINDOW_POINTS, ObstacleKind, classify_obstacle, height_profile,
+                                               original_obstacle_ahead)
 from awesomedog_gym.experts.occupancy_grid import OCCUPIED, OccupancyGrid
 from awesomedog_gym.experts.state_machine import FsmInputs, FsmOutput, State, StateMachine, StateMachineConfig
 
@@ -91,6 +92,7 @@ class ObstacleDetector:
     def reset(self) -> None:
         self._kind = ObstacleKind.NONE
         self._kind_frame = -1
+        self.window: np.ndarray | None = None  # the path points the last look read (None: it did not run)
 
     def enabled(self, x: float, y: float) -> bool:
         """Whether detection runs at (x, y) (inside ``region``)."""
@@ -99,7 +101,8 @@ class ObstacleDetector:
 
     def look(self, path: np.ndarray, perception: "Perception") -> Detection:
         """The rule on map 2 along ``path`` past ``offset``; its kind when it fires and ``classify``."""
-        out = Detection(ahead=original_obstacle_ahead(perception.map2, path_ahead(path, self.config.offset)))
+        self.window = path_ahead(path, self.config.offset)[:ORIGINAL_WINDOW_POINTS]
+        out = Detection(ahead=original_obstacle_ahead(perception.map2, self.window))
         if self.classify and out.ahead:
             out.kind, out.unclassified = self._classify(path, perception)
         return out
@@ -160,16 +163,20 @@ class Behaviour:
         self.config = config
         self.fsm = StateMachine(config.state_machine, initial_yaw=initial_yaw)
         self.detector = ObstacleDetector(config.detector, classify=config.state_machine.detection == "classify")
+        self.last_inputs: FsmInputs | None = None
 
     def reset(self) -> None:
         self.fsm.reset()
         self.detector.reset()
+        self.last_inputs: FsmInputs | None = None
 
     def step(self, x: float, y: float, yaw: float, path: np.ndarray | None, distance_to_goal: float,
              perception: "Perception") -> BehaviourStep:
         """Step the state machine at pose (x, y, yaw) with the current ``path`` (None: no plan)."""
         inputs = FsmInputs(x=x, y=y, yaw=yaw, path=path, distance_to_goal=distance_to_goal,
                            detection_enabled=self.detector.enabled(x, y))
+        self.last_inputs = inputs  # what the state machine was given this step (a recorder reads it)
+        self.detector.window = None
         unclassified = False
         if path is not None and inputs.detection_enabled:
             seen = self.detector.look(path, perception)

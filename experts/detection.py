@@ -34,8 +34,13 @@ class ObstacleKind(Enum):
     STAIR = 3
 
 
+#: The original's detection window: the first 10 path points, "obstacle ahead" at 6 or more occupied (report 1.2).
+ORIGINAL_WINDOW_POINTS = 10
+ORIGINAL_MIN_OCCUPIED = 6
+
+
 def original_obstacle_ahead(
-    map2: OccupancyGrid, path: np.ndarray | None, n_points: int = 10, min_occupied: int = 6
+    map2: OccupancyGrid, path: np.ndarray | None, n_points: int = ORIGINAL_WINDOW_POINTS, min_occupied: int = ORIGINAL_MIN_OCCUPIED
 ) -> bool:
     """The original's rule: at least ``min_occupied`` of the first ``n_points`` path points lie on occupied map-2 cells.
 

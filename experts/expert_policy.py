@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any, Callable, Literal
 
 import numpy as np
 
@@ -95,6 +95,9 @@ class ExpertPolicy:
         self.gait = gait
         self.control = Control(self.config.control, control_dt, self.config.planning.costmap.cost_scaling_factor)
         self.env: Any = None  # set by for_env: the env whose current track the expert follows
+        #: Called at the end of every :meth:`predict` with the expert and the observation it acted on
+        #: (a recorder of what it saw and decided, e.g. :mod:`awesomedog_gym.experts.rerun_log`); None: nothing.
+        self.on_predict: Callable[["ExpertPolicy", dict[str, np.ndarray]], None] | None = None
         self._set_track(track)
         self.reset()
 
@@ -214,6 +217,8 @@ class ExpertPolicy:
         if self.action_kind == "joint":
             robot_state = unpack_proprio(proprio, time=self.step_count * self.control_dt)
             action = joint_action_from_targets(self.gait.targets(action, robot_state), self.joint_action_scale)
+        if self.on_predict is not None:
+            self.on_predict(self, observation)
         return action, state
 
     # ------------------------------------------------------------ internals
@@ -241,6 +246,16 @@ class ExpertPolicy:
     @property
     def map2(self) -> OccupancyGrid:
         return self.perception.map2
+
+    @property
+    def fsm_inputs(self) -> Any:
+        """The last step's state-machine inputs (FsmInputs, the detection verdict included; None before a step)."""
+        return self.behaviour.last_inputs
+
+    @property
+    def detection_window(self) -> np.ndarray | None:
+        """(N, 2) world path points the last detection read (None: detection did not run this step)."""
+        return self.behaviour.detector.window
 
     @property
     def last_points(self) -> np.ndarray | None:
