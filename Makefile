@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 export MUJOCO_GL ?= egl
 
-.PHONY: setup run test readme-check mutation bench lock clean
+.PHONY: setup run test lint format readme-check mutation bench lock clean
 
 # Exact versions from constraints.txt (the ones the stored results were measured with); `make lock` upgrades them.
 CONSTRAINTS := constraints.txt
@@ -24,8 +24,17 @@ $(STAMP): pyproject.toml $(CONSTRAINTS)
 run: setup
 	$(VENV)/bin/awesomedog evaluate --policy expert --track course --episodes 1 --seed 0
 
-test: setup
+test: setup lint
 	$(PY) -m pytest -q
+
+# ruff: the linter and the formatter, configured in pyproject.toml ([tool.ruff]).
+lint: setup
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+
+format: setup
+	$(VENV)/bin/ruff check --fix .
+	$(VENV)/bin/ruff format .
 
 # Every command of README.md, run in a scratch copy of the checkout with tiny budgets, each rewrite and skip
 # listed with its reason (benchmarks/readme_commands.py; --list shows them without running; about 1.5 min on 2 cores).

@@ -55,11 +55,15 @@ def cmd_drive(args: argparse.Namespace) -> int:
                 done = True
                 break
         x, y, _, yaw = info["true_pose"]
-        print(f"{info['sim_time']:6.2f} {f'({speed:+.1f}, {turn:+.1f}, {amp:.1f})':>28} {x:6.2f} {y:6.2f} {math.degrees(yaw):8.1f} {info['progress']:8.2f} {info['cones_hit']:5d}")
+        print(
+            f"{info['sim_time']:6.2f} {f'({speed:+.1f}, {turn:+.1f}, {amp:.1f})':>28} {x:6.2f} {y:6.2f} {math.degrees(yaw):8.1f} {info['progress']:8.2f} {info['cones_hit']:5d}"
+        )
         if done:
             break
-    print(f"drove {steps_total * dt:.1f} s of sim time: progress {info['progress']:.2f} m of {info['progress'] + info['distance_to_finish']:.2f} m, "
-          f"cones hit {info['cones_hit']}, fell {info['fallen']}")
+    print(
+        f"drove {steps_total * dt:.1f} s of sim time: progress {info['progress']:.2f} m of {info['progress'] + info['distance_to_finish']:.2f} m, "
+        f"cones hit {info['cones_hit']}, fell {info['fallen']}"
+    )
     return 0
 
 
@@ -69,8 +73,15 @@ def cmd_render(args: argparse.Namespace) -> int:
 
     import awesomedog_gym  # noqa: F401
 
-    env = gym.make("AwesomeDog/Parkour-v0", track=args.track, depth=False, render_mode="rgb_array", width=args.width, height=args.height,
-                   camera_name=args.camera)
+    env = gym.make(
+        "AwesomeDog/Parkour-v0",
+        track=args.track,
+        depth=False,
+        render_mode="rgb_array",
+        width=args.width,
+        height=args.height,
+        camera_name=args.camera,
+    )
     env.reset(seed=args.seed)
     for _ in range(int(args.seconds / env.unwrapped.dt)):
         env.step(np.array([1.0, 0.0, 1.0], dtype=np.float32))
@@ -84,12 +95,22 @@ def cmd_render(args: argparse.Namespace) -> int:
 
 def evaluation_meta(args: argparse.Namespace) -> dict[str, Any]:
     """What ``evaluate --json`` records beside the episodes: enough to rerun the command."""
-    meta: dict[str, Any] = {"policy": args.policy, "track": args.track, "env": args.env, "seed": args.seed,
-                            "episodes": args.episodes, "start_jitter": [args.start_jitter, args.start_jitter_deg],
-                            "odometry_noise": args.odometry_noise, "max_steps": args.max_steps}
+    meta: dict[str, Any] = {
+        "policy": args.policy,
+        "track": args.track,
+        "env": args.env,
+        "seed": args.seed,
+        "episodes": args.episodes,
+        "start_jitter": [args.start_jitter, args.start_jitter_deg],
+        "odometry_noise": args.odometry_noise,
+        "max_steps": args.max_steps,
+    }
     if args.policy == "expert":
-        meta.update(gait=args.gait, gait_fallback=args.gait_fallback,
-                    expert_config=parse_json_object(args.expert_config, "--expert-config") if args.expert_config else {})
+        meta.update(
+            gait=args.gait,
+            gait_fallback=args.gait_fallback,
+            expert_config=parse_json_object(args.expert_config, "--expert-config") if args.expert_config else {},
+        )
     return meta
 
 
@@ -110,14 +131,19 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
         return evaluate_suite_main(args)
     if "track" not in env_keywords(args.env):
-        raise UsageError(f"--env: {args.env} has no track; evaluate runs laps on the parkour envs "
-                         "(AwesomeDog/Parkour-v0, AwesomeDog/ParkourJoint-v0)")
+        raise UsageError(
+            f"--env: {args.env} has no track; evaluate runs laps on the parkour envs "
+            "(AwesomeDog/Parkour-v0, AwesomeDog/ParkourJoint-v0)"
+        )
     try:
         check_policy_spec(args.policy)  # before any env is built
     except ValueError as exc:
         raise UsageError(f"--policy: {exc}") from None
-    env_kwargs: dict[str, Any] = {"track": args.track, "odometry_noise": args.odometry_noise,
-                                  "start_jitter": (args.start_jitter, math.radians(args.start_jitter_deg))}
+    env_kwargs: dict[str, Any] = {
+        "track": args.track,
+        "odometry_noise": args.odometry_noise,
+        "start_jitter": (args.start_jitter, math.radians(args.start_jitter_deg)),
+    }
     policy_gait = args.gait
     config = None
     if args.policy == "expert":
@@ -190,11 +216,22 @@ def cmd_map(args: argparse.Namespace) -> int:
     expert.map1.save_png(out / "map1.png")
     expert.map2.save_png(out / "map2.png")
     c = config.perception
-    plot_maps(expert.map1, expert.map2, expert.track, out / "maps.png", trajectory=np.asarray(expert.telemetry.positions),
-              paths=expert.telemetry.plans[-1:] or None,
-              titles=(f"map 1: z {c.map1_min_z}-{c.max_z} m (planning: cones)", f"map 2: z {c.map2_min_z}-{c.max_z} m, ground filtered (step, slope, stair)"))
-    print(f"drove {result.sim_time:.1f} s (finished {result.finished}, cones hit {result.cones_hit}); "
-          f"wrote {out / 'map1.png'}, {out / 'map2.png'} and {out / 'maps.png'} (maps with the true course drawn over them)")
+    plot_maps(
+        expert.map1,
+        expert.map2,
+        expert.track,
+        out / "maps.png",
+        trajectory=np.asarray(expert.telemetry.positions),
+        paths=expert.telemetry.plans[-1:] or None,
+        titles=(
+            f"map 1: z {c.map1_min_z}-{c.max_z} m (planning: cones)",
+            f"map 2: z {c.map2_min_z}-{c.max_z} m, ground filtered (step, slope, stair)",
+        ),
+    )
+    print(
+        f"drove {result.sim_time:.1f} s (finished {result.finished}, cones hit {result.cones_hit}); "
+        f"wrote {out / 'map1.png'}, {out / 'map2.png'} and {out / 'maps.png'} (maps with the true course drawn over them)"
+    )
     return 0
 
 
@@ -271,13 +308,21 @@ def build_parser() -> argparse.ArgumentParser:
     e = sub.add_parser("evaluate", help="run laps with a policy and report lap time, cones hit, falls")
     e.add_argument("--policy", default="expert", help="'expert' or the path of a saved stable-baselines3 model")
     e.add_argument("--gait", default=None, help="with --policy expert: a saved learned/residual gait to drive with")
-    e.add_argument("--gait-fallback", default="", metavar="FIELDS",
-                   help="with --gait (a residual): command fields, comma-separated (speed, turn, amplitude), outside "
-                        "whose training range the scripted gait walks alone, e.g. 'amplitude' (the stair's 1.4)")
-    e.add_argument("--expert-config", default=None, metavar="JSON",
-                   help="with --policy expert: ExpertConfig overrides by stage, merged key by key, e.g. "
-                        "'{\"control\": {\"speed_limits\": {\"corner_speed\": [0.3, 1.0]}, \"controller\": {\"max_speed\": 1.0}}}' "
-                        "(the older flat form still loads, with a warning)")
+    e.add_argument(
+        "--gait-fallback",
+        default="",
+        metavar="FIELDS",
+        help="with --gait (a residual): command fields, comma-separated (speed, turn, amplitude), outside "
+        "whose training range the scripted gait walks alone, e.g. 'amplitude' (the stair's 1.4)",
+    )
+    e.add_argument(
+        "--expert-config",
+        default=None,
+        metavar="JSON",
+        help="with --policy expert: ExpertConfig overrides by stage, merged key by key, e.g. "
+        '\'{"control": {"speed_limits": {"corner_speed": [0.3, 1.0]}, "controller": {"max_speed": 1.0}}}\' '
+        "(the older flat form still loads, with a warning)",
+    )
     e.add_argument("--env", default="AwesomeDog/Parkour-v0")
     e.add_argument("--track", default="course")
     e.add_argument("--episodes", type=COUNT, default=1)
@@ -286,14 +331,26 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--start-jitter", type=NON_NEGATIVE, default=0.0, help="uniform spawn jitter, metres")
     e.add_argument("--start-jitter-deg", type=NON_NEGATIVE, default=0.0, help="uniform spawn yaw jitter, degrees")
     e.add_argument("--json", type=output_file, default=None, help="write the results as JSON")
-    e.add_argument("--video", type=output_file, default=None, help="write an MP4 of the first lap with the plan and trajectory drawn in")
+    e.add_argument(
+        "--video", type=output_file, default=None, help="write an MP4 of the first lap with the plan and trajectory drawn in"
+    )
     e.add_argument("--video-every", type=COUNT, default=2, help="render every N-th control step into the video")
-    e.add_argument("--plot", type=output_file, default=None, help="write a top-down PNG of the first lap (maps, plans, trajectory by state)")
-    e.add_argument("--rerun", type=output_file, default=None, metavar="FILE",
-                   help="record the first lap for the Rerun viewer (.rrd): what the expert saw and decided, on a sim-time "
-                        "timeline (docs/rerun.md; needs the 'viz' extra); with --suite: one course (--course-index), in-process")
-    e.add_argument("--rerun-serve", action="store_true",
-                   help="stream the first lap to the Rerun web viewer on localhost (the URL is printed), serving it until Ctrl-C")
+    e.add_argument(
+        "--plot", type=output_file, default=None, help="write a top-down PNG of the first lap (maps, plans, trajectory by state)"
+    )
+    e.add_argument(
+        "--rerun",
+        type=output_file,
+        default=None,
+        metavar="FILE",
+        help="record the first lap for the Rerun viewer (.rrd): what the expert saw and decided, on a sim-time "
+        "timeline (docs/rerun.md; needs the 'viz' extra); with --suite: one course (--course-index), in-process",
+    )
+    e.add_argument(
+        "--rerun-serve",
+        action="store_true",
+        help="stream the first lap to the Rerun web viewer on localhost (the URL is printed), serving it until Ctrl-C",
+    )
     e.add_argument("--rerun-port", type=SEED, default=9090, metavar="PORT", help="the web viewer's HTTP port (--rerun-serve)")
     e.add_argument("--quiet", action="store_true", help="no progress bar")
     e.set_defaults(func=cmd_evaluate)

@@ -66,8 +66,11 @@ def clip_command_values(command) -> tuple[float, float, float]:
     for i, v in enumerate(c[:3].tolist()):
         if math.isfinite(v):
             values[i] = v
-    return (clamp_scalar(values[0], *SPEED_RANGE), clamp_scalar(values[1], *TURN_RANGE),
-            clamp_scalar(values[2], *AMPLITUDE_RANGE))
+    return (
+        clamp_scalar(values[0], *SPEED_RANGE),
+        clamp_scalar(values[1], *TURN_RANGE),
+        clamp_scalar(values[2], *AMPLITUDE_RANGE),
+    )
 
 
 def clip_command(command) -> np.ndarray:

@@ -90,16 +90,48 @@ class Difficulty:
 
 #: The levels, easiest first. ``hard`` reaches the climbing and slope limits, never past them.
 DIFFICULTIES: dict[str, Difficulty] = {
-    "easy": Difficulty(segments=(3, 4), segment_length=(2.0, 3.5), turn_deg=(20.0, 60.0), corridor_width=(1.2, 1.8),
-                       obstacles=(1, 2), step_height=(0.03, 0.054), step_depth=(1.0, 1.4), stair_lower=(0.03, 0.054),
-                       stair_rise=(0.02, 0.04), stair_depth=(1.2, 1.4), ramp_deg=(4.0, 8.0), ramp_run=(0.5, 0.6)),
-    "medium": Difficulty(segments=(4, 6), segment_length=(1.8, 3.5), turn_deg=(30.0, 90.0), corridor_width=(0.9, 1.5),
-                         obstacles=(2, 3), step_height=(0.04, 0.07), step_depth=(0.9, 1.4), stair_lower=(0.04, 0.06),
-                         stair_rise=(0.03, 0.05), stair_depth=(1.1, 1.4), ramp_deg=(6.0, 10.0), ramp_run=(0.45, 0.6)),
-    "hard": Difficulty(segments=(5, 7), segment_length=(1.6, 3.0), turn_deg=(45.0, 120.0), corridor_width=(0.78, 1.1),
-                       obstacles=(3, 4), step_height=(0.06, CLIMB_LIMIT), step_depth=(0.8, 1.4),
-                       stair_lower=(0.05, 0.08), stair_rise=(0.03, 0.06), stair_depth=(1.0, 1.4),
-                       ramp_deg=(8.0, SLOPE_LIMIT_DEG), ramp_run=(0.4, 0.6)),
+    "easy": Difficulty(
+        segments=(3, 4),
+        segment_length=(2.0, 3.5),
+        turn_deg=(20.0, 60.0),
+        corridor_width=(1.2, 1.8),
+        obstacles=(1, 2),
+        step_height=(0.03, 0.054),
+        step_depth=(1.0, 1.4),
+        stair_lower=(0.03, 0.054),
+        stair_rise=(0.02, 0.04),
+        stair_depth=(1.2, 1.4),
+        ramp_deg=(4.0, 8.0),
+        ramp_run=(0.5, 0.6),
+    ),
+    "medium": Difficulty(
+        segments=(4, 6),
+        segment_length=(1.8, 3.5),
+        turn_deg=(30.0, 90.0),
+        corridor_width=(0.9, 1.5),
+        obstacles=(2, 3),
+        step_height=(0.04, 0.07),
+        step_depth=(0.9, 1.4),
+        stair_lower=(0.04, 0.06),
+        stair_rise=(0.03, 0.05),
+        stair_depth=(1.1, 1.4),
+        ramp_deg=(6.0, 10.0),
+        ramp_run=(0.45, 0.6),
+    ),
+    "hard": Difficulty(
+        segments=(5, 7),
+        segment_length=(1.6, 3.0),
+        turn_deg=(45.0, 120.0),
+        corridor_width=(0.78, 1.1),
+        obstacles=(3, 4),
+        step_height=(0.06, CLIMB_LIMIT),
+        step_depth=(0.8, 1.4),
+        stair_lower=(0.05, 0.08),
+        stair_rise=(0.03, 0.06),
+        stair_depth=(1.0, 1.4),
+        ramp_deg=(8.0, SLOPE_LIMIT_DEG),
+        ramp_run=(0.4, 0.6),
+    ),
 }
 
 STAIR_UPPER_INSET = 0.2  # the upper tier starts and ends this far inside the lower one (course: 0.2 m), m
@@ -147,8 +179,10 @@ def _blocks(ob: _Obstacle, centre: np.ndarray, heading: float, width: float, tag
     if ob.kind == "stair":
         lower, total = ob.heights
         upper = ob.length / 2 - STAIR_UPPER_INSET
-        return [Box(f"{tag}_stair_lower", cx - half_w, cx + half_w, cy - ob.length / 2, cy + ob.length / 2, lower, yaw),
-                Box(f"{tag}_stair_upper", cx - half_w, cx + half_w, cy - upper, cy + upper, total, yaw)], []
+        return [
+            Box(f"{tag}_stair_lower", cx - half_w, cx + half_w, cy - ob.length / 2, cy + ob.length / 2, lower, yaw),
+            Box(f"{tag}_stair_upper", cx - half_w, cx + half_w, cy - upper, cy + upper, total, yaw),
+        ], []
     d = np.array([math.cos(heading), math.sin(heading)])
     run, peak = ob.ramp_run, ob.heights[0]
     ramps = []
@@ -264,12 +298,22 @@ def _build_track(layout: _Layout, name: str) -> Track:
     finish_mid = points[-1] - FINISH_BEFORE_END * d[-1]
     left = np.array([-d[-1, 1], d[-1, 0]])
     half = widths[-1] / 2
-    finish = FinishLine(tuple((finish_mid - half * left).tolist()), tuple((finish_mid + half * left).tolist()), float(headings[-1]))
+    finish = FinishLine(
+        tuple((finish_mid - half * left).tolist()), tuple((finish_mid + half * left).tolist()), float(headings[-1])
+    )
     centerline = np.vstack([spawn_xy, points[1:]])
     everything = np.vstack([cones_xy, centerline])
     lo, hi = everything.min(axis=0) - BOUNDS_MARGIN, everything.max(axis=0) + BOUNDS_MARGIN
-    flat = Track(name=name, cones=np.zeros((0, 3)), boxes=tuple(boxes), ramps=tuple(ramps), spawn=Pose2D(0, 0, 0),
-                 finish=finish, bounds=Bounds(0, 1, 0, 1), centerline=centerline)
+    flat = Track(
+        name=name,
+        cones=np.zeros((0, 3)),
+        boxes=tuple(boxes),
+        ramps=tuple(ramps),
+        spawn=Pose2D(0, 0, 0),
+        finish=finish,
+        bounds=Bounds(0, 1, 0, 1),
+        centerline=centerline,
+    )
     cones = np.column_stack([cones_xy, flat.ground_height(cones_xy[:, 0], cones_xy[:, 1])])
     return Track(
         name=name,
@@ -282,7 +326,7 @@ def _build_track(layout: _Layout, name: str) -> Track:
         centerline=centerline,
         cone_shape=ConeShape(),
         description=f"generated course ({name}): {len(lengths)} segments, {len(layout.placements)} obstacles "
-                    f"({', '.join(ob.kind for _, _, ob in layout.placements)})",
+        f"({', '.join(ob.kind for _, _, ob in layout.placements)})",
     )
 
 
@@ -317,8 +361,11 @@ def course_problems(track: Track, layout: _Layout | None = None) -> list[str]:
         if isinstance(block, Ramp) and abs(math.degrees(block.angle)) > SLOPE_LIMIT_DEG + 1e-9:
             problems.append(f"{block.name} is steeper than {SLOPE_LIMIT_DEG} degrees")
         if isinstance(block, Box):
-            under = [b.height for b in track.boxes if b is not block and b.height < block.height
-                     and _contains(b.corners(), block.center)]
+            under = [
+                b.height
+                for b in track.boxes
+                if b is not block and b.height < block.height and _contains(b.corners(), block.center)
+            ]
             base = max(under, default=0.0)
             if rise - base > CLIMB_LIMIT + 1e-9:
                 problems.append(f"{block.name} rises {rise - base:.3f} m (limit {CLIMB_LIMIT} m)")

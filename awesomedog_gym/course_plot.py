@@ -30,25 +30,59 @@ def plot_course(track: Track, path: str | Path, title: str | None = None) -> Pat
     vmax = max(tops, default=0.1)
     for block, top in sorted(zip((*track.boxes, *track.ramps), tops), key=lambda bt: bt[1]):
         is_box = isinstance(block, Box)
-        ax.add_patch(Polygon(block.corners(), closed=True, facecolor=cmap(0.25 + 0.75 * top / vmax), edgecolor="saddlebrown",
-                             linewidth=0.8, linestyle="-" if is_box else "--", zorder=1))
+        ax.add_patch(
+            Polygon(
+                block.corners(),
+                closed=True,
+                facecolor=cmap(0.25 + 0.75 * top / vmax),
+                edgecolor="saddlebrown",
+                linewidth=0.8,
+                linestyle="-" if is_box else "--",
+                zorder=1,
+            )
+        )
         cx, cy = block.center
         same_place = [t for bl, t in zip(track.boxes, tops) if is_box and np.allclose(bl.center, block.center)]
         if is_box and top < max(same_place):
             continue  # a lower stair tier: its height goes into the upper tier's label
-        label = " / ".join(f"{t * 100:.1f}" for t in sorted(same_place)) + " cm" if is_box \
+        label = (
+            " / ".join(f"{t * 100:.1f}" for t in sorted(same_place)) + " cm"
+            if is_box
             else f"{abs(math.degrees(block.angle)):.0f}°"
-        ax.text(cx, cy, label, fontsize=7, ha="center", va="center", zorder=4,
-                bbox=dict(boxstyle="round,pad=0.15", facecolor="white", alpha=0.7, linewidth=0))
+        )
+        ax.text(
+            cx,
+            cy,
+            label,
+            fontsize=7,
+            ha="center",
+            va="center",
+            zorder=4,
+            bbox=dict(boxstyle="round,pad=0.15", facecolor="white", alpha=0.7, linewidth=0),
+        )
     cones = np.asarray(track.cones)
     if len(cones):
-        ax.scatter(cones[:, 0], cones[:, 1], s=9, marker="o", color="darkorange", edgecolors="k", linewidths=0.3,
-                   zorder=3, label=f"cones ({len(cones)})")
+        ax.scatter(
+            cones[:, 0],
+            cones[:, 1],
+            s=9,
+            marker="o",
+            color="darkorange",
+            edgecolors="k",
+            linewidths=0.3,
+            zorder=3,
+            label=f"cones ({len(cones)})",
+        )
     route = track.centerline
     ax.plot(route[:, 0], route[:, 1], color="tab:blue", linewidth=1.0, linestyle=":", zorder=2, label="route")
     sp = track.spawn
-    ax.annotate("", xy=(sp.x + 0.5 * math.cos(sp.yaw), sp.y + 0.5 * math.sin(sp.yaw)), xytext=(sp.x, sp.y),
-                arrowprops=dict(arrowstyle="-|>", color="tab:green", linewidth=2), zorder=5)
+    ax.annotate(
+        "",
+        xy=(sp.x + 0.5 * math.cos(sp.yaw), sp.y + 0.5 * math.sin(sp.yaw)),
+        xytext=(sp.x, sp.y),
+        arrowprops=dict(arrowstyle="-|>", color="tab:green", linewidth=2),
+        zorder=5,
+    )
     ax.plot([sp.x], [sp.y], "o", color="tab:green", zorder=5, label="start")
     f = track.finish
     ax.plot([f.start[0], f.end[0]], [f.start[1], f.end[1]], color="tab:red", linewidth=2.5, zorder=5, label="finish")

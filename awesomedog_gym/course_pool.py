@@ -56,15 +56,16 @@ class CoursePool:
     start_course: int
 
     @classmethod
-    def from_keywords(cls, track: str | Track, difficulty: str | None = None, num_courses: int = 0,
-                      start_course: int = 0) -> "CoursePool":
+    def from_keywords(
+        cls, track: str | Track, difficulty: str | None = None, num_courses: int = 0, start_course: int = 0
+    ) -> "CoursePool":
         """The pool for the env keywords; ``ValueError`` (one line naming the keyword) on bad ones."""
         num_courses = _count("num_courses", num_courses)
         start_course = _count("start_course", start_course)
         is_name = isinstance(track, str)
         generated = is_name and track == GENERATED
         if is_name and track.startswith(SUITE_PREFIX):
-            suite = get_suite(track[len(SUITE_PREFIX):])
+            suite = get_suite(track[len(SUITE_PREFIX) :])
         elif generated:
             if difficulty is None:
                 raise ValueError(f"track='generated' needs difficulty=, one of {', '.join(difficulties())}")
@@ -73,11 +74,15 @@ class CoursePool:
             suite = get_suite(f"train-{difficulty}")
         else:
             if not isinstance(track, (str, Track)):
-                raise ValueError(f"track must be a track name, a path, '{GENERATED}', '{SUITE_PREFIX}<name>' or a Track, "
-                                 f"got {type(track).__name__}")
+                raise ValueError(
+                    f"track must be a track name, a path, '{GENERATED}', '{SUITE_PREFIX}<name>' or a Track, "
+                    f"got {type(track).__name__}"
+                )
             if num_courses or start_course:
-                raise ValueError(f"num_courses and start_course apply to track='{GENERATED}' or '{SUITE_PREFIX}<name>', "
-                                 f"not to track={track if is_name else track.name!r}")
+                raise ValueError(
+                    f"num_courses and start_course apply to track='{GENERATED}' or '{SUITE_PREFIX}<name>', "
+                    f"not to track={track if is_name else track.name!r}"
+                )
         if difficulty is not None and not generated:
             raise ValueError(f"difficulty= applies to track='{GENERATED}' only (a suite has its own); got track={track!r}")
         if not (generated or (is_name and track.startswith(SUITE_PREFIX))):
@@ -85,8 +90,10 @@ class CoursePool:
         n = len(suite)
         if start_course >= n or start_course + num_courses > n:
             last = f"{start_course + num_courses - 1}" if num_courses else f"{start_course}"
-            raise ValueError(f"start_course={start_course} and num_courses={num_courses} reach course {last}, "
-                             f"beyond suite {suite.name!r} (0..{n - 1})")
+            raise ValueError(
+                f"start_course={start_course} and num_courses={num_courses} reach course {last}, "
+                f"beyond suite {suite.name!r} (0..{n - 1})"
+            )
         return cls(None, suite, generated, num_courses, start_course)
 
     @property
@@ -112,8 +119,10 @@ class CoursePool:
         ``index`` of the suite, anywhere in it (``ValueError`` on a fixed track, ``SuiteError``
         if out of range)."""
         if self.fixed is not None:
-            raise ValueError(f"options['course_index'] applies to track='{GENERATED}' or '{SUITE_PREFIX}<name>', "
-                             f"not to the fixed track {self.fixed.name!r}")
+            raise ValueError(
+                f"options['course_index'] applies to track='{GENERATED}' or '{SUITE_PREFIX}<name>', "
+                f"not to the fixed track {self.fixed.name!r}"
+            )
         return self.spec(int(index) if isinstance(index, np.integer) else index)  # type: ignore[arg-type]  (checked there)
 
     def first(self) -> CourseSpec | None:

@@ -58,8 +58,15 @@ def usage_message(exc: BaseException) -> str | None:
     return None
 
 
-def check_number(name: str, value: Any, minimum: float | None = None, *, above: bool = False,
-                 maximum: float | None = None, integer: bool = False) -> float:
+def check_number(
+    name: str,
+    value: Any,
+    minimum: float | None = None,
+    *,
+    above: bool = False,
+    maximum: float | None = None,
+    integer: bool = False,
+) -> float:
     """``value`` as a float, or a :class:`UsageError` naming ``name``: it must be a finite real number
     (a bool is not one), ``>= minimum`` (``> minimum`` with ``above``), ``<= maximum``, and whole
     with ``integer``."""

@@ -329,8 +329,9 @@ class ScriptedGait:
         tilt = tilt_vector(state.gravity)
         self.tilt_slow = self._lowpass(self.tilt_slow, tilt, c.tilt_filter)
         fast, slow = tilt - self.tilt_slow, self.tilt_slow
-        r = np.array([c.roll_gain * fast[0] + c.roll_gain_slow * slow[0],
-                      c.level_gain * fast[1] + c.level_gain_slow * slow[1], 0.0])
+        r = np.array(
+            [c.roll_gain * fast[0] + c.roll_gain_slow * slow[0], c.level_gain * fast[1] + c.level_gain_slow * slow[1], 0.0]
+        )
         A = rotation_from_vector(r)
         P = (A @ np.array([feet_x, _LEG_Y, feet_z])).tolist()  # feet from the trunk centre
 

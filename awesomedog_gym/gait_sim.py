@@ -86,8 +86,15 @@ class SimResult:
         return float((self.yaw[-1] - self.yaw[i]) / max(self.time[-1] - self.time[i], 1e-9))
 
 
-def line_follower(point: tuple[float, float], heading: float, speed: float, amplitude: float = 1.0,
-                  gain: float = 2.0, turn_gain: float = 2.0, max_turn: float = 2.0) -> Callable[[float, RobotState, np.ndarray], np.ndarray]:
+def line_follower(
+    point: tuple[float, float],
+    heading: float,
+    speed: float,
+    amplitude: float = 1.0,
+    gain: float = 2.0,
+    turn_gain: float = 2.0,
+    max_turn: float = 2.0,
+) -> Callable[[float, RobotState, np.ndarray], np.ndarray]:
     """A command callable that walks along the line through ``point`` in direction ``heading`` (rad, world).
 
     ``speed`` < 0 walks the line backwards (the dog faces ``heading + pi``). The dog aims at
@@ -106,8 +113,15 @@ def line_follower(point: tuple[float, float], heading: float, speed: float, ampl
     return command
 
 
-def spawn(model: mujoco.MjModel, data: mujoco.MjData, x: float, y: float, yaw: float,
-          ground: float = 0.0, height: float = NOMINAL_HEIGHT) -> None:
+def spawn(
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    x: float,
+    y: float,
+    yaw: float,
+    ground: float = 0.0,
+    height: float = NOMINAL_HEIGHT,
+) -> None:
     """:meth:`DogPhysics.spawn` on ``data``: reset it, trunk at (x, y, ground + height), heading ``yaw``, joints at DEFAULT_POSE."""
     DogPhysics(model, data).spawn(x, y, yaw, ground, height=height)
 
@@ -120,10 +134,17 @@ def _euler(rot: np.ndarray) -> tuple[float, float, float]:
     return roll, pitch, yaw
 
 
-def simulate(model: mujoco.MjModel, gait, commands: CommandSource, seconds: float,
-             start_pose: tuple[float, float, float] = (0.0, 0.0, 0.0), track: Track | None = None,
-             settle: float = 0.5, stop_on_fall: bool = True,
-             until: Callable[[np.ndarray], bool] | None = None) -> SimResult:
+def simulate(
+    model: mujoco.MjModel,
+    gait,
+    commands: CommandSource,
+    seconds: float,
+    start_pose: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    track: Track | None = None,
+    settle: float = 0.5,
+    stop_on_fall: bool = True,
+    until: Callable[[np.ndarray], bool] | None = None,
+) -> SimResult:
     """Run ``gait`` for ``seconds`` from ``start_pose`` = (x, y, yaw) and return the trajectory.
 
     ``track`` (optional) gives the ground height under the trunk (for spawning on a
@@ -186,5 +207,14 @@ def simulate(model: mujoco.MjModel, gait, commands: CommandSource, seconds: floa
                 break
         if until is not None and until(xyz[-1]):
             break
-    return SimResult(np.array(times), np.array(xyz), np.array(yaws), np.array(rolls), np.array(pitches),
-                     np.array(heights), fell, fall_time, physics_error)
+    return SimResult(
+        np.array(times),
+        np.array(xyz),
+        np.array(yaws),
+        np.array(rolls),
+        np.array(pitches),
+        np.array(heights),
+        fell,
+        fall_time,
+        physics_error,
+    )

@@ -48,8 +48,10 @@ class HeightScanPattern:
         for name in ("forward", "lateral"):
             values = tuple(float(v) for v in getattr(self, name))
             if not values or not all(math.isfinite(v) and abs(v) <= 5.0 for v in values):
-                raise ValueError(f"height scan {name} offsets must be a non-empty list of finite metres within 5 m, "
-                                 f"got {list(getattr(self, name))}")
+                raise ValueError(
+                    f"height scan {name} offsets must be a non-empty list of finite metres within 5 m, "
+                    f"got {list(getattr(self, name))}"
+                )
             object.__setattr__(self, name, values)
 
     @property

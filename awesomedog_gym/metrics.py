@@ -18,7 +18,9 @@ import numpy as np
 
 
 class Policy(Protocol):
-    def predict(self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True) -> tuple[np.ndarray, Any]: ...
+    def predict(
+        self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True
+    ) -> tuple[np.ndarray, Any]: ...
 
 
 @dataclass
@@ -122,7 +124,9 @@ def run_episode(
     extra = {k: info[k] for k in ("expert_state", "no_path") if k in info}
     hit = getattr(env.unwrapped, "cones_hit_mask", None)  # parkour envs: which cones, to see where a lap goes wrong
     if hit is not None and hit.any():
-        extra["cones_hit_xy"] = [[round(float(x), 3), round(float(y), 3)] for x, y, *_ in np.asarray(env.unwrapped.track.cones)[hit]]
+        extra["cones_hit_xy"] = [
+            [round(float(x), 3), round(float(y), 3)] for x, y, *_ in np.asarray(env.unwrapped.track.cones)[hit]
+        ]
     return EpisodeResult(
         seed=seed,
         finished=bool(info["finished"]),
@@ -144,7 +148,9 @@ def write_json(path: str | Path, results: list[EpisodeResult], meta: dict[str, A
     ``provenance`` (versions, commit, command, date, machine: :mod:`awesomedog_gym.provenance`)."""
     from awesomedog_gym.provenance import write_result_json
 
-    return write_result_json(path, {"episodes": [r.to_dict() for r in results], "summary": summarise(results), "meta": dict(meta or {})})
+    return write_result_json(
+        path, {"episodes": [r.to_dict() for r in results], "summary": summarise(results), "meta": dict(meta or {})}
+    )
 
 
 def read_json(path: str | Path) -> tuple[dict[str, Any], list[dict[str, Any]]] | None:

@@ -12,7 +12,15 @@ import numpy as np
 
 from awesomedog_gym.robot import N_JOINTS, RobotState
 
-_FIELDS = (("joint_pos", N_JOINTS), ("joint_vel", N_JOINTS), ("lin_vel", 3), ("ang_vel", 3), ("gravity", 3), ("foot_contact", 4), ("height", 1))
+_FIELDS = (
+    ("joint_pos", N_JOINTS),
+    ("joint_vel", N_JOINTS),
+    ("lin_vel", 3),
+    ("ang_vel", 3),
+    ("gravity", 3),
+    ("foot_contact", 4),
+    ("height", 1),
+)
 SLICES: dict[str, slice] = {}
 _start = 0
 for _name, _n in _FIELDS:

@@ -37,8 +37,9 @@ FALL_HEIGHT = 0.12
 MAX_TILT_DEG = 60.0
 MAX_TILT_COS = math.cos(math.radians(MAX_TILT_DEG))
 
-_DIVERGENCE_WARNINGS = np.array([int(mujoco.mjtWarning.mjWARN_BADQPOS), int(mujoco.mjtWarning.mjWARN_BADQVEL),
-                                 int(mujoco.mjtWarning.mjWARN_BADQACC)])
+_DIVERGENCE_WARNINGS = np.array(
+    [int(mujoco.mjtWarning.mjWARN_BADQPOS), int(mujoco.mjtWarning.mjWARN_BADQVEL), int(mujoco.mjtWarning.mjWARN_BADQACC)]
+)
 
 
 def yaw_quat(yaw: float) -> np.ndarray:
@@ -78,8 +79,9 @@ class DogPhysics:
         self._warning_counts = self.data.warning.number  # a live view of MuJoCo's warning counters
 
     # ------------------------------------------------------------------ state
-    def spawn(self, x: float, y: float, yaw: float, ground: float, joint_pos: np.ndarray | None = None,
-              height: float = NOMINAL_HEIGHT) -> None:
+    def spawn(
+        self, x: float, y: float, yaw: float, ground: float, joint_pos: np.ndarray | None = None, height: float = NOMINAL_HEIGHT
+    ) -> None:
         """Reset the data and stand the dog at (x, y), heading ``yaw`` (rad), its trunk centre
         ``height`` m over ``ground`` (the ground height under it, m), level and at rest; joints
         at ``joint_pos`` (rad, actuator order; default :data:`~awesomedog_gym.robot.DEFAULT_POSE`),

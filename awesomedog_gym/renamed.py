@@ -28,8 +28,9 @@ def renamed_value(value: Any, option: str, stacklevel: int = 4) -> Any:
 def warn_renamed(old: str, new: str, stacklevel: int = 4) -> None:
     """Warn that ``old`` (a name as the caller wrote it) is deprecated in favour of ``new``; the
     warning names the line that called the function calling this one (``stacklevel`` 4)."""
-    warnings.warn(f"{old} is deprecated and will be removed in the next release: use {new}", DeprecationWarning,
-                  stacklevel=stacklevel)
+    warnings.warn(
+        f"{old} is deprecated and will be removed in the next release: use {new}", DeprecationWarning, stacklevel=stacklevel
+    )
 
 
 def module_getattr(module: str, renames: dict[str, str], namespace: dict[str, Any]) -> Callable[[str], Any]:

@@ -26,7 +26,9 @@ def check_view(model: mujoco.MjModel, width: Any, height: Any, camera_name: Any)
     if isinstance(camera_name, str):
         if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera_name) < 0:
             names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_CAMERA, i) for i in range(model.ncam)]
-            raise UsageError(f"camera_name {camera_name!r} is not a camera of the model; cameras: {', '.join(filter(None, names))}")
+            raise UsageError(
+                f"camera_name {camera_name!r} is not a camera of the model; cameras: {', '.join(filter(None, names))}"
+            )
     elif isinstance(camera_name, bool) or not isinstance(camera_name, int) or not -1 <= camera_name < model.ncam:
         raise UsageError(f"camera_name must be a camera's name or index (-1: the free camera), got {camera_name!r}")
 

@@ -174,8 +174,10 @@ def provenance_note(paths: list[Path]) -> str:
     dates = sorted(str(r.get("date", ""))[:10] for r in have)
     span = dates[0] if dates[0] == dates[-1] else f"{dates[0]} to {dates[-1]}"
     which = "all" if len(have) == len(paths) else f"{len(have)} of"
-    return (f"Recorded in {which} {len(paths)} JSON files: {span}, MuJoCo {values(lambda r: r.get('versions', {}).get('mujoco'))}, "
-            f"commit {values(lambda r: str(r.get('commit'))[:12])}, {values(lambda r: r.get('machine'))}.")
+    return (
+        f"Recorded in {which} {len(paths)} JSON files: {span}, MuJoCo {values(lambda r: r.get('versions', {}).get('mujoco'))}, "
+        f"commit {values(lambda r: str(r.get('commit'))[:12])}, {values(lambda r: r.get('machine'))}."
+    )
 
 
 # ----------------------------------------------------------------------------- formatting
@@ -215,8 +217,10 @@ def lap_table(root: Path, rows: list[LapRow]) -> str:
     """Laps, finished and clean (finished with no cone hit) rates with Wilson 95% intervals, falls,
     cones per lap and the mean lap time of the finished laps (sim s), one row per :class:`LapRow`;
     then the commands and the provenance the JSONs record."""
-    lines = ["| run | seeds | laps | finished | finished, no cone | falls | cones per lap | mean lap (s) |",
-             "|---|---|---:|---|---|---:|---:|---:|"]
+    lines = [
+        "| run | seeds | laps | finished | finished, no cone | falls | cones per lap | mean lap (s) |",
+        "|---|---|---:|---|---|---:|---:|---:|",
+    ]
     commands, all_paths = [], []
     for row in rows:
         paths = experiment_files(root, row.files)
@@ -225,8 +229,10 @@ def lap_table(root: Path, rows: list[LapRow]) -> str:
         s = summarise(laps)
         lap = f"{s['mean_lap_time']:.1f}" if s["mean_lap_time"] is not None else "-"
         cones = sum(r.cones_hit for r in laps) / len(laps)
-        lines.append(f"| {row.label} | {seed_ranges(r.seed for r in laps)} | {len(laps)} | {rate(s['finished'], len(laps))} | "
-                     f"{rate(s['finished_clean'], len(laps))} | {s['falls']} | {cones:.2f} | {lap} |")
+        lines.append(
+            f"| {row.label} | {seed_ranges(r.seed for r in laps)} | {len(laps)} | {rate(s['finished'], len(laps))} | "
+            f"{rate(s['finished_clean'], len(laps))} | {s['falls']} | {cones:.2f} | {lap} |"
+        )
         commands.append(f"- {row.label}: `{row.command}` ({', '.join(f'`{EXPERIMENTS / f}`' for f in row.files)})")
     return "\n".join([*lines, "", *commands, "", provenance_note(all_paths)]) + "\n"
 
@@ -234,20 +240,28 @@ def lap_table(root: Path, rows: list[LapRow]) -> str:
 # ----------------------------------------------------------------------------- the README's tables
 JITTER = "--start-jitter 0.1 --start-jitter-deg 10"
 SEED_SETS = "S = 100, 300, ..., 2500"
-FAST_EXPERT = ('{"corner_speed": [0.3, 1.0], "controller": {"max_speed": 1.0}, "narrow_speed": [0.35, 0.4], '
-               '"climb_exit_brake": true}')
+FAST_EXPERT = (
+    '{"corner_speed": [0.3, 1.0], "controller": {"max_speed": 1.0}, "narrow_speed": [0.35, 0.4], "climb_exit_brake": true}'
+)
 
 EXPERT_ROWS = [
     LapRow("expert, exact start", "awesomedog evaluate --policy expert --seed 0", ("expert-lap/expert_seed0.json",)),
-    LapRow("expert, start jitter 0.1 m, 10 deg", f"awesomedog evaluate --policy expert --episodes 10 --seed S {JITTER}; {SEED_SETS}",
-           ("expert-lap/expert_jitter.json", "expert-lap/lap_seeds*_scr_def_s*.json")),
-    LapRow("expert, jitter + odometry drift 0.03 m/m",
-           f"awesomedog evaluate --policy expert --episodes 10 --seed 100 {JITTER} --odometry-noise 0.03",
-           ("expert-lap/expert_noise.json",)),
-    LapRow("expert + residual gait (AB seed 2), a faster expert, jitter",
-           f"awesomedog evaluate --policy expert --gait runs/AB2/model.zip --gait-fallback amplitude --episodes 10 --seed S {JITTER} "
-           f"--expert-config '{FAST_EXPERT}'; {SEED_SETS}; the model: see docs/experiments/lap-target",
-           ("lap-target/lap_seeds*_ABs2fb_fastnarrow35_brake.json",)),
+    LapRow(
+        "expert, start jitter 0.1 m, 10 deg",
+        f"awesomedog evaluate --policy expert --episodes 10 --seed S {JITTER}; {SEED_SETS}",
+        ("expert-lap/expert_jitter.json", "expert-lap/lap_seeds*_scr_def_s*.json"),
+    ),
+    LapRow(
+        "expert, jitter + odometry drift 0.03 m/m",
+        f"awesomedog evaluate --policy expert --episodes 10 --seed 100 {JITTER} --odometry-noise 0.03",
+        ("expert-lap/expert_noise.json",),
+    ),
+    LapRow(
+        "expert + residual gait (AB seed 2), a faster expert, jitter",
+        f"awesomedog evaluate --policy expert --gait runs/AB2/model.zip --gait-fallback amplitude --episodes 10 --seed S {JITTER} "
+        f"--expert-config '{FAST_EXPERT}'; {SEED_SETS}; the model: see docs/experiments/lap-target",
+        ("lap-target/lap_seeds*_ABs2fb_fastnarrow35_brake.json",),
+    ),
 ]
 
 
@@ -258,9 +272,12 @@ def expert_table(root: Path) -> str:
 
 
 WALK30 = "residual-tracking/residual_walk30.json"
-WALK_ROWS = [("scripted gait", "scripted"), ("residual, packaged recipe, seed 0", "runs/res_T/model.zip"),
-             ("residual, packaged recipe, seed 1", "runs/res_T1/model.zip"),
-             ("residual, packaged recipe, seed 2", "runs/res_T2/model.zip")]
+WALK_ROWS = [
+    ("scripted gait", "scripted"),
+    ("residual, packaged recipe, seed 0", "runs/res_T/model.zip"),
+    ("residual, packaged recipe, seed 1", "runs/res_T1/model.zip"),
+    ("residual, packaged recipe, seed 2", "runs/res_T2/model.zip"),
+]
 
 
 @register_table("walk-tracking")
@@ -274,20 +291,33 @@ def walk_tracking_table(root: Path) -> str:
         if not isinstance(rows, list):
             raise ReportError(f"{path}: no {terrain!r} rows")
         summaries[terrain] = {r["policy"]: r["summary"] for r in rows}
-    lines = ["| gait | flat: speed error (m/s) | steps: speed error (m/s) | falls on steps | error against the scripted gait |",
-             "|---|---:|---:|---:|---:|"]
+    lines = [
+        "| gait | flat: speed error (m/s) | steps: speed error (m/s) | falls on steps | error against the scripted gait |",
+        "|---|---:|---:|---:|---:|",
+    ]
     ref = summaries["flat"]["scripted"]["speed_error"] + summaries["steps"]["scripted"]["speed_error"]
     for label, policy in WALK_ROWS:
         try:
             flat, steps = summaries["flat"][policy], summaries["steps"][policy]
         except KeyError:
             raise ReportError(f"{path}: no row for policy {policy!r}") from None
-        lines.append(f"| {label} | {flat['speed_error']:.3f} | {steps['speed_error']:.3f} | {steps['falls']}/{steps['episodes']} | "
-                     f"{(flat['speed_error'] + steps['speed_error']) / ref:.2f} |")
+        lines.append(
+            f"| {label} | {flat['speed_error']:.3f} | {steps['speed_error']:.3f} | {steps['falls']}/{steps['episodes']} | "
+            f"{(flat['speed_error'] + steps['speed_error']) / ref:.2f} |"
+        )
     seeds = data["flat"].get("seed")
-    return "\n".join([*lines, "", f"Seeds {seeds}-{seeds + summaries['flat']['scripted']['episodes'] - 1} on each terrain "
-                      f"(`{EXPERIMENTS / WALK30}`); the last column: (flat + steps error) / the scripted gait's. "
-                      + provenance_note([path])]) + "\n"
+    return (
+        "\n".join(
+            [
+                *lines,
+                "",
+                f"Seeds {seeds}-{seeds + summaries['flat']['scripted']['episodes'] - 1} on each terrain "
+                f"(`{EXPERIMENTS / WALK30}`); the last column: (flat + steps error) / the scripted gait's. "
+                + provenance_note([path]),
+            ]
+        )
+        + "\n"
+    )
 
 
 @register_table("difficulties")
@@ -312,17 +342,22 @@ def suite_row(path: Path, label: str) -> str:
     s = summarise(ran) if ran else {"finished": 0, "finished_clean": 0, "falls": 0, "mean_lap_time": None}
     n = len(episodes)
     lap = f"{s['mean_lap_time']:.1f}" if s["mean_lap_time"] is not None else "-"
-    return (f"| {label} | {n} | {rate(s['finished'], n)} | {rate(s['finished_clean'], n)} | {s['falls']} | "
-            f"{n - len(ran)} | {lap} |")
+    return (
+        f"| {label} | {n} | {rate(s['finished'], n)} | {rate(s['finished_clean'], n)} | {s['falls']} | {n - len(ran)} | {lap} |"
+    )
 
 
 @register_table("suite-baseline")
 def suite_baseline_table(root: Path) -> str:
     """The expert (default settings) on the held-out test suites, one lap per course, start jitter 0.1 m / 10 deg."""
-    lines = ["| suite | laps | finished | finished, no cone | falls | errors | mean lap (s) |",
-             "|---|---:|---|---|---:|---:|---:|"]
+    lines = [
+        "| suite | laps | finished | finished, no cone | falls | errors | mean lap (s) |",
+        "|---|---:|---|---|---:|---:|---:|",
+    ]
     paths = [experiment_files(root, [SUITE_BASELINE.format(suite=s)])[0] for s in SUITE_BASELINE_SUITES]
     lines += [suite_row(p, f"`{s}`") for p, s in zip(paths, SUITE_BASELINE_SUITES)]
-    command = (f"awesomedog evaluate --policy expert --suite SUITE --courses 100 --workers 2 --seed 0 {JITTER} "
-               f"--json docs/experiments/{SUITE_BASELINE.format(suite='SUITE')}")
+    command = (
+        f"awesomedog evaluate --policy expert --suite SUITE --courses 100 --workers 2 --seed 0 {JITTER} "
+        f"--json docs/experiments/{SUITE_BASELINE.format(suite='SUITE')}"
+    )
     return "\n".join([*lines, "", f"`{command}`", "", provenance_note(paths)]) + "\n"

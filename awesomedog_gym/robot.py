@@ -106,7 +106,9 @@ class RobotReader:
             raise ValueError("model lacks the AwesomeDog joints " + ", ".join(JOINT_NAMES))
         self.qpos_adr = model.jnt_qposadr[jids]
         self.dof_adr = model.jnt_dofadr[jids]
-        self.touch_adr = np.array([model.sensor_adr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, f"{leg}_touch")] for leg in LEGS])
+        self.touch_adr = np.array(
+            [model.sensor_adr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, f"{leg}_touch")] for leg in LEGS]
+        )
         self.gyro_adr = model.sensor_adr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, "gyro")]
 
     def rotation(self, data: mujoco.MjData) -> np.ndarray:

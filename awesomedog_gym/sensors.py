@@ -58,8 +58,14 @@ OPTICAL_TO_MUJOCO_CAMERA = np.diag([1.0, -1.0, -1.0])
 class DepthCamera:
     """Casts a depth image from an ``MjModel`` camera with ``mj_multiRay``."""
 
-    def __init__(self, model: mujoco.MjModel, camera_name: str = "depth_camera", width: int = 320, height: int = 240,
-                 max_range: float = 10.0) -> None:
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        camera_name: str = "depth_camera",
+        width: int = 320,
+        height: int = 240,
+        max_range: float = 10.0,
+    ) -> None:
         self.camera_name = camera_name
         self.model = model
         self.camera_id = self._camera_id(model)
@@ -110,8 +116,20 @@ class DepthCamera:
         pnt = data.cam_xpos[self.camera_id]
         rot = data.cam_xmat[self.camera_id].reshape(3, 3)
         np.matmul(self._unit_cam, rot.T, out=self._vec.reshape(-1, 3))
-        mujoco.mj_multiRay(self.model, data, pnt, self._vec, self._groups, 1, -1, self._geomid, self._dist, None,
-                           len(self._dist), self.intrinsics.max_range)
+        mujoco.mj_multiRay(
+            self.model,
+            data,
+            pnt,
+            self._vec,
+            self._groups,
+            1,
+            -1,
+            self._geomid,
+            self._dist,
+            None,
+            len(self._dist),
+            self.intrinsics.max_range,
+        )
         depth = self._dist / self._norms  # ray length -> z-depth
         depth[(self._geomid < 0) | (self._dist < 0) | (self._dist > self.intrinsics.max_range)] = NO_HIT
         return depth.astype(np.float32).reshape(self.shape)

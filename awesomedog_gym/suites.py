@@ -77,8 +77,16 @@ class CourseSpec:
         return f"{self.difficulty}@{self.generator_seed}"
 
     def to_dict(self) -> dict[str, Any]:
-        return {k: v for k, v in (("suite", self.suite), ("index", self.index), ("generator_seed", self.generator_seed),
-                                  ("difficulty", self.difficulty)) if v is not None}
+        return {
+            k: v
+            for k, v in (
+                ("suite", self.suite),
+                ("index", self.index),
+                ("generator_seed", self.generator_seed),
+                ("difficulty", self.difficulty),
+            )
+            if v is not None
+        }
 
     @classmethod
     def from_dict(cls, raw: dict[str, Any]) -> "CourseSpec":

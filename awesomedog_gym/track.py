@@ -267,9 +267,11 @@ class Track:
         finish = p.finish(version)
         yaw_key = ("yaw",) if version >= 2 else ()
         boxes = tuple(
-            Box(name=str(b.get("name", f"box{i}")),
+            Box(
+                name=str(b.get("name", f"box{i}")),
                 **p.numbers(f"boxes[{i}]", ("x_min", "x_max", "y_min", "y_max", "height"), b),
-                **p.numbers(f"boxes[{i}]", yaw_key, b, optional=True))
+                **p.numbers(f"boxes[{i}]", yaw_key, b, optional=True),
+            )
             for i, b in enumerate(p.list("boxes"))
         )
         ramps = tuple(
@@ -287,7 +289,11 @@ class Track:
             if not (r.x_min < r.x_max and r.y_start != r.y_end and min(r.height_start, r.height_end) >= 0):
                 raise TrackError(f"{source}: field 'ramps[{i}]' needs x_min < x_max, y_start != y_end, heights >= 0")
         cone_raw = raw.get("cone", {})
-        cone_shape = ConeShape(**p.numbers("cone", ("base_diameter", "top_diameter", "height", "mass"), cone_raw)) if cone_raw else ConeShape()
+        cone_shape = (
+            ConeShape(**p.numbers("cone", ("base_diameter", "top_diameter", "height", "mass"), cone_raw))
+            if cone_raw
+            else ConeShape()
+        )
         track = cls(
             name=str(raw.get("name", Path(source).stem)),
             cones=cones,
@@ -321,8 +327,10 @@ class Track:
             if gap.min() < radius:
                 i = int(np.argmin(gap))
                 x, y = self.cones[i, :2]
-                return (f"field 'centerline' passes through cone {i} at ({x:.3f}, {y:.3f}) "
-                        f"({gap[i]:.3f} m from its centre, base radius {radius:.3f} m)")
+                return (
+                    f"field 'centerline' passes through cone {i} at ({x:.3f}, {y:.3f}) "
+                    f"({gap[i]:.3f} m from its centre, base radius {radius:.3f} m)"
+                )
         return None
 
     # ------------------------------------------------------------- saving
@@ -439,16 +447,20 @@ class _Fields:
         ends = {}
         for k in ("start", "end"):
             v = raw.get(k)
-            if not (isinstance(v, list) and len(v) == 2 and all(isinstance(c, (int, float)) and not isinstance(c, bool)
-                                                                 and math.isfinite(c) for c in v)):
+            if not (
+                isinstance(v, list)
+                and len(v) == 2
+                and all(isinstance(c, (int, float)) and not isinstance(c, bool) and math.isfinite(c) for c in v)
+            ):
                 raise TrackError(f"{self.source}: field 'finish.{k}' must be [x, y] (finite numbers), got {v!r}")
             ends[k] = (float(v[0]), float(v[1]))
         if ends["start"] == ends["end"]:
             raise TrackError(f"{self.source}: field 'finish' needs start != end")
         return FinishLine(ends["start"], ends["end"], **self.numbers("finish", ("heading",), raw))
 
-    def numbers(self, field: str, keys: tuple[str, ...], obj: dict[str, Any] | None = None,
-                optional: bool = False) -> dict[str, float]:
+    def numbers(
+        self, field: str, keys: tuple[str, ...], obj: dict[str, Any] | None = None, optional: bool = False
+    ) -> dict[str, float]:
         """``keys`` of ``field`` (or of ``obj``) as finite floats; with ``optional``, absent keys are left out."""
         if obj is None:
             obj = self._get(field)

@@ -71,26 +71,52 @@ def build_spec(track: Track, dynamic_cones: bool = False, timestep: float | None
     spec.stat.center = [3.0, 4.5, 0.0]
     spec.stat.extent = 6.0
 
-    spec.add_texture(name="grid", type=mujoco.mjtTexture.mjTEXTURE_2D, builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
-                           rgb1=[0.32, 0.36, 0.40], rgb2=[0.26, 0.30, 0.34], width=300, height=300)
+    spec.add_texture(
+        name="grid",
+        type=mujoco.mjtTexture.mjTEXTURE_2D,
+        builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
+        rgb1=[0.32, 0.36, 0.40],
+        rgb2=[0.26, 0.30, 0.34],
+        width=300,
+        height=300,
+    )
     spec.add_material(name="floor", textures=["", "grid"], texrepeat=[2, 2], texuniform=True)
-    spec.add_texture(name="sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX, builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
-                     rgb1=[0.55, 0.7, 0.9], rgb2=[0.1, 0.12, 0.18], width=256, height=256)
+    spec.add_texture(
+        name="sky",
+        type=mujoco.mjtTexture.mjTEXTURE_SKYBOX,
+        builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
+        rgb1=[0.55, 0.7, 0.9],
+        rgb2=[0.1, 0.12, 0.18],
+        width=256,
+        height=256,
+    )
     world = spec.worldbody
     light = world.add_light(pos=[3.0, 4.0, 8.0], dir=[0.0, 0.0, -1.0], castshadow=False)
     light.diffuse = [0.8, 0.8, 0.8]
 
     b = track.bounds
-    floor = world.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[(b.x_max - b.x_min) / 2 + 1, (b.y_max - b.y_min) / 2 + 1, 0.05],
-                           pos=[(b.x_min + b.x_max) / 2, (b.y_min + b.y_max) / 2, 0.0], material="floor", group=GROUP_WORLD)
+    floor = world.add_geom(
+        name="floor",
+        type=mujoco.mjtGeom.mjGEOM_PLANE,
+        size=[(b.x_max - b.x_min) / 2 + 1, (b.y_max - b.y_min) / 2 + 1, 0.05],
+        pos=[(b.x_min + b.x_max) / 2, (b.y_min + b.y_max) / 2, 0.0],
+        material="floor",
+        group=GROUP_WORLD,
+    )
     floor.friction = [1.0, 0.02, 0.01]
 
     for box in track.boxes:
         cx, cy = box.center
-        world.add_geom(name=box.name, type=mujoco.mjtGeom.mjGEOM_BOX, group=GROUP_WORLD,
-                       size=[(box.x_max - box.x_min) / 2, (box.y_max - box.y_min) / 2, box.height / 2],
-                       pos=[cx, cy, box.height / 2], quat=_yaw_quat(box.yaw),
-                       rgba=[0.55, 0.50, 0.42, 1.0], friction=[1.0, 0.02, 0.01])
+        world.add_geom(
+            name=box.name,
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            group=GROUP_WORLD,
+            size=[(box.x_max - box.x_min) / 2, (box.y_max - box.y_min) / 2, box.height / 2],
+            pos=[cx, cy, box.height / 2],
+            quat=_yaw_quat(box.yaw),
+            rgba=[0.55, 0.50, 0.42, 1.0],
+            friction=[1.0, 0.02, 0.01],
+        )
     for ramp in track.ramps:
         angle = ramp.angle
         run = abs(ramp.y_end - ramp.y_start)
@@ -103,18 +129,30 @@ def build_spec(track: Track, dynamic_cones: bool = False, timestep: float | None
         tilt = [math.cos(angle / 2), math.sin(angle / 2), 0.0, 0.0]
         quat = np.zeros(4)
         mujoco.mju_mulQuat(quat, np.asarray(_yaw_quat(ramp.yaw)), np.asarray(tilt))  # yaw after tilt
-        world.add_geom(name=ramp.name, type=mujoco.mjtGeom.mjGEOM_BOX, group=GROUP_WORLD,
-                       size=[(ramp.x_max - ramp.x_min) / 2, half_len, RAMP_THICKNESS], pos=centre.tolist(),
-                       quat=quat.tolist() if ramp.yaw != 0.0 else tilt,
-                       rgba=[0.50, 0.55, 0.45, 1.0], friction=[1.0, 0.02, 0.01])
+        world.add_geom(
+            name=ramp.name,
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            group=GROUP_WORLD,
+            size=[(ramp.x_max - ramp.x_min) / 2, half_len, RAMP_THICKNESS],
+            pos=centre.tolist(),
+            quat=quat.tolist() if ramp.yaw != 0.0 else tilt,
+            rgba=[0.50, 0.55, 0.45, 1.0],
+            friction=[1.0, 0.02, 0.01],
+        )
 
     shape = track.cone_shape
     mesh = spec.add_mesh(name="cone")
     mesh.uservert = _cone_vertices(shape.base_diameter / 2, shape.top_diameter / 2, shape.height).reshape(-1).tolist()
     for i, (x, y, z) in enumerate(track.cones):
         name = f"cone{i:03d}"
-        geom_kwargs = dict(name=name, type=mujoco.mjtGeom.mjGEOM_MESH, meshname="cone", group=GROUP_CONES,
-                           rgba=[1.0, 0.45, 0.0, 1.0], friction=[0.6, 0.02, 0.01])
+        geom_kwargs = dict(
+            name=name,
+            type=mujoco.mjtGeom.mjGEOM_MESH,
+            meshname="cone",
+            group=GROUP_CONES,
+            rgba=[1.0, 0.45, 0.0, 1.0],
+            friction=[0.6, 0.02, 0.01],
+        )
         if dynamic_cones:
             body = world.add_body(name=name, pos=[x, y, z])
             body.add_freejoint()

@@ -53,7 +53,9 @@ def plot(hits: Counter, path: str) -> None:
     if hits:
         xy = list(hits)
         n = [hits[k] for k in xy]
-        sc = ax.scatter([p[0] for p in xy], [p[1] for p in xy], s=[40 + 25 * k for k in n], c=n, cmap="Reds", edgecolors="k", zorder=3)
+        sc = ax.scatter(
+            [p[0] for p in xy], [p[1] for p in xy], s=[40 + 25 * k for k in n], c=n, cmap="Reds", edgecolors="k", zorder=3
+        )
         fig.colorbar(sc, ax=ax, label="laps that hit it")
     ax.set_aspect("equal")
     ax.set_xlabel("x east [m]")
@@ -73,7 +75,9 @@ def main() -> None:
     hits, laps, skipped = tally(args.json)
     if skipped:
         shown = ", ".join(skipped[:3]) + (f" and {len(skipped) - 3} more" if len(skipped) > 3 else "")
-        print(f"skipped {len(skipped)} file(s) whose laps hit cones without naming them (written before extra.cones_hit_xy): {shown}")
+        print(
+            f"skipped {len(skipped)} file(s) whose laps hit cones without naming them (written before extra.cones_hit_xy): {shown}"
+        )
     total = sum(hits.values())
     print(f"{laps} laps, {total} cone hits")
     print("| cone x m | cone y m | hits | share |")

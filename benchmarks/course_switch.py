@@ -93,8 +93,10 @@ def main() -> None:
     parts.append(("ExpertPolicy._set_track (mapper, route, FSM)", lambda i: expert._set_track(tracks[i])))
     part_ms = [(label, _median_ms(fn, n, 1)) for label, fn in parts]
 
-    print(f"Course switch at reset, Parkour-v0, one core, {date.today()}, {platform.processor() or platform.machine()}, "
-          f"Python {platform.python_version()}, MuJoCo {mujoco.__version__}, train-{args.level}, median of {n} resets\n")
+    print(
+        f"Course switch at reset, Parkour-v0, one core, {date.today()}, {platform.processor() or platform.machine()}, "
+        f"Python {platform.python_version()}, MuJoCo {mujoco.__version__}, train-{args.level}, median of {n} resets\n"
+    )
     print("| reset | depth | ms per reset | course cache |")
     print("|---|---|---:|---|")
     for label, depth_label, ms, cache in rows:

@@ -91,14 +91,18 @@ def main() -> None:
     rows.append(("Gymnasium Ant-v5", ant_sps, ant_overhead, ant_sps * 0.05))
 
     ours = rows[1][1]
-    print(f"Env throughput, one core, {date.today()}, {platform.processor() or platform.machine()}, "
-          f"Python {platform.python_version()}, MuJoCo {mujoco.__version__}, {n} steps\n")
+    print(
+        f"Env throughput, one core, {date.today()}, {platform.processor() or platform.machine()}, "
+        f"Python {platform.python_version()}, MuJoCo {mujoco.__version__}, {n} steps\n"
+    )
     print("| what | steps/s | overhead vs raw physics | sim s per wall s |")
     print("|---|---:|---:|---:|")
     for label, sps, overhead, rtf in rows:
         o = "-" if overhead is None else f"{overhead:.2f}x"
         print(f"| {label} | {sps:,.0f} | {o} | {rtf:,.0f} |")
-    print(f"\nParkour-v0 (depth off) / Ant-v5 steps/s: {ours / ant_sps:.2f}; overhead ours {rows[1][2]:.2f}x vs Ant-v5 {ant_overhead:.2f}x")
+    print(
+        f"\nParkour-v0 (depth off) / Ant-v5 steps/s: {ours / ant_sps:.2f}; overhead ours {rows[1][2]:.2f}x vs Ant-v5 {ant_overhead:.2f}x"
+    )
 
 
 if __name__ == "__main__":

@@ -67,8 +67,12 @@ def random_commands(predict: Predict, env_kwargs: dict, terrain: str, episodes: 
     parts = []
     for ep in range(episodes):
         commands, errors = [], []
-        run_walk_episode(env, predict, 10000 + ep,
-                         on_step=lambda obs, info: (commands.append(info["command"]), errors.append(info["speed_error"])))  # noqa: B023 (called within this iteration)
+        run_walk_episode(
+            env,
+            predict,
+            10000 + ep,
+            on_step=lambda obs, info, c=commands, e=errors: (c.append(info["command"]), e.append(info["speed_error"])),
+        )
         c = np.array(commands)
         parts.append(np.column_stack([c[:, 0], c[:, 1], seconds_since_change(c, env.unwrapped.dt), errors]))
     env.close()
@@ -92,12 +96,22 @@ def parse_steady(text: str) -> tuple[tuple[float, float], ...]:
     return tuple(pairs)
 
 
-def steady_commands(predict: Predict, env_kwargs: dict, commands: tuple[tuple[float, float], ...] = STEADY) -> list[tuple[float, ...]]:
+def steady_commands(
+    predict: Predict, env_kwargs: dict, commands: tuple[tuple[float, float], ...] = STEADY
+) -> list[tuple[float, ...]]:
     """(speed, turn, mean error, bias, std of v_x, yaw rate asked, mean yaw rate) for each (speed, turn) of ``commands``."""
     out = []
     for speed, turn in commands:
-        env = gym.make("AwesomeDog/Walk-v0", **env_kwargs, speed_range=(speed, speed), turn_range=(turn, turn),
-                       amplitude_range=(1.0, 1.0), p_zero_speed=0.0, p_zero_turn=0.0, command_interval=100.0)
+        env = gym.make(
+            "AwesomeDog/Walk-v0",
+            **env_kwargs,
+            speed_range=(speed, speed),
+            turn_range=(turn, turn),
+            amplitude_range=(1.0, 1.0),
+            p_zero_speed=0.0,
+            p_zero_turn=0.0,
+            command_interval=100.0,
+        )
         obs, _ = env.reset(seed=1)
         vx, yaw_rate = [], []
         for k in range(500):
@@ -110,8 +124,17 @@ def steady_commands(predict: Predict, env_kwargs: dict, commands: tuple[tuple[fl
         asked = -turn * env.unwrapped.yaw_rate_per_turn + 0.0  # + 0.0: no "-0.00" for turn 0
         env.close()
         v = np.array(vx)
-        out.append((speed, turn, float(np.mean(np.abs(v - speed))), float(np.mean(v) - speed), float(np.std(v)),
-                    asked, float(np.mean(yaw_rate))))
+        out.append(
+            (
+                speed,
+                turn,
+                float(np.mean(np.abs(v - speed))),
+                float(np.mean(v) - speed),
+                float(np.std(v)),
+                asked,
+                float(np.mean(yaw_rate)),
+            )
+        )
     return out
 
 
@@ -128,8 +151,10 @@ def main() -> None:
     name = args.model or "scripted gait"
     if not args.steady_only:
         random_table(predict, env_kwargs, name, args.terrain, args.episodes)
-    print(f"\n## {name}\n\n| steady command (speed, turn), 10 s on flat | mean error (m/s) | bias (m/s) | std of v_x (m/s) "
-          "| yaw rate asked (rad/s) | achieved (mean) |\n|---|---:|---:|---:|---:|---:|")
+    print(
+        f"\n## {name}\n\n| steady command (speed, turn), 10 s on flat | mean error (m/s) | bias (m/s) | std of v_x (m/s) "
+        "| yaw rate asked (rad/s) | achieved (mean) |\n|---|---:|---:|---:|---:|---:|"
+    )
     for speed, turn, err, bias, std, asked, got in steady_commands(predict, env_kwargs, steady):
         print(f"| {speed:+g}, {turn:+g} | {err:.3f} | {bias:+.3f} | {std:.3f} | {asked:+.2f} | {got:+.3f} |")
 
@@ -144,9 +169,14 @@ def random_table(predict: Predict, env_kwargs: dict, name: str, terrain: str, ep
         print(f"| {lo:g}-{hi:g} | {sel.mean():.2f} | {r[sel, 3].mean():.3f} |")
     settled = r[:, 2] > 1.0
     print("\n| settled (> 1 s), commanded | share of settled steps | mean error (m/s) |\n|---|---:|---:|")
-    for label, sel in (("speed < 0", r[:, 0] < -0.05), ("abs(speed) <= 0.05", np.abs(r[:, 0]) <= 0.05),
-                       ("speed 0.05-0.7", (r[:, 0] > 0.05) & (r[:, 0] <= 0.7)), ("speed > 0.7", r[:, 0] > 0.7),
-                       ("abs(turn) < 2", np.abs(r[:, 1]) < 2.0), ("abs(turn) >= 2", np.abs(r[:, 1]) >= 2.0)):
+    for label, sel in (
+        ("speed < 0", r[:, 0] < -0.05),
+        ("abs(speed) <= 0.05", np.abs(r[:, 0]) <= 0.05),
+        ("speed 0.05-0.7", (r[:, 0] > 0.05) & (r[:, 0] <= 0.7)),
+        ("speed > 0.7", r[:, 0] > 0.7),
+        ("abs(turn) < 2", np.abs(r[:, 1]) < 2.0),
+        ("abs(turn) >= 2", np.abs(r[:, 1]) >= 2.0),
+    ):
         s = settled & sel
         if s.any():
             print(f"| {label} | {s.sum() / settled.sum():.2f} | {r[s, 3].mean():.3f} |")

@@ -24,7 +24,9 @@ COMMANDS = {"SLOPE (0.6, 0, 1.2)": (0.6, 0.0, 1.2), "default (1.0, 0, 1.0)": (1.
 HUMP_START_Y = 2.0  # m ahead of the spawn line
 
 
-def climbs(angle_deg: float, run: float, command: tuple[float, float, float], starts: int, seconds: float = 10.0) -> tuple[int, int]:
+def climbs(
+    angle_deg: float, run: float, command: tuple[float, float, float], starts: int, seconds: float = 10.0
+) -> tuple[int, int]:
     """(starts that got 0.3 m past the hump without falling, falls)."""
     peak = run * math.tan(math.radians(angle_deg))
     y0 = HUMP_START_Y

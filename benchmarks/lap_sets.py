@@ -29,8 +29,9 @@ class LapSet:
     cones: int = 0
 
     def __add__(self, other: "LapSet") -> "LapSet":
-        return LapSet(self.laps + other.laps, self.lap_times + other.lap_times, self.falls + other.falls,
-                      self.cones + other.cones)
+        return LapSet(
+            self.laps + other.laps, self.lap_times + other.lap_times, self.falls + other.falls, self.cones + other.cones
+        )
 
     @property
     def mean_lap(self) -> float:
@@ -53,8 +54,12 @@ def read_column(paths: list[str]) -> dict[int, LapSet]:
             raise SystemExit(f"lap_sets: {path} names no seed")
         if int(seed) in sets:
             raise SystemExit(f"lap_sets: two files for seeds {seed} in one column ({path})")
-        sets[int(seed)] = LapSet(len(episodes), tuple(e["lap_time"] for e in episodes if e["finished"]),
-                                 sum(bool(e["fell"]) for e in episodes), sum(int(e["cones_hit"]) for e in episodes))
+        sets[int(seed)] = LapSet(
+            len(episodes),
+            tuple(e["lap_time"] for e in episodes if e["finished"]),
+            sum(bool(e["fell"]) for e in episodes),
+            sum(int(e["cones_hit"]) for e in episodes),
+        )
     return sets
 
 
@@ -76,8 +81,14 @@ def cell(s: LapSet | None, ref: LapSet | None, faster: float) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--column", nargs="+", action="append", required=True, metavar=("LABEL", "JSON"),
-                    help="a label and the lap JSONs of one configuration (the first column is the reference)")
+    ap.add_argument(
+        "--column",
+        nargs="+",
+        action="append",
+        required=True,
+        metavar=("LABEL", "JSON"),
+        help="a label and the lap JSONs of one configuration (the first column is the reference)",
+    )
     ap.add_argument("--faster", type=float, default=0.10, help="the lap-time cut the target asks (fraction)")
     args = ap.parse_args(argv)
     if any(len(c) < 2 for c in args.column):
@@ -95,8 +106,11 @@ def main(argv: list[str] | None = None) -> int:
     common = [s for s in seeds if all(s in c for c in columns)]
     totals = [sum((c[s] for s in common), LapSet()) for c in columns]
     met = [sum(meets(c[s], ref[s], args.faster) for s in common) for c in columns[1:]]
-    print(f"| all {totals[0].laps} laps (the {len(common)} sets in every column) | {cell(totals[0], None, args.faster)} | "
-          + " | ".join(f"{cell(t, totals[0], args.faster)}, {m} of {len(common)} sets meet" for t, m in zip(totals[1:], met)) + " |")
+    print(
+        f"| all {totals[0].laps} laps (the {len(common)} sets in every column) | {cell(totals[0], None, args.faster)} | "
+        + " | ".join(f"{cell(t, totals[0], args.faster)}, {m} of {len(common)} sets meet" for t, m in zip(totals[1:], met))
+        + " |"
+    )
     return 0
 
 

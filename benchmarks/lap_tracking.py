@@ -80,9 +80,18 @@ def lap(seed: int, gait_path: str | None, expert_overrides: dict | None = None, 
         yaw_rates.append(wrap_angle(float(pose[3] - yaw_before)) / dt)
         done = terminated or truncated
     env.close()
-    return {"modes": np.array(modes), "desired": np.array(desired), "achieved": np.array(achieved), "dt": dt,
-            "turns": np.array(turns), "yaw_rates": np.array(yaw_rates), "lateral": np.array(lateral),
-            "finished": bool(info["finished"]), "lap_time": float(info["lap_time"]), "cones": int(info["cones_hit"])}
+    return {
+        "modes": np.array(modes),
+        "desired": np.array(desired),
+        "achieved": np.array(achieved),
+        "dt": dt,
+        "turns": np.array(turns),
+        "yaw_rates": np.array(yaw_rates),
+        "lateral": np.array(lateral),
+        "finished": bool(info["finished"]),
+        "lap_time": float(info["lap_time"]),
+        "cones": int(info["cones_hit"]),
+    }
 
 
 def table(laps: list[dict]) -> str:
@@ -113,9 +122,11 @@ def turning_table(laps: list[dict], yaw_rate_per_turn: float) -> str:
     got = np.concatenate([r["yaw_rates"] for r in laps])[walk]
     lateral = np.concatenate([r["lateral"] for r in laps])[walk]
     slope = float(asked @ got / (asked @ asked)) if asked @ asked > 0 else float("nan")
-    rows = ["| walk mode | turn command (mean abs) | yaw rate asked (rad/s, mean abs) | achieved (mean abs) | achieved / asked (slope) | lateral speed (m/s, mean abs) |",
-            "|---|---:|---:|---:|---:|---:|",
-            f"| turning | {np.abs(asked).mean() / yaw_rate_per_turn:.2f} | {np.abs(asked).mean():.3f} | {np.abs(got).mean():.3f} | {slope:.2f} | {np.abs(lateral).mean():.3f} |"]
+    rows = [
+        "| walk mode | turn command (mean abs) | yaw rate asked (rad/s, mean abs) | achieved (mean abs) | achieved / asked (slope) | lateral speed (m/s, mean abs) |",
+        "|---|---:|---:|---:|---:|---:|",
+        f"| turning | {np.abs(asked).mean() / yaw_rate_per_turn:.2f} | {np.abs(asked).mean():.3f} | {np.abs(got).mean():.3f} | {slope:.2f} | {np.abs(lateral).mean():.3f} |",
+    ]
     return "\n".join(rows)
 
 

@@ -98,8 +98,10 @@ def main() -> None:
         frames, intr = render_frames(track, w, h, args.frames)
         n_points = int(np.median([np.sum((d > 0) & np.isfinite(d)) for d, _, _ in frames]))
         results = {}
-        variants = [("numpy", dict(backend="numpy"), args.repeats),
-                    ("numpy, one ray per point", dict(backend="numpy", dedupe_rays=False), 1)]
+        variants = [
+            ("numpy", dict(backend="numpy"), args.repeats),
+            ("numpy, one ray per point", dict(backend="numpy", dedupe_rays=False), 1),
+        ]
         if not args.no_octomap:
             variants.append(("octomap", dict(backend="octomap"), 1))
         for name, kw, reps in variants:
@@ -115,9 +117,14 @@ def main() -> None:
         for name, (ti, tp, tc, m1, m2) in results.items():
             total = ti + tp
             row = {
-                "frame": f"{w}x{h}", "points": n_points, "backend": name,
-                "median": np.median(total) * 1e3, "p90": np.percentile(total, 90) * 1e3,
-                "cpu": np.median(tc) * 1e3, "insert": np.median(ti) * 1e3, "proj": np.median(tp) * 1e3,
+                "frame": f"{w}x{h}",
+                "points": n_points,
+                "backend": name,
+                "median": np.median(total) * 1e3,
+                "p90": np.percentile(total, 90) * 1e3,
+                "cpu": np.median(tc) * 1e3,
+                "insert": np.median(ti) * 1e3,
+                "proj": np.median(tp) * 1e3,
             }
             if ref is not None:
                 ref_total = ref[0] + ref[1]
@@ -127,18 +134,24 @@ def main() -> None:
                 row["a2"] = agreement(m2, ref[4])
             rows.append(row)
 
-    print(f"Mapping along the course: {args.frames} frames per size, {os.cpu_count()} CPUs, "
-          f"load average {os.getloadavg()[0]:.1f}; time = Mapper.update + map1 + map2 per frame "
-          f"(wall-clock median and 90th percentile, CPU-time median; update = depth -> voxels).\n")
-    print("| frame | points/frame | backend | median ms | p90 ms | CPU ms | update ms | 2 projections ms "
-          "| speed-up vs octomap (total / update) | map 1 agreement known / occupied | map 2 agreement known / occupied |")
+    print(
+        f"Mapping along the course: {args.frames} frames per size, {os.cpu_count()} CPUs, "
+        f"load average {os.getloadavg()[0]:.1f}; time = Mapper.update + map1 + map2 per frame "
+        f"(wall-clock median and 90th percentile, CPU-time median; update = depth -> voxels).\n"
+    )
+    print(
+        "| frame | points/frame | backend | median ms | p90 ms | CPU ms | update ms | 2 projections ms "
+        "| speed-up vs octomap (total / update) | map 1 agreement known / occupied | map 2 agreement known / occupied |"
+    )
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         sp = f"{r['speedup']:.0f}x / {r['speedup_insert']:.0f}x" if "speedup" in r else "-"
         a1 = f"{r['a1'][0]:.2%} / {r['a1'][1]:.2%}" if "a1" in r else "-"
         a2 = f"{r['a2'][0]:.2%} / {r['a2'][1]:.2%}" if "a2" in r else "-"
-        print(f"| {r['frame']} | {r['points']} | {r['backend']} | {r['median']:.1f} | {r['p90']:.1f} | {r['cpu']:.1f} | "
-              f"{r['insert']:.1f} | {r['proj']:.2f} | {sp} | {a1} | {a2} |")
+        print(
+            f"| {r['frame']} | {r['points']} | {r['backend']} | {r['median']:.1f} | {r['p90']:.1f} | {r['cpu']:.1f} | "
+            f"{r['insert']:.1f} | {r['proj']:.2f} | {sp} | {a1} | {a2} |"
+        )
 
 
 if __name__ == "__main__":

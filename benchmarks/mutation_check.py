@@ -52,70 +52,160 @@ class Mutation:
     why: str
 
 
-ENV_CONES = ("tests/test_env.py::test_sliding_into_a_cone_counts_it_once",
-             "tests/test_env.py::test_a_touch_by_a_rear_leg_counts_on_its_first_contact",
-             "tests/test_env.py::test_episode_result_names_the_cones_hit")
+ENV_CONES = (
+    "tests/test_env.py::test_sliding_into_a_cone_counts_it_once",
+    "tests/test_env.py::test_a_touch_by_a_rear_leg_counts_on_its_first_contact",
+    "tests/test_env.py::test_episode_result_names_the_cones_hit",
+)
 
 MUTATIONS: tuple[Mutation, ...] = (
-    Mutation("planner_diagonal_1", "experts/planner.py",
-             "[_SQRT2 if dr and dc else 1.0 for dr, dc in _OFFSETS]", "[1.0 if dr and dc else 1.0 for dr, dc in _OFFSETS]",
-             ("tests/test_planner.py",), "a diagonal step weighs one cell, not sqrt(2)"),
-    Mutation("planner_diagonal_2", "experts/planner.py",
-             "[_SQRT2 if dr and dc else 1.0 for dr, dc in _OFFSETS]", "[2.0 if dr and dc else 1.0 for dr, dc in _OFFSETS]",
-             ("tests/test_planner.py",), "a diagonal step weighs two cells"),
-    Mutation("planner_next_cell_cost", "experts/planner.py",
-             "np.add(centre, tp[1 + dr : hp - 1 + dr, 1 + dc : wp - 1 + dc], out=data[..., k])",
-             "np.add(tp[1 + dr : hp - 1 + dr, 1 + dc : wp - 1 + dc], tp[1 + dr : hp - 1 + dr, 1 + dc : wp - 1 + dc], out=data[..., k])",
-             ("tests/test_planner.py",), "an edge costs its next cell's traversal cost, not the two cells' mean"),
-    Mutation("cone_penalty_every_contact", "envs/parkour.py",
-             "return int(np.unique(new).size)", "return int(np.unique(cone).size)",
-             ENV_CONES, "an already-hit cone is penalised again on every contact step"),
-    Mutation("cone_reach_0.30", "envs/parkour.py",
-             "CONE_REACH = 0.55", "CONE_REACH = 0.30",
-             ENV_CONES, "contacts are looked for only with a cone within 0.30 m of the trunk"),
-    Mutation("fsm_slope_ends_the_lap", "experts/state_machine.py",
-             "(S.SLOPE, C.PAST_OBSTACLE): Transition(S.FOLLOW_PATH),", "(S.SLOPE, C.PAST_OBSTACLE): Transition(S.END),",
-             ("tests/test_state_machine.py",), "the transition table edited: past the slope the machine stops"),
-    Mutation("fsm_turns_back_the_wrong_way", "experts/state_machine.py",
-             "Transition(S.SET_YAW, then=S.FOLLOW_PATH, yaw=YawGoal.APPROACH)",
-             "Transition(S.SET_YAW, then=S.FOLLOW_PATH, yaw=YawGoal.FACE_AWAY)",
-             ("tests/test_state_machine.py",), "the transition table edited: after the step it keeps facing away"),
-    Mutation("fsm_yaw_tolerance_0.5", "experts/state_machine.py",
-             "yaw_tolerance: float = 0.05\n", "yaw_tolerance: float = 0.5\n",
-             ("tests/test_state_machine.py",), "SET_YAW stops turning 0.5 rad short (the original: 0.05 rad)"),
-    Mutation("planning_no_relaxed_retry", "experts/planning.py",
-             "radii.append(c.relaxed_inscribed_radius)", "pass",
-             ("tests/test_expert_stages.py",), "no retry at the relaxed inscribed radius: a gap that smeared cones narrowed has no path"),
-    Mutation("slew_brake_after_any_mode", "experts/control_stage.py",
-             "if self.config.climb_exit_brake and previous_mode in CLIMB_MODES else", "if self.config.climb_exit_brake else",
-             ("tests/test_expert_stages.py",), "the climb exit brake lifts the speed slew after every mode, not only after a climb"),
-    Mutation("config_unknown_key_ignored", "experts/typed_config.py",
-             "bad = sorted(str(k) for k in overrides if k not in known)", "bad = []",
-             ("tests/test_expert_config.py",), "an expert config key no stage knows is silently dropped"),
-    Mutation("config_flat_field_misplaced", "experts/expert_config.py",
-             '"corner_lookahead": ("control", "speed_limits", "lookahead"),', '"corner_lookahead": ("planning", "route", "lookahead"),',
-             ("tests/test_expert_config.py",), "an old flat config's corner_lookahead lands on the route's lookahead"),
-    Mutation("fall_height_0.05", "awesomedog_gym/physics.py",
-             "FALL_HEIGHT = 0.12", "FALL_HEIGHT = 0.05",
-             ("tests/test_env.py::test_fall_is_measured_against_the_local_ground",), "a collapsed dog (0.09 m over the stair) counts as standing"),
-    Mutation("divergence_by_state_only", "awesomedog_gym/physics.py",
-             "if counts[_DIVERGENCE_WARNINGS].any() or not math.isfinite(", "if not math.isfinite(",
-             ("tests/test_physics.py",), "MuJoCo's own resets (its bad-state warnings) go unseen: the episode walks on from the reset state"),
-    Mutation("fall_tilt_90", "awesomedog_gym/physics.py",
-             "MAX_TILT_DEG = 60.0", "MAX_TILT_DEG = 90.0",
-             ("tests/test_physics.py::test_fall_rule",), "a dog lying tilted 67 degrees counts as standing"),
-    Mutation("walk_joint_vel_scale", "envs/walk_observation.py",
-             'ObsField("joint_vel", N_JOINTS, 0.1,', 'ObsField("joint_vel", N_JOINTS, 0.2,',
-             ("tests/test_walk_parts.py",), "Walk-v0 observes joint velocities at twice the scale its models were trained with"),
-    Mutation("finish_without_progress", "envs/parkour.py",
-             "if self.track.finish.crossed(self._prev_xy, xy) and self._progress >= self.finish_s - FINISH_PROGRESS_SLACK:",
-             "if self.track.finish.crossed(self._prev_xy, xy):",
-             ("tests/test_env.py::test_crossing_the_finish_line_off_the_course_does_not_finish",
-              "tests/test_env.py::test_crossing_the_finish_line_finishes_and_stops_the_clock"),
-             "crossing the finish line counts without having walked the course"),
-    Mutation("render_keeps_the_first_model", "awesomedog_gym/rendering.py",
-             "if self._model is not model:", "if self._model is None:",
-             ("tests/test_walk.py::test_rgb_render_switches_models",), "the renderer is not rebuilt when Walk-v0 swaps its terrain model"),
+    Mutation(
+        "planner_diagonal_1",
+        "experts/planner.py",
+        "[_SQRT2 if dr and dc else 1.0 for dr, dc in _OFFSETS]",
+        "[1.0 if dr and dc else 1.0 for dr, dc in _OFFSETS]",
+        ("tests/test_planner.py",),
+        "a diagonal step weighs one cell, not sqrt(2)",
+    ),
+    Mutation(
+        "planner_diagonal_2",
+        "experts/planner.py",
+        "[_SQRT2 if dr and dc else 1.0 for dr, dc in _OFFSETS]",
+        "[2.0 if dr and dc else 1.0 for dr, dc in _OFFSETS]",
+        ("tests/test_planner.py",),
+        "a diagonal step weighs two cells",
+    ),
+    Mutation(
+        "planner_next_cell_cost",
+        "experts/planner.py",
+        "np.add(centre, tp[1 + dr : hp - 1 + dr, 1 + dc : wp - 1 + dc], out=data[..., k])",
+        "np.add(tp[1 + dr : hp - 1 + dr, 1 + dc : wp - 1 + dc], tp[1 + dr : hp - 1 + dr, 1 + dc : wp - 1 + dc], out=data[..., k])",
+        ("tests/test_planner.py",),
+        "an edge costs its next cell's traversal cost, not the two cells' mean",
+    ),
+    Mutation(
+        "cone_penalty_every_contact",
+        "envs/parkour.py",
+        "return int(np.unique(new).size)",
+        "return int(np.unique(cone).size)",
+        ENV_CONES,
+        "an already-hit cone is penalised again on every contact step",
+    ),
+    Mutation(
+        "cone_reach_0.30",
+        "envs/parkour.py",
+        "CONE_REACH = 0.55",
+        "CONE_REACH = 0.30",
+        ENV_CONES,
+        "contacts are looked for only with a cone within 0.30 m of the trunk",
+    ),
+    Mutation(
+        "fsm_slope_ends_the_lap",
+        "experts/state_machine.py",
+        "(S.SLOPE, C.PAST_OBSTACLE): Transition(S.FOLLOW_PATH),",
+        "(S.SLOPE, C.PAST_OBSTACLE): Transition(S.END),",
+        ("tests/test_state_machine.py",),
+        "the transition table edited: past the slope the machine stops",
+    ),
+    Mutation(
+        "fsm_turns_back_the_wrong_way",
+        "experts/state_machine.py",
+        "Transition(S.SET_YAW, then=S.FOLLOW_PATH, yaw=YawGoal.APPROACH)",
+        "Transition(S.SET_YAW, then=S.FOLLOW_PATH, yaw=YawGoal.FACE_AWAY)",
+        ("tests/test_state_machine.py",),
+        "the transition table edited: after the step it keeps facing away",
+    ),
+    Mutation(
+        "fsm_yaw_tolerance_0.5",
+        "experts/state_machine.py",
+        "yaw_tolerance: float = 0.05\n",
+        "yaw_tolerance: float = 0.5\n",
+        ("tests/test_state_machine.py",),
+        "SET_YAW stops turning 0.5 rad short (the original: 0.05 rad)",
+    ),
+    Mutation(
+        "planning_no_relaxed_retry",
+        "experts/planning.py",
+        "radii.append(c.relaxed_inscribed_radius)",
+        "pass",
+        ("tests/test_expert_stages.py",),
+        "no retry at the relaxed inscribed radius: a gap that smeared cones narrowed has no path",
+    ),
+    Mutation(
+        "slew_brake_after_any_mode",
+        "experts/control_stage.py",
+        "if self.config.climb_exit_brake and previous_mode in CLIMB_MODES else",
+        "if self.config.climb_exit_brake else",
+        ("tests/test_expert_stages.py",),
+        "the climb exit brake lifts the speed slew after every mode, not only after a climb",
+    ),
+    Mutation(
+        "config_unknown_key_ignored",
+        "experts/typed_config.py",
+        "bad = sorted(str(k) for k in overrides if k not in known)",
+        "bad = []",
+        ("tests/test_expert_config.py",),
+        "an expert config key no stage knows is silently dropped",
+    ),
+    Mutation(
+        "config_flat_field_misplaced",
+        "experts/expert_config.py",
+        '"corner_lookahead": ("control", "speed_limits", "lookahead"),',
+        '"corner_lookahead": ("planning", "route", "lookahead"),',
+        ("tests/test_expert_config.py",),
+        "an old flat config's corner_lookahead lands on the route's lookahead",
+    ),
+    Mutation(
+        "fall_height_0.05",
+        "awesomedog_gym/physics.py",
+        "FALL_HEIGHT = 0.12",
+        "FALL_HEIGHT = 0.05",
+        ("tests/test_env.py::test_fall_is_measured_against_the_local_ground",),
+        "a collapsed dog (0.09 m over the stair) counts as standing",
+    ),
+    Mutation(
+        "divergence_by_state_only",
+        "awesomedog_gym/physics.py",
+        "if counts[_DIVERGENCE_WARNINGS].any() or not math.isfinite(",
+        "if not math.isfinite(",
+        ("tests/test_physics.py",),
+        "MuJoCo's own resets (its bad-state warnings) go unseen: the episode walks on from the reset state",
+    ),
+    Mutation(
+        "fall_tilt_90",
+        "awesomedog_gym/physics.py",
+        "MAX_TILT_DEG = 60.0",
+        "MAX_TILT_DEG = 90.0",
+        ("tests/test_physics.py::test_fall_rule",),
+        "a dog lying tilted 67 degrees counts as standing",
+    ),
+    Mutation(
+        "walk_joint_vel_scale",
+        "envs/walk_observation.py",
+        'ObsField("joint_vel", N_JOINTS, 0.1,',
+        'ObsField("joint_vel", N_JOINTS, 0.2,',
+        ("tests/test_walk_parts.py",),
+        "Walk-v0 observes joint velocities at twice the scale its models were trained with",
+    ),
+    Mutation(
+        "finish_without_progress",
+        "envs/parkour.py",
+        "if self.track.finish.crossed(self._prev_xy, xy) and self._progress >= self.finish_s - FINISH_PROGRESS_SLACK:",
+        "if self.track.finish.crossed(self._prev_xy, xy):",
+        (
+            "tests/test_env.py::test_crossing_the_finish_line_off_the_course_does_not_finish",
+            "tests/test_env.py::test_crossing_the_finish_line_finishes_and_stops_the_clock",
+        ),
+        "crossing the finish line counts without having walked the course",
+    ),
+    Mutation(
+        "render_keeps_the_first_model",
+        "awesomedog_gym/rendering.py",
+        "if self._model is not model:",
+        "if self._model is None:",
+        ("tests/test_walk.py::test_rgb_render_switches_models",),
+        "the renderer is not rebuilt when Walk-v0 swaps its terrain model",
+    ),
 )
 
 
@@ -163,9 +253,17 @@ class MutatedFile:
 
     def __enter__(self) -> "MutatedFile":
         BACKUP_DIR.mkdir(exist_ok=True)
-        _backup_path(self.m.path).write_text(json.dumps({
-            "path": self.m.path, "sha256": sha256(self.original), "atime_ns": self.times[0], "mtime_ns": self.times[1],
-            "content": self.original.hex()}))
+        _backup_path(self.m.path).write_text(
+            json.dumps(
+                {
+                    "path": self.m.path,
+                    "sha256": sha256(self.original),
+                    "atime_ns": self.times[0],
+                    "mtime_ns": self.times[1],
+                    "content": self.original.hex(),
+                }
+            )
+        )
         cached = Path(importlib.util.cache_from_source(str(self.path))) if self.path.suffix == ".py" else None
         if cached is not None and cached.exists():
             cached.unlink()  # no bytecode of the original may stand in for the bug (pytest runs with no bytecode written)
@@ -184,8 +282,12 @@ class MutatedFile:
 
 def run_tests(tests: tuple[str, ...]) -> tuple[int, str]:
     """pytest on ``tests`` in a subprocess: (exit status, or 124 on a time-out; the last line of its output)."""
-    env = {**os.environ, "PYTHONDONTWRITEBYTECODE": "1", "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"),
-           MUTATION_RUN_ENV: "1"}  # tells tests/conftest.py that the mutated file is meant
+    env = {
+        **os.environ,
+        "PYTHONDONTWRITEBYTECODE": "1",
+        "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"),
+        MUTATION_RUN_ENV: "1",
+    }  # tells tests/conftest.py that the mutated file is meant
     cmd = [sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider", "-W", "ignore", *tests]
     try:
         proc = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=TIMEOUT_S)
@@ -240,7 +342,10 @@ def main(argv: list[str] | None = None) -> int:
             code, summary = run_tests(m.tests)
         seconds = time.perf_counter() - t
         rows.append((m, verdict(code, summary), seconds))
-        print(f"{m.name:30} {m.path:28} {'yes' if rows[-1][1] == 'caught' else rows[-1][1]:>8} {seconds:8.1f}  {summary}", flush=True)
+        print(
+            f"{m.name:30} {m.path:28} {'yes' if rows[-1][1] == 'caught' else rows[-1][1]:>8} {seconds:8.1f}  {summary}",
+            flush=True,
+        )
     missed = [m.name for m, v, _ in rows if v != "caught"]
     total = time.perf_counter() - t0
     print(f"{len(rows) - len(missed)} of {len(rows)} mutations caught in {total:.0f} s (baseline included)")

@@ -59,12 +59,22 @@ TIMEOUT_S = 150
 #: The first word of an inline code span that makes it a command.
 COMMAND_WORDS = ("awesomedog", "make", "python", "python3", "pip")
 #: Fence languages: shell lines, a python session, or text that holds no commands.
-FENCES = {"bash": "shell", "sh": "shell", "shell": "shell", "python": "python", "py": "python",
-          "": "text", "text": "text", "json": "text"}
+FENCES = {
+    "bash": "shell",
+    "sh": "shell",
+    "shell": "shell",
+    "python": "python",
+    "py": "python",
+    "": "text",
+    "text": "text",
+    "json": "text",
+}
 #: An inline python call that builds an env.
 _GYM_CALL = re.compile(r"^gym\.make\(.*\)$", re.S)
-_FENCE = re.compile(r"^(?P<indent> {0,3})(?P<fence>```+|~~~+)[ \t]*(?P<lang>[\w+-]*)[^\n]*\n(?P<body>.*?)^(?P=indent)(?P=fence)[ \t]*$",
-                    re.M | re.S)
+_FENCE = re.compile(
+    r"^(?P<indent> {0,3})(?P<fence>```+|~~~+)[ \t]*(?P<lang>[\w+-]*)[^\n]*\n(?P<body>.*?)^(?P=indent)(?P=fence)[ \t]*$",
+    re.M | re.S,
+)
 _SPAN = re.compile(r"(?<!`)`(?!`)(?P<code>[^`]+?)`(?!`)")
 _MODEL = re.compile(r"\bruns/(?P<run>[\w.-]+)/model\.zip\b")
 #: Options whose value is a file or folder the command writes.
@@ -122,41 +132,79 @@ def _cli_verbs() -> tuple[str, ...]:
 SKIP: dict[str, str] = {
     "make test": "the test suite itself: .ci/run runs it just before this check",
     "make bench": "the benchmarks time throughput for minutes; tests/test_benchmarks.py checks that they import and run",
-    'pip install -c constraints.txt torch==2.13.0 && pip install -c constraints.txt -e ".[train,octomap,video,dev]"':
-        "installs into the environment this check runs in (minutes, the network); `make setup` installs the same "
-        "packages from constraints.txt and is how this environment was made",
+    'pip install -c constraints.txt torch==2.13.0 && pip install -c constraints.txt -e ".[train,octomap,video,dev]"': "installs into the environment this check runs in (minutes, the network); `make setup` installs the same "
+    "packages from constraints.txt and is how this environment was made",
     "pip install .": "installs into the environment this check runs in (see the line above); `make setup` covers it",
 }
 
 #: Budget rewrites, applied in this order to every shell command that is run.
 REWRITES: tuple[Rewrite, ...] = (
-    Rewrite("seed_set", r"--seed S\b(?P<rest>[^;]*);\s*S = (?P<first>\d+)\b.*$", r"--seed \g<first>\g<rest>",
-            "a set of seeds written `--seed S ...; S = 100, 300, ...`: its first seed"),
+    Rewrite(
+        "seed_set",
+        r"--seed S\b(?P<rest>[^;]*);\s*S = (?P<first>\d+)\b.*$",
+        r"--seed \g<first>\g<rest>",
+        "a set of seeds written `--seed S ...; S = 100, 300, ...`: its first seed",
+    ),
     Rewrite("seed_placeholder", r"--seed S\b", "--seed 0", "`--seed S` (any seed): seed 0"),
-    Rewrite("verb_placeholder", r"^awesomedog VERB --help$",
-            "for verb in " + " ".join(_cli_verbs()) + '; do awesomedog "$verb" --help > /dev/null; done',
-            "`VERB` stands for each verb of the CLI's parser"),
-    Rewrite("make_this_venv", r"^make (?P<targets>[\w-]+( [\w-]+)*)$", r'make -o "$VENV/.installed-stamp" \g<targets>',
-            "the Makefile's VENV is this check's environment (exported as VENV) and its install is not redone: a fresh "
-            "clone's own `make setup` installs for minutes; `make run`'s lap runs whole (about 10 s)"),
-    Rewrite("train_timesteps", r"--timesteps \d+", "--timesteps 2048",
-            "2,048 env steps: one PPO update of the packaged recipe (32 envs x 64 steps)"),
-    Rewrite("train_minutes", r"--max-minutes \d+(\.\d+)?", "--timesteps 2048 --max-minutes 1",
-            "a 30-minute run cut to one PPO update (2,048 env steps)"),
-    Rewrite("train_stop_at", r"--timesteps \d+ --stop-at-steps \d+", "--timesteps 4096 --stop-at-steps 2048",
-            "the learning-rate schedule over two updates, stopped after the first (what --stop-at-steps rebuilds)"),
-    Rewrite("train_final_eval_once", r"^(awesomedog train (?!.*--out runs/try\b).*)$", r"\1 --no-eval",
-            "the final evaluation against the scripted gait (40 Walk-v0 episodes of 1,000 steps, about 20 s) runs once, "
-            "in the quick start's 'same pipeline' run (runs/try)"),
+    Rewrite(
+        "verb_placeholder",
+        r"^awesomedog VERB --help$",
+        "for verb in " + " ".join(_cli_verbs()) + '; do awesomedog "$verb" --help > /dev/null; done',
+        "`VERB` stands for each verb of the CLI's parser",
+    ),
+    Rewrite(
+        "make_this_venv",
+        r"^make (?P<targets>[\w-]+( [\w-]+)*)$",
+        r'make -o "$VENV/.installed-stamp" \g<targets>',
+        "the Makefile's VENV is this check's environment (exported as VENV) and its install is not redone: a fresh "
+        "clone's own `make setup` installs for minutes; `make run`'s lap runs whole (about 10 s)",
+    ),
+    Rewrite(
+        "train_timesteps",
+        r"--timesteps \d+",
+        "--timesteps 2048",
+        "2,048 env steps: one PPO update of the packaged recipe (32 envs x 64 steps)",
+    ),
+    Rewrite(
+        "train_minutes",
+        r"--max-minutes \d+(\.\d+)?",
+        "--timesteps 2048 --max-minutes 1",
+        "a 30-minute run cut to one PPO update (2,048 env steps)",
+    ),
+    Rewrite(
+        "train_stop_at",
+        r"--timesteps \d+ --stop-at-steps \d+",
+        "--timesteps 4096 --stop-at-steps 2048",
+        "the learning-rate schedule over two updates, stopped after the first (what --stop-at-steps rebuilds)",
+    ),
+    Rewrite(
+        "train_final_eval_once",
+        r"^(awesomedog train (?!.*--out runs/try\b).*)$",
+        r"\1 --no-eval",
+        "the final evaluation against the scripted gait (40 Walk-v0 episodes of 1,000 steps, about 20 s) runs once, "
+        "in the quick start's 'same pipeline' run (runs/try)",
+    ),
     Rewrite("episodes", r"--episodes \d+", "--episodes 1", "one episode per policy"),
     Rewrite("courses", r"--courses \d+", "--courses 2", "two courses of each suite (still two workers)"),
-    Rewrite("lap_steps", r"^(awesomedog (?:evaluate|compare) (?!.*--max-steps).*)$", r"\1 --max-steps 100",
-            "each episode capped at 100 control steps (2 s of sim time; a lap is about 50 s, a Walk-v0 episode 20 s)"),
-    Rewrite("map_seconds", r"^(awesomedog map\b(?!.*--seconds).*)$", r"\1 --seconds 2",
-            "the maps of the first 2 s of the lap, not the whole lap"),
-    Rewrite("report_root", r"^(python3? benchmarks/report\.py --write)$", r"\1 --root .",
-            "the tables of this scratch copy: without --root the script rewrites the README of the checkout the "
-            "package is installed from"),
+    Rewrite(
+        "lap_steps",
+        r"^(awesomedog (?:evaluate|compare) (?!.*--max-steps).*)$",
+        r"\1 --max-steps 100",
+        "each episode capped at 100 control steps (2 s of sim time; a lap is about 50 s, a Walk-v0 episode 20 s)",
+    ),
+    Rewrite(
+        "map_seconds",
+        r"^(awesomedog map\b(?!.*--seconds).*)$",
+        r"\1 --seconds 2",
+        "the maps of the first 2 s of the lap, not the whole lap",
+    ),
+    Rewrite(
+        "report_root",
+        r"^(python3? benchmarks/report\.py --write)$",
+        r"\1 --root .",
+        "the tables of this scratch copy: without --root the script rewrites the README of the checkout the "
+        "package is installed from",
+    ),
 )
 
 
@@ -205,7 +253,9 @@ def _shell_commands(body: str, body_start: int, text: str) -> list[Command]:
             commands.append(Command("shell", command, _line_of(text, pending_start), pending_start, line_start + len(line)))
         pending, pending_start = "", None
     if pending_start is not None:
-        raise ExtractionError(f"README.md line {_line_of(text, pending_start)}: a `\\` continuation runs off the end of its block")
+        raise ExtractionError(
+            f"README.md line {_line_of(text, pending_start)}: a `\\` continuation runs off the end of its block"
+        )
     return commands
 
 
@@ -223,12 +273,16 @@ def extract_commands(text: str) -> list[Command]:
         fenced.append((m.start(), m.end()))
         lang = m["lang"].lower()
         if lang not in FENCES:
-            raise ExtractionError(f"README.md line {_line_of(text, m.start())}: a ```{lang} block: unknown language "
-                                  f"(benchmarks/readme_commands.py knows {', '.join(sorted(k for k in FENCES if k))})")
+            raise ExtractionError(
+                f"README.md line {_line_of(text, m.start())}: a ```{lang} block: unknown language "
+                f"(benchmarks/readme_commands.py knows {', '.join(sorted(k for k in FENCES if k))})"
+            )
         if FENCES[lang] == "shell":
             found += _shell_commands(m["body"], m.start("body"), text)
         elif FENCES[lang] == "python":
-            found.append(Command("python", m["body"].rstrip("\n"), _line_of(text, m.start("body")), m.start("body"), m.end("body")))
+            found.append(
+                Command("python", m["body"].rstrip("\n"), _line_of(text, m.start("body")), m.start("body"), m.end("body"))
+            )
     for m in _SPAN.finditer(text):
         if any(a <= m.start() < b for a, b in fenced):
             continue
@@ -322,8 +376,10 @@ def missing_models(steps: list[Step]) -> list[str]:
         run = s.argv[-1]
         for m in _MODEL.finditer(run):
             if m["run"] not in trained:
-                problems.append(f"README.md line {s.command.line}: {s.command.label!r} reads runs/{m['run']}/model.zip, "
-                                "which no command before it trains (--out runs/" + m["run"] + ")")
+                problems.append(
+                    f"README.md line {s.command.line}: {s.command.label!r} reads runs/{m['run']}/model.zip, "
+                    "which no command before it trains (--out runs/" + m["run"] + ")"
+                )
         trained.update(m["run"] for m in _RUN_OUT.finditer(run + " "))
     return problems
 
@@ -370,8 +426,13 @@ def dependencies(steps: list[Step]) -> dict[int, set[int]]:
 def scratch_copy(dest: Path) -> int:
     """Copy the checkout's files (tracked, and untracked but not ignored) into ``dest``; returns how many."""
     try:
-        listed = subprocess.run(["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"], cwd=ROOT,
-                                capture_output=True, text=True, check=True).stdout
+        listed = subprocess.run(
+            ["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout
     except (OSError, subprocess.CalledProcessError) as exc:
         raise ExtractionError(f"cannot list the checkout's files with git ls-files: {exc}") from None
     n = 0
@@ -410,8 +471,9 @@ def run_step(step: Step, cwd: Path, env: dict[str, str], timeout_s: float = TIME
     """Run one step in ``cwd`` (its own process group, killed whole past ``timeout_s``)."""
     with tempfile.TemporaryFile(mode="w+") as log:
         t0 = time.perf_counter()
-        proc = subprocess.Popen(step.argv, cwd=cwd, env=env, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                start_new_session=True)
+        proc = subprocess.Popen(
+            step.argv, cwd=cwd, env=env, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, start_new_session=True
+        )
         timed_out = threading.Event()
 
         def kill() -> None:
@@ -515,15 +577,25 @@ def select(steps: list[Step], words: list[str]) -> list[Step]:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--list", action="store_true", help="print each command and how it would run; run nothing")
-    ap.add_argument("--only", nargs="+", default=None, metavar="WORD",
-                    help="only the commands whose README text contains one of these words (and those they depend on)")
-    ap.add_argument("--jobs", type=int, default=len(os.sched_getaffinity(0)),
-                    help="commands run at a time (default: the usable cores); a command waits for the earlier ones "
-                         "that name a path it names")
+    ap.add_argument(
+        "--only",
+        nargs="+",
+        default=None,
+        metavar="WORD",
+        help="only the commands whose README text contains one of these words (and those they depend on)",
+    )
+    ap.add_argument(
+        "--jobs",
+        type=int,
+        default=len(os.sched_getaffinity(0)),
+        help="commands run at a time (default: the usable cores); a command waits for the earlier ones that name a path it names",
+    )
     ap.add_argument("--keep", action="store_true", help="keep the scratch copy (its path is printed)")
     ap.add_argument("--readme", type=Path, default=README, help="the README to read (default: the checkout's)")
     ap.add_argument("--quiet", action="store_true", help="no progress bar")
-    ap.add_argument("--output", action="store_true", help="print every command's output after the table (else only the failures')")
+    ap.add_argument(
+        "--output", action="store_true", help="print every command's output after the table (else only the failures')"
+    )
     args = ap.parse_args(argv)
     if args.jobs < 1:
         ap.error(f"--jobs must be >= 1, got {args.jobs}")
@@ -549,10 +621,17 @@ def main(argv: list[str] | None = None) -> int:
             print(f"readme_commands: {exc}", file=sys.stderr)
             return 2
         (scratch / ".venv").symlink_to(sys.prefix, target_is_directory=True)  # `.venv/bin/awesomedog` works there too
-        print(f"running the README's commands in a copy of the checkout ({n} files, {args.jobs} at a time): {scratch}",
-              file=sys.stderr)
-        bar = tqdm(total=sum(bool(s.argv) and s.same_as is None for s in steps), desc="README commands", file=sys.stderr,
-                   disable=args.quiet or not sys.stderr.isatty(), leave=False)
+        print(
+            f"running the README's commands in a copy of the checkout ({n} files, {args.jobs} at a time): {scratch}",
+            file=sys.stderr,
+        )
+        bar = tqdm(
+            total=sum(bool(s.argv) and s.same_as is None for s in steps),
+            desc="README commands",
+            file=sys.stderr,
+            disable=args.quiet or not sys.stderr.isatty(),
+            leave=False,
+        )
 
         def report(step: Step, o: Outcome) -> None:
             bar.update()
@@ -571,9 +650,11 @@ def main(argv: list[str] | None = None) -> int:
     ran = [o for s, o in zip(steps, outcomes) if o.rc is not None and s.same_as is None]
     failed = [(s, o) for s, o in zip(steps, outcomes) if o.rc not in (None, 0) and s.same_as is None]
     skipped = sum(bool(s.skip) for s in steps)
-    print(f"\n{len(ran)} commands run ({args.jobs} at a time), {skipped} skipped, "
-          f"{sum(s.same_as is not None for s in steps)} duplicates; {len(failed)} failed; "
-          f"{total:.1f} s in all, {sum(o.cpu_seconds for o in ran):.1f} CPU s")
+    print(
+        f"\n{len(ran)} commands run ({args.jobs} at a time), {skipped} skipped, "
+        f"{sum(s.same_as is not None for s in steps)} duplicates; {len(failed)} failed; "
+        f"{total:.1f} s in all, {sum(o.cpu_seconds for o in ran):.1f} CPU s"
+    )
     if args.output:
         for s, o in zip(steps, outcomes):
             if o.rc is not None and s.same_as is None:

@@ -94,8 +94,12 @@ class _Hasher:
         self.physics_errors += bool(info.get("physics_error"))
 
     def result(self) -> dict[str, Any]:
-        return {**{k: v.hexdigest()[:16] for k, v in self.h.items()}, "resets": self.resets, "falls": self.falls,
-                "physics_errors": self.physics_errors}
+        return {
+            **{k: v.hexdigest()[:16] for k, v in self.h.items()},
+            "resets": self.resets,
+            "falls": self.falls,
+            "physics_errors": self.physics_errors,
+        }
 
 
 def _rollout(env, actions: np.ndarray, seed: int) -> dict[str, Any]:
@@ -119,8 +123,11 @@ def record_divergence() -> dict[str, Any]:
 
     import awesomedog_gym  # noqa: F401
 
-    envs = {"walk": ("AwesomeDog/Walk-v0", {}, np.zeros(8)), "parkour": ("AwesomeDog/Parkour-v0", {"depth": False}, np.array([0.5, 0.0, 1.0])),
-            "parkour_joint": ("AwesomeDog/ParkourJoint-v0", {"depth": False}, np.zeros(8))}
+    envs = {
+        "walk": ("AwesomeDog/Walk-v0", {}, np.zeros(8)),
+        "parkour": ("AwesomeDog/Parkour-v0", {"depth": False}, np.array([0.5, 0.0, 1.0])),
+        "parkour_joint": ("AwesomeDog/ParkourJoint-v0", {"depth": False}, np.zeros(8)),
+    }
     out = {}
     for name, (env_id, kw, action) in envs.items():
         for before in (0, 3):
@@ -132,8 +139,11 @@ def record_divergence() -> dict[str, Any]:
             env.unwrapped.data.qvel[:] = 1e12
             obs, reward, terminated, truncated, info = env.step(action.astype(np.float32))
             hasher.add(obs, reward, terminated, truncated, info)
-            out[f"divergence:{name}_after_{before}_steps"] = {**hasher.result(), "terminated": bool(terminated),
-                                                              "sim_time": float(info["sim_time"])}
+            out[f"divergence:{name}_after_{before}_steps"] = {
+                **hasher.result(),
+                "terminated": bool(terminated),
+                "sim_time": float(info["sim_time"]),
+            }
             env.close()
     return out
 
@@ -147,10 +157,21 @@ def record_walk() -> dict[str, Any]:
         "walk:flat": {},
         "walk:steps_joint": {"terrain": "steps", "n_terrains": 3, "terrain_seed": 5},
         "walk:mix_residual_dr_all_fields": {
-            "terrain": "mix", "n_terrains": 3, "terrain_seed": 1, "residual": True, "domain_randomization": True,
-            "observe_foot_contact": True, "observe_height_scan": True, "observe_yaw_rate_cycle": True,
-            "foot_clearance_weight": 1.0, "speed_error_weight": 4.0, "yaw_rate_error_weight": 0.2,
-            "yaw_rate_error_cycle_weight": 0.3, "yaw_rate_shortfall_cycle_weight": 0.3, "command_interval": 1.0},
+            "terrain": "mix",
+            "n_terrains": 3,
+            "terrain_seed": 1,
+            "residual": True,
+            "domain_randomization": True,
+            "observe_foot_contact": True,
+            "observe_height_scan": True,
+            "observe_yaw_rate_cycle": True,
+            "foot_clearance_weight": 1.0,
+            "speed_error_weight": 4.0,
+            "yaw_rate_error_weight": 0.2,
+            "yaw_rate_error_cycle_weight": 0.3,
+            "yaw_rate_shortfall_cycle_weight": 0.3,
+            "command_interval": 1.0,
+        },
         "walk:slopes_residual_large": {"terrain": "slopes", "n_terrains": 2, "residual": True, "residual_scale": 0.6},
     }
     out = {}
@@ -176,11 +197,22 @@ def record_parkour() -> dict[str, Any]:
     commands = np.repeat(rng.uniform(low, high, (STEPS // 25, 3)), 25, axis=0).astype(np.float32)
     out["parkour:commands_depth"] = _rollout(
         gym.make("AwesomeDog/Parkour-v0", depth=(32, 24), depth_every=2, start_jitter=(0.1, 0.2), reset_noise_scale=0.02),
-        commands, seed=3)
+        commands,
+        seed=3,
+    )
     actions = np.random.default_rng(2).uniform(-1.0, 1.0, (STEPS, 8)).astype(np.float32)
     out["parkour_joint:random"] = _rollout(
-        gym.make("AwesomeDog/ParkourJoint-v0", depth=False, odometry_noise=0.05, odometry_yaw_noise=0.02,
-                 start_jitter=(0.1, 0.2), reset_noise_scale=0.05), actions, seed=4)
+        gym.make(
+            "AwesomeDog/ParkourJoint-v0",
+            depth=False,
+            odometry_noise=0.05,
+            odometry_yaw_noise=0.02,
+            start_jitter=(0.1, 0.2),
+            reset_noise_scale=0.05,
+        ),
+        actions,
+        seed=4,
+    )
     env = gym.make("AwesomeDog/Parkour-v0", track="generated", difficulty="easy", num_courses=3, depth=False)
     hasher = _Hasher()
     for i in range(40):
@@ -224,29 +256,53 @@ def record_gait_sim() -> dict[str, Any]:
         "gait_sim:straight": (flat, ScriptedGait(), (0.8, 0.0, 1.0), 4.0, (0.0, 0.0, 0.0), None),
         "gait_sim:turn": (flat, ScriptedGait(), (0.4, 3.0, 1.2), 4.0, (1.0, -2.0, 0.7), None),
         "gait_sim:line_follower": (flat, ScriptedGait(), line_follower((0.0, 0.0), math.pi / 2, 0.6), 5.0, (0.2, 0.0, 1.4), None),
-        "gait_sim:course_step": (course, ScriptedGait(), (1.0, 0.0, 1.4), 4.0,
-                                 (course_track.spawn.x, course_track.spawn.y, course_track.spawn.yaw), course_track),
+        "gait_sim:course_step": (
+            course,
+            ScriptedGait(),
+            (1.0, 0.0, 1.4),
+            4.0,
+            (course_track.spawn.x, course_track.spawn.y, course_track.spawn.yaw),
+            course_track,
+        ),
     }
     for i in range(12):
-        runs[f"gait_sim:random_targets_{i}"] = (flat, _RandomTargets(i, 0.4 + 0.1 * i), (0.0, 0.0, 1.0), 4.0, (0.0, 0.0, 0.0), None)
+        runs[f"gait_sim:random_targets_{i}"] = (
+            flat,
+            _RandomTargets(i, 0.4 + 0.1 * i),
+            (0.0, 0.0, 1.0),
+            4.0,
+            (0.0, 0.0, 0.0),
+            None,
+        )
     out = {}
     for name, (model, gait, cmd, seconds, pose, track) in runs.items():
         r = simulate(model, gait, cmd, seconds, start_pose=pose, track=track)
-        out[name] = {"trajectory": _digest([_value_bytes([r.time, r.xyz, r.yaw, r.roll, r.pitch, r.height])]),
-                     "fell": bool(r.fell), "fall_time": r.fall_time, "samples": len(r.time)}
+        out[name] = {
+            "trajectory": _digest([_value_bytes([r.time, r.xyz, r.yaw, r.roll, r.pitch, r.height])]),
+            "fell": bool(r.fell),
+            "fall_time": r.fall_time,
+            "samples": len(r.time),
+        }
     return out
 
 
 def _cli(*args: str) -> None:
-    subprocess.run([sys.executable, "-c", "import sys; from awesomedog_gym.cli import main; sys.exit(main())", *args],
-                   check=True, stdout=subprocess.DEVNULL)
+    subprocess.run(
+        [sys.executable, "-c", "import sys; from awesomedog_gym.cli import main; sys.exit(main())", *args],
+        check=True,
+        stdout=subprocess.DEVNULL,
+    )
 
 
 def record_laps(tmp: Path) -> dict[str, Any]:
     out = {}
-    for name, args in (("lap:course", ["--track", "course", "--episodes", "2", "--seed", "0", "--start-jitter", "0.1",
-                                       "--start-jitter-deg", "10"]),
-                       ("lap:suite", ["--track", "suite:test-medium", "--episodes", "1", "--seed", "0"])):
+    for name, args in (
+        (
+            "lap:course",
+            ["--track", "course", "--episodes", "2", "--seed", "0", "--start-jitter", "0.1", "--start-jitter-deg", "10"],
+        ),
+        ("lap:suite", ["--track", "suite:test-medium", "--episodes", "1", "--seed", "0"]),
+    ):
         path = tmp / f"{name.replace(':', '_')}.json"
         _cli("evaluate", "--policy", "expert", *args, "--quiet", "--json", str(path))
         lap = _strip_wall(json.loads(path.read_text()))
@@ -267,8 +323,10 @@ def record_expert_amplitude() -> dict[str, Any]:
 
     out = {}
     config = ExpertConfig()
-    for name, kw, seeds in (("expert_actions:course", {"track": "course", "start_jitter": (0.1, math.radians(10))}, (0, 1)),
-                            ("expert_actions:suite", {"track": "suite:test-medium"}, (0,))):
+    for name, kw, seeds in (
+        ("expert_actions:course", {"track": "course", "start_jitter": (0.1, math.radians(10))}, (0, 1)),
+        ("expert_actions:suite", {"track": "suite:test-medium"}, (0,)),
+    ):
         env = gym.make("AwesomeDog/Parkour-v0", **kw, **ExpertPolicy.env_kwargs(config))
         expert = ExpertPolicy.for_env(env, config=config)
         sent: list[np.ndarray] = []
@@ -295,8 +353,21 @@ def record_train(tmp: Path) -> dict[str, Any]:
     out = {}
     for task, extra in (("gait", ["--n-envs", "1"]), ("residual", ["--n-envs", "4", "--vec", "dummy"])):
         run = tmp / task
-        _cli("train", task, "--algo", "ppo", "--timesteps", "2048", "--seed", "0", *extra, "--no-eval", "--quiet",
-             "--out", str(run))
+        _cli(
+            "train",
+            task,
+            "--algo",
+            "ppo",
+            "--timesteps",
+            "2048",
+            "--seed",
+            "0",
+            *extra,
+            "--no-eval",
+            "--quiet",
+            "--out",
+            str(run),
+        )
         out[f"train:{task}_ppo"] = {"policy_tensors": _policy_hash(run / "model.zip")}
     return out
 
@@ -339,8 +410,10 @@ def compare(a_path: Path, b_path: Path) -> int:
     only = sorted((set(a) ^ set(b)) - {"_provenance"})
     if only:
         print(f"in one fingerprint only: {', '.join(only)}")
-    print(f"{len(keys) - differ} of {len(keys)} entries the same (commits {a.get('_provenance', {}).get('commit')} -> "
-          f"{b.get('_provenance', {}).get('commit')})")
+    print(
+        f"{len(keys) - differ} of {len(keys)} entries the same (commits {a.get('_provenance', {}).get('commit')} -> "
+        f"{b.get('_provenance', {}).get('commit')})"
+    )
     return 1 if differ else 0
 
 

@@ -41,7 +41,10 @@ def main(argv: list[str] | None = None) -> int:
                 raise ReportError(f"cannot read {path}: {exc.strerror}") from None
             if args.check:
                 for name in stale_tables(text, root, str(path)):
-                    print(f"{path}: table {name!r} differs from its JSONs (benchmarks/report.py --write rewrites it)", file=sys.stderr)
+                    print(
+                        f"{path}: table {name!r} differs from its JSONs (benchmarks/report.py --write rewrites it)",
+                        file=sys.stderr,
+                    )
                     stale = True
             else:
                 new, changed = rewrite(text, root, str(path))

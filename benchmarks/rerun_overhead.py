@@ -42,8 +42,15 @@ def one_lap(track: str, seed: int, path: Path | None, max_steps: int | None) -> 
     if recording is not None:
         recording.close()
     env.close()
-    return {"wall": result.wall_time, "cpu": cpu_lap, "close": time.perf_counter() - t, "sim": result.sim_time,
-            "steps": result.steps, "progress": result.progress, "mb": path.stat().st_size / 1e6 if path is not None else 0.0}
+    return {
+        "wall": result.wall_time,
+        "cpu": cpu_lap,
+        "close": time.perf_counter() - t,
+        "sim": result.sim_time,
+        "steps": result.steps,
+        "progress": result.progress,
+        "mb": path.stat().st_size / 1e6 if path is not None else 0.0,
+    }
 
 
 def main() -> int:
@@ -60,20 +67,26 @@ def main() -> int:
             rows["with --rerun"].append(one_lap(args.track, args.seed, Path(tmp) / f"lap{k}.rrd", args.max_steps))
     base = statistics.median(r["wall"] for r in rows["without"])
     first = rows["without"][0]
-    print(f"{args.track}, seed {args.seed}: {first['steps']} control steps, {first['sim']:.2f} s of sim time, "
-          f"progress {first['progress']:.2f} m; median of {args.repeats} laps each")
+    print(
+        f"{args.track}, seed {args.seed}: {first['steps']} control steps, {first['sim']:.2f} s of sim time, "
+        f"progress {first['progress']:.2f} m; median of {args.repeats} laps each"
+    )
     print()
     print("| lap | wall [s] | CPU [s] | finishing the file [s] | file [MB] | wall vs without |")
     print("|---|---|---|---|---|---|")
     for name, laps in rows.items():
         med = {key: statistics.median(r[key] for r in laps) for key in ("wall", "cpu", "close", "mb")}
-        print(f"| {name} | {med['wall']:.2f} | {med['cpu']:.2f} | {med['close']:.2f} | {med['mb']:.1f} | {med['wall'] / base:.2f}x |")
+        print(
+            f"| {name} | {med['wall']:.2f} | {med['cpu']:.2f} | {med['close']:.2f} | {med['mb']:.1f} | {med['wall'] / base:.2f}x |"
+        )
     import mujoco
     import rerun
 
     print()
-    print(f"rerun-sdk {rerun.__version__}, mujoco {mujoco.__version__}, {platform.processor() or platform.machine()}, "
-          f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f}, {time.strftime('%Y-%m-%d')}")
+    print(
+        f"rerun-sdk {rerun.__version__}, mujoco {mujoco.__version__}, {platform.processor() or platform.machine()}, "
+        f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f}, {time.strftime('%Y-%m-%d')}"
+    )
     return 0
 
 

@@ -23,8 +23,25 @@ from pathlib import Path
 
 def timed_run(workers: int, args: argparse.Namespace, out: Path) -> float:
     """Wall seconds of one ``awesomedog evaluate --suite`` with ``workers`` processes."""
-    cmd = [sys.executable, "-m", "awesomedog_gym.cli", "evaluate", "--suite", args.suite, "--courses", str(args.courses),
-           "--policy", args.policy, "--seed", str(args.seed), "--workers", str(workers), "--quiet", "--json", str(out)]
+    cmd = [
+        sys.executable,
+        "-m",
+        "awesomedog_gym.cli",
+        "evaluate",
+        "--suite",
+        args.suite,
+        "--courses",
+        str(args.courses),
+        "--policy",
+        args.policy,
+        "--seed",
+        str(args.seed),
+        "--workers",
+        str(workers),
+        "--quiet",
+        "--json",
+        str(out),
+    ]
     if args.max_steps:
         cmd += ["--max-steps", str(args.max_steps)]
     t0 = time.perf_counter()
@@ -58,7 +75,9 @@ def main() -> int:
             print(f"  workers {w}: {wall:.1f} s", file=sys.stderr)
         same = all(records(outs[w]) == records(outs[counts[0]]) for w in counts[1:])
     ref = rows[0]["wall_s"]
-    print(f"{args.policy} on {args.courses} courses of {args.suite}" + (f", {args.max_steps} steps each" if args.max_steps else ""))
+    print(
+        f"{args.policy} on {args.courses} courses of {args.suite}" + (f", {args.max_steps} steps each" if args.max_steps else "")
+    )
     print(f"{'workers':>7} {'wall[s]':>8} {'episodes/min':>12} {'time ratio':>10}")
     for r in rows:
         r["ratio"] = r["wall_s"] / ref
@@ -69,8 +88,16 @@ def main() -> int:
 
         out = Path(args.json)
         out.parent.mkdir(parents=True, exist_ok=True)
-        payload = {"suite": args.suite, "courses": args.courses, "policy": args.policy, "seed": args.seed,
-                   "max_steps": args.max_steps, "rows": rows, "records_identical": same, "provenance": provenance()}
+        payload = {
+            "suite": args.suite,
+            "courses": args.courses,
+            "policy": args.policy,
+            "seed": args.seed,
+            "max_steps": args.max_steps,
+            "rows": rows,
+            "records_identical": same,
+            "provenance": provenance(),
+        }
         out.write_text(json.dumps(payload, indent=2))
         print(f"wrote {out}")
     return 0 if same else 1

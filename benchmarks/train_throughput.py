@@ -53,8 +53,16 @@ def ppo(n_envs: int, vec: str, residual: bool, steps: int, trim_info: bool = Tru
     from awesomedog_gym.train.trainer import make_vec_env
 
     env = make_vec_env([_make(residual, trim_info=trim_info) for _ in range(n_envs)], vec)
-    model = PPO("MlpPolicy", env, n_steps=1024 // n_envs, batch_size=256, n_epochs=5, device="cpu", seed=0,
-                policy_kwargs={"net_arch": {"pi": [128, 128], "vf": [128, 128]}})
+    model = PPO(
+        "MlpPolicy",
+        env,
+        n_steps=1024 // n_envs,
+        batch_size=256,
+        n_epochs=5,
+        device="cpu",
+        seed=0,
+        policy_kwargs={"net_arch": {"pi": [128, 128], "vf": [128, 128]}},
+    )
     model.learn(1024)  # warm-up (process start, first rollout)
     t0 = time.perf_counter()
     model.learn(steps, reset_num_timesteps=False)
@@ -68,7 +76,9 @@ def sac(residual: bool, steps: int) -> float:
     from stable_baselines3.common.vec_env import DummyVecEnv
 
     env = DummyVecEnv([_make(residual)])
-    model = SAC("MlpPolicy", env, learning_starts=500, batch_size=256, device="cpu", seed=0, policy_kwargs={"net_arch": [128, 128]})
+    model = SAC(
+        "MlpPolicy", env, learning_starts=500, batch_size=256, device="cpu", seed=0, policy_kwargs={"net_arch": [128, 128]}
+    )
     model.learn(600)
     t0 = time.perf_counter()
     model.learn(steps, reset_num_timesteps=False)
@@ -87,15 +97,19 @@ def main() -> None:
 
     torch.set_num_threads(1)
     mode = "residual" if args.residual else "gait"
-    rows = [("bare env (no learning)", "-", 1, bare_env(args.residual, args.steps)),
-            ("bare env, height scan observed", "-", 1, bare_env(args.residual, args.steps, height_scan=True))]
+    rows = [
+        ("bare env (no learning)", "-", 1, bare_env(args.residual, args.steps)),
+        ("bare env, height scan observed", "-", 1, bare_env(args.residual, args.steps, height_scan=True)),
+    ]
     names = {"dummy": "DummyVecEnv", "subproc": "SubprocVecEnv", "chunked": "ChunkedSubprocVecEnv"}
     for vec, n in (("dummy", 1), ("dummy", 2), ("dummy", 8), ("subproc", 2), ("chunked", 8), ("chunked", 32)):
         rows.append(("PPO", names[vec], n, ppo(n, vec, args.residual, args.steps)))
         if n == 8:
             rows.append(("PPO, full info", names[vec], n, ppo(n, vec, args.residual, args.steps, trim_info=False)))
     rows.append(("SAC", "DummyVecEnv", 1, sac(args.residual, args.sac_steps)))
-    print(f"Walk-v0 ({mode} mode, terrain mix), {platform.processor() or platform.machine()}, {os.cpu_count()} cores, torch threads 1\n")
+    print(
+        f"Walk-v0 ({mode} mode, terrain mix), {platform.processor() or platform.machine()}, {os.cpu_count()} cores, torch threads 1\n"
+    )
     print("| algorithm | vec env | envs | env steps/s |")
     print("|---|---|---:|---:|")
     for algo, vec, n, rate in rows:

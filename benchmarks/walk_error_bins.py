@@ -49,7 +49,9 @@ def step_errors(spec: str, terrain: str, episodes: int, seed: int) -> np.ndarray
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--model", action="append", default=[], help="a saved residual/gait model (repeatable); the scripted gait always runs")
+    p.add_argument(
+        "--model", action="append", default=[], help="a saved residual/gait model (repeatable); the scripted gait always runs"
+    )
     p.add_argument("--terrain", default="flat", choices=("flat", "steps", "slopes", "mix"))
     p.add_argument("--episodes", type=int, default=15)
     p.add_argument("--seed", type=int, default=10000)
@@ -57,7 +59,9 @@ def main() -> None:
     if args.episodes < 1:
         raise SystemExit(f"--episodes must be >= 1, got {args.episodes}")
     bins = [("abs(turn)", lo, hi, 1) for lo, hi in TURN_BINS] + [("speed", lo, hi, 0) for lo, hi in SPEED_BINS]
-    print(f"Walk-v0 {args.terrain}, seeds {args.seed}..{args.seed + args.episodes - 1}: mean |v_x - v_cmd| (m/s) per command bin (share of steps)\n")
+    print(
+        f"Walk-v0 {args.terrain}, seeds {args.seed}..{args.seed + args.episodes - 1}: mean |v_x - v_cmd| (m/s) per command bin (share of steps)\n"
+    )
     print("| gait | all | " + " | ".join(f"{name} {lo:g}..{hi:g}" for name, lo, hi, _ in bins) + " |")
     print("|---|---:|" + "---:|" * len(bins))
     for spec in ["scripted", *args.model]:

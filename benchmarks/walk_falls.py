@@ -54,15 +54,26 @@ def falls(spec: str, episodes: int, seed: int) -> list[dict]:
         moving_north = math.sin(yaw) * (1.0 if info["v_x"] >= 0 else -1.0) >= 0  # the y component of the motion
         ahead = LOOK if moving_north else -LOOK
         g_here, g_ahead, g_behind = (u.ground_height(y + d) for d in (0.0, ahead, -ahead))
-        out.append({"seed": s, "step": steps, "speed": float(info["command"][0]), "turn": float(info["command"][1]),
-                    "v_x": float(info["v_x"]), "ahead": g_ahead - g_here, "behind": g_behind - g_here})
+        out.append(
+            {
+                "seed": s,
+                "step": steps,
+                "speed": float(info["command"][0]),
+                "turn": float(info["command"][1]),
+                "v_x": float(info["v_x"]),
+                "ahead": g_ahead - g_here,
+                "behind": g_behind - g_here,
+            }
+        )
     env.close()
     return out
 
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--model", action="append", default=[], help="a saved residual/gait model (repeatable); the scripted gait always runs")
+    p.add_argument(
+        "--model", action="append", default=[], help="a saved residual/gait model (repeatable); the scripted gait always runs"
+    )
     p.add_argument("--episodes", type=int, default=30)
     p.add_argument("--seed", type=int, default=10000)
     args = p.parse_args()
@@ -72,10 +83,14 @@ def main() -> None:
         print("| seed | step | cmd speed | cmd turn | v_x (m/s) | ground 0.3 m ahead (m) | behind (m) |")
         print("|---:|---:|---:|---:|---:|---:|---:|")
         for r in rows:
-            print(f"| {r['seed']} | {r['step']} | {r['speed']:+.2f} | {r['turn']:+.2f} | {r['v_x']:+.2f} | {r['ahead']:+.3f} | {r['behind']:+.3f} |")
+            print(
+                f"| {r['seed']} | {r['step']} | {r['speed']:+.2f} | {r['turn']:+.2f} | {r['v_x']:+.2f} | {r['ahead']:+.3f} | {r['behind']:+.3f} |"
+            )
         up = sum(r["ahead"] >= RISER for r in rows)
         down = sum(r["behind"] >= RISER and r["ahead"] < RISER for r in rows)
-        print(f"\nriser up ahead: {up}, step down just passed (higher behind): {down}, neither within {LOOK} m: {len(rows) - up - down}")
+        print(
+            f"\nriser up ahead: {up}, step down just passed (higher behind): {down}, neither within {LOOK} m: {len(rows) - up - down}"
+        )
 
 
 if __name__ == "__main__":

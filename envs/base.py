@@ -42,8 +42,9 @@ class DogEnv(gym.Env):
     metadata = {"render_modes": RENDER_MODES, "render_fps": 50}
     physics: DogPhysics
 
-    def _init_dog(self, render_mode: str | None, width: int, height: int, camera_name: str, frame_skip: int,
-                  fall_height: float) -> None:
+    def _init_dog(
+        self, render_mode: str | None, width: int, height: int, camera_name: str, frame_skip: int, fall_height: float
+    ) -> None:
         """The shared settings: rendering, physics steps per action and the fall height (m)."""
         self.render_mode = render_mode
         self.width, self.height, self.camera_name = width, height, camera_name

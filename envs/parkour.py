@@ -128,9 +128,19 @@ COURSE_CACHE_SIZE = 8
 RESET_OPTIONS = frozenset({"course_index"})
 
 
-def check_keywords(frame_skip: Any, depth: Any, depth_every: Any, odometry_noise: Any, odometry_yaw_noise: Any,
-                   reset_noise_scale: Any, start_jitter: Any, progress_weight: Any, cone_hit_weight: Any, fall_weight: Any,
-                   fall_height: Any) -> None:
+def check_keywords(
+    frame_skip: Any,
+    depth: Any,
+    depth_every: Any,
+    odometry_noise: Any,
+    odometry_yaw_noise: Any,
+    reset_noise_scale: Any,
+    start_jitter: Any,
+    progress_weight: Any,
+    cone_hit_weight: Any,
+    fall_weight: Any,
+    fall_height: Any,
+) -> None:
     """Refuse meaningless keywords with one :class:`~awesomedog_gym.errors.UsageError` naming the keyword:
     counts and depth-image sizes are whole numbers >= 1, noise scales, jitters, weights and the fall height
     finite and >= 0 (``timestep`` is checked by the world, ``track`` by the track loader, the render view by
@@ -140,9 +150,15 @@ def check_keywords(frame_skip: Any, depth: Any, depth_every: Any, odometry_noise
     if not isinstance(depth, bool):
         for i, v in enumerate(check_pair("depth", depth, 1)):
             check_number(f"depth[{i}]", v, integer=True)
-    for name, value in (("odometry_noise", odometry_noise), ("odometry_yaw_noise", odometry_yaw_noise),
-                        ("reset_noise_scale", reset_noise_scale), ("progress_weight", progress_weight),
-                        ("cone_hit_weight", cone_hit_weight), ("fall_weight", fall_weight), ("fall_height", fall_height)):
+    for name, value in (
+        ("odometry_noise", odometry_noise),
+        ("odometry_yaw_noise", odometry_yaw_noise),
+        ("reset_noise_scale", reset_noise_scale),
+        ("progress_weight", progress_weight),
+        ("cone_hit_weight", cone_hit_weight),
+        ("fall_weight", fall_weight),
+        ("fall_height", fall_height),
+    ):
         check_number(name, value, 0)
     check_pair("start_jitter", start_jitter, 0)
 
@@ -174,8 +190,17 @@ class _CourseWorld:
                 for by in range(math.floor(cy - CONE_REACH), math.floor(cy + CONE_REACH) + 1):
                     buckets.setdefault((bx, by), []).append((float(cx), float(cy)))
         progress = CenterlineProgress(track.centerline)
-        return cls(track, model, ids, RobotReader(model), progress, progress.project(track.finish_point),
-                   cone_of_geom, is_robot_geom, buckets)
+        return cls(
+            track,
+            model,
+            ids,
+            RobotReader(model),
+            progress,
+            progress.project(track.finish_point),
+            cone_of_geom,
+            is_robot_geom,
+            buckets,
+        )
 
 
 class ParkourEnv(DogEnv):
@@ -209,10 +234,19 @@ class ParkourEnv(DogEnv):
         start_course: int = 0,
         course_cache_size: int = COURSE_CACHE_SIZE,
     ) -> None:
-        check_keywords(frame_skip=frame_skip, depth=depth, depth_every=depth_every, odometry_noise=odometry_noise,
-                       odometry_yaw_noise=odometry_yaw_noise, reset_noise_scale=reset_noise_scale, start_jitter=start_jitter,
-                       progress_weight=progress_weight, cone_hit_weight=cone_hit_weight, fall_weight=fall_weight,
-                       fall_height=fall_height)
+        check_keywords(
+            frame_skip=frame_skip,
+            depth=depth,
+            depth_every=depth_every,
+            odometry_noise=odometry_noise,
+            odometry_yaw_noise=odometry_yaw_noise,
+            reset_noise_scale=reset_noise_scale,
+            start_jitter=start_jitter,
+            progress_weight=progress_weight,
+            cone_hit_weight=cone_hit_weight,
+            fall_weight=fall_weight,
+            fall_height=fall_height,
+        )
         self.courses = CoursePool.from_keywords(track, difficulty, num_courses, start_course)
         self._course_cache: LRUCache[Hashable, _CourseWorld] = LRUCache(course_cache_size)
         self._cycle = 0  # resets so far that took the pool's next course (not an explicit course_index)
@@ -365,7 +399,9 @@ class ParkourEnv(DogEnv):
         options = options or {}
         unknown = sorted(set(options) - RESET_OPTIONS)
         if unknown:
-            raise ValueError(f"unknown reset option(s) {', '.join(map(repr, unknown))}; options: {', '.join(sorted(RESET_OPTIONS))}")
+            raise ValueError(
+                f"unknown reset option(s) {', '.join(map(repr, unknown))}; options: {', '.join(sorted(RESET_OPTIONS))}"
+            )
         if "course_index" in options:
             spec = self.courses.chosen(options["course_index"])
         elif self.courses.fixed is not None:

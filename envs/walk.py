@@ -190,8 +190,9 @@ DEFAULT_COMMAND_RANGES: dict[str, tuple[float, float]] = {"speed": (-0.5, 1.0), 
 def command_ranges(env_kwargs: dict[str, Any]) -> dict[str, tuple[float, float]]:
     """The (low, high) command ranges a Walk-v0 built with ``env_kwargs`` draws from, keyed by
     ``COMMAND_FIELDS`` (speed m/s, turn, amplitude): ``speed_range`` etc. where given, else the defaults."""
-    return {name: tuple(float(v) for v in env_kwargs.get(f"{name}_range", DEFAULT_COMMAND_RANGES[name]))
-            for name in COMMAND_FIELDS}
+    return {
+        name: tuple(float(v) for v in env_kwargs.get(f"{name}_range", DEFAULT_COMMAND_RANGES[name])) for name in COMMAND_FIELDS
+    }
 
 
 def default_phase_period(gait: Any = None) -> float:
@@ -278,9 +279,14 @@ class WalkEnv(DogEnv):
         for name, value in (("n_terrains", n_terrains), ("frame_skip", frame_skip)):
             check_number(name, value, 1, integer=True)
         check_number("terrain_seed", terrain_seed, 0, integer=True)
-        for name, value in (("action_scale", action_scale), ("residual_scale", residual_scale), ("command_interval", command_interval),
-                            ("yaw_rate_per_turn", yaw_rate_per_turn), ("tracking_sigma_lin", tracking_sigma_lin),
-                            ("tracking_sigma_yaw", tracking_sigma_yaw)) + ((("phase_period", phase_period),) if phase_period is not None else ()):
+        for name, value in (
+            ("action_scale", action_scale),
+            ("residual_scale", residual_scale),
+            ("command_interval", command_interval),
+            ("yaw_rate_per_turn", yaw_rate_per_turn),
+            ("tracking_sigma_lin", tracking_sigma_lin),
+            ("tracking_sigma_yaw", tracking_sigma_yaw),
+        ) + ((("phase_period", phase_period),) if phase_period is not None else ()):
             check_number(name, value, 0, above=True)
         for name, value in (("p_zero_speed", p_zero_speed), ("p_zero_turn", p_zero_turn)):
             check_number(name, value, 0, maximum=1)
@@ -327,11 +333,20 @@ class WalkEnv(DogEnv):
         self._seen_yaw_rate_cycle = PeriodMean(self.cycle_steps)  # of the yaw rate the policy reads, for the observation
         self.start_yaw_jitter = float(start_yaw_jitter)
         self.reset_noise_scale = float(reset_noise_scale)
-        self.w = dict(tracking_lin=tracking_lin_weight, tracking_yaw=tracking_yaw_weight, orientation=orientation_weight,
-                      action_rate=action_rate_weight, energy=energy_weight, foot_slip=foot_slip_weight,
-                      foot_clearance=foot_clearance_weight, fall=fall_weight,
-                      speed_error=speed_error_weight, yaw_rate_error=yaw_rate_error_weight,
-                      yaw_rate_error_cycle=yaw_rate_error_cycle_weight, yaw_rate_shortfall_cycle=yaw_rate_shortfall_cycle_weight)
+        self.w = dict(
+            tracking_lin=tracking_lin_weight,
+            tracking_yaw=tracking_yaw_weight,
+            orientation=orientation_weight,
+            action_rate=action_rate_weight,
+            energy=energy_weight,
+            foot_slip=foot_slip_weight,
+            foot_clearance=foot_clearance_weight,
+            fall=fall_weight,
+            speed_error=speed_error_weight,
+            yaw_rate_error=yaw_rate_error_weight,
+            yaw_rate_error_cycle=yaw_rate_error_cycle_weight,
+            yaw_rate_shortfall_cycle=yaw_rate_shortfall_cycle_weight,
+        )
         bad_weights = [k for k, val in self.w.items() if not (math.isfinite(val) and val >= 0)]
         if bad_weights:
             raise ValueError(f"reward weights must be finite and >= 0, got {', '.join(f'{k}={self.w[k]}' for k in bad_weights)}")
@@ -350,8 +365,9 @@ class WalkEnv(DogEnv):
         self.observe_height_scan = bool(observe_height_scan)
         self.height_scan_pattern = HeightScanPattern() if self.observe_height_scan else None
         self.observe_yaw_rate_cycle = bool(observe_yaw_rate_cycle)
-        self.obs_dim = observation_dim(self.residual, self.observe_foot_contact, self.observe_height_scan,
-                                       self.observe_yaw_rate_cycle)
+        self.obs_dim = observation_dim(
+            self.residual, self.observe_foot_contact, self.observe_height_scan, self.observe_yaw_rate_cycle
+        )
         self.observation_space = spaces.Box(-np.inf, np.inf, (self.obs_dim,), dtype=np.float32)
         self._obs = np.zeros(self.obs_dim, dtype=np.float32)
         self.command = np.array(NEUTRAL_COMMAND)
@@ -404,11 +420,18 @@ class WalkEnv(DogEnv):
         """The observation of ``self._state`` (called once per state read: it advances the period mean)."""
         if self.residual:
             self._gait_targets = np.asarray(self.gait.targets(self.command, self._state), dtype=float)
-        seen_yaw_rate = (self._seen_yaw_rate_cycle.push(float(self._state.ang_vel[2])) if self.observe_yaw_rate_cycle
-                         else None)
-        build_observation(self._state, self.command, self._phase(), self._prev_action,
-                          self._gait_targets if self.residual else None, self._obs, self.observe_foot_contact,
-                          self.observe_height_scan, seen_yaw_rate)
+        seen_yaw_rate = self._seen_yaw_rate_cycle.push(float(self._state.ang_vel[2])) if self.observe_yaw_rate_cycle else None
+        build_observation(
+            self._state,
+            self.command,
+            self._phase(),
+            self._prev_action,
+            self._gait_targets if self.residual else None,
+            self._obs,
+            self.observe_foot_contact,
+            self.observe_height_scan,
+            seen_yaw_rate,
+        )
         return self._obs.copy()
 
     # ------------------------------------------------------------------ the task
@@ -478,15 +501,17 @@ class WalkEnv(DogEnv):
         deficit = 0.0
         if self.w["foot_clearance"] > 0:  # off by default: keep the 50 Hz step free of it
             clearance = feet[:, 2] - FOOT_RADIUS - np.interp(feet[:, 1], v.ys, v.zs)  # sole over the ground under it, m
-            deficit = float(np.sum(np.maximum(self.foot_clearance_height - clearance, 0.0) * np.sqrt(foot_speed2)
-                                   * ~true_state.foot_contact))
+            deficit = float(
+                np.sum(np.maximum(self.foot_clearance_height - clearance, 0.0) * np.sqrt(foot_speed2) * ~true_state.foot_contact)
+            )
         power = float(np.abs(d.actuator_force * true_state.joint_vel).sum())
         fell = self._fell(true_state.height, physics_error)
         self._fallen = self._fallen or fell
 
         w = self.w
         terms = {
-            "tracking_lin": w["tracking_lin"] * math.exp(-(ev * ev + self.tracking_lateral_factor * float(lin_vel[1]) ** 2) / self.sigma_lin**2),
+            "tracking_lin": w["tracking_lin"]
+            * math.exp(-(ev * ev + self.tracking_lateral_factor * float(lin_vel[1]) ** 2) / self.sigma_lin**2),
             "tracking_yaw": w["tracking_yaw"] * math.exp(-(ew * ew) / self.sigma_yaw**2),
             "orientation": -w["orientation"] * float(rot[2, 0] ** 2 + rot[2, 1] ** 2),
             "action_rate": -w["action_rate"] * float(np.square(a - self._prev_action).sum()),
@@ -513,9 +538,15 @@ class WalkEnv(DogEnv):
         obs = self._observation()
         info = self._info(physics_error=physics_error)
         info.update({f"reward_{k}": val for k, val in terms.items()})
-        info.update(command=np.asarray(command, dtype=float).copy(), speed_error=abs(ev), yaw_rate_error=abs(ew),
-                    yaw_rate_error_cycle=abs(ew_cycle),
-                    v_x=float(lin_vel[0]), yaw_rate=yaw_rate, next_command=self.command.copy())
+        info.update(
+            command=np.asarray(command, dtype=float).copy(),
+            speed_error=abs(ev),
+            yaw_rate_error=abs(ew),
+            yaw_rate_error_cycle=abs(ew_cycle),
+            v_x=float(lin_vel[0]),
+            yaw_rate=yaw_rate,
+            next_command=self.command.copy(),
+        )
         return obs, reward, terminated, info
 
     # ------------------------------------------------------------------ internals
@@ -539,6 +570,7 @@ class WalkEnv(DogEnv):
 def register_walk() -> None:
     """Deprecated: importing :mod:`awesomedog_gym` registers ``AwesomeDog/Walk-v0`` (with the other
     envs, in one place); this only makes sure the package is imported."""
-    warnings.warn("register_walk() is deprecated: importing awesomedog_gym registers AwesomeDog/Walk-v0",
-                  DeprecationWarning, stacklevel=2)
+    warnings.warn(
+        "register_walk() is deprecated: importing awesomedog_gym registers AwesomeDog/Walk-v0", DeprecationWarning, stacklevel=2
+    )
     import awesomedog_gym  # noqa: F401

@@ -55,9 +55,11 @@ def _height_scan(src: ObsSources) -> np.ndarray:
     scan = src.state.height_scan
     size = HeightScanPattern().size
     if scan is None or np.shape(scan) != (size,):
-        raise ValueError(f"the observation needs a height scan of {size} readings, but the state carries "
-                         f"{'none' if scan is None else np.shape(scan)} (RobotState.height_scan is filled for a gait "
-                         "whose height_scan_pattern is set)")
+        raise ValueError(
+            f"the observation needs a height scan of {size} readings, but the state carries "
+            f"{'none' if scan is None else np.shape(scan)} (RobotState.height_scan is filled for a gait "
+            "whose height_scan_pattern is set)"
+        )
     return clip(scan, -HEIGHT_SCAN_CLIP, HEIGHT_SCAN_CLIP)
 
 
@@ -88,14 +90,38 @@ FIELDS: tuple[ObsField, ...] = (
     ObsField("command", 3, 1.0, _command, doc="speed, turn / 6, amplitude - 1"),
     ObsField("phase", 2, 1.0, lambda s: phase_features(s.phase), doc="sin 2 pi phase, cos 2 pi phase"),
     ObsField("prev_action", N_JOINTS, 1.0, lambda s: s.prev_action, doc="the previous action"),
-    ObsField("gait_targets", N_JOINTS, 1.0, lambda s: s.gait_targets - DEFAULT_POSE, when="residual",
-             doc="the scripted gait's targets minus DEFAULT_POSE, rad"),
-    ObsField("foot_contact", len(LEGS), 1.0, lambda s: s.state.foot_contact, when="observe_foot_contact",
-             doc="1.0 where the foot touches, LEGS order"),
-    ObsField("height_scan", HeightScanPattern().size, HEIGHT_SCAN_SCALE, _height_scan, when="observe_height_scan",
-             doc="clip(h, -1, 1) of the height-scan readings h, m"),
-    ObsField("yaw_rate_cycle", 1, 0.25, lambda s: s.yaw_rate_cycle, when="observe_yaw_rate_cycle",
-             doc="mean body yaw rate over the last gait period, rad/s"),
+    ObsField(
+        "gait_targets",
+        N_JOINTS,
+        1.0,
+        lambda s: s.gait_targets - DEFAULT_POSE,
+        when="residual",
+        doc="the scripted gait's targets minus DEFAULT_POSE, rad",
+    ),
+    ObsField(
+        "foot_contact",
+        len(LEGS),
+        1.0,
+        lambda s: s.state.foot_contact,
+        when="observe_foot_contact",
+        doc="1.0 where the foot touches, LEGS order",
+    ),
+    ObsField(
+        "height_scan",
+        HeightScanPattern().size,
+        HEIGHT_SCAN_SCALE,
+        _height_scan,
+        when="observe_height_scan",
+        doc="clip(h, -1, 1) of the height-scan readings h, m",
+    ),
+    ObsField(
+        "yaw_rate_cycle",
+        1,
+        0.25,
+        lambda s: s.yaw_rate_cycle,
+        when="observe_yaw_rate_cycle",
+        doc="mean body yaw rate over the last gait period, rad/s",
+    ),
 )
 _BY_NAME = {f.name: f for f in FIELDS}
 #: The optional fields' ``(name, size, scale)``, keyed by the Walk-v0 keyword that appends each,
@@ -112,8 +138,13 @@ YAW_RATE_CYCLE_FIELD = _BY_NAME["yaw_rate_cycle"].spec()
 @lru_cache(maxsize=None)
 def _active(residual: bool, foot_contact: bool, height_scan: bool, yaw_rate_cycle: bool) -> tuple[tuple[int, int, ObsField], ...]:
     """The fields present with these flags, with their (start, stop) offsets."""
-    on = {None: True, "residual": residual, "observe_foot_contact": foot_contact, "observe_height_scan": height_scan,
-          "observe_yaw_rate_cycle": yaw_rate_cycle}
+    on = {
+        None: True,
+        "residual": residual,
+        "observe_foot_contact": foot_contact,
+        "observe_height_scan": height_scan,
+        "observe_yaw_rate_cycle": yaw_rate_cycle,
+    }
     out, k = [], 0
     for f in FIELDS:
         if on[f.when]:
@@ -122,8 +153,9 @@ def _active(residual: bool, foot_contact: bool, height_scan: bool, yaw_rate_cycl
     return tuple(out)
 
 
-def observation_layout(residual: bool, foot_contact: bool = False, height_scan: bool = False,
-                       yaw_rate_cycle: bool = False) -> list[tuple[str, int, float]]:
+def observation_layout(
+    residual: bool, foot_contact: bool = False, height_scan: bool = False, yaw_rate_cycle: bool = False
+) -> list[tuple[str, int, float]]:
     """The observation's fields ``(name, size, scale)`` in order."""
     return [f.spec() for _, _, f in _active(bool(residual), bool(foot_contact), bool(height_scan), bool(yaw_rate_cycle))]
 
@@ -133,8 +165,9 @@ def observation_dim(residual: bool, foot_contact: bool = False, height_scan: boo
     return fields[-1][1]
 
 
-def field_slice(name: str, residual: bool, foot_contact: bool = False, height_scan: bool = False,
-                yaw_rate_cycle: bool = False) -> slice:
+def field_slice(
+    name: str, residual: bool, foot_contact: bool = False, height_scan: bool = False, yaw_rate_cycle: bool = False
+) -> slice:
     """Where field ``name`` lies in the observation with these flags (``KeyError`` if absent)."""
     for start, stop, f in _active(bool(residual), bool(foot_contact), bool(height_scan), bool(yaw_rate_cycle)):
         if f.name == name:
@@ -154,10 +187,17 @@ def observed_options(layout: list) -> dict[str, bool]:
     return {keyword: layout_has(layout, field[0]) for keyword, field in OPTIONAL_FIELDS.items()}
 
 
-def build_observation(state: RobotState, command: np.ndarray, phase: float, prev_action: np.ndarray,
-                      gait_targets: np.ndarray | None = None, out: np.ndarray | None = None,
-                      foot_contact: bool = False, height_scan: bool = False,
-                      yaw_rate_cycle: float | None = None) -> np.ndarray:
+def build_observation(
+    state: RobotState,
+    command: np.ndarray,
+    phase: float,
+    prev_action: np.ndarray,
+    gait_targets: np.ndarray | None = None,
+    out: np.ndarray | None = None,
+    foot_contact: bool = False,
+    height_scan: bool = False,
+    yaw_rate_cycle: float | None = None,
+) -> np.ndarray:
     """The Walk-v0 observation (:data:`FIELDS`) of a state, command, phase and previous action.
 
     ``gait_targets``: the scripted gait's targets (residual envs; None: no such field);

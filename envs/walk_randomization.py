@@ -78,8 +78,14 @@ class NominalDynamics:
         robot = set(ids.robot_geoms.tolist())
         terrain = np.array([g for g in range(model.ngeom) if g not in robot], dtype=np.int64)
         trunk = ids.trunk_body
-        return cls(terrain, model.geom_friction[terrain, 0].copy(), trunk, float(model.body_mass[trunk]),
-                   model.body_inertia[trunk].copy(), model.actuator_gainprm[:, 0].copy())
+        return cls(
+            terrain,
+            model.geom_friction[terrain, 0].copy(),
+            trunk,
+            float(model.body_mass[trunk]),
+            model.body_inertia[trunk].copy(),
+            model.actuator_gainprm[:, 0].copy(),
+        )
 
 
 @dataclass(frozen=True)

@@ -46,8 +46,15 @@ def _profile_track(name: str, boxes: list[Box], ramps: list[Ramp], y_lo: float, 
     )
 
 
-def make_terrain(kind: str, rng: np.random.Generator, max_step_height: float = 0.1, max_slope_deg: float = 10.0,
-                 half_x: float = 16.0, y_lo: float = -16.0, y_hi: float = 28.0) -> tuple[Track, np.ndarray, np.ndarray]:
+def make_terrain(
+    kind: str,
+    rng: np.random.Generator,
+    max_step_height: float = 0.1,
+    max_slope_deg: float = 10.0,
+    half_x: float = 16.0,
+    y_lo: float = -16.0,
+    y_hi: float = 28.0,
+) -> tuple[Track, np.ndarray, np.ndarray]:
     """A terrain track of ``kind`` ("flat", "steps", "slopes") and its height profile ``(ys, zs)`` along y."""
     boxes: list[Box] = []
     ramps: list[Ramp] = []
@@ -85,12 +92,18 @@ def make_terrain(kind: str, rng: np.random.Generator, max_step_height: float = 0
                 if y3 > limit:
                     break
                 s = direction
-                ramps.append(Ramp(f"ramp{len(ramps)}", -half_x, half_x, s * y0, s * y1, 0.0, peak) if s > 0
-                             else Ramp(f"ramp{len(ramps)}", -half_x, half_x, s * y1, s * y0, peak, 0.0))
+                ramps.append(
+                    Ramp(f"ramp{len(ramps)}", -half_x, half_x, s * y0, s * y1, 0.0, peak)
+                    if s > 0
+                    else Ramp(f"ramp{len(ramps)}", -half_x, half_x, s * y1, s * y0, peak, 0.0)
+                )
                 lo, hi = sorted((s * y1, s * y2))
                 boxes.append(Box(f"plateau{len(boxes)}", -half_x, half_x, lo, hi, peak))
-                ramps.append(Ramp(f"ramp{len(ramps)}", -half_x, half_x, s * y2, s * y3, peak, 0.0) if s > 0
-                             else Ramp(f"ramp{len(ramps)}", -half_x, half_x, s * y3, s * y2, 0.0, peak))
+                ramps.append(
+                    Ramp(f"ramp{len(ramps)}", -half_x, half_x, s * y2, s * y3, peak, 0.0)
+                    if s > 0
+                    else Ramp(f"ramp{len(ramps)}", -half_x, half_x, s * y3, s * y2, 0.0, peak)
+                )
                 prof += [(y0, 0.0), (y1, peak), (y2, peak), (y3, 0.0)]
                 gap = float(rng.uniform(0.5, 1.5))
                 prof.append((y3 + gap, 0.0))

@@ -13,8 +13,13 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from awesomedog_gym.experts.detection import (ORIGINAL_WINDOW_POINTS, ObstacleKind, classify_obstacle, height_profile,
-                                               original_obstacle_ahead)
+from awesomedog_gym.experts.detection import (
+    ORIGINAL_WINDOW_POINTS,
+    ObstacleKind,
+    classify_obstacle,
+    height_profile,
+    original_obstacle_ahead,
+)
 from awesomedog_gym.experts.occupancy_grid import OCCUPIED, OccupancyGrid
 from awesomedog_gym.experts.state_machine import FsmInputs, FsmOutput, State, StateMachine, StateMachineConfig
 
@@ -126,8 +131,9 @@ class ObstacleDetector:
         return self._kind, False
 
 
-def climb_over(config: ClimbExitConfig, fsm: StateMachine, map2: OccupancyGrid, x: float, y: float, yaw: float,
-               path: np.ndarray | None) -> bool | None:
+def climb_over(
+    config: ClimbExitConfig, fsm: StateMachine, map2: OccupancyGrid, x: float, y: float, yaw: float, path: np.ndarray | None
+) -> bool | None:
     """Whether the climbing state ``fsm`` is in may end: map 2 clear under the dog (``rear_reach``
     behind the trunk centre) to ``clear_ahead`` ahead, after at least ``min_climb`` m; True at the
     state machine's distance bound (its upstair/slope distance). None: the distance rule alone."""
@@ -170,11 +176,13 @@ class Behaviour:
         self.detector.reset()
         self.last_inputs: FsmInputs | None = None
 
-    def step(self, x: float, y: float, yaw: float, path: np.ndarray | None, distance_to_goal: float,
-             perception: "Perception") -> BehaviourStep:
+    def step(
+        self, x: float, y: float, yaw: float, path: np.ndarray | None, distance_to_goal: float, perception: "Perception"
+    ) -> BehaviourStep:
         """Step the state machine at pose (x, y, yaw) with the current ``path`` (None: no plan)."""
-        inputs = FsmInputs(x=x, y=y, yaw=yaw, path=path, distance_to_goal=distance_to_goal,
-                           detection_enabled=self.detector.enabled(x, y))
+        inputs = FsmInputs(
+            x=x, y=y, yaw=yaw, path=path, distance_to_goal=distance_to_goal, detection_enabled=self.detector.enabled(x, y)
+        )
         self.last_inputs = inputs  # what the state machine was given this step (a recorder reads it)
         self.detector.window = None
         unclassified = False

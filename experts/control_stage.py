@@ -49,6 +49,7 @@ class ClimbSteeringConfig:
     """The largest turn command while climbing: a third of the gait's turn-on-the-spot rate (6), for
     corrections along the path, not turns, while the feet are on the obstacle."""
 
+
 def _pair_or_none(current: object, value: object, where: str) -> object:
     """A plain ``[a, b]`` as a tuple of floats (other values as given: ``SpeedLimitConfig`` checks them)."""
     if isinstance(value, list):
@@ -82,15 +83,18 @@ class SpeedLimitConfig:
         if isinstance(ns, list):
             ns = tuple(ns)
             object.__setattr__(self, "narrow_speed", ns)
-        if ns is not None and not (isinstance(ns, tuple) and len(ns) == 2 and all(
-                isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0 for v in ns)):
+        if ns is not None and not (
+            isinstance(ns, tuple)
+            and len(ns) == 2
+            and all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0 for v in ns)
+        ):
             raise ValueError(f"narrow_speed must be (speed m/s, clearance m), both > 0, or None; got {ns!r}")
 
 
 def path_window(path: np.ndarray, x: float, y: float, lookahead: float) -> np.ndarray:
     """The path (N, 2) from its point nearest (x, y) over the next ``lookahead`` m."""
     rel = path - (x, y)
-    seg = path[int(np.argmin(np.einsum("ij,ij->i", rel, rel))):]
+    seg = path[int(np.argmin(np.einsum("ij,ij->i", rel, rel))) :]
     arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(seg, axis=0), axis=1))])
     return seg[arc <= lookahead]
 
@@ -108,19 +112,20 @@ def corner_speed_limit(config: SpeedLimitConfig, path: np.ndarray, x: float, y: 
     return float(hi - (hi - lo) * min(1.0, bend / config.corner_full_bend))
 
 
-def narrow_ahead(config: SpeedLimitConfig, path: np.ndarray, x: float, y: float, costmap: Costmap | None,
-                 cost_scaling_factor: float) -> bool:
+def narrow_ahead(
+    config: SpeedLimitConfig, path: np.ndarray, x: float, y: float, costmap: Costmap | None, cost_scaling_factor: float
+) -> bool:
     """Whether the path ahead passes within ``narrow_speed[1]`` m of an obstacle cell of ``costmap``
     (built with ``cost_scaling_factor``; its inflation cost at that distance or more, unknown cells
     aside). False without a costmap."""
     if costmap is None:
         return False
-    return passes_near_obstacle(costmap, path_window(path, x, y, config.lookahead), config.narrow_speed[1],
-                                cost_scaling_factor)
+    return passes_near_obstacle(costmap, path_window(path, x, y, config.lookahead), config.narrow_speed[1], cost_scaling_factor)
 
 
-def speed_limit(config: SpeedLimitConfig, path: np.ndarray, x: float, y: float, costmap: Costmap | None,
-                cost_scaling_factor: float) -> float:
+def speed_limit(
+    config: SpeedLimitConfig, path: np.ndarray, x: float, y: float, costmap: Costmap | None, cost_scaling_factor: float
+) -> float:
     """m/s: the lowest of the enabled limits at (x, y) on ``path`` (inf when none applies)."""
     limit = corner_speed_limit(config, path, x, y) if config.corner_speed is not None else math.inf
     if config.narrow_speed is not None and narrow_ahead(config, path, x, y, costmap, cost_scaling_factor):
@@ -263,8 +268,17 @@ class Control:
         lo, hi = self.config.waypoint.ahead
         return select_waypoint(path, (x, y), (math.cos(yaw), math.sin(yaw)), min_ahead=lo, max_ahead=hi, state=state).xy
 
-    def step(self, out: FsmOutput, x: float, y: float, yaw: float, velocity_xy: np.ndarray, path: np.ndarray | None,
-             costmap: Costmap | None, step: int) -> ControlStep:
+    def step(
+        self,
+        out: FsmOutput,
+        x: float,
+        y: float,
+        yaw: float,
+        velocity_xy: np.ndarray,
+        path: np.ndarray | None,
+        costmap: Costmap | None,
+        step: int,
+    ) -> ControlStep:
         """The command for the state machine's output ``out`` at pose (x, y, yaw), moving at
         ``velocity_xy`` (world m/s), with the plan's ``path`` (None: none) and ``costmap``."""
         c, ctl = self.config, self.controller

@@ -66,11 +66,16 @@ DEFAULT_FIXED_COMMANDS: dict[Mode, Command] = {**ORIGINAL_FIXED_COMMANDS, Mode.S
 
 def _finite_numbers(value: Any, n: int) -> bool:
     """Whether ``value`` is a list or tuple of ``n`` finite real numbers (bools excluded)."""
-    return isinstance(value, (list, tuple)) and len(value) == n and all(
-        isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value)
+    return (
+        isinstance(value, (list, tuple))
+        and len(value) == n
+        and all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value)
+    )
 
 
-def merge_fixed_commands(base: dict[Mode, Command], overrides: Any, where: str = "controller.fixed_commands") -> dict[Mode, Command]:
+def merge_fixed_commands(
+    base: dict[Mode, Command], overrides: Any, where: str = "controller.fixed_commands"
+) -> dict[Mode, Command]:
     """``base`` with some fixed-mode commands replaced: ``overrides`` maps a mode (a ``Mode`` or
     its name, e.g. ``"UPSTAIR_FORWARD"``) to a ``Command`` or ``[speed, turn, amplitude]``;
     ``where`` names the field in errors."""
@@ -81,14 +86,14 @@ def merge_fixed_commands(base: dict[Mode, Command], overrides: Any, where: str =
         try:
             mode = key if isinstance(key, Mode) else Mode[str(key)]
         except KeyError:
-            raise ValueError(f"{where}: unknown mode {key!r}; modes: "
-                             f"{', '.join(m.name for m in Mode if m is not Mode.DEFAULT)}") from None
+            raise ValueError(
+                f"{where}: unknown mode {key!r}; modes: {', '.join(m.name for m in Mode if m is not Mode.DEFAULT)}"
+            ) from None
         if mode is Mode.DEFAULT:
             raise ValueError(f"{where}: DEFAULT is the tracking law, not a fixed command")
         if not isinstance(value, Command):
             if not _finite_numbers(value, 3):
-                raise ValueError(f"{where}[{mode.name}] must be [speed, turn, amplitude] "
-                                 f"(finite numbers), got {value!r}")
+                raise ValueError(f"{where}[{mode.name}] must be [speed, turn, amplitude] (finite numbers), got {value!r}")
             value = Command(*(float(v) for v in value))
         merged[mode] = value
     return merged
@@ -146,7 +151,8 @@ class ControllerConfig:
     """The tuned law's largest turn command: the gait's turn-on-the-spot rate (6)."""
     fixed_commands: dict[Mode, Command] = field(
         default_factory=lambda: dict(DEFAULT_FIXED_COMMANDS),
-        metadata={TO_PLAIN: _fixed_commands_plain, FROM_PLAIN: merge_fixed_commands})
+        metadata={TO_PLAIN: _fixed_commands_plain, FROM_PLAIN: merge_fixed_commands},
+    )
     """The fixed modes' [speed, turn, amplitude]: the original's (report section 5), with SLOPE at
     0.6 m/s (``DEFAULT_FIXED_COMMANDS``). In JSON, mode name -> list; an override replaces the named modes only."""
 
@@ -160,8 +166,9 @@ class ControllerConfig:
 
 
 #: The original stack's controller (stack.md section 7): its law and fixed commands, steering by velocity.
-ORIGINAL_CONTROLLER = ControllerConfig(law="original", heading_source="velocity", max_speed=1.0, slow_cos=0.8,
-                                       fixed_commands=dict(ORIGINAL_FIXED_COMMANDS))
+ORIGINAL_CONTROLLER = ControllerConfig(
+    law="original", heading_source="velocity", max_speed=1.0, slow_cos=0.8, fixed_commands=dict(ORIGINAL_FIXED_COMMANDS)
+)
 
 
 class Controller:

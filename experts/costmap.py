@@ -237,10 +237,18 @@ def passes_near_obstacle(costmap: Costmap, points: np.ndarray, clearance: float,
     costs = costs[costs != NO_INFORMATION]
     if not len(costs):
         return False
-    threshold = inflation_costs(np.array(float(clearance)), costmap.inscribed_radius, costmap.inflation_radius,
-                                cost_scaling_factor)
+    threshold = inflation_costs(
+        np.array(float(clearance)), costmap.inscribed_radius, costmap.inflation_radius, cost_scaling_factor
+    )
     return bool(int(costs.max()) >= max(int(threshold), FREE_SPACE + 1))
 
 
-__getattr__ = module_getattr(__name__, {"SEED_FOOTPRINT": "ORIGINAL_FOOTPRINT", "SEED_INFLATION_RADIUS": "ORIGINAL_INFLATION_RADIUS",
-                                        "SEED_COST_SCALING_FACTOR": "ORIGINAL_COST_SCALING_FACTOR"}, globals())
+__getattr__ = module_getattr(
+    __name__,
+    {
+        "SEED_FOOTPRINT": "ORIGINAL_FOOTPRINT",
+        "SEED_INFLATION_RADIUS": "ORIGINAL_INFLATION_RADIUS",
+        "SEED_COST_SCALING_FACTOR": "ORIGINAL_COST_SCALING_FACTOR",
+    },
+    globals(),
+)

@@ -40,7 +40,10 @@ ORIGINAL_MIN_OCCUPIED = 6
 
 
 def original_obstacle_ahead(
-    map2: OccupancyGrid, path: np.ndarray | None, n_points: int = ORIGINAL_WINDOW_POINTS, min_occupied: int = ORIGINAL_MIN_OCCUPIED
+    map2: OccupancyGrid,
+    path: np.ndarray | None,
+    n_points: int = ORIGINAL_WINDOW_POINTS,
+    min_occupied: int = ORIGINAL_MIN_OCCUPIED,
 ) -> bool:
     """The original's rule: at least ``min_occupied`` of the first ``n_points`` path points lie on occupied map-2 cells.
 

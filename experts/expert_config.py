@@ -36,8 +36,12 @@ from awesomedog_gym.renamed import warn_renamed
 #: The stages, in the order the policy runs them.
 STAGES = ("perception", "planning", "behaviour", "control")
 
-_STAGE_TYPES = {"perception": PerceptionConfig, "planning": PlanningConfig, "behaviour": BehaviourConfig,
-                "control": ControlConfig}
+_STAGE_TYPES = {
+    "perception": PerceptionConfig,
+    "planning": PlanningConfig,
+    "behaviour": BehaviourConfig,
+    "control": ControlConfig,
+}
 
 #: The flat fields of before -> their place in the stages.
 FLAT_FIELDS: dict[str, tuple[str, ...]] = {
@@ -136,8 +140,14 @@ class ExpertConfig:
     behaviour: BehaviourConfig
     control: ControlConfig
 
-    def __init__(self, perception: PerceptionConfig | None = None, planning: PlanningConfig | None = None,
-                 behaviour: BehaviourConfig | None = None, control: ControlConfig | None = None, **flat: Any) -> None:
+    def __init__(
+        self,
+        perception: PerceptionConfig | None = None,
+        planning: PlanningConfig | None = None,
+        behaviour: BehaviourConfig | None = None,
+        control: ControlConfig | None = None,
+        **flat: Any,
+    ) -> None:
         object.__setattr__(self, "perception", perception if perception is not None else PerceptionConfig())
         object.__setattr__(self, "planning", planning if planning is not None else PlanningConfig())
         object.__setattr__(self, "behaviour", behaviour if behaviour is not None else BehaviourConfig())
@@ -163,8 +173,10 @@ class ExpertConfig:
             raise ValueError(f"expert config overrides must be an object/dict, got {type(overrides).__name__}")
         unknown = sorted(str(k) for k in overrides if k not in STAGES and not _is_flat(k))
         if unknown:
-            raise ValueError(f"unknown ExpertConfig field(s) {', '.join(unknown)}; known: the stages {', '.join(STAGES)} "
-                             f"(or the flat fields of before: {', '.join(sorted([*FLAT_FIELDS, *FLAT_GROUPS]))})")
+            raise ValueError(
+                f"unknown ExpertConfig field(s) {', '.join(unknown)}; known: the stages {', '.join(STAGES)} "
+                f"(or the flat fields of before: {', '.join(sorted([*FLAT_FIELDS, *FLAT_GROUPS]))})"
+            )
         config = self._with_staged(staged_overrides(overrides))
         flat = [k for k in overrides if _is_flat(k)]
         if flat:  # warned once it loaded: a bad value is an error, not also a warning
@@ -248,8 +260,12 @@ class ExpertConfig:
 def _warn_flat(keys) -> None:
     keys = sorted(keys)
     example = ", ".join(f"{k} -> {'.'.join(FLAT_FIELDS.get(k) or FLAT_GROUPS[k])}" for k in keys)
-    warnings.warn(f"ExpertConfig's flat fields are deprecated and will be removed in the next release: use the "
-                  f"stages ({example}; ExpertConfig.to_dict() shows the whole form)", DeprecationWarning, stacklevel=3)
+    warnings.warn(
+        f"ExpertConfig's flat fields are deprecated and will be removed in the next release: use the "
+        f"stages ({example}; ExpertConfig.to_dict() shows the whole form)",
+        DeprecationWarning,
+        stacklevel=3,
+    )
 
 
 def _yaml():
@@ -258,4 +274,3 @@ def _yaml():
     except ImportError:
         raise ImportError("YAML expert configs need PyYAML (pip install pyyaml); JSON needs nothing") from None
     return yaml
-

@@ -90,8 +90,10 @@ class ExpertPolicy:
 
             gait = ScriptedGait()
         if action_kind == "joint" and getattr(gait, "height_scan_pattern", None) is not None:
-            raise ValueError("this gait reads a height scan of the terrain, which ParkourJoint-v0's observation does not "
-                             "carry: give the gait to Parkour-v0 (gym.make(..., gait=gait)), which scans the track for it")
+            raise ValueError(
+                "this gait reads a height scan of the terrain, which ParkourJoint-v0's observation does not "
+                "carry: give the gait to Parkour-v0 (gym.make(..., gait=gait)), which scans the track for it"
+            )
         self.gait = gait
         self.control = Control(self.config.control, control_dt, self.config.planning.costmap.cost_scaling_factor)
         self.env: Any = None  # set by for_env: the env whose current track the expert follows
@@ -127,11 +129,20 @@ class ExpertPolicy:
             raise ValueError("the expert needs the depth camera: make the env with depth=True or depth=(width, height)")
         if u.action_kind == "command" and gait is not None:
             raise ValueError("in Parkour-v0 the env's gait walks the dog: pass gait= to gym.make, or use ParkourJoint-v0")
-        config = config or ExpertConfig(perception=PerceptionConfig(
-            depth_size=(u.camera.intrinsics.width, u.camera.intrinsics.height), map_every=u.depth_every))
+        config = config or ExpertConfig(
+            perception=PerceptionConfig(
+                depth_size=(u.camera.intrinsics.width, u.camera.intrinsics.height), map_every=u.depth_every
+            )
+        )
         expert = cls(
-            u.track, u.camera.intrinsics, CameraMount.from_model(u.model), config=config, gait=gait,
-            action_kind=u.action_kind, control_dt=u.dt, joint_action_scale=getattr(u, "action_scale", JOINT_ACTION_SCALE),
+            u.track,
+            u.camera.intrinsics,
+            CameraMount.from_model(u.model),
+            config=config,
+            gait=gait,
+            action_kind=u.action_kind,
+            control_dt=u.dt,
+            joint_action_scale=getattr(u, "action_scale", JOINT_ACTION_SCALE),
         )
         expert.env = u  # the env may change its course at reset (track="generated" or "suite:..."): follow it
         return expert

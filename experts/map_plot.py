@@ -38,10 +38,16 @@ def _as_paths(paths) -> list[tuple[str, np.ndarray]]:
 PathsLike = Union[Mapping[str, np.ndarray], Sequence[np.ndarray], np.ndarray, None]
 
 
-def plot_maps(map1: OccupancyGrid, map2: OccupancyGrid, track: Track, path_png: str | Path,
-              trajectory: np.ndarray | None = None, paths: PathsLike = None,
-              titles: tuple[str, str] = ("map 1: z 0.15-5.0 m (planning)", "map 2: z 0.0-5.0 m, ground filtered (step/slope)"),
-              dpi: int = 110) -> Path:
+def plot_maps(
+    map1: OccupancyGrid,
+    map2: OccupancyGrid,
+    track: Track,
+    path_png: str | Path,
+    trajectory: np.ndarray | None = None,
+    paths: PathsLike = None,
+    titles: tuple[str, str] = ("map 1: z 0.15-5.0 m (planning)", "map 2: z 0.0-5.0 m, ground filtered (step/slope)"),
+    dpi: int = 110,
+) -> Path:
     """Draw ``map1`` and ``map2`` side by side with the track's cones, boxes and ramps over them.
 
     ``track``: a :class:`~awesomedog_gym.track.Track` (true cone positions, step/stair boxes,
@@ -71,16 +77,31 @@ def plot_maps(map1: OccupancyGrid, map2: OccupancyGrid, track: Track, path_png: 
         extent = (x0, x0 + grid.width * grid.resolution, y0, y0 + grid.height * grid.resolution)
         ax.imshow(grid.to_rgb(), extent=extent, origin="upper", interpolation="nearest")
         for box in track.boxes:
-            ax.add_patch(Polygon(box.corners(), fill=False, edgecolor="tab:red", linewidth=1.2,
-                                   label=f"box ({box.height:.3f} m)" if box is track.boxes[0] else None))
+            ax.add_patch(
+                Polygon(
+                    box.corners(),
+                    fill=False,
+                    edgecolor="tab:red",
+                    linewidth=1.2,
+                    label=f"box ({box.height:.3f} m)" if box is track.boxes[0] else None,
+                )
+            )
         for ramp in track.ramps:
-            ax.add_patch(Polygon(ramp.corners(), fill=False,
-                                   edgecolor="tab:pink", linewidth=1.2, linestyle="--",
-                                   label="ramp" if ramp is track.ramps[0] else None))
+            ax.add_patch(
+                Polygon(
+                    ramp.corners(),
+                    fill=False,
+                    edgecolor="tab:pink",
+                    linewidth=1.2,
+                    linestyle="--",
+                    label="ramp" if ramp is track.ramps[0] else None,
+                )
+            )
         cones = np.asarray(track.cones)
         if len(cones):
-            ax.scatter(cones[:, 0], cones[:, 1], s=10, facecolors="none", edgecolors="tab:orange", linewidths=0.8,
-                       label="cones (true)")
+            ax.scatter(
+                cones[:, 0], cones[:, 1], s=10, facecolors="none", edgecolors="tab:orange", linewidths=0.8, label="cones (true)"
+            )
         f = track.finish
         ax.plot([f.start[0], f.end[0]], [f.start[1], f.end[1]], color="tab:red", linewidth=2.0, label="finish")
         if traj is not None and len(traj):

@@ -98,8 +98,9 @@ class Mapper:
         if isinstance(bounds, Track):
             bounds = bounds.bounds
         extra = {"dedupe_rays": config.dedupe_rays} if config.backend == "numpy" else {}
-        self.voxels: VoxelMap = make_voxel_map(config.backend, bounds, config.resolution, config.max_range,
-                                               config.z_range, config.sensor, **extra)
+        self.voxels: VoxelMap = make_voxel_map(
+            config.backend, bounds, config.resolution, config.max_range, config.z_range, config.sensor, **extra
+        )
         self.reset()
 
     # ------------------------------------------------------------------ state
@@ -126,8 +127,9 @@ class Mapper:
         return self._map2
 
     # ----------------------------------------------------------------- update
-    def update(self, depth: np.ndarray, intrinsics: CameraIntrinsics, body_position: np.ndarray,
-               body_rotation: np.ndarray) -> bool:
+    def update(
+        self, depth: np.ndarray, intrinsics: CameraIntrinsics, body_position: np.ndarray, body_rotation: np.ndarray
+    ) -> bool:
         """Integrate one depth frame; returns whether it was inserted (see ``update_every``).
 
         ``depth``: (H, W) float z-depth image (m; 0 / NaN / inf = no return);

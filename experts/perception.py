@@ -59,8 +59,7 @@ class Perception:
     ``bounds``: the mapped x-y area (``Track.bounds``); ``intrinsics``, ``mount``: the camera's.
     """
 
-    def __init__(self, config: PerceptionConfig, intrinsics: CameraIntrinsics, mount: CameraMount,
-                 bounds: BoundsLike) -> None:
+    def __init__(self, config: PerceptionConfig, intrinsics: CameraIntrinsics, mount: CameraMount, bounds: BoundsLike) -> None:
         self.config = config
         self.intrinsics = intrinsics
         self.mount = mount

@@ -128,9 +128,7 @@ def potential_from(
     graph = csr_matrix((data.reshape(-1), indices, indptr), shape=(n, n))
     r, c = divmod(int(source_index), w)
     with np.errstate(invalid="ignore"):
-        dist, pred = dijkstra(
-            graph, directed=True, indices=(r + 1) * wp + (c + 1), return_predecessors=True, limit=float(limit)
-        )
+        dist, pred = dijkstra(graph, directed=True, indices=(r + 1) * wp + (c + 1), return_predecessors=True, limit=float(limit))
     dist = dist.reshape(hp, wp)[1:-1, 1:-1].reshape(-1)
     pred = pred.reshape(hp, wp)[1:-1, 1:-1].reshape(-1)
     ok = pred >= 0
@@ -140,9 +138,7 @@ def potential_from(
     return dist, out
 
 
-def _nearest_reachable(
-    costmap: Costmap, dist: np.ndarray, col: int, row: int, radius: float
-) -> tuple[int, int] | None:
+def _nearest_reachable(costmap: Costmap, dist: np.ndarray, col: int, row: int, radius: float) -> tuple[int, int] | None:
     """Nearest cell (col, row) with finite potential within ``radius`` m of cell (col, row)."""
     r = int(np.ceil(radius / costmap.resolution))
     r0, r1 = max(0, row - r), min(costmap.height, row + r + 1)
@@ -205,9 +201,7 @@ def _valley(c: np.ndarray, tol: float) -> np.ndarray:
     return np.all(c <= bound, axis=1)
 
 
-def _farthest_visible(
-    pts: np.ndarray, i: int, cand: np.ndarray, trav: np.ndarray, costmap: Costmap, tol: float
-) -> int | None:
+def _farthest_visible(pts: np.ndarray, i: int, cand: np.ndarray, trav: np.ndarray, costmap: Costmap, tol: float) -> int | None:
     """Index of the farthest candidate vertex whose segment from vertex i passes the valley test, or None."""
     if cand.size == 0:
         return None

@@ -34,6 +34,7 @@ class RouteConfig:
     line by the state machine's 0.3 m goal radius plus the 0.5 m the pose drifts over the course's
     17 m at the README's 0.03 m/m odometry drift, so END comes after the line."""
 
+
 class RouteGoal:
     """The route of one course (centre line, then the final goal) and the dog's progress along it."""
 
@@ -83,6 +84,7 @@ class CostmapConfig:
     drifting pose smear over a few cells and can close a 0.78 m corridor at the full radius; 0.12 m
     is about half the trunk's width. None: no retry."""
 
+
 @dataclass(frozen=True)
 class PlannerConfig:
     """When and where Dijkstra runs."""
@@ -98,6 +100,7 @@ class PlannerConfig:
     goal_snap_radius: float = 0.5
     """m searched for the nearest reachable cell when the goal's cell is blocked (the route's
     carrot may fall on a cone's lethal disc, 0.25 m): the inflation radius."""
+
 
 @dataclass(frozen=True)
 class PlanningConfig:
@@ -152,11 +155,13 @@ class Planning:
             radii.append(c.relaxed_inscribed_radius)
         relaxed = False
         for k, radius in enumerate(radii):
-            costmap = build_costmap(window, inflation_radius=c.inflation_radius, cost_scaling_factor=c.cost_scaling_factor,
-                                    inscribed_radius=radius)
+            costmap = build_costmap(
+                window, inflation_radius=c.inflation_radius, cost_scaling_factor=c.cost_scaling_factor, inscribed_radius=radius
+            )
             try:
-                self.plan = plan_path(costmap, (x, y), self.goal, allow_unknown=p.allow_unknown,
-                                      goal_snap_radius=p.goal_snap_radius)
+                self.plan = plan_path(
+                    costmap, (x, y), self.goal, allow_unknown=p.allow_unknown, goal_snap_radius=p.goal_snap_radius
+                )
             except ValueError as exc:  # the dog (by its drifting odometry) left the map
                 self.plan = PlanResult(False, np.zeros((0, 2)), float("inf"), str(exc))
             if self.plan.found:

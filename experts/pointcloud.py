@@ -137,8 +137,9 @@ def _check_pose(body_position: np.ndarray, body_rotation: np.ndarray) -> tuple[n
     return pos, rot
 
 
-def camera_pose_world(body_position: np.ndarray, body_rotation: np.ndarray,
-                      mount: CameraMount = CameraMount()) -> tuple[np.ndarray, np.ndarray]:
+def camera_pose_world(
+    body_position: np.ndarray, body_rotation: np.ndarray, mount: CameraMount = CameraMount()
+) -> tuple[np.ndarray, np.ndarray]:
     """World position (3,) and rotation (3, 3) of the optical frame (columns: x right, y down, z forward).
 
     ``body_position``: trunk centre in the world frame (m); ``body_rotation``: trunk -> world
@@ -150,8 +151,9 @@ def camera_pose_world(body_position: np.ndarray, body_rotation: np.ndarray,
     return origin, rot @ mount.rotation
 
 
-def camera_to_world(points_optical: np.ndarray, body_position: np.ndarray, body_rotation: np.ndarray,
-                    mount: CameraMount = CameraMount()) -> np.ndarray:
+def camera_to_world(
+    points_optical: np.ndarray, body_position: np.ndarray, body_rotation: np.ndarray, mount: CameraMount = CameraMount()
+) -> np.ndarray:
     """(N, 3) world points (m) from (N, 3) optical-frame points (m) seen from the given trunk pose."""
     pts = np.asarray(points_optical, dtype=float)
     if pts.ndim != 2 or pts.shape[1] != 3:
@@ -190,8 +192,13 @@ def body_rotation_from_yaw_gravity(yaw: float, gravity_body: np.ndarray) -> np.n
     return rz @ ry @ rx
 
 
-def depth_to_world(depth: np.ndarray, intrinsics: CameraIntrinsics, body_position: np.ndarray,
-                   body_rotation: np.ndarray, mount: CameraMount = CameraMount()) -> tuple[np.ndarray, np.ndarray]:
+def depth_to_world(
+    depth: np.ndarray,
+    intrinsics: CameraIntrinsics,
+    body_position: np.ndarray,
+    body_rotation: np.ndarray,
+    mount: CameraMount = CameraMount(),
+) -> tuple[np.ndarray, np.ndarray]:
     """World points (N, 3) of a depth image (row-major pixel order, invalid pixels dropped) and
     the sensor origin (3,), in metres. Same as ``camera_to_world(depth_to_points(...), ...)``."""
     origin, rot = camera_pose_world(body_position, body_rotation, mount)

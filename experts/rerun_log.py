@@ -61,10 +61,22 @@ PATH_Z = 0.03
 CLOUD_Z_RANGE = (0.0, 0.25)
 
 COLOURS = {
-    "cone": (255, 120, 0), "cone_hit": (230, 0, 0), "block": (150, 105, 60), "ramp": (70, 140, 70),
-    "finish": (20, 20, 20), "route": (120, 120, 200), "trunk": (235, 235, 242), "head": (40, 40, 46),
-    "trajectory": (40, 90, 255), "estimate": (0, 200, 220), "plan": (20, 220, 60), "goal": (180, 0, 220),
-    "target": (255, 30, 30), "window_free": (255, 215, 0), "window_occupied": (230, 0, 0), "voxel": (90, 90, 110),
+    "cone": (255, 120, 0),
+    "cone_hit": (230, 0, 0),
+    "block": (150, 105, 60),
+    "ramp": (70, 140, 70),
+    "finish": (20, 20, 20),
+    "route": (120, 120, 200),
+    "trunk": (235, 235, 242),
+    "head": (40, 40, 46),
+    "trajectory": (40, 90, 255),
+    "estimate": (0, 200, 220),
+    "plan": (20, 220, 60),
+    "goal": (180, 0, 220),
+    "target": (255, 30, 30),
+    "window_free": (255, 215, 0),
+    "window_occupied": (230, 0, 0),
+    "voxel": (90, 90, 110),
     "feet": (20, 20, 20),
 }
 
@@ -101,14 +113,17 @@ def ramp_mesh(ramp: Any) -> tuple[np.ndarray, np.ndarray]:
     """Vertices (8, 3) and triangles (10, 3) of a ramp: its inclined top and its sides down to the floor."""
     x0, x1, y0, y1 = ramp.x_min, ramp.x_max, ramp.y_start, ramp.y_end
     h0, h1 = ramp.height_start, ramp.height_end
-    local = np.array([[x0, y0, h0], [x1, y0, h0], [x1, y1, h1], [x0, y1, h1],
-                      [x0, y0, 0.0], [x1, y0, 0.0], [x1, y1, 0.0], [x0, y1, 0.0]])
+    local = np.array(
+        [[x0, y0, h0], [x1, y0, h0], [x1, y1, h1], [x0, y1, h1], [x0, y0, 0.0], [x1, y0, 0.0], [x1, y1, 0.0], [x0, y1, 0.0]]
+    )
     cx, cy = ramp.center
     c, s = math.cos(ramp.yaw), math.sin(ramp.yaw)
     dx, dy = local[:, 0] - cx, local[:, 1] - cy
     verts = np.column_stack([cx + c * dx - s * dy, cy + s * dx + c * dy, local[:, 2]])
-    tris = np.array([[0, 1, 2], [0, 2, 3], [0, 4, 5], [0, 5, 1], [1, 5, 6], [1, 6, 2], [2, 6, 7], [2, 7, 3],
-                     [3, 7, 4], [3, 4, 0]], dtype=np.uint32)
+    tris = np.array(
+        [[0, 1, 2], [0, 2, 3], [0, 4, 5], [0, 5, 1], [1, 5, 6], [1, 6, 2], [2, 6, 7], [2, 7, 3], [3, 7, 4], [3, 4, 0]],
+        dtype=np.uint32,
+    )
     return verts, tris
 
 
@@ -155,8 +170,13 @@ class _Rows:
         return steps, values
 
 
-def _points_rows(rr: Any, rows: list[np.ndarray], colour: tuple[int, int, int] | None = None,
-                 colours: list[np.ndarray] | None = None, labels: list[list[str]] | None = None) -> Any:
+def _points_rows(
+    rr: Any,
+    rows: list[np.ndarray],
+    colour: tuple[int, int, int] | None = None,
+    colours: list[np.ndarray] | None = None,
+    labels: list[list[str]] | None = None,
+) -> Any:
     """Points3D columns with a variable number of points per row (0 clears the entity at that row)."""
     lengths = [len(r) for r in rows]
     flat = np.concatenate([np.asarray(r, dtype=np.float32).reshape(-1, 3) for r in rows])
@@ -189,8 +209,14 @@ class RerunLapLogger:
         self.flush_every = int(flush_every or (expert.config.perception.map_every if expert is not None else 10))
         model = self.env.model
         self._trunk = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "trunk")
-        self._body_geoms = [g for g in (mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, n) for n in ("trunk", "head")) if g >= 0]
-        self._feet = [s for s in (mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, f"{leg}_foot") for leg in ("FL", "FR", "RL", "RR")) if s >= 0]
+        self._body_geoms = [
+            g for g in (mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, n) for n in ("trunk", "head")) if g >= 0
+        ]
+        self._feet = [
+            s
+            for s in (mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, f"{leg}_foot") for leg in ("FL", "FR", "RL", "RR"))
+            if s >= 0
+        ]
         self._lut = _cloud_lut()
         self._track: Any = None
         self._trail: list[np.ndarray] = []
@@ -253,8 +279,14 @@ class RerunLapLogger:
                 self._expert_rows.add(step - 1, command=np.asarray(action, dtype=float).reshape(-1)[:3])
         d = u.data
         pos, q = d.xpos[self._trunk].copy(), d.xquat[self._trunk]  # MuJoCo quaternions are (w, x, y, z)
-        self._env_rows.add(step, pos=pos, quat=(q[1], q[2], q[3], q[0]), feet=d.site_xpos[self._feet].copy(),
-                           cones_hit=float(info["cones_hit"]), progress=float(info["progress"]))
+        self._env_rows.add(
+            step,
+            pos=pos,
+            quat=(q[1], q[2], q[3], q[0]),
+            feet=d.site_xpos[self._feet].copy(),
+            cones_hit=float(info["cones_hit"]),
+            progress=float(info["progress"]),
+        )
         self._trail.append(pos.astype(np.float32))
         ended = bool(info.get("fallen") or info.get("finished"))
         if int(info["cones_hit"]) != self._hits_seen or ended or step % self.flush_every == 0:
@@ -288,7 +320,9 @@ class RerunLapLogger:
                 for name in ("state_id", "mode_id", "obstacle_ahead"):
                     rec.send_columns(f"expert/{name}", idx, rr.Scalars.columns(scalars=np.asarray(v[name], dtype=float)))
                 rec.send_columns("world/target", idx, _points_rows(rr, v["target"], COLOURS["target"]))
-                rec.send_columns("world/detection", idx, _points_rows(rr, v["window"], colours=v["window_colours"], labels=v["window_labels"]))
+                rec.send_columns(
+                    "world/detection", idx, _points_rows(rr, v["window"], colours=v["window_colours"], labels=v["window_labels"])
+                )
         steps, v = self._env_rows.take()
         if len(steps):
             idx = self._indexes(steps)
@@ -320,27 +354,50 @@ class RerunLapLogger:
         rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         cones, shape = np.asarray(track.cones, dtype=float), track.cone_shape
         if len(cones):
-            rec.log("world/track/cones", rr.Cylinders3D(
-                lengths=np.full(len(cones), shape.height), radii=np.full(len(cones), shape.base_diameter / 2),
-                centers=cones + [0.0, 0.0, shape.height / 2], colors=[COLOURS["cone"]], fill_mode=rr.components.FillMode.Solid),
-                static=True)
+            rec.log(
+                "world/track/cones",
+                rr.Cylinders3D(
+                    lengths=np.full(len(cones), shape.height),
+                    radii=np.full(len(cones), shape.base_diameter / 2),
+                    centers=cones + [0.0, 0.0, shape.height / 2],
+                    colors=[COLOURS["cone"]],
+                    fill_mode=rr.components.FillMode.Solid,
+                ),
+                static=True,
+            )
         if track.boxes:
             b = track.boxes
-            rec.log("world/track/blocks", rr.Boxes3D(
-                centers=[(*x.center, x.height / 2) for x in b],
-                half_sizes=[((x.x_max - x.x_min) / 2, (x.y_max - x.y_min) / 2, x.height / 2) for x in b],
-                quaternions=[_yaw_quaternion(x.yaw) for x in b], labels=[x.name for x in b],
-                colors=[COLOURS["block"]], fill_mode=rr.components.FillMode.Solid), static=True)
+            rec.log(
+                "world/track/blocks",
+                rr.Boxes3D(
+                    centers=[(*x.center, x.height / 2) for x in b],
+                    half_sizes=[((x.x_max - x.x_min) / 2, (x.y_max - x.y_min) / 2, x.height / 2) for x in b],
+                    quaternions=[_yaw_quaternion(x.yaw) for x in b],
+                    labels=[x.name for x in b],
+                    colors=[COLOURS["block"]],
+                    fill_mode=rr.components.FillMode.Solid,
+                ),
+                static=True,
+            )
         for k, ramp in enumerate(track.ramps):
             verts, tris = ramp_mesh(ramp)
-            rec.log(f"world/track/ramps/{k}", rr.Mesh3D(vertex_positions=verts, triangle_indices=tris,
-                                                        albedo_factor=COLOURS["ramp"]), static=True)
+            rec.log(
+                f"world/track/ramps/{k}",
+                rr.Mesh3D(vertex_positions=verts, triangle_indices=tris, albedo_factor=COLOURS["ramp"]),
+                static=True,
+            )
         f = track.finish
-        rec.log("world/track/finish", rr.LineStrips3D([[(*f.start, 0.01), (*f.end, 0.01)]], radii=0.02, colors=[COLOURS["finish"]]),
-                static=True)
+        rec.log(
+            "world/track/finish",
+            rr.LineStrips3D([[(*f.start, 0.01), (*f.end, 0.01)]], radii=0.02, colors=[COLOURS["finish"]]),
+            static=True,
+        )
         route = np.asarray(track.centerline, dtype=float)
-        rec.log("world/track/route", rr.LineStrips3D([np.column_stack([route, np.full(len(route), 0.015)])], radii=0.006,
-                                                     colors=[COLOURS["route"]]), static=True)
+        rec.log(
+            "world/track/route",
+            rr.LineStrips3D([np.column_stack([route, np.full(len(route), 0.015)])], radii=0.006, colors=[COLOURS["route"]]),
+            static=True,
+        )
         self._log_dog_model()
         if self.expert is not None:
             grid = self.expert.mapper.voxels.volume.empty_grid()  # map 1 and map 2 cover the mapped volume
@@ -351,16 +408,31 @@ class RerunLapLogger:
         """The trunk and head boxes (from the MJCF geoms) and the camera frustum, in the trunk frame, static."""
         rr, rec, model = self.rr, self.rec, self.env.model
         if self._body_geoms:
-            rec.log("world/dog/body", rr.Boxes3D(
-                centers=model.geom_pos[self._body_geoms], half_sizes=model.geom_size[self._body_geoms],
-                colors=[COLOURS["trunk"], COLOURS["head"]][: len(self._body_geoms)], fill_mode=rr.components.FillMode.Solid), static=True)
+            rec.log(
+                "world/dog/body",
+                rr.Boxes3D(
+                    centers=model.geom_pos[self._body_geoms],
+                    half_sizes=model.geom_size[self._body_geoms],
+                    colors=[COLOURS["trunk"], COLOURS["head"]][: len(self._body_geoms)],
+                    fill_mode=rr.components.FillMode.Solid,
+                ),
+                static=True,
+            )
         cam = getattr(self.env, "camera", None)
         if cam is not None and self.expert is not None:
             mount, k = self.expert.mount, cam.intrinsics
             rec.log("world/dog/camera", rr.Transform3D(translation=mount.offset, mat3x3=mount.rotation), static=True)
-            rec.log("world/dog/camera", rr.Pinhole(focal_length=[k.fx, k.fy], principal_point=[k.cx, k.cy],
-                                                   width=k.width, height=k.height,
-                                                   image_plane_distance=0.3), static=True)  # frustum drawn 0.3 m deep: a marker
+            rec.log(
+                "world/dog/camera",
+                rr.Pinhole(
+                    focal_length=[k.fx, k.fy],
+                    principal_point=[k.cx, k.cy],
+                    width=k.width,
+                    height=k.height,
+                    image_plane_distance=0.3,
+                ),
+                static=True,
+            )  # frustum drawn 0.3 m deep: a marker
 
     def _log_perception(self, expert: Any, observation: dict[str, np.ndarray]) -> None:
         rr, rec = self.rr, self.rec
@@ -374,7 +446,10 @@ class RerunLapLogger:
         plan = expert.plan
         if plan is not None and plan.found and len(plan.path):
             p = plan.path
-            rec.log("world/plan", rr.LineStrips3D([np.column_stack([p, np.full(len(p), PATH_Z)])], radii=0.02, colors=[COLOURS["plan"]]))
+            rec.log(
+                "world/plan",
+                rr.LineStrips3D([np.column_stack([p, np.full(len(p), PATH_Z)])], radii=0.02, colors=[COLOURS["plan"]]),
+            )
         else:
             rec.log("world/plan", rr.LineStrips3D([]))
             why = f": {plan.reason}" if plan is not None and plan.reason else ""
@@ -383,8 +458,15 @@ class RerunLapLogger:
         rec.log("world/goal", rr.Points3D([[*expert.goal, PATH_Z]], radii=0.06, colors=[COLOURS["goal"]], labels=["goal"]))
         centres, sizes = expert.mapper.voxels.occupied_voxels()
         half = sizes[:1] / 2 if len(sizes) and np.all(sizes == sizes[0]) else sizes / 2  # one size: sent once, broadcast
-        rec.log("world/voxels", rr.Boxes3D(centers=centres.astype(np.float32), half_sizes=np.repeat(half[:, None], 3, axis=1),
-                                           colors=[COLOURS["voxel"]], fill_mode=rr.components.FillMode.Solid))
+        rec.log(
+            "world/voxels",
+            rr.Boxes3D(
+                centers=centres.astype(np.float32),
+                half_sizes=np.repeat(half[:, None], 3, axis=1),
+                colors=[COLOURS["voxel"]],
+                fill_mode=rr.components.FillMode.Solid,
+            ),
+        )
         self._log_map("map1", expert.mapper.map1)
         self._log_map("map2", expert.mapper.map2)
         if expert.costmap is not None and expert.costmap is not self._costmap_seen:  # kept when no path was found
@@ -397,8 +479,11 @@ class RerunLapLogger:
         rr = self.rr
         position, focal = map_camera(grid.origin, grid.width, grid.height, grid.resolution, MAP_Z[name])
         self.rec.log(f"world/maps/{name}", rr.Transform3D(translation=position, mat3x3=MAP_CAMERA_AXES), static=static)
-        self.rec.log(f"world/maps/{name}", rr.Pinhole(focal_length=focal, width=grid.width, height=grid.height,
-                                                      image_plane_distance=MAP_CAMERA_HEIGHT), static=static)
+        self.rec.log(
+            f"world/maps/{name}",
+            rr.Pinhole(focal_length=focal, width=grid.width, height=grid.height, image_plane_distance=MAP_CAMERA_HEIGHT),
+            static=static,
+        )
 
     def _log_map(self, name: str, grid: Any) -> None:
         """A grid (OccupancyGrid: grey; Costmap: RGB) as a PNG image under its map camera."""
@@ -422,33 +507,64 @@ class RerunLapLogger:
         inputs, window = expert.fsm_inputs, expert.detection_window
         if window is not None and len(window):
             occupied = np.atleast_1d(expert.mapper.map2.value_at(window[:, 0], window[:, 1]) == OCCUPIED)
-            verdict = (inputs.obstacle_kind.name if inputs.obstacle_kind.name != "NONE" else "obstacle") if inputs.obstacle_ahead else "clear"
+            verdict = (
+                (inputs.obstacle_kind.name if inputs.obstacle_kind.name != "NONE" else "obstacle")
+                if inputs.obstacle_ahead
+                else "clear"
+            )
             points = np.column_stack([window, np.full(len(window), PATH_Z)])
             colours = np.where(occupied[:, None], COLOURS["window_occupied"], COLOURS["window_free"])
             labels = [verdict] + [""] * (len(window) - 1)
         else:
             points, colours, labels = np.zeros((0, 3)), np.zeros((0, 3)), []
         x, y, z, _ = (float(v) for v in observation["pose"])
-        self._expert_rows.add(step, pose=np.array([x, y, z]), command=tel.commands[-1], state_id=int(state), mode_id=int(mode),
-                              obstacle_ahead=float(bool(inputs is not None and inputs.obstacle_ahead)), target=target,
-                              window=points, window_colours=colours, window_labels=labels)
+        self._expert_rows.add(
+            step,
+            pose=np.array([x, y, z]),
+            command=tel.commands[-1],
+            state_id=int(state),
+            mode_id=int(mode),
+            obstacle_ahead=float(bool(inputs is not None and inputs.obstacle_ahead)),
+            target=target,
+            window=points,
+            window_colours=colours,
+            window_labels=labels,
+        )
 
 
 def _series_styles(rr: Any, rec: Any, expert: bool) -> None:
     """Names and colours of the scalar series (static); the expert's only with the expert."""
-    rec.log("command", rr.SeriesLines(names=["speed [m/s]", "turn [rad/s]", "amplitude"],
-                                      colors=[(40, 90, 255), (255, 120, 0), (20, 170, 60)]), static=True)
+    rec.log(
+        "command",
+        rr.SeriesLines(names=["speed [m/s]", "turn [rad/s]", "amplitude"], colors=[(40, 90, 255), (255, 120, 0), (20, 170, 60)]),
+        static=True,
+    )
     series = [("lap/cones_hit", "cones hit"), ("lap/progress", "progress [m]")]
     if expert:
-        series += [("expert/state_id", "FSM state"), ("expert/mode_id", "controller mode"),
-                   ("expert/obstacle_ahead", "obstacle ahead"), ("expert/no_path", "no path")]
+        series += [
+            ("expert/state_id", "FSM state"),
+            ("expert/mode_id", "controller mode"),
+            ("expert/obstacle_ahead", "obstacle ahead"),
+            ("expert/no_path", "no path"),
+        ]
     for path, name in series:
         rec.log(path, rr.SeriesLines(names=name), static=True)
 
 
 #: What the 2D map views draw over their map, projected from the world.
-MAP_OVERLAY = ("world/plan", "world/target", "world/goal", "world/detection", "world/trajectory", "world/dog/body",
-               "world/pose_estimate", "world/track/cones", "world/track/cones_hit", "world/track/blocks", "world/track/finish")
+MAP_OVERLAY = (
+    "world/plan",
+    "world/target",
+    "world/goal",
+    "world/detection",
+    "world/trajectory",
+    "world/dog/body",
+    "world/pose_estimate",
+    "world/track/cones",
+    "world/track/cones_hit",
+    "world/track/blocks",
+    "world/track/finish",
+)
 
 
 def blueprint(track: Any = None) -> Any:
@@ -466,11 +582,18 @@ def blueprint(track: Any = None) -> Any:
     # In 3D: map images on the ground without their cameras' frustums; map 1 shown, map 2 and the costmap to toggle.
     scene_overrides = {f"world/maps/{n}": rrb.EntityBehavior(visible=False) for n in MAP_Z}
     scene_overrides.update({f"world/maps/{n}/image": rrb.EntityBehavior(visible=n == "map1") for n in MAP_Z})
-    scene = rrb.Spatial3DView(name="scene (3D, following the dog)", origin="world/follow", contents=["/world/**"], eye_controls=eye,
-                              overrides=scene_overrides)
+    scene = rrb.Spatial3DView(
+        name="scene (3D, following the dog)",
+        origin="world/follow",
+        contents=["/world/**"],
+        eye_controls=eye,
+        overrides=scene_overrides,
+    )
 
     def map_view(name: str, title: str, extra: tuple[str, ...] = ()) -> Any:
-        return rrb.Spatial2DView(name=title, origin=f"world/maps/{name}", contents=["$origin/**", *extra, *(f"/{p}" for p in MAP_OVERLAY)])
+        return rrb.Spatial2DView(
+            name=title, origin=f"world/maps/{name}", contents=["$origin/**", *extra, *(f"/{p}" for p in MAP_OVERLAY)]
+        )
 
     maps = rrb.Horizontal(map_view("map1", "map 1 (planning: cones)"), map_view("map2", "map 2 (ground filtered: steps, slopes)"))
     plots = rrb.Vertical(
@@ -481,8 +604,14 @@ def blueprint(track: Any = None) -> Any:
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(scene, plots, row_shares=[3, 2]),
-            rrb.Vertical(maps, rrb.Horizontal(rrb.Spatial2DView(name="depth image", origin="camera/depth"),
-                                              rrb.TextLogView(name="events", origin="expert/log")), row_shares=[3, 2]),
+            rrb.Vertical(
+                maps,
+                rrb.Horizontal(
+                    rrb.Spatial2DView(name="depth image", origin="camera/depth"),
+                    rrb.TextLogView(name="events", origin="expert/log"),
+                ),
+                row_shares=[3, 2],
+            ),
             column_shares=[1, 1],
         ),
         rrb.TimePanel(timeline=TIMELINE, state="collapsed"),
@@ -638,5 +767,8 @@ def recording_views(path: str | Path) -> dict[str, tuple[str, str]]:
         batch = chunk.to_record_batch()
         if "ViewBlueprint:display_name" in batch.schema.names:
             row = {n: batch.column(n).to_pylist()[0] for n in batch.schema.names if n.startswith("ViewBlueprint:")}
-            views[row["ViewBlueprint:display_name"][0]] = (row["ViewBlueprint:class_identifier"][0], row["ViewBlueprint:space_origin"][0])
+            views[row["ViewBlueprint:display_name"][0]] = (
+                row["ViewBlueprint:class_identifier"][0],
+                row["ViewBlueprint:space_origin"][0],
+            )
     return views

@@ -250,16 +250,20 @@ class StateMachineConfig:
             raise ValueError(f"detection must be 'original' or 'classify', got {detection!r}")
         object.__setattr__(self, "detection", detection)
         # kinds by enum or by name (a JSON config gives names: ["STEP", "SLOPE"])
-        object.__setattr__(self, "original_sequence", tuple(
-            ObstacleKind[k] if isinstance(k, str) else ObstacleKind(k) for k in self.original_sequence))
+        object.__setattr__(
+            self,
+            "original_sequence",
+            tuple(ObstacleKind[k] if isinstance(k, str) else ObstacleKind(k) for k in self.original_sequence),
+        )
         if int(self.max_chain) != self.max_chain or self.max_chain < 1:
             raise ValueError(f"max_chain must be a positive integer, got {self.max_chain!r}")
 
 
 #: The original's machine (stack.md section 6): kinds by order, climbing the step backwards, 1.2 m
 #: of SLOPE; its UPSTAIR ran "until past the step" (1.0 m here) with a 0.5 m detection cooldown.
-ORIGINAL_STATE_MACHINE = StateMachineConfig(detection="original", climb_backwards=True, upstair_distance=1.0,
-                                            slope_distance=1.2, detection_cooldown=0.5)
+ORIGINAL_STATE_MACHINE = StateMachineConfig(
+    detection="original", climb_backwards=True, upstair_distance=1.0, slope_distance=1.2, detection_cooldown=0.5
+)
 
 
 class StateMachine:

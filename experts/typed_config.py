@@ -132,4 +132,3 @@ def convert(value: Any, tp: Any, current: Any, where: str) -> Any:
             raise ValueError(f"{where} must be a string, got {value!r}")
         return value
     raise TypeError(f"{where}: no plain form for the type {tp} (give the field {FROM_PLAIN!r} metadata)")
-

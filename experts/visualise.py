@@ -33,7 +33,16 @@ def _draw_track(ax, track) -> None:
         ax.add_patch(Polygon(b.corners(), fill=False, ec="saddlebrown", lw=1.2))
     for r in track.ramps:
         ax.add_patch(Polygon(r.corners(), fill=False, ec="darkgreen", lw=1.2, ls="--"))
-    ax.scatter(track.cones[:, 0], track.cones[:, 1], s=14, marker="^", facecolors="none", edgecolors="orangered", lw=0.8, label="cones (truth)")
+    ax.scatter(
+        track.cones[:, 0],
+        track.cones[:, 1],
+        s=14,
+        marker="^",
+        facecolors="none",
+        edgecolors="orangered",
+        lw=0.8,
+        label="cones (truth)",
+    )
     f = track.finish
     ax.plot([f.start[0], f.end[0]], [f.start[1], f.end[1]], "k-", lw=2)
 
@@ -49,7 +58,10 @@ def plot_lap(expert: Any, path: str | Path, max_plans: int = 6) -> Path:
     tel = expert.telemetry
     track = expert.track
     fig, axes = plt.subplots(1, 2, figsize=(13, 7.5), constrained_layout=True)
-    for ax, grid, title in ((axes[0], expert.map1, "map 1 (planning: cones)"), (axes[1], expert.map2, "map 2 (ground filtered: step, slope, stair)")):
+    for ax, grid, title in (
+        (axes[0], expert.map1, "map 1 (planning: cones)"),
+        (axes[1], expert.map2, "map 2 (ground filtered: step, slope, stair)"),
+    ):
         g = grid
         extent = (g.origin[0], g.origin[0] + g.width * g.resolution, g.origin[1], g.origin[1] + g.height * g.resolution)
         ax.imshow(g.to_rgb(), extent=extent, interpolation="nearest")
@@ -73,8 +85,11 @@ def plot_lap(expert: Any, path: str | Path, max_plans: int = 6) -> Path:
         ax.set_ylim(track.bounds.y_min, track.bounds.y_max)
         ax.set_aspect("equal")
     handles = [Line2D([], [], marker="o", ls="", color=c, label=s.name) for s, c in STATE_COLOURS.items()]
-    handles += [Line2D([], [], color="limegreen", label="plans"), Line2D([], [], marker="^", ls="", mfc="none", color="orangered", label="cones (truth)"),
-                Line2D([], [], marker="x", ls="", color="k", label="detections")]
+    handles += [
+        Line2D([], [], color="limegreen", label="plans"),
+        Line2D([], [], marker="^", ls="", mfc="none", color="orangered", label="cones (truth)"),
+        Line2D([], [], marker="x", ls="", color="k", label="detections"),
+    ]
     axes[1].legend(handles=handles, loc="lower right", fontsize=8)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -86,7 +101,9 @@ def plot_lap(expert: Any, path: str | Path, max_plans: int = 6) -> Path:
 class LapRecorder:
     """Collects frames of a lap with the plan, the trajectory and the target drawn in; ``save`` writes MP4."""
 
-    def __init__(self, env: Any, expert: Any, every: int = 2, width: int = 640, height: int = 480, camera: str = "follow") -> None:
+    def __init__(
+        self, env: Any, expert: Any, every: int = 2, width: int = 640, height: int = 480, camera: str = "follow"
+    ) -> None:
         import mujoco
 
         self.env = env.unwrapped
@@ -118,8 +135,14 @@ class LapRecorder:
         tel = getattr(self.expert, "telemetry", None)
         if tel is not None and tel.targets and np.isfinite(tel.targets[-1][0]) and scene.ngeom < scene.maxgeom:
             g = scene.geoms[scene.ngeom]
-            mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_SPHERE, np.array([0.05, 0, 0]), np.array([*tel.targets[-1], 0.1]),
-                                np.eye(3).ravel(), np.array([1.0, 0.1, 0.1, 1.0], dtype=np.float32))
+            mujoco.mjv_initGeom(
+                g,
+                mujoco.mjtGeom.mjGEOM_SPHERE,
+                np.array([0.05, 0, 0]),
+                np.array([*tel.targets[-1], 0.1]),
+                np.eye(3).ravel(),
+                np.array([1.0, 0.1, 0.1, 1.0], dtype=np.float32),
+            )
             scene.ngeom += 1
         self.frames.append(r.render().copy())
 

@@ -181,7 +181,7 @@ def _split_scan(points_world, free_only_points, free_only_mask) -> tuple[np.ndar
     if len(free_p) == 0:
         return hits_p, np.zeros(len(hits_p), dtype=bool)
     mask = np.zeros(len(hits_p) + len(free_p), dtype=bool)
-    mask[len(hits_p):] = True
+    mask[len(hits_p) :] = True
     return np.concatenate([hits_p, free_p]), mask
 
 
@@ -196,8 +196,7 @@ def _as_origin(origin: np.ndarray) -> np.ndarray:
 
 def _column_min_max(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per-column min and max of an (N, 3) array (column by column: ~10x faster than axis=0)."""
-    return (np.array([a[:, k].min() for k in range(a.shape[1])]),
-            np.array([a[:, k].max() for k in range(a.shape[1])]))
+    return (np.array([a[:, k].min() for k in range(a.shape[1])]), np.array([a[:, k].max() for k in range(a.shape[1])]))
 
 
 def _band_overlaps(zc: np.ndarray, size: np.ndarray | float, min_z: float, max_z: float) -> np.ndarray:
@@ -215,8 +214,14 @@ class VoxelMap(ABC):
 
     backend: str = ""
 
-    def __init__(self, bounds: BoundsLike, resolution: float = 0.05, max_range: float = 15.0,
-                 z_range: tuple[float, float] = (-0.1, 1.0), sensor: SensorModel = SensorModel()) -> None:
+    def __init__(
+        self,
+        bounds: BoundsLike,
+        resolution: float = 0.05,
+        max_range: float = 15.0,
+        z_range: tuple[float, float] = (-0.1, 1.0),
+        sensor: SensorModel = SensorModel(),
+    ) -> None:
         if not (np.isfinite(max_range) and max_range > 0):
             raise ValueError(f"max_range must be > 0, got {max_range}")
         self.volume = MapVolume.from_bounds(bounds, resolution, z_range)
@@ -226,8 +231,14 @@ class VoxelMap(ABC):
         self.scans = 0
 
     @abstractmethod
-    def insert(self, points_world: np.ndarray, sensor_origin: np.ndarray,
-               free_only_points: np.ndarray | None = None, *, free_only_mask: np.ndarray | None = None) -> None:
+    def insert(
+        self,
+        points_world: np.ndarray,
+        sensor_origin: np.ndarray,
+        free_only_points: np.ndarray | None = None,
+        *,
+        free_only_mask: np.ndarray | None = None,
+    ) -> None:
         """Integrate one scan.
 
         ``points_world`` (N, 3): obstacle returns, world frame, m (ray clears, end voxel hit).
@@ -291,9 +302,15 @@ class NumpyVoxelMap(VoxelMap):
 
     backend = "numpy"
 
-    def __init__(self, bounds: BoundsLike, resolution: float = 0.05, max_range: float = 15.0,
-                 z_range: tuple[float, float] = (-0.1, 1.0), sensor: SensorModel = SensorModel(),
-                 dedupe_rays: bool = True) -> None:
+    def __init__(
+        self,
+        bounds: BoundsLike,
+        resolution: float = 0.05,
+        max_range: float = 15.0,
+        z_range: tuple[float, float] = (-0.1, 1.0),
+        sensor: SensorModel = SensorModel(),
+        dedupe_rays: bool = True,
+    ) -> None:
         super().__init__(bounds, resolution, max_range, z_range, sensor)
         self.dedupe_rays = bool(dedupe_rays)
         nx, ny, nz = self.volume.shape_xyz
@@ -360,8 +377,14 @@ class NumpyVoxelMap(VoxelMap):
         return out
 
     # ---------------------------------------------------------------- insert
-    def insert(self, points_world: np.ndarray, sensor_origin: np.ndarray,
-               free_only_points: np.ndarray | None = None, *, free_only_mask: np.ndarray | None = None) -> None:
+    def insert(
+        self,
+        points_world: np.ndarray,
+        sensor_origin: np.ndarray,
+        free_only_points: np.ndarray | None = None,
+        *,
+        free_only_mask: np.ndarray | None = None,
+    ) -> None:
         o = _as_origin(sensor_origin)
         pts, clear_only = _split_scan(points_world, free_only_points, free_only_mask)
         self.scans += 1
@@ -478,7 +501,7 @@ class NumpyVoxelMap(VoxelMap):
         ks_rel = ks - self._kpad_f
         strides = self._strides_f
         kpad = self._kpad_f
-        first_vox = ((ks_rel[moving | include_end] @ strides)).astype(np.intp)
+        first_vox = (ks_rel[moving | include_end] @ strides).astype(np.intp)
         n_axis = [int(nsteps[:, a].sum()) for a in range(3)]
         out = np.empty(len(first_vox) + sum(n_axis), dtype=np.intp)
         out[: len(first_vox)] = first_vox
@@ -599,8 +622,14 @@ class OctomapVoxelMap(VoxelMap):
 
     backend = "octomap"
 
-    def __init__(self, bounds: BoundsLike, resolution: float = 0.05, max_range: float = 15.0,
-                 z_range: tuple[float, float] = (-0.1, 1.0), sensor: SensorModel = SensorModel()) -> None:
+    def __init__(
+        self,
+        bounds: BoundsLike,
+        resolution: float = 0.05,
+        max_range: float = 15.0,
+        z_range: tuple[float, float] = (-0.1, 1.0),
+        sensor: SensorModel = SensorModel(),
+    ) -> None:
         self._octomap = _import_octomap()
         super().__init__(bounds, resolution, max_range, z_range, sensor)
         self._lo = self.volume.lower
@@ -644,8 +673,14 @@ class OctomapVoxelMap(VoxelMap):
                 out[i] = OCCUPIED if v >= thres else FREE
         return out
 
-    def insert(self, points_world: np.ndarray, sensor_origin: np.ndarray,
-               free_only_points: np.ndarray | None = None, *, free_only_mask: np.ndarray | None = None) -> None:
+    def insert(
+        self,
+        points_world: np.ndarray,
+        sensor_origin: np.ndarray,
+        free_only_points: np.ndarray | None = None,
+        *,
+        free_only_mask: np.ndarray | None = None,
+    ) -> None:
         o = _as_origin(sensor_origin)
         pts, clear_only = _split_scan(points_world, free_only_points, free_only_mask)
         hits_p, free_p = pts[~clear_only], pts[clear_only]
@@ -670,7 +705,7 @@ class OctomapVoxelMap(VoxelMap):
             return
         # q voxels to fix: not an obstacle end voxel of this scan.
         d_h = hits_p - o
-        hit_keys = keys_h[inside][np.einsum("ij,ij->i", d_h, d_h) <= self.max_range ** 2]
+        hit_keys = keys_h[inside][np.einsum("ij,ij->i", d_h, d_h) <= self.max_range**2]
         q_keys = np.unique(q_keys, axis=0)
         if len(hit_keys):
             hk = set(map(tuple, np.unique(hit_keys, axis=0).tolist()))
@@ -761,9 +796,15 @@ class OctomapVoxelMap(VoxelMap):
 BACKENDS = ("numpy", "octomap")
 
 
-def make_voxel_map(backend: str = "numpy", bounds: BoundsLike | None = None, resolution: float = 0.05, max_range: float = 15.0,
-                   z_range: tuple[float, float] = (-0.1, 1.0), sensor: SensorModel = SensorModel(),
-                   **kwargs) -> VoxelMap:
+def make_voxel_map(
+    backend: str = "numpy",
+    bounds: BoundsLike | None = None,
+    resolution: float = 0.05,
+    max_range: float = 15.0,
+    z_range: tuple[float, float] = (-0.1, 1.0),
+    sensor: SensorModel = SensorModel(),
+    **kwargs,
+) -> VoxelMap:
     """A voxel map of the given backend (``"numpy"`` or ``"octomap"``).
 
     ``bounds``: x-y extent of the map (``Track.bounds`` or ``(x_min, y_min, x_max, y_max)``,

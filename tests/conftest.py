@@ -16,8 +16,11 @@ MUTATION_BACKUP = Path(__file__).resolve().parents[1] / ".mutation_backup"
 def pytest_sessionstart(session):
     """Refuse to test a tree that a killed benchmarks/mutation_check.py left with a bug in it."""
     if os.environ.get("AWESOMEDOG_MUTATION_RUN") != "1" and any(MUTATION_BACKUP.glob("*.json")):
-        pytest.exit(f"{MUTATION_BACKUP} holds the originals of files a killed mutation check left mutated: "
-                    "run `python benchmarks/mutation_check.py --list` to restore them", returncode=3)
+        pytest.exit(
+            f"{MUTATION_BACKUP} holds the originals of files a killed mutation check left mutated: "
+            "run `python benchmarks/mutation_check.py --list` to restore them",
+            returncode=3,
+        )
 
 
 def flat_track(cones=None, boxes=(), ramps=()) -> Track:

@@ -39,9 +39,14 @@ def test_a_benchmark_imports_only_installed_modules(script):
 
 def test_a_lap_benchmark_runs_as_a_script_from_another_directory(tmp_path):
     (tmp_path / "laps.json").write_text(
-        '{"meta": {"seed": 100}, "episodes": [{"seed": 100, "finished": true, "lap_time": 48.0, "fell": false,'
-        ' "cones_hit": 1}]}')
-    out = subprocess.run([sys.executable, str(BENCHMARKS / "lap_sets.py"), "--column", "ref", "laps.json"],
-                         cwd=tmp_path, capture_output=True, text=True, timeout=60)
+        '{"meta": {"seed": 100}, "episodes": [{"seed": 100, "finished": true, "lap_time": 48.0, "fell": false, "cones_hit": 1}]}'
+    )
+    out = subprocess.run(
+        [sys.executable, str(BENCHMARKS / "lap_sets.py"), "--column", "ref", "laps.json"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert out.returncode == 0, out.stderr
     assert "| 100-100 | 48.0 / 0 / 1 |" in out.stdout

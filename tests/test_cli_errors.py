@@ -129,11 +129,16 @@ def test_nothing_is_written_by_a_refused_command(run_cli, bad_files, tmp_path):
 
 def test_the_installed_command_exits_2_without_a_traceback():
     """Through the interpreter, as a shell runs it: exit status 2, one line."""
-    proc = subprocess.run([sys.executable, "-m", "awesomedog_gym.cli", "evaluate", "--track", "no_such_track"],
-                          capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-m", "awesomedog_gym.cli", "evaluate", "--track", "no_such_track"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 2
     assert proc.stderr.strip().splitlines() == [
-        "awesomedog evaluate: unknown track 'no_such_track'; known tracks: course (or pass a path to a .json file)"]
+        "awesomedog evaluate: unknown track 'no_such_track'; known tracks: course (or pass a path to a .json file)"
+    ]
 
 
 @pytest.mark.parametrize("error", [KeyError("x"), TypeError("bad operand"), "numpy"])

@@ -139,8 +139,14 @@ def test_occupancy_grid_crop_keeps_world_coordinates():
         grid.crop(10.0, 10.0, 11.0, 11.0)
 
 
-@pytest.mark.parametrize("old, new", [("SEED_FOOTPRINT", "ORIGINAL_FOOTPRINT"), ("SEED_INFLATION_RADIUS", "ORIGINAL_INFLATION_RADIUS"),
-                                      ("SEED_COST_SCALING_FACTOR", "ORIGINAL_COST_SCALING_FACTOR")])
+@pytest.mark.parametrize(
+    "old, new",
+    [
+        ("SEED_FOOTPRINT", "ORIGINAL_FOOTPRINT"),
+        ("SEED_INFLATION_RADIUS", "ORIGINAL_INFLATION_RADIUS"),
+        ("SEED_COST_SCALING_FACTOR", "ORIGINAL_COST_SCALING_FACTOR"),
+    ],
+)
 def test_old_constant_names_still_work_with_a_warning(old, new):
     from awesomedog_gym.experts import costmap
 

@@ -17,16 +17,20 @@ def test_course_writes_json_that_reloads_to_the_suite_course_and_a_png(tmp_path)
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
 
 
-@pytest.mark.parametrize("args, word", [
-    (["--suite", "test-nope", "--png", "x.png"], "unknown suite 'test-nope'"),
-    (["--suite", "test-medium", "--index", "300", "--png", "x.png"], "out of range"),
-    (["--generator-seed", "5", "--difficulty", "extreme", "--png", "x.png"], "unknown difficulty"),
-    (["--suite", "test-easy"], "nothing to write"),
-    (["--png", "x.png"], "give one of"),
-])
+@pytest.mark.parametrize(
+    "args, word",
+    [
+        (["--suite", "test-nope", "--png", "x.png"], "unknown suite 'test-nope'"),
+        (["--suite", "test-medium", "--index", "300", "--png", "x.png"], "out of range"),
+        (["--generator-seed", "5", "--difficulty", "extreme", "--png", "x.png"], "unknown difficulty"),
+        (["--suite", "test-easy"], "nothing to write"),
+        (["--png", "x.png"], "give one of"),
+    ],
+)
 def test_course_bad_input_is_one_line(tmp_path, args, word):
-    run = subprocess.run([sys.executable, "-m", "awesomedog_gym.cli", "course", *args], cwd=tmp_path,
-                         capture_output=True, text=True, timeout=120)
+    run = subprocess.run(
+        [sys.executable, "-m", "awesomedog_gym.cli", "course", *args], cwd=tmp_path, capture_output=True, text=True, timeout=120
+    )
     assert run.returncode == 2
     assert word in run.stderr and "Traceback" not in run.stderr and len(run.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "x.png").exists()

@@ -27,7 +27,7 @@ def _spans_corridor(track: Track, block) -> bool:
     nearest cone on each side within 0.5 m along) lie on the block: it cannot be walked around."""
     centre = np.array(block.center)
     route = track.centerline
-    gaps = [route_clearance(route[i:i + 2], centre[None])[0] for i in range(len(route) - 1)]
+    gaps = [route_clearance(route[i : i + 2], centre[None])[0] for i in range(len(route) - 1)]
     i = int(np.argmin(gaps))
     d = (route[i + 1] - route[i]) / np.linalg.norm(route[i + 1] - route[i])
     left = np.array([-d[1], d[0]])
@@ -58,7 +58,10 @@ def test_a_thousand_seeds_per_level_give_valid_courses(difficulty):
         obstacles = {b.name.split("_")[0] for b in blocks}  # blocks are named ob<i>_<part>
         assert level.obstacles[0] <= len(obstacles) <= level.obstacles[1]
         for b in track.boxes:
-            under = max([o.height for o in track.boxes if o is not b and o.height < b.height and np.allclose(o.center, b.center)], default=0.0)
+            under = max(
+                [o.height for o in track.boxes if o is not b and o.height < b.height and np.allclose(o.center, b.center)],
+                default=0.0,
+            )
             steps.append(b.height - under)
         ramps += [abs(math.degrees(r.angle)) for r in track.ramps]
         n_seg = len(track.centerline) - 1

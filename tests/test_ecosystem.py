@@ -26,25 +26,29 @@ def test_register_envs_names_the_package_and_registers_every_env():
 
 def test_module_prefixed_id_imports_the_package_in_a_fresh_interpreter():
     """``gym.make("awesomedog_gym:AwesomeDog/Parkour-v0")`` where nothing imported the package."""
-    code = ("import gymnasium as gym\n"
-            "assert 'AwesomeDog/Parkour-v0' not in gym.registry\n"
-            "env = gym.make('awesomedog_gym:AwesomeDog/Parkour-v0', depth=False)\n"
-            "print(type(env.unwrapped).__name__, env.spec.id, env.spec.max_episode_steps)\n")
+    code = (
+        "import gymnasium as gym\n"
+        "assert 'AwesomeDog/Parkour-v0' not in gym.registry\n"
+        "env = gym.make('awesomedog_gym:AwesomeDog/Parkour-v0', depth=False)\n"
+        "print(type(env.unwrapped).__name__, env.spec.id, env.spec.max_episode_steps)\n"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["ParkourEnv", "AwesomeDog/Parkour-v0", str(awesomedog_gym.LAP_LIMIT_STEPS)]
 
 
-@pytest.mark.skipif(os.environ.get("MUJOCO_GL") == "egl" and ctypes.util.find_library("EGL") is None,
-                    reason="headless rendering needs libEGL")
+@pytest.mark.skipif(
+    os.environ.get("MUJOCO_GL") == "egl" and ctypes.util.find_library("EGL") is None, reason="headless rendering needs libEGL"
+)
 def test_record_video_writes_an_mp4_headless(tmp_path):
     import imageio
     from gymnasium.wrappers import RecordVideo
 
     frames = 10
     env = gym.make("AwesomeDog/Parkour-v0", render_mode="rgb_array", width=160, height=120, depth=False)
-    env = RecordVideo(env, str(tmp_path / "videos"), episode_trigger=lambda episode: True, video_length=frames,
-                      disable_logger=True)
+    env = RecordVideo(
+        env, str(tmp_path / "videos"), episode_trigger=lambda episode: True, video_length=frames, disable_logger=True
+    )
     env.reset(seed=0)
     for _ in range(frames + 2):
         env.step(env.action_space.sample())
@@ -82,15 +86,38 @@ def test_rl_zoo_trains_walk_from_the_hyperparams_file(tmp_path):
     from stable_baselines3 import PPO
 
     entry = zoo_entry()
-    cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", WALK, "--gym-packages", "awesomedog_gym",
-           "--conf-file", str(ZOO_HYPERPARAMS), "-n", "256", "--device", "cpu", "--seed", "0", "-f", str(tmp_path)]
+    cmd = [
+        sys.executable,
+        "-m",
+        "rl_zoo3.train",
+        "--algo",
+        "ppo",
+        "--env",
+        WALK,
+        "--gym-packages",
+        "awesomedog_gym",
+        "--conf-file",
+        str(ZOO_HYPERPARAMS),
+        "-n",
+        "256",
+        "--device",
+        "cpu",
+        "--seed",
+        "0",
+        "-f",
+        str(tmp_path),
+    ]
     out = subprocess.run(cmd, capture_output=True, text=True, timeout=300, cwd=tmp_path)
     assert out.returncode == 0, out.stderr[-2000:]
     model = PPO.load(tmp_path / "ppo" / "AwesomeDog-Walk-v0_1" / "AwesomeDog-Walk-v0.zip", device="cpu")
     # -n 256 is less than one rollout: the zoo collects one (n_envs x n_steps) and updates once
     assert model.num_timesteps == entry["n_envs"] * entry["n_steps"]
-    assert (model.n_steps, model.batch_size, model.n_epochs, model.gamma) == \
-        (entry["n_steps"], entry["batch_size"], entry["n_epochs"], entry["gamma"])
+    assert (model.n_steps, model.batch_size, model.n_epochs, model.gamma) == (
+        entry["n_steps"],
+        entry["batch_size"],
+        entry["n_epochs"],
+        entry["gamma"],
+    )
     walk = gym.make(WALK, **entry["env_kwargs"])
     assert model.observation_space.shape == walk.observation_space.shape
     assert model.action_space.shape == walk.action_space.shape

@@ -81,32 +81,37 @@ def test_out_of_box_actions_are_clipped():
     assert np.all(obs["proprio"][STATE_DIM:] == 1.0)
 
 
-@pytest.mark.parametrize("kwargs, match", [
-    ({"start_jitter": (float("nan"), 0.0)}, r"start_jitter\[0\] must be a finite number"),
-    ({"start_jitter": (0.1, -0.2)}, r"start_jitter\[1\] must be >= 0"),
-    ({"start_jitter": 0.1}, "start_jitter must be a pair of numbers"),
-    ({"odometry_noise": -1.0}, "odometry_noise must be >= 0"),
-    ({"odometry_noise": float("nan")}, "odometry_noise must be a finite number"),
-    ({"odometry_yaw_noise": float("inf")}, "odometry_yaw_noise must be a finite number"),
-    ({"reset_noise_scale": -0.1}, "reset_noise_scale must be >= 0"),
-    ({"frame_skip": 0}, "frame_skip must be >= 1"),
-    ({"depth_every": 1.5}, "depth_every must be a whole number"),
-    ({"depth": (0, 40)}, r"depth\[0\] must be >= 1"),
-    ({"fall_height": "low"}, "fall_height must be a number"),
-    ({"cone_hit_weight": float("nan")}, "cone_hit_weight must be a finite number"),
-    ({"timestep": float("nan")}, "timestep must be within"),
-    ({"width": 0}, "width must be >= 1"),
-    ({"height": 5000}, "height must be <= 1080"),
-    ({"camera_name": "nope"}, "camera_name 'nope' is not a camera of the model"),
-    ({"render_mode": "rgb"}, "render_mode must be one of"),
-])
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"start_jitter": (float("nan"), 0.0)}, r"start_jitter\[0\] must be a finite number"),
+        ({"start_jitter": (0.1, -0.2)}, r"start_jitter\[1\] must be >= 0"),
+        ({"start_jitter": 0.1}, "start_jitter must be a pair of numbers"),
+        ({"odometry_noise": -1.0}, "odometry_noise must be >= 0"),
+        ({"odometry_noise": float("nan")}, "odometry_noise must be a finite number"),
+        ({"odometry_yaw_noise": float("inf")}, "odometry_yaw_noise must be a finite number"),
+        ({"reset_noise_scale": -0.1}, "reset_noise_scale must be >= 0"),
+        ({"frame_skip": 0}, "frame_skip must be >= 1"),
+        ({"depth_every": 1.5}, "depth_every must be a whole number"),
+        ({"depth": (0, 40)}, r"depth\[0\] must be >= 1"),
+        ({"fall_height": "low"}, "fall_height must be a number"),
+        ({"cone_hit_weight": float("nan")}, "cone_hit_weight must be a finite number"),
+        ({"timestep": float("nan")}, "timestep must be within"),
+        ({"width": 0}, "width must be >= 1"),
+        ({"height": 5000}, "height must be <= 1080"),
+        ({"camera_name": "nope"}, "camera_name 'nope' is not a camera of the model"),
+        ({"render_mode": "rgb"}, "render_mode must be one of"),
+    ],
+)
 def test_meaningless_keywords_are_refused_by_name(kwargs, match):
     """One ValueError naming the keyword (not numpy's OverflowError from a NaN jitter at reset, nor a later crash)."""
     with pytest.raises(ValueError, match=match):
         _make("AwesomeDog/Parkour-v0", **kwargs)
 
 
-@pytest.mark.parametrize("scale, match", [(0.0, "action_scale must be > 0"), (float("nan"), "action_scale must be a finite number")])
+@pytest.mark.parametrize(
+    "scale, match", [(0.0, "action_scale must be > 0"), (float("nan"), "action_scale must be a finite number")]
+)
 def test_action_scale_of_the_joint_env_is_checked(scale, match):
     with pytest.raises(ValueError, match=match):
         _make("AwesomeDog/ParkourJoint-v0", action_scale=scale)

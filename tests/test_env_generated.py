@@ -82,8 +82,12 @@ def test_suite_cycles_in_order_and_course_index_picks_one():
     indices = [env.reset()[1]["course"]["index"] for _ in range(3)]
     assert indices == [198, 199, 0]
     _, info = env.reset(options={"course_index": 7})
-    assert info["course"] == {"suite": "test-easy", "index": 7, "generator_seed": get_suite("test-easy").generator_seeds[7],
-                              "difficulty": "easy"}
+    assert info["course"] == {
+        "suite": "test-easy",
+        "index": 7,
+        "generator_seed": get_suite("test-easy").generator_seeds[7],
+        "difficulty": "easy",
+    }
     assert env.unwrapped.track.to_json() == get_suite("test-easy").track(7).to_json()
     assert env.reset()[1]["course"]["index"] == 1  # an explicit pick does not advance the cycle
     limited = gym.make("AwesomeDog/Parkour-v0", track="suite:test-medium", num_courses=2, start_course=3, **FAST)
@@ -116,32 +120,38 @@ def test_parkour_joint_switches_course_too():
     assert tracks[0] != tracks[1]
 
 
-@pytest.mark.parametrize("kwargs, message", [
-    ({"track": "generated"}, "needs difficulty=, one of easy, medium, hard"),
-    ({"track": "generated", "difficulty": "extreme"}, "unknown difficulty 'extreme'; difficulties: easy, medium, hard"),
-    ({"track": "course", "difficulty": "easy"}, "difficulty= applies to track='generated' only"),
-    ({"track": "suite:test-easy", "difficulty": "easy"}, "difficulty= applies to track='generated' only"),
-    ({"track": "generated", "difficulty": "easy", "num_courses": -1}, "num_courses must be an integer >= 0, got -1"),
-    ({"track": "generated", "difficulty": "easy", "start_course": 1.5}, "start_course must be an integer >= 0, got 1.5"),
-    ({"track": "generated", "difficulty": "easy", "num_courses": True}, "num_courses must be an integer >= 0, got True"),
-    ({"track": "course", "num_courses": 3}, "num_courses and start_course apply to track='generated' or 'suite:<name>'"),
-    ({"track": "suite:test-easy", "start_course": 199, "num_courses": 2}, "beyond suite 'test-easy' (0..199)"),
-    ({"track": "generated", "difficulty": "easy", "start_course": len(TRAIN_SEEDS)}, "beyond suite 'train-easy'"),
-    ({"track": "suite:test-nope"}, "unknown suite 'test-nope'; suites: course"),
-    ({"track": 3}, "track must be a track name, a path, 'generated', 'suite:<name>' or a Track, got int"),
-    ({"track": "suite:test-easy", "course_cache_size": -1}, "cache size must be an integer >= 0"),
-])
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"track": "generated"}, "needs difficulty=, one of easy, medium, hard"),
+        ({"track": "generated", "difficulty": "extreme"}, "unknown difficulty 'extreme'; difficulties: easy, medium, hard"),
+        ({"track": "course", "difficulty": "easy"}, "difficulty= applies to track='generated' only"),
+        ({"track": "suite:test-easy", "difficulty": "easy"}, "difficulty= applies to track='generated' only"),
+        ({"track": "generated", "difficulty": "easy", "num_courses": -1}, "num_courses must be an integer >= 0, got -1"),
+        ({"track": "generated", "difficulty": "easy", "start_course": 1.5}, "start_course must be an integer >= 0, got 1.5"),
+        ({"track": "generated", "difficulty": "easy", "num_courses": True}, "num_courses must be an integer >= 0, got True"),
+        ({"track": "course", "num_courses": 3}, "num_courses and start_course apply to track='generated' or 'suite:<name>'"),
+        ({"track": "suite:test-easy", "start_course": 199, "num_courses": 2}, "beyond suite 'test-easy' (0..199)"),
+        ({"track": "generated", "difficulty": "easy", "start_course": len(TRAIN_SEEDS)}, "beyond suite 'train-easy'"),
+        ({"track": "suite:test-nope"}, "unknown suite 'test-nope'; suites: course"),
+        ({"track": 3}, "track must be a track name, a path, 'generated', 'suite:<name>' or a Track, got int"),
+        ({"track": "suite:test-easy", "course_cache_size": -1}, "cache size must be an integer >= 0"),
+    ],
+)
 def test_bad_keywords_name_the_problem(kwargs, message):
     with pytest.raises(ValueError) as err:
         gym.make("AwesomeDog/Parkour-v0", **FAST, **kwargs)
     assert message in str(err.value) and "\n" not in str(err.value)
 
 
-@pytest.mark.parametrize("options, message", [
-    ({"course_index": 200}, "course index 200 out of range for suite 'test-easy' (0..199)"),
-    ({"course_index": "3"}, "course index '3' out of range"),
-    ({"course_idx": 3}, "unknown reset option(s) 'course_idx'; options: course_index"),
-])
+@pytest.mark.parametrize(
+    "options, message",
+    [
+        ({"course_index": 200}, "course index 200 out of range for suite 'test-easy' (0..199)"),
+        ({"course_index": "3"}, "course index '3' out of range"),
+        ({"course_idx": 3}, "unknown reset option(s) 'course_idx'; options: course_index"),
+    ],
+)
 def test_bad_reset_options_name_the_problem(options, message):
     env = gym.make("AwesomeDog/Parkour-v0", track="suite:test-easy", **FAST)
     with pytest.raises(ValueError) as err:

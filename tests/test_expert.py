@@ -157,9 +157,11 @@ def test_config_overrides_replace_one_fixed_command_by_mode_name():
     policy = ExpertPolicy.for_env(gym.make("AwesomeDog/Parkour-v0", **ExpertPolicy.env_kwargs(cfg)), config=cfg)
     assert policy.controller.command(Mode.UPSTAIR_FORWARD) == Command(0.7, 0.0, 1.4)
     law = {"control": {"controller": {"fixed_commands": None}}}
-    for commands, message in (({"UPSTAIRS": [0.7, 0, 1.4]}, "unknown mode 'UPSTAIRS'"),
-                              ({"SLOPE": [0.7, 0]}, r"fixed_commands\[SLOPE\] must be"),
-                              ({"DEFAULT": [0.7, 0, 1]}, "DEFAULT")):
+    for commands, message in (
+        ({"UPSTAIRS": [0.7, 0, 1.4]}, "unknown mode 'UPSTAIRS'"),
+        ({"SLOPE": [0.7, 0]}, r"fixed_commands\[SLOPE\] must be"),
+        ({"DEFAULT": [0.7, 0, 1]}, "DEFAULT"),
+    ):
         law["control"]["controller"]["fixed_commands"] = commands
         with pytest.raises(ValueError, match=message):
             base.with_overrides(law)
@@ -209,8 +211,12 @@ def test_configs_with_the_old_names_of_the_original_rules_still_load_with_a_warn
     from awesomedog_gym.experts.detection import ObstacleKind
 
     old_json = json.dumps({"detection": "seed", "controller": {"law": "seed"}, "fsm": {"seed_sequence": ["STEP"]}})
-    new_json = json.dumps({"behaviour": {"state_machine": {"detection": "original", "original_sequence": ["STEP"]}},
-                           "control": {"controller": {"law": "original"}}})
+    new_json = json.dumps(
+        {
+            "behaviour": {"state_machine": {"detection": "original", "original_sequence": ["STEP"]}},
+            "control": {"controller": {"law": "original"}},
+        }
+    )
     with pytest.warns(DeprecationWarning) as warned:
         old = ExpertConfig().with_overrides(json.loads(old_json))
     messages = " ".join(str(w.message) for w in warned)

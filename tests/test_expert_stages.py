@@ -51,9 +51,16 @@ def occupy(grid: OccupancyGrid, x0, x1, y0, y1) -> None:
 
 def corridor_track() -> Track:
     """A straight route north from the origin to a finish line at y = 8 m."""
-    return Track(name="corridor", cones=np.zeros((0, 3)), boxes=(), ramps=(), spawn=Pose2D(0.0, 0.0, NORTH),
-                 finish=FinishLine.northward(-1.0, 1.0, 8.0), bounds=Bounds(-5.0, 5.0, -5.0, 10.0),
-                 centerline=np.array([[0.0, 0.0], [0.0, 8.0]]))
+    return Track(
+        name="corridor",
+        cones=np.zeros((0, 3)),
+        boxes=(),
+        ramps=(),
+        spawn=Pose2D(0.0, 0.0, NORTH),
+        finish=FinishLine.northward(-1.0, 1.0, 8.0),
+        bounds=Bounds(-5.0, 5.0, -5.0, 10.0),
+        centerline=np.array([[0.0, 0.0], [0.0, 8.0]]),
+    )
 
 
 # ------------------------------------------------------------------ perception
@@ -224,7 +231,9 @@ def test_stuck_recovery_backs_up_after_stuck_time_without_progress():
 def test_control_turns_on_the_spot_stops_without_target_and_steers_climbs():
     unslewed = ControlConfig(slew=SlewConfig(rates=None))
     control = Control(unslewed, DT, 2.0)
-    turn = control.step(FsmOutput(State.SET_YAW, Mode.COUNTERCLOCKWISE_TURN, target_yaw=1.0), 0, 0, 0.0, np.zeros(2), None, None, 0)
+    turn = control.step(
+        FsmOutput(State.SET_YAW, Mode.COUNTERCLOCKWISE_TURN, target_yaw=1.0), 0, 0, 0.0, np.zeros(2), None, None, 0
+    )
     assert turn.command == Command(0.0, -6.0, 1.0) and turn.target is None  # CCW: negative turn
     stop = control.step(FsmOutput(State.FOLLOW_PATH, Mode.DEFAULT), 0, 0, 0.0, np.zeros(2), None, None, 1)
     assert stop.command == Command(0.0, 0.0, 1.0)

@@ -43,8 +43,16 @@ def course():
 
 
 def _state(**kw) -> RobotState:
-    base = dict(time=0.0, joint_pos=DEFAULT_POSE.copy(), joint_vel=np.zeros(8), lin_vel=np.zeros(3),
-                ang_vel=np.zeros(3), gravity=np.array([0.0, 0.0, -1.0]), foot_contact=np.ones(4, dtype=bool), height=0.25)
+    base = dict(
+        time=0.0,
+        joint_pos=DEFAULT_POSE.copy(),
+        joint_vel=np.zeros(8),
+        lin_vel=np.zeros(3),
+        ang_vel=np.zeros(3),
+        gravity=np.array([0.0, 0.0, -1.0]),
+        foot_contact=np.ones(4, dtype=bool),
+        height=0.25,
+    )
     base.update(kw)
     return RobotState(**base)
 
@@ -143,7 +151,15 @@ def test_stops_after_walking(flat):
 
 
 def test_command_sequence_does_not_fall(flat):
-    seq = [(1.0, 0.0, 1.0), (0.8, 6.0, 1.0), (-0.7, -4.0, 1.2), (0.0, -6.0, 1.0), (0.5, 2.0, 1.4), (-1.0, 6.0, 1.0), (1.0, -6.0, 1.4)]
+    seq = [
+        (1.0, 0.0, 1.0),
+        (0.8, 6.0, 1.0),
+        (-0.7, -4.0, 1.2),
+        (0.0, -6.0, 1.0),
+        (0.5, 2.0, 1.4),
+        (-1.0, 6.0, 1.0),
+        (1.0, -6.0, 1.4),
+    ]
     commands = lambda t, s, p: np.array(seq[min(int(t / 2.0), len(seq) - 1)])  # noqa: E731
     r = simulate(flat, ScriptedGait(), commands, 2.0 * len(seq))
     assert not r.fell, f"fell at {r.fall_time:.1f} s"

@@ -73,8 +73,9 @@ def test_walk_terrain_scan_equals_downward_rays():
             rot = _yaw_rotation(math.pi / 2 + 0.2)
             pts = scanner.points(pos, rot)
             keep = ~_near_edge(pts, v.track)
-            np.testing.assert_allclose(scanner.scan(pos, rot)[keep],
-                                       pos[2] - NOMINAL_HEIGHT - _ray_heights(v.model, pts[keep]), atol=1e-6)
+            np.testing.assert_allclose(
+                scanner.scan(pos, rot)[keep], pos[2] - NOMINAL_HEIGHT - _ray_heights(v.model, pts[keep]), atol=1e-6
+            )
 
 
 def test_scan_points_follow_the_heading_and_ignore_roll_and_pitch():

@@ -22,17 +22,23 @@ lap_sets = load_script(Path(__file__).resolve().parents[1] / "benchmarks" / "lap
 
 def write_laps(path: Path, seed: int, laps: list[tuple[float, bool, int]]) -> str:
     """A lap JSON as ``awesomedog evaluate --json`` writes it: (lap time s, fell, cones) per lap."""
-    episodes = [{"seed": seed + k, "finished": not fell, "lap_time": t, "fell": fell, "cones_hit": c}
-                for k, (t, fell, c) in enumerate(laps)]
+    episodes = [
+        {"seed": seed + k, "finished": not fell, "lap_time": t, "fell": fell, "cones_hit": c}
+        for k, (t, fell, c) in enumerate(laps)
+    ]
     path.write_text(json.dumps({"summary": {}, "meta": {"seed": seed}, "episodes": episodes}))
     return str(path)
 
 
 def test_meets_needs_the_cut_no_fall_and_no_more_cones(tmp_path, capsys):
-    ref = [write_laps(tmp_path / "r1.json", 100, [(50.0, False, 1), (50.0, False, 0)]),
-           write_laps(tmp_path / "r2.json", 300, [(50.0, False, 0), (50.0, False, 0)])]
-    fast = [write_laps(tmp_path / "c1.json", 100, [(44.0, False, 1), (46.0, False, 0)]),  # -10%, 1 cone: meets
-            write_laps(tmp_path / "c2.json", 300, [(44.0, False, 0), (20.0, True, 0)])]  # a fall: does not
+    ref = [
+        write_laps(tmp_path / "r1.json", 100, [(50.0, False, 1), (50.0, False, 0)]),
+        write_laps(tmp_path / "r2.json", 300, [(50.0, False, 0), (50.0, False, 0)]),
+    ]
+    fast = [
+        write_laps(tmp_path / "c1.json", 100, [(44.0, False, 1), (46.0, False, 0)]),  # -10%, 1 cone: meets
+        write_laps(tmp_path / "c2.json", 300, [(44.0, False, 0), (20.0, True, 0)]),
+    ]  # a fall: does not
     assert lap_sets.main(["--column", "ref", *ref, "--column", "cand", *fast]) == 0
     rows = capsys.readouterr().out.splitlines()
     assert "| 100-101 | 50.0 / 0 / 1 | 45.0 / 0 / 1 (-10.0%, meets) |" in rows

@@ -193,8 +193,9 @@ def test_removed_object_is_cleared_by_later_scans():
     track = Track.load("course")
     spec = build_spec(track)
     # A 0.3 m tall crate in the start corridor, 1 m ahead of the dog.
-    spec.worldbody.add_geom(name="crate", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.15, 0.1, 0.15],
-                            pos=[0.0, 0.35, 0.15], group=GROUP_WORLD)
+    spec.worldbody.add_geom(
+        name="crate", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.15, 0.1, 0.15], pos=[0.0, 0.35, 0.15], group=GROUP_WORLD
+    )
     with_crate = spec.compile()
     ids_a = world_ids(with_crate, len(track.cones))
     without, ids_b = build_world(track)
@@ -313,8 +314,14 @@ def test_plot_maps_writes_a_png(course, tmp_path):
     mapper = Mapper(track)
     place(track, model, data, 0.0, -0.7, NORTH)
     mapper.update(cam.render(data), cam.intrinsics, *body_pose(ids, data))
-    out = plot_maps(mapper.map1, mapper.map2, track, tmp_path / "sub" / "maps.png",
-                    trajectory=np.array([[0.0, -0.7], [0.0, -0.2]]), paths={"plan": track.centerline})
+    out = plot_maps(
+        mapper.map1,
+        mapper.map2,
+        track,
+        tmp_path / "sub" / "maps.png",
+        trajectory=np.array([[0.0, -0.7], [0.0, -0.2]]),
+        paths={"plan": track.centerline},
+    )
     assert out.exists() and out.stat().st_size > 10000
     import matplotlib.image
 

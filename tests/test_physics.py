@@ -140,15 +140,18 @@ def test_every_env_reports_a_divergence_in_the_first_step_and_later(env_id):
 
 
 # ----------------------------------------------------------------------------- fall rule
-@pytest.mark.parametrize("height, roll, pitch, fallen", [
-    (FALL_HEIGHT + 0.001, 0.0, 0.0, False),
-    (FALL_HEIGHT - 0.001, 0.0, 0.0, True),
-    (NOMINAL_HEIGHT, math.radians(MAX_TILT_DEG - 1), 0.0, False),
-    (NOMINAL_HEIGHT, math.radians(MAX_TILT_DEG + 1), 0.0, True),
-    (NOMINAL_HEIGHT, 0.0, -math.radians(MAX_TILT_DEG + 1), True),
-    (NOMINAL_HEIGHT, 0.9, 0.9, True),  # 67 degrees of tilt, under 1 rad about each axis
-    (NOMINAL_HEIGHT, 0.6, 0.6, False),  # 48 degrees
-])
+@pytest.mark.parametrize(
+    "height, roll, pitch, fallen",
+    [
+        (FALL_HEIGHT + 0.001, 0.0, 0.0, False),
+        (FALL_HEIGHT - 0.001, 0.0, 0.0, True),
+        (NOMINAL_HEIGHT, math.radians(MAX_TILT_DEG - 1), 0.0, False),
+        (NOMINAL_HEIGHT, math.radians(MAX_TILT_DEG + 1), 0.0, True),
+        (NOMINAL_HEIGHT, 0.0, -math.radians(MAX_TILT_DEG + 1), True),
+        (NOMINAL_HEIGHT, 0.9, 0.9, True),  # 67 degrees of tilt, under 1 rad about each axis
+        (NOMINAL_HEIGHT, 0.6, 0.6, False),  # 48 degrees
+    ],
+)
 def test_fall_rule(height, roll, pitch, fallen):
     assert has_fallen(height, _rotation(roll, pitch)) is fallen
 

@@ -32,8 +32,9 @@ def read_pins(path: Path = CONSTRAINTS) -> dict[str, str]:
             continue
         req = Requirement(line)
         specs = list(req.specifier)
-        assert len(specs) == 1 and specs[0].operator == "==" and not req.marker, \
+        assert len(specs) == 1 and specs[0].operator == "==" and not req.marker, (
             f"{path.name}:{number}: {line!r} is not an exact pin (name==version)"
+        )
         name = canonicalize_name(req.name)
         assert name not in pins, f"{path.name}:{number}: {req.name} is pinned twice"
         pins[name] = specs[0].version
@@ -74,9 +75,11 @@ def test_the_headline_list_names_lap_jsons_and_one_records_its_mujoco():
 def test_the_installed_mujoco_is_the_one_the_headline_results_were_made_with():
     installed = md.version("mujoco")
     stale = {path: v for path, v in recorded_mujoco().items() if v != installed}
-    assert not stale, (f"MuJoCo {installed} is installed; these results were measured on another and are not known to "
-                       f"reproduce on it: {stale}. Install the pinned versions (make setup) or re-measure them "
-                       "(docs/ecosystem.md, 'Pinned versions').")
+    assert not stale, (
+        f"MuJoCo {installed} is installed; these results were measured on another and are not known to "
+        f"reproduce on it: {stale}. Install the pinned versions (make setup) or re-measure them "
+        "(docs/ecosystem.md, 'Pinned versions')."
+    )
 
 
 def test_constraints_pin_the_mujoco_the_headline_results_were_made_with():
@@ -99,8 +102,9 @@ def test_every_pin_is_a_declared_dependency_within_its_range():
         declared[canonicalize_name(req.name)] = declared.get(canonicalize_name(req.name), SpecifierSet()) & req.specifier
     for name, version in pins.items():
         if name in declared:
-            assert declared[name].contains(version, prereleases=True), \
+            assert declared[name].contains(version, prereleases=True), (
                 f"constraints.txt pins {name}=={version}, outside pyproject.toml's {name}{declared[name]}"
+            )
     # pins of a dependency's dependency (mujoco-core of mujoco, sb3-contrib of rl_zoo3): a declared
     # distribution, installed at its pin, requires them, and the pin meets its requirement
     not_installed = []
@@ -125,7 +129,9 @@ def test_every_pin_is_a_declared_dependency_within_its_range():
                 pytest.skip(f"cannot tell what requires {name}: {', '.join(not_installed)} not installed")
             pytest.fail(f"constraints.txt pins {name}, which neither pyproject.toml nor a declared dependency requires")
         for dist, spec in required_by[name]:
-            assert spec.contains(version, prereleases=True), f"constraints.txt pins {name}=={version}; {dist} requires {name}{spec}"
+            assert spec.contains(version, prereleases=True), (
+                f"constraints.txt pins {name}=={version}; {dist} requires {name}{spec}"
+            )
 
 
 def test_torch_is_pinned_where_pyproject_pins_it():

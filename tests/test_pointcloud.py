@@ -51,11 +51,13 @@ def test_pinhole_matches_hand_computed_points():
     depth = np.array([[1.0, 2.0, 0.0], [4.0, np.nan, 12.0]], dtype=np.float32)
     pts = depth_to_points(depth, intr)
     # (u, v, z): (0, 0, 1), (1, 0, 2), (0, 1, 4); (2, 0) is 0, (1, 1) NaN, (2, 1) beyond 10 m.
-    expected = np.array([
-        [(0 - 1.0) * 1 / 2.0, (0 - 0.5) * 1 / 4.0, 1.0],
-        [(1 - 1.0) * 2 / 2.0, (0 - 0.5) * 2 / 4.0, 2.0],
-        [(0 - 1.0) * 4 / 2.0, (1 - 0.5) * 4 / 4.0, 4.0],
-    ])
+    expected = np.array(
+        [
+            [(0 - 1.0) * 1 / 2.0, (0 - 0.5) * 1 / 4.0, 1.0],
+            [(1 - 1.0) * 2 / 2.0, (0 - 0.5) * 2 / 4.0, 2.0],
+            [(0 - 1.0) * 4 / 2.0, (1 - 0.5) * 4 / 4.0, 4.0],
+        ]
+    )
     np.testing.assert_allclose(pts, expected, atol=1e-12)
     assert pts.dtype == np.float64
 
@@ -155,10 +157,16 @@ def test_world_points_lie_on_the_course_surfaces(scene):
         on_ground = np.abs(pts[:, 2] - track.ground_height(pts[:, 0], pts[:, 1])) < 2e-3
         d_cone = np.min(np.hypot(pts[:, None, 0] - track.cones[None, :, 0], pts[:, None, 1] - track.cones[None, :, 1]), axis=1)
         on_cone = d_cone < track.cone_shape.base_diameter / 2 + 2e-3
+
         # Box and ramp side faces: within their footprint (+ a hair) and below their top.
-        def in_box(x0, x1, y0, y1, top, eps=2e-3):
-            return ((pts[:, 0] > x0 - eps) & (pts[:, 0] < x1 + eps) & (pts[:, 1] > y0 - eps) & (pts[:, 1] < y1 + eps)  # noqa: B023 (called within this iteration)
-                    & (pts[:, 2] <= top + eps))  # noqa: B023 (called within this iteration)
+        def in_box(x0, x1, y0, y1, top, eps=2e-3, pts=pts):
+            return (
+                (pts[:, 0] > x0 - eps)
+                & (pts[:, 0] < x1 + eps)
+                & (pts[:, 1] > y0 - eps)
+                & (pts[:, 1] < y1 + eps)
+                & (pts[:, 2] <= top + eps)
+            )
 
         on_side = np.zeros(len(pts), dtype=bool)
         for b in track.boxes:

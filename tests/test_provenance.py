@@ -13,8 +13,18 @@ from awesomedog_gym.provenance import write_result_json
 
 
 def _lap(seed: int) -> EpisodeResult:
-    return EpisodeResult(seed=seed, finished=True, lap_time=50.0, cones_hit=0, fell=False, sim_time=50.0, wall_time=10.0,
-                         path_length=19.0, progress=19.6, steps=2500)
+    return EpisodeResult(
+        seed=seed,
+        finished=True,
+        lap_time=50.0,
+        cones_hit=0,
+        fell=False,
+        sim_time=50.0,
+        wall_time=10.0,
+        path_length=19.0,
+        progress=19.6,
+        steps=2500,
+    )
 
 
 def test_write_result_json_adds_provenance_keeps_meta_and_leaves_no_temporary(tmp_path):
@@ -49,8 +59,21 @@ def test_compare_json_from_the_command_line_records_versions_and_command(tmp_pat
     if not cli.is_file():
         pytest.fail(f"the awesomedog console script is not installed beside {sys.executable} (pip install -e .)")
     out = tmp_path / "cmp.json"
-    args = ["compare", "scripted", "--env", "AwesomeDog/Walk-v0", "--terrain", "flat", "--episodes", "1", "--max-steps", "5",
-            "--quiet", "--json", str(out)]
+    args = [
+        "compare",
+        "scripted",
+        "--env",
+        "AwesomeDog/Walk-v0",
+        "--terrain",
+        "flat",
+        "--episodes",
+        "1",
+        "--max-steps",
+        "5",
+        "--quiet",
+        "--json",
+        str(out),
+    ]
     done = subprocess.run([str(cli), *args], capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
     data = json.loads(out.read_text())

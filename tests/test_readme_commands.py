@@ -24,7 +24,7 @@ def load_script(path: Path):
 
 rc = load_script(ROOT / "benchmarks" / "readme_commands.py")
 
-FIXTURE = '''# A tool
+FIXTURE = """# A tool
 
 ```bash
 make run    # the main job
@@ -55,7 +55,7 @@ print(1 + 1)  # 2
 ```
 
 In Python: `gym.make("AwesomeDog/Walk-v0")`.
-'''
+"""
 
 
 @pytest.fixture(scope="module")
@@ -79,7 +79,7 @@ def test_the_extraction_reads_blocks_continuations_comments_table_cells_and_brok
     ]
     lines = FIXTURE.splitlines()
     assert all(c.text.split()[0] in lines[c.line - 1] or c.kind == "python" for c in found)
-    span = FIXTURE[found[1].start:found[1].end]
+    span = FIXTURE[found[1].start : found[1].end]
     assert found[1].line == 5 and span.startswith("$ awesomedog train") and span.endswith("--out runs/x   # trains runs/x")
 
 
@@ -96,7 +96,7 @@ def test_every_awesomedog_command_word_in_the_readme_lies_inside_an_extracted_co
     hits = [m.start() for m in re.finditer(r"(?<![\w/.-])awesomedog\s+[-a-zA-Z]", README_TEXT)]
     hits += [m.start() + 1 for m in re.finditer(r"(?<!`)`(?:make|pip|python3?)\s", README_TEXT)]
     outside = [h for h in hits if not any(a <= h < b for a, b in text_blocks)]
-    missed = [README_TEXT[h:h + 60].split("\n")[0] for h in outside if not any(c.start <= h < c.end for c in commands)]
+    missed = [README_TEXT[h : h + 60].split("\n")[0] for h in outside if not any(c.start <= h < c.end for c in commands)]
     assert len(outside) >= 20 and missed == []
     assert sum(c.kind == "python" for c in commands) == README_TEXT.count("```python\n")
 
@@ -117,7 +117,8 @@ def test_a_stale_skip_entry_or_rewrite_and_a_model_nobody_trains_are_refused():
     assert "rewrite 'map_seconds'" not in message and "rewrite 'train_stop_at' changes no command" in message
     reads_first = "`awesomedog evaluate --gait runs/y/model.zip` then `awesomedog train residual --out runs/y`"
     assert "reads runs/y/model.zip, which no command before it trains" in "; ".join(
-        rc.missing_models([rc.Step(c, argv=["bash", "-c", c.text]) for c in rc.extract_commands(reads_first)]))
+        rc.missing_models([rc.Step(c, argv=["bash", "-c", c.text]) for c in rc.extract_commands(reads_first)])
+    )
 
 
 def test_every_rewritten_cli_command_is_accepted_by_the_cli_and_has_a_tiny_budget(steps):
@@ -151,9 +152,11 @@ def test_every_rewritten_cli_command_is_accepted_by_the_cli_and_has_a_tiny_budge
 
 
 def test_commands_wait_for_the_ones_that_write_what_they_read():
-    text = ("```bash\nawesomedog train residual --out runs/x\nawesomedog course --suite s --png c.png\n"
-            "awesomedog evaluate --gait runs/x/model.zip --start-jitter 0.1\nawesomedog course --track t --png c.png\n"
-            "awesomedog drive\n```\n")
+    text = (
+        "```bash\nawesomedog train residual --out runs/x\nawesomedog course --suite s --png c.png\n"
+        "awesomedog evaluate --gait runs/x/model.zip --start-jitter 0.1\nawesomedog course --track t --png c.png\n"
+        "awesomedog drive\n```\n"
+    )
     found = rc.extract_commands(text)
     deps = rc.dependencies([rc.Step(c, argv=["bash", "-c", c.text]) for c in found])
     assert deps == {0: set(), 1: set(), 2: {0}, 3: {1}, 4: set()}
@@ -161,9 +164,11 @@ def test_commands_wait_for_the_ones_that_write_what_they_read():
 
 def test_the_runner_reports_failures_and_a_python_block_that_prints_what_the_readme_does_not_say(tmp_path, capsys):
     readme = tmp_path / "README.md"
-    readme.write_text("```bash\npython -c 'import sys; sys.exit(3)'\npython -c 'open(\"made.txt\", \"w\")'\n"
-                      "python -c 'print(open(\"made.txt\").read() == \"\")'\n```\n\n"
-                      "```python\nx = 2\n```\n\n```python\nprint(x * 2)  # 5\n```\n")
+    readme.write_text(
+        "```bash\npython -c 'import sys; sys.exit(3)'\npython -c 'open(\"made.txt\", \"w\")'\n"
+        'python -c \'print(open("made.txt").read() == "")\'\n```\n\n'
+        "```python\nx = 2\n```\n\n```python\nprint(x * 2)  # 5\n```\n"
+    )
     old_skip, old_rewrites = rc.SKIP, rc.REWRITES
     rc.SKIP, rc.REWRITES = {}, ()
     try:
@@ -177,11 +182,14 @@ def test_the_runner_reports_failures_and_a_python_block_that_prints_what_the_rea
     assert "printed '4', the README says '5'" in out and "5 commands run" in out and "2 failed" in out
 
 
-@pytest.mark.parametrize("line, command", [
-    ("awesomedog drive   # the start", "awesomedog drive"),
-    ("""awesomedog evaluate --expert-config '{"x": "#1"}' # c""", """awesomedog evaluate --expert-config '{"x": "#1"}'"""),
-    ('echo "a \\" # still quoted" # c', 'echo "a \\" # still quoted"'),
-    ("echo issue#23", "echo issue#23"),
-])
+@pytest.mark.parametrize(
+    "line, command",
+    [
+        ("awesomedog drive   # the start", "awesomedog drive"),
+        ("""awesomedog evaluate --expert-config '{"x": "#1"}' # c""", """awesomedog evaluate --expert-config '{"x": "#1"}'"""),
+        ('echo "a \\" # still quoted" # c', 'echo "a \\" # still quoted"'),
+        ("echo issue#23", "echo issue#23"),
+    ],
+)
 def test_a_shell_comment_starts_at_a_hash_that_begins_a_word_outside_quotes(line, command):
     assert rc._strip_comment(line) == command

@@ -42,8 +42,21 @@ def test_an_edited_readme_table_is_named_and_rewritten(tmp_path):
 
 def _laps(path: Path, seed: int, laps: list[tuple[bool, bool, int, float]]) -> None:
     """A lap JSON as ``awesomedog evaluate --json`` writes it: (finished, fell, cones, lap time s) per lap."""
-    episodes = [{"seed": seed + k, "finished": fin, "lap_time": t, "cones_hit": c, "fell": fell, "sim_time": t, "wall_time": 1.0,
-                 "path_length": 19.0, "progress": 19.6 if fin else 9.0, "steps": 100} for k, (fin, fell, c, t) in enumerate(laps)]
+    episodes = [
+        {
+            "seed": seed + k,
+            "finished": fin,
+            "lap_time": t,
+            "cones_hit": c,
+            "fell": fell,
+            "sim_time": t,
+            "wall_time": 1.0,
+            "path_length": 19.0,
+            "progress": 19.6 if fin else 9.0,
+            "steps": 100,
+        }
+        for k, (fin, fell, c, t) in enumerate(laps)
+    ]
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps({"episodes": episodes, "summary": {}, "meta": {"seed": seed}}))
 
@@ -66,8 +79,18 @@ def test_lap_table_counts_rates_intervals_and_names_missing_files(tmp_path):
 def test_lap_table_reports_the_recorded_provenance(tmp_path):
     from awesomedog_gym.metrics import EpisodeResult, write_json
 
-    lap = EpisodeResult(seed=3, finished=True, lap_time=50.0, cones_hit=0, fell=False, sim_time=50.0, wall_time=5.0,
-                        path_length=19.0, progress=19.6, steps=2500)
+    lap = EpisodeResult(
+        seed=3,
+        finished=True,
+        lap_time=50.0,
+        cones_hit=0,
+        fell=False,
+        sim_time=50.0,
+        wall_time=5.0,
+        path_length=19.0,
+        progress=19.6,
+        steps=2500,
+    )
     write_json(tmp_path / "docs" / "experiments" / "s" / "lap.json", [lap])
     import mujoco
 
@@ -75,13 +98,18 @@ def test_lap_table_reports_the_recorded_provenance(tmp_path):
     assert last.startswith("Recorded in all 1 JSON files:") and f"MuJoCo {mujoco.__version__}" in last
 
 
-@pytest.mark.parametrize("text, message", [
-    ("<!-- table:expert -->\n| a |\n", "table 'expert' has no closing"),
-    ("<!-- table:expert -->\n<!-- table:walk-tracking -->\n<!-- /table:walk-tracking -->\n<!-- /table:expert -->\n",
-     "table 'expert' has no closing"),
-    ("x\n<!-- /table:expert -->\n", "closes no open table"),
-    ("<!-- table:expert -->\n<!-- /table:expert -->\n<!-- table:expert -->\n<!-- /table:expert -->\n", "appears twice"),
-])
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("<!-- table:expert -->\n| a |\n", "table 'expert' has no closing"),
+        (
+            "<!-- table:expert -->\n<!-- table:walk-tracking -->\n<!-- /table:walk-tracking -->\n<!-- /table:expert -->\n",
+            "table 'expert' has no closing",
+        ),
+        ("x\n<!-- /table:expert -->\n", "closes no open table"),
+        ("<!-- table:expert -->\n<!-- /table:expert -->\n<!-- table:expert -->\n<!-- /table:expert -->\n", "appears twice"),
+    ],
+)
 def test_malformed_markers_are_refused_with_the_line(text, message):
     with pytest.raises(ReportError, match=message):
         blocks(text, "R.md")

@@ -34,12 +34,41 @@ STEPS = 150
 CONFIG = ExpertConfig(map_every=5, plan_every=15)
 
 ENTITIES = {
-    "/world/track/cones", "/world/track/blocks", "/world/track/finish", "/world/track/route", "/world/track/cones_hit",
-    "/world/dog", "/world/follow", "/world/dog/body", "/world/dog/camera", "/world/feet", "/world/trajectory", "/world/pose_estimate",
-    "/world/cloud", "/camera/depth", "/world/voxels", "/world/plan", "/world/goal", "/world/target", "/world/detection",
-    "/world/maps/map1", "/world/maps/map1/image", "/world/maps/map2", "/world/maps/map2/image", "/world/maps/costmap",
-    "/world/maps/costmap/image", "/expert/state", "/expert/mode", "/expert/state_id", "/expert/mode_id",
-    "/expert/obstacle_ahead", "/expert/no_path", "/expert/log", "/command", "/lap/cones_hit", "/lap/progress",
+    "/world/track/cones",
+    "/world/track/blocks",
+    "/world/track/finish",
+    "/world/track/route",
+    "/world/track/cones_hit",
+    "/world/dog",
+    "/world/follow",
+    "/world/dog/body",
+    "/world/dog/camera",
+    "/world/feet",
+    "/world/trajectory",
+    "/world/pose_estimate",
+    "/world/cloud",
+    "/camera/depth",
+    "/world/voxels",
+    "/world/plan",
+    "/world/goal",
+    "/world/target",
+    "/world/detection",
+    "/world/maps/map1",
+    "/world/maps/map1/image",
+    "/world/maps/map2",
+    "/world/maps/map2/image",
+    "/world/maps/costmap",
+    "/world/maps/costmap/image",
+    "/expert/state",
+    "/expert/mode",
+    "/expert/state_id",
+    "/expert/mode_id",
+    "/expert/obstacle_ahead",
+    "/expert/no_path",
+    "/expert/log",
+    "/command",
+    "/lap/cones_hit",
+    "/lap/progress",
 }
 
 
@@ -106,8 +135,14 @@ def test_clouds_follow_the_mapping_rate_and_plans_the_replanning_rate(recorded):
     assert len(planned) == 10
     for entity in ("/world/cloud", "/camera/depth"):
         np.testing.assert_allclose(times[entity], mapped, atol=1e-9, err_msg=entity)
-    for entity in ("/world/plan", "/world/goal", "/world/voxels", "/world/maps/map1/image", "/world/maps/map2/image",
-                   "/expert/no_path"):
+    for entity in (
+        "/world/plan",
+        "/world/goal",
+        "/world/voxels",
+        "/world/maps/map1/image",
+        "/world/maps/map2/image",
+        "/expert/no_path",
+    ):
         np.testing.assert_allclose(times[entity], planned, atol=1e-9, err_msg=entity)
 
 
@@ -124,7 +159,7 @@ def test_the_logged_values_are_the_experts_and_the_tracks(recorded):
     np.testing.assert_allclose(np.asarray(cloud), expert.last_points, atol=1e-5)
     _, command = recording_column(path, "/command", "Scalars:scalars")[-1]
     np.testing.assert_allclose(command, expert.telemetry.commands[-1])
-    (t, cones), = recording_column(path, "/world/track/cones", "Cylinders3D:centers")
+    ((t, cones),) = recording_column(path, "/world/track/cones", "Cylinders3D:centers")
     assert t is None and len(cones) == len(u.track.cones)  # static: holds at every time
     np.testing.assert_allclose(np.asarray(cones)[:, :2], u.track.cones[:, :2], atol=1e-5)
     _, trail = recording_column(path, "/world/trajectory", "LineStrips3D:strips")[-1]
@@ -156,21 +191,26 @@ def test_recording_changes_nothing_the_expert_does(recorded):
 
 def test_the_expert_costs_nothing_without_a_recording():
     """Without a recording the expert never imports rerun (a subprocess: this one may have it loaded)."""
-    code = ("import sys, gymnasium as gym, awesomedog_gym\n"
-            "from awesomedog_gym.experts.expert_policy import ExpertPolicy\n"
-            "from awesomedog_gym.metrics import run_episode\n"
-            "env = gym.make('AwesomeDog/Parkour-v0', max_episode_steps=20, **ExpertPolicy.env_kwargs())\n"
-            "run_episode(env, ExpertPolicy.for_env(env), seed=0)\n"
-            "assert 'rerun' not in sys.modules, 'rerun imported'\n")
+    code = (
+        "import sys, gymnasium as gym, awesomedog_gym\n"
+        "from awesomedog_gym.experts.expert_policy import ExpertPolicy\n"
+        "from awesomedog_gym.metrics import run_episode\n"
+        "env = gym.make('AwesomeDog/Parkour-v0', max_episode_steps=20, **ExpertPolicy.env_kwargs())\n"
+        "run_episode(env, ExpertPolicy.for_env(env), seed=0)\n"
+        "assert 'rerun' not in sys.modules, 'rerun imported'\n"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
 
 
-@pytest.mark.parametrize("argv", [
-    ["evaluate", "--rerun", "{out}"],
-    ["evaluate", "--rerun-serve"],
-    ["evaluate", "--suite", "test-easy", "--course-index", "0", "--rerun", "{out}"],
-])
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["evaluate", "--rerun", "{out}"],
+        ["evaluate", "--rerun-serve"],
+        ["evaluate", "--suite", "test-easy", "--course-index", "0", "--rerun", "{out}"],
+    ],
+)
 def test_without_rerun_the_cli_says_how_to_install_it(argv, tmp_path, monkeypatch, capsys):
     monkeypatch.setitem(sys.modules, "rerun", None)  # import rerun raises ImportError
     code = main([a.format(out=tmp_path / "lap.rrd") for a in argv])
@@ -181,11 +221,14 @@ def test_without_rerun_the_cli_says_how_to_install_it(argv, tmp_path, monkeypatc
 
 
 @needs_rerun
-@pytest.mark.parametrize("argv, message", [
-    (["--courses", "2"], "--course-index"),
-    (["--course-index", "0", "--episodes-per-course", "2"], "one episode"),
-    (["--course-index", "0", "--ray"], "--ray"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--courses", "2"], "--course-index"),
+        (["--course-index", "0", "--episodes-per-course", "2"], "one episode"),
+        (["--course-index", "0", "--ray"], "--ray"),
+    ],
+)
 def test_a_suite_recording_is_one_episode(argv, message, tmp_path, capsys):
     code = main(["evaluate", "--suite", "test-easy", *argv, "--rerun", str(tmp_path / "lap.rrd")])
     err = capsys.readouterr().err.strip()
@@ -199,8 +242,27 @@ def test_a_suite_record_replays_into_a_recording(tmp_path, capsys):
     from awesomedog_gym.metrics import read_json
 
     out, js = tmp_path / "replay.rrd", tmp_path / "replay.json"
-    assert main(["evaluate", "--suite", "test-easy", "--course-index", "1", "--seed", "4", "--max-steps", "60", "--quiet",
-                 "--rerun", str(out), "--json", str(js)]) == 0
+    assert (
+        main(
+            [
+                "evaluate",
+                "--suite",
+                "test-easy",
+                "--course-index",
+                "1",
+                "--seed",
+                "4",
+                "--max-steps",
+                "60",
+                "--quiet",
+                "--rerun",
+                str(out),
+                "--json",
+                str(js),
+            ]
+        )
+        == 0
+    )
     assert f"wrote {out}" in capsys.readouterr().out
     meta, (record,) = read_json(js)
     assert record["seed"] == 5 and record["course"]["suite"] == "test-easy" and record["course"]["index"] == 1
@@ -218,9 +280,31 @@ def test_serving_streams_the_lap_to_the_web_viewer_until_ctrl_c(tmp_path):
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
     out = tmp_path / "served.rrd"
-    proc = subprocess.Popen([sys.executable, "-u", "-m", "awesomedog_gym.cli", "evaluate", "--suite", "test-easy", "--course-index", "0",
-                             "--max-steps", "30", "--quiet", "--rerun-serve", "--rerun-port", str(port), "--rerun", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env={**os.environ, "RERUN_STRICT": "0"})
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-u",
+            "-m",
+            "awesomedog_gym.cli",
+            "evaluate",
+            "--suite",
+            "test-easy",
+            "--course-index",
+            "0",
+            "--max-steps",
+            "30",
+            "--quiet",
+            "--rerun-serve",
+            "--rerun-port",
+            str(port),
+            "--rerun",
+            str(out),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "RERUN_STRICT": "0"},
+    )
     try:
         lines = []
         for line in proc.stdout:
@@ -247,8 +331,25 @@ def test_another_policy_gets_the_env_side_and_its_command(tmp_path):
     from awesomedog_gym.experts.rerun_log import recording_column, recording_times
 
     out = tmp_path / "scripted.rrd"
-    assert main(["evaluate", "--policy", "scripted", "--suite", "test-easy", "--course-index", "0", "--max-steps", "40", "--quiet",
-                 "--rerun", str(out)]) == 0
+    assert (
+        main(
+            [
+                "evaluate",
+                "--policy",
+                "scripted",
+                "--suite",
+                "test-easy",
+                "--course-index",
+                "0",
+                "--max-steps",
+                "40",
+                "--quiet",
+                "--rerun",
+                str(out),
+            ]
+        )
+        == 0
+    )
     times = recording_times(out)
     dt = gym.make("AwesomeDog/Parkour-v0", track="course", depth=False).unwrapped.dt  # the env's control step, s
     np.testing.assert_allclose(times["/command"], np.arange(40) * dt, atol=1e-9)  # at its observations' times

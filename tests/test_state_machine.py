@@ -33,13 +33,17 @@ def moved(dist, **kw):
 # One situation per table entry: (state to force in, force kwargs, machine kwargs, inputs) -> condition is true.
 SCENARIOS = {
     (State.SET_YAW, Condition.YAW_REACHED): (
-        dict(next_state=State.UPSTAIR, target_yaw=NORTH + 0.03), {}, moved(0.0),
+        dict(next_state=State.UPSTAIR, target_yaw=NORTH + 0.03),
+        {},
+        moved(0.0),
     ),
     (State.INITIAL, Condition.INITIAL_DONE): ({}, {}, moved(0.35)),
     (State.FOLLOW_PATH, Condition.NEAR_GOAL): ({}, {}, moved(0.1, distance_to_goal=0.2)),
     (State.FOLLOW_PATH, Condition.OBSTACLE_STEP): ({}, {}, moved(1.0, obstacle_ahead=True)),
     (State.FOLLOW_PATH, Condition.OBSTACLE_SLOPE): (
-        {}, dict(detection="classify"), moved(1.0, obstacle_kind=ObstacleKind.SLOPE),
+        {},
+        dict(detection="classify"),
+        moved(1.0, obstacle_kind=ObstacleKind.SLOPE),
     ),
     (State.UPSTAIR, Condition.PAST_OBSTACLE): ({}, {}, moved(-1.05, yaw=-NORTH)),
     (State.DOWN_STAIR, Condition.DOWN_DONE): ({}, {}, moved(0.0, yaw=-NORTH)),
@@ -212,7 +216,12 @@ def test_forward_climb_has_no_turn_around():
 
 @pytest.mark.parametrize(
     "kind,state",
-    [(ObstacleKind.STEP, State.SET_YAW), (ObstacleKind.STAIR, State.SET_YAW), (ObstacleKind.SLOPE, State.SLOPE), (ObstacleKind.NONE, State.FOLLOW_PATH)],
+    [
+        (ObstacleKind.STEP, State.SET_YAW),
+        (ObstacleKind.STAIR, State.SET_YAW),
+        (ObstacleKind.SLOPE, State.SLOPE),
+        (ObstacleKind.NONE, State.FOLLOW_PATH),
+    ],
 )
 def test_classify_detection_maps_kinds(kind, state):
     sm = StateMachine(ORIGINAL_STATE_MACHINE, detection="classify", max_chain=1)

@@ -21,8 +21,14 @@ WALL = ("wall_time", "real_time_factor")
 
 
 def tiny_run(**kw) -> SuiteRun:
-    base = dict(suites=("test-easy",), courses=4, seed=7, policy="scripted",
-                env_kwargs={"depth": False, "start_jitter": [0.05, 0.1]}, max_steps=STEPS)
+    base = dict(
+        suites=("test-easy",),
+        courses=4,
+        seed=7,
+        policy="scripted",
+        env_kwargs={"depth": False, "start_jitter": [0.05, 0.1]},
+        max_steps=STEPS,
+    )
     return SuiteRun(**{**base, **kw})
 
 
@@ -41,7 +47,8 @@ def test_jobs_carry_the_documented_seeds_in_suite_course_episode_order():
     jobs = run.jobs()
     assert [j.index for j in jobs] == list(range(8))
     assert [(j.course["suite"], j.course["index"], j.episode, j.seed) for j in jobs] == [
-        (s, i, e, 5 + i + e * EPISODE_SEED_STRIDE) for s in ("test-easy", "test-medium") for i in range(2) for e in range(2)]
+        (s, i, e, 5 + i + e * EPISODE_SEED_STRIDE) for s in ("test-easy", "test-medium") for i in range(2) for e in range(2)
+    ]
     assert EPISODE_SEED_STRIDE == 100_000  # the seed formula the CLI's help documents
     replay = SuiteRun(suites=("test-medium",), course_index=1, episodes_per_course=2, seed=5, policy="scripted").jobs()
     assert [(j.course, j.episode, j.seed) for j in replay] == [(j.course, j.episode, j.seed) for j in jobs[6:8]]
@@ -50,8 +57,12 @@ def test_jobs_carry_the_documented_seeds_in_suite_course_episode_order():
 def test_a_job_record_is_the_episode_result_plus_its_course_and_repeats_exactly():
     job = tiny_run().jobs()[2]
     first, again = run_job(job), run_job(job)
-    assert (first["job"], first["course"], first["episode"], first["seed"]) == (2, {**job.course, "generator_seed": 1_000_000_002,
-                                                                                    "difficulty": "easy"}, 0, 9)
+    assert (first["job"], first["course"], first["episode"], first["seed"]) == (
+        2,
+        {**job.course, "generator_seed": 1_000_000_002, "difficulty": "easy"},
+        0,
+        9,
+    )
     assert first["steps"] == STEPS and not first["finished"] and first["progress"] > 0.3
     assert no_wall(first) == no_wall(again)
     other_seed = run_job(tiny_run(seed=8).jobs()[2])
@@ -59,20 +70,40 @@ def test_a_job_record_is_the_episode_result_plus_its_course_and_repeats_exactly(
 
 
 def test_summary_counts_an_error_as_an_episode_that_did_not_finish():
-    ok = {"finished": True, "lap_time": 40.0, "cones_hit": 0, "fell": False, "sim_time": 40.0, "wall_time": 4.0,
-          "path_length": 30.0, "progress": 29.0, "steps": 2000, "physics_error": False, "extra": {}, "seed": 0}
+    ok = {
+        "finished": True,
+        "lap_time": 40.0,
+        "cones_hit": 0,
+        "fell": False,
+        "sim_time": 40.0,
+        "wall_time": 4.0,
+        "path_length": 30.0,
+        "progress": 29.0,
+        "steps": 2000,
+        "physics_error": False,
+        "extra": {},
+        "seed": 0,
+    }
     records = [
         {"job": 0, "course": {"suite": "test-easy", "index": 0}, "episode": 0, **ok},
         {"job": 1, "course": {"suite": "test-easy", "index": 1}, "episode": 0, **ok, "finished": False, "fell": True},
-        {"job": 2, "course": {"suite": "test-hard", "index": 0}, "episode": 0, "seed": 0, "error": "RuntimeError: x", "attempts": 2},
+        {
+            "job": 2,
+            "course": {"suite": "test-hard", "index": 0},
+            "episode": 0,
+            "seed": 0,
+            "error": "RuntimeError: x",
+            "attempts": 2,
+        },
     ]
     s = summarise_records(records)
     assert (s["episodes"], s["finished"], s["errors"], s["falls"]) == (3, 1, 1, 1)
     assert s["success_rate"] == pytest.approx(1 / 3) and s["mean_lap_time"] == 40.0
     assert s["by_suite"]["test-easy"]["success_rate"] == 0.5 and s["by_suite"]["test-hard"]["success_rate"] == 0.0
     assert s["by_suite"]["test-hard"]["errors"] == 1
-    assert s["success_rate_ci95"] == pytest.approx(wilson_interval(1, 3)) and s["by_suite"]["test-easy"]["success_rate_ci95"] == \
-        pytest.approx(wilson_interval(1, 2))
+    assert s["success_rate_ci95"] == pytest.approx(wilson_interval(1, 3)) and s["by_suite"]["test-easy"][
+        "success_rate_ci95"
+    ] == pytest.approx(wilson_interval(1, 2))
     assert summarise_records([])["success_rate_ci95"] is None  # the file written before the first record
 
 
@@ -84,8 +115,9 @@ def test_local_pool_survives_killed_workers_and_records_a_course_that_fails_twic
     plan = {1: ("kill", 1), 2: ("raise", 2), 3: ("kill", 2)}
     reports: list[str] = []
     arrived: list[int] = []
-    records = run_local(run.jobs(fault=faults(tmp_path, plan)), workers=2, report=reports.append,
-                        on_record=lambda r: arrived.append(r["job"]))
+    records = run_local(
+        run.jobs(fault=faults(tmp_path, plan)), workers=2, report=reports.append, on_record=lambda r: arrived.append(r["job"])
+    )
     assert [r["job"] for r in records] == [0, 1, 2, 3] and sorted(arrived) == [0, 1, 2, 3]
     clean = run.jobs()
     assert no_wall(records[0]) == no_wall(run_job(clean[0]))  # the pool changes nothing
@@ -112,8 +144,9 @@ def test_ray_gives_the_records_of_the_local_pool(ray_cluster, tmp_path):
     plan = {1: ("kill", 1), 2: ("raise", 2)}
     local = run_local(run.jobs(fault=faults(tmp_path / "local", plan)), workers=2, report=lambda m: None)
     arrived: list[int] = []
-    remote = run_ray(run.jobs(fault=faults(tmp_path / "ray", plan)), on_record=lambda r: arrived.append(r["job"]),
-                     report=lambda m: None)
+    remote = run_ray(
+        run.jobs(fault=faults(tmp_path / "ray", plan)), on_record=lambda r: arrived.append(r["job"]), report=lambda m: None
+    )
     assert ray_cluster.is_initialized()  # run_ray leaves a Ray it did not start running
     assert sorted(arrived) == [0, 1, 2]
     assert [no_wall(r) for r in remote] == [no_wall(r) for r in local]
@@ -138,8 +171,24 @@ def test_the_result_file_holds_every_record_so_far_and_resume_checks_its_run(tmp
 
 
 # ----------------------------------------------------------------------------- CLI
-CLI_RUN = ["evaluate", "--suite", "test-easy", "--courses", "3", "--policy", "scripted", "--max-steps", str(STEPS),
-           "--seed", "7", "--start-jitter", "0.05", "--workers", "2", "--quiet"]
+CLI_RUN = [
+    "evaluate",
+    "--suite",
+    "test-easy",
+    "--courses",
+    "3",
+    "--policy",
+    "scripted",
+    "--max-steps",
+    str(STEPS),
+    "--seed",
+    "7",
+    "--start-jitter",
+    "0.05",
+    "--workers",
+    "2",
+    "--quiet",
+]
 
 
 def test_cli_interrupted_run_resumes_to_the_json_of_an_uninterrupted_one(tmp_path, monkeypatch, capsys):
@@ -228,10 +277,14 @@ BAD_INPUT = [
     (["--suite", "test-medium", "--resume", "@not_json"], "not a readable result JSON"),
     (["--suite", "test-medium", "--resume", "@not_a_zip"], "not the JSON of a suite evaluation"),
     ([*STORED_RUN[:-1], "8", "--resume", "@run"], "was written by another run configuration: seed 7 there, 8 here"),
-    ([*STORED_RUN[:4], "--policy", "expert", *STORED_RUN[6:], "--resume", "@run"],
-     "was written by another run configuration: policy 'scripted' there, 'expert' here"),
-    (["--suite", "test-hard", *STORED_RUN[2:], "--resume", "@run"],
-     "was written by another run configuration: suites ['test-easy'] there, ['test-hard'] here"),
+    (
+        [*STORED_RUN[:4], "--policy", "expert", *STORED_RUN[6:], "--resume", "@run"],
+        "was written by another run configuration: policy 'scripted' there, 'expert' here",
+    ),
+    (
+        ["--suite", "test-hard", *STORED_RUN[2:], "--resume", "@run"],
+        "was written by another run configuration: suites ['test-easy'] there, ['test-hard'] here",
+    ),
 ]
 
 
@@ -241,8 +294,12 @@ def test_cli_bad_input_is_one_line_exit_2(argv, message, tmp_path, run_cli):
     not_a_zip.write_text("{}")
     not_json = tmp_path / "not_json.json"
     not_json.write_text("{truncated")
-    files = {"@not_a_zip": str(not_a_zip), "@not_json": str(not_json), "@missing": str(tmp_path / "missing.json"),
-             "@run": _result_file_of(tmp_path, "run.json")}
+    files = {
+        "@not_a_zip": str(not_a_zip),
+        "@not_json": str(not_json),
+        "@missing": str(tmp_path / "missing.json"),
+        "@run": _result_file_of(tmp_path, "run.json"),
+    }
     code, out, err = run_cli(["evaluate", *[files.get(a, a) for a in argv], "--quiet"])
     lines = err.strip().splitlines()
     assert code == 2 and len(lines) == 1 and lines[0].startswith("awesomedog evaluate: ") and "Traceback" not in err, err

@@ -42,15 +42,18 @@ def test_course_spec_round_trip_and_label():
     assert get_suite("course").track(0).name == "course" and len(get_suite("course")) == 1
 
 
-@pytest.mark.parametrize("make, word", [
-    (lambda: get_suite("test-extreme"), "unknown suite 'test-extreme'"),
-    (lambda: get_suite("valid-easy"), "unknown suite"),
-    (lambda: get_suite("test-easy").spec(200), "out of range"),
-    (lambda: get_suite("test-easy").spec(-1), "out of range"),
-    (lambda: CourseSpec(generator_seed=1, difficulty="extreme"), "unknown difficulty 'extreme'"),
-    (lambda: CourseSpec(suite="test-easy"), "needs an index"),
-    (lambda: CourseSpec.from_dict({"suite": "test-easy", "index": 0, "colour": 1}), "unknown course fields"),
-])
+@pytest.mark.parametrize(
+    "make, word",
+    [
+        (lambda: get_suite("test-extreme"), "unknown suite 'test-extreme'"),
+        (lambda: get_suite("valid-easy"), "unknown suite"),
+        (lambda: get_suite("test-easy").spec(200), "out of range"),
+        (lambda: get_suite("test-easy").spec(-1), "out of range"),
+        (lambda: CourseSpec(generator_seed=1, difficulty="extreme"), "unknown difficulty 'extreme'"),
+        (lambda: CourseSpec(suite="test-easy"), "needs an index"),
+        (lambda: CourseSpec.from_dict({"suite": "test-easy", "index": 0, "colour": 1}), "unknown course fields"),
+    ],
+)
 def test_bad_suite_input_names_the_problem(make, word):
     with pytest.raises(SuiteError, match=word):
         make()

@@ -35,8 +35,12 @@ def test_world_has_110_cones_at_the_reference_positions(course):
     # The base height: where a ray from above meets the cone's flat top, less the cone's height.
     geomid = np.zeros(1, dtype=np.int32)
     cones_only = np.array([0, 0, 1, 0, 0, 0], dtype=np.uint8)
-    tops = np.array([2.0 - mujoco.mj_ray(model, data, np.array([x, y, 2.0]), np.array([0.0, 0.0, -1.0]), cones_only, 1, -1, geomid)
-                     for x, y in pos[:, :2]])
+    tops = np.array(
+        [
+            2.0 - mujoco.mj_ray(model, data, np.array([x, y, 2.0]), np.array([0.0, 0.0, -1.0]), cones_only, 1, -1, geomid)
+            for x, y in pos[:, :2]
+        ]
+    )
     assert np.max(np.abs(tops - course.cone_shape.height - ref[:, 2])) < 0.01
 
 

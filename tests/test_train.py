@@ -43,8 +43,17 @@ def trained(tmp_path_factory):
     root = tmp_path_factory.mktemp("train")
     out = {}
     for task, steps in (("residual", 1024), ("gait", 512)):
-        res = train(task, "ppo", timesteps=steps, seed=0, n_envs=1, out=root / task, config=_tiny_config(root, task),
-                    progress_bar=False, final_eval=task == "residual")
+        res = train(
+            task,
+            "ppo",
+            timesteps=steps,
+            seed=0,
+            n_envs=1,
+            out=root / task,
+            config=_tiny_config(root, task),
+            progress_bar=False,
+            final_eval=task == "residual",
+        )
         out[task] = res
     return out
 
@@ -71,12 +80,20 @@ def test_training_writes_the_run_and_the_loaded_model_acts_the_same(trained):
 
     config = json.loads((run / "config.json").read_text())
     assert config["cli"]["timesteps"] == 1024
-    for written in (config["meta"]["provenance"], evaluation["meta"]["provenance"], read_metadata(run / "model.zip")["provenance"]):
+    for written in (
+        config["meta"]["provenance"],
+        evaluation["meta"]["provenance"],
+        read_metadata(run / "model.zip")["provenance"],
+    ):
         assert written["versions"]["mujoco"] == mujoco.__version__ and written["versions"]["stable-baselines3"]
         assert written["command"] and written["date"]
 
     loaded, meta, _ = load_sb3_model(run / "model.zip")
-    assert meta["task"] == "residual" and meta["obs_dim"] == 46 and meta["residual_scale"] == load_config("residual", "ppo")["env"]["residual_scale"]
+    assert (
+        meta["task"] == "residual"
+        and meta["obs_dim"] == 46
+        and meta["residual_scale"] == load_config("residual", "ppo")["env"]["residual_scale"]
+    )
     env = WalkEnv(terrain="steps", residual=True, n_terrains=2)
     obs, _ = env.reset(seed=1)
     batch = []
@@ -103,8 +120,9 @@ def test_checkpoints_and_best_model_load_as_gaits(trained):
     for path in [*checkpoints, run / "best" / "best_model.zip"]:
         meta = read_metadata(path)
         assert meta is not None, path
-        assert {k: v for k, v in meta.items() if k not in ("timesteps", "train_wall_s")} == \
-            {k: v for k, v in final.items() if k not in ("timesteps", "train_wall_s")}
+        assert {k: v for k, v in meta.items() if k not in ("timesteps", "train_wall_s")} == {
+            k: v for k, v in final.items() if k not in ("timesteps", "train_wall_s")
+        }
         steps = re.search(r"_(\d+)_steps", path.name)
         if steps:
             assert meta["timesteps"] == int(steps.group(1))
@@ -118,8 +136,17 @@ def test_same_seed_same_model(tmp_path, trained):
     ``--timesteps N`` commands rebuild the reported models exactly."""
     import torch
 
-    again = train("residual", "ppo", timesteps=1024, seed=0, n_envs=1, out=tmp_path / "again",
-                  config=_tiny_config(tmp_path, "residual"), progress_bar=False, final_eval=False)
+    again = train(
+        "residual",
+        "ppo",
+        timesteps=1024,
+        seed=0,
+        n_envs=1,
+        out=tmp_path / "again",
+        config=_tiny_config(tmp_path, "residual"),
+        progress_bar=False,
+        final_eval=False,
+    )
     a = trained["residual"]["model"].policy.state_dict()
     b = again["model"].policy.state_dict()
     assert a.keys() == b.keys()
@@ -156,9 +183,21 @@ def test_same_seed_same_model_with_several_envs(tmp_path):
     same model again when those envs step in worker processes (--vec chunked)."""
     import torch
 
-    runs = [train("residual", "ppo", timesteps=1024, seed=3, n_envs=4, out=tmp_path / f"run{i}", vec=vec,
-                  config=_tiny_config(tmp_path, "residual"), progress_bar=False, final_eval=False)
-            for i, vec in enumerate(("dummy", "dummy", "chunked"))]
+    runs = [
+        train(
+            "residual",
+            "ppo",
+            timesteps=1024,
+            seed=3,
+            n_envs=4,
+            out=tmp_path / f"run{i}",
+            vec=vec,
+            config=_tiny_config(tmp_path, "residual"),
+            progress_bar=False,
+            final_eval=False,
+        )
+        for i, vec in enumerate(("dummy", "dummy", "chunked"))
+    ]
     a, b, c = (r["model"].policy.state_dict() for r in runs)
     assert runs[0]["model"].n_envs == runs[2]["model"].n_envs == 4 and runs[0]["timesteps"] == 1024
     assert all(torch.equal(a[k], b[k]) for k in a)
@@ -178,6 +217,7 @@ def test_trimmed_infos_keep_what_training_reads_and_change_no_learning():
         def _init():
             env = gym.make(WALK_ENV_ID, terrain="steps", n_terrains=2, residual=True, max_episode_steps=40)
             return KeepInfoKeys(env) if trim else env
+
         return _init
 
     env = make(True)()
@@ -194,7 +234,9 @@ def test_trimmed_infos_keep_what_training_reads_and_change_no_learning():
 
     states = []
     for trim in (False, True):
-        model = PPO("MlpPolicy", DummyVecEnv([make(trim), make(trim)]), n_steps=64, batch_size=64, n_epochs=2, seed=0, device="cpu")
+        model = PPO(
+            "MlpPolicy", DummyVecEnv([make(trim), make(trim)]), n_steps=64, batch_size=64, n_epochs=2, seed=0, device="cpu"
+        )
         model.learn(256)
         states.append(model.policy.state_dict())
     assert all(torch.equal(states[0][k], states[1][k]) for k in states[0])
@@ -209,8 +251,17 @@ def test_normalize_reward_scales_rewards_only_and_saves_a_plain_gait(tmp_path):
     cfg["normalize_reward"] = True
     path = tmp_path / "norm.json"
     path.write_text(json.dumps(cfg))
-    res = train("residual", "ppo", timesteps=512, seed=0, n_envs=1, out=tmp_path / "norm", config=path,
-                progress_bar=False, final_eval=False)
+    res = train(
+        "residual",
+        "ppo",
+        timesteps=512,
+        seed=0,
+        n_envs=1,
+        out=tmp_path / "norm",
+        config=path,
+        progress_bar=False,
+        final_eval=False,
+    )
     venv = res["model"].get_env()
     assert isinstance(venv, VecNormalize) and venv.norm_reward and not venv.norm_obs
     gait = load_gait(res["model_path"])  # no normalisation statistics needed to drive
@@ -337,8 +388,21 @@ def test_fallback_on_the_command_line(trained, run_cli):
     assert code == 2 and re.search("unknown fallback command field.*'amp'", err)
     code, _, err = run_cli(["evaluate", "--gait-fallback", "amplitude"])
     assert code == 2 and "--gait-fallback goes with --gait" in err
-    args = build_parser().parse_args(["evaluate", "--gait", path, "--gait-fallback", "amplitude", "--seed", "100",
-                                      "--expert-config", '{"narrow_speed": [0.3, 0.4]}', "--start-jitter", "0.1"])
+    args = build_parser().parse_args(
+        [
+            "evaluate",
+            "--gait",
+            path,
+            "--gait-fallback",
+            "amplitude",
+            "--seed",
+            "100",
+            "--expert-config",
+            '{"narrow_speed": [0.3, 0.4]}',
+            "--start-jitter",
+            "0.1",
+        ]
+    )
     meta = evaluation_meta(args)  # what --json records: enough to rerun the command
     assert (meta["gait"], meta["gait_fallback"], meta["seed"]) == (path, "amplitude", 100)
     assert meta["expert_config"] == {"narrow_speed": [0.3, 0.4]} and meta["start_jitter"] == [0.1, 0.0]
@@ -355,8 +419,9 @@ def _tiny_residual_with(root, **env_kwargs):
         cfg[key].update(env_kwargs)
     path = root / "extras.json"
     path.write_text(json.dumps(cfg))
-    return train("residual", "ppo", timesteps=512, seed=0, n_envs=1, out=root / "run", config=path,
-                 progress_bar=False, final_eval=False)["model_path"]
+    return train(
+        "residual", "ppo", timesteps=512, seed=0, n_envs=1, out=root / "run", config=path, progress_bar=False, final_eval=False
+    )["model_path"]
 
 
 def _gait_sees_what_the_env_observes(model_path, **env_kwargs) -> np.ndarray:
@@ -445,7 +510,9 @@ def test_a_scanning_gait_with_another_scan_pattern_is_refused(tmp_path, scan_mod
         load_gait(bad)
     meta.pop("height_scan_pattern")
     write_metadata(bad, meta)
-    with pytest.raises(ModelFileError, match=r"other_scan.zip: the model reads a height scan but its stored pattern is unreadable"):
+    with pytest.raises(
+        ModelFileError, match=r"other_scan.zip: the model reads a height scan but its stored pattern is unreadable"
+    ):
         load_gait(bad)
 
 
@@ -486,7 +553,10 @@ def pendulum_model(tmp_path_factory):
 
 def test_model_for_another_observation_space(pendulum_model, trained):
     env = gym.make("AwesomeDog/ParkourJoint-v0", depth=False)
-    with pytest.raises(ModelFileError, match=r"pendulum_ppo.zip was trained for observations Box\(3,\), but this env gives Dict\(.*proprio: Box\(38,\)"):
+    with pytest.raises(
+        ModelFileError,
+        match=r"pendulum_ppo.zip was trained for observations Box\(3,\), but this env gives Dict\(.*proprio: Box\(38,\)",
+    ):
         load_sb3_policy(pendulum_model, env)
     with pytest.raises(ModelFileError, match="pendulum_ppo.zip has no awesomedog gait metadata"):
         load_gait(pendulum_model)
@@ -541,7 +611,9 @@ def test_load_sb3_policy_for_a_parkour_agent(tmp_path):
     obs, _ = env.reset(seed=0)
     action, _ = policy.predict(obs)
     assert action.shape == (8,)
-    with pytest.raises(ModelFileError, match=r"joint_agent.zip was trained for observations .*proprio: Box\(38,\).*proprio: Box\(33,\)"):
+    with pytest.raises(
+        ModelFileError, match=r"joint_agent.zip was trained for observations .*proprio: Box\(38,\).*proprio: Box\(33,\)"
+    ):
         load_sb3_policy(path, gym.make("AwesomeDog/Parkour-v0", depth=False))
 
 
@@ -550,9 +622,20 @@ def test_compare_walk_table_and_plots(trained, tmp_path, capsys):
     from awesomedog_gym.train.compare import compare_main, learning_curves
 
     run = trained["residual"]["model_path"].rsplit("/", 1)[0]
-    args = argparse.Namespace(policies=["scripted", trained["residual"]["model_path"], trained["gait"]["model_path"]],
-                              env=WALK_ENV_ID, track="course", terrain="flat", episodes=2, seed=0, max_steps=40,
-                              plot=str(tmp_path / "cmp.png"), runs=[run], json=str(tmp_path / "cmp.json"), quiet=True, env_kwargs=None)
+    args = argparse.Namespace(
+        policies=["scripted", trained["residual"]["model_path"], trained["gait"]["model_path"]],
+        env=WALK_ENV_ID,
+        track="course",
+        terrain="flat",
+        episodes=2,
+        seed=0,
+        max_steps=40,
+        plot=str(tmp_path / "cmp.png"),
+        runs=[run],
+        json=str(tmp_path / "cmp.json"),
+        quiet=True,
+        env_kwargs=None,
+    )
     assert compare_main(args) == 0
     out = capsys.readouterr().out
     assert "speed err" in out and "scripted" in out and out.count("model.zip") == 2
@@ -580,14 +663,24 @@ def test_compare_runs_each_model_with_its_own_action_scale(trained):
     predict = sb3_predictor(load_sb3_model(path)[0])
 
     def speed_error(scale):
-        env = gym.make(WALK_ENV_ID, terrain="flat", residual=True, residual_scale=scale, phase_period=meta["phase_period"],
-                       command_interval=1.0, max_episode_steps=40)
+        env = gym.make(
+            WALK_ENV_ID,
+            terrain="flat",
+            residual=True,
+            residual_scale=scale,
+            phase_period=meta["phase_period"],
+            command_interval=1.0,
+            max_episode_steps=40,
+        )
         return run_walk_episode(env, predict, 5)["speed_error"]
 
     assert row["episodes"][0]["speed_error"] == speed_error(meta["residual_scale"]) != speed_error(DEFAULT_RESIDUAL_SCALE)
 
+
 def test_compare_reports_bad_policies(tmp_path, run_cli):
-    code, out, err = run_cli(["compare", "scripted", tmp_path / "missing.zip", "--env", WALK_ENV_ID, "--episodes", 1, "--max-steps", 5])
+    code, out, err = run_cli(
+        ["compare", "scripted", tmp_path / "missing.zip", "--env", WALK_ENV_ID, "--episodes", 1, "--max-steps", 5]
+    )
     assert code == 2 and "missing.zip does not exist" in err
     assert out == ""  # refused before the first policy ran
 
@@ -606,9 +699,20 @@ def test_compare_on_parkour_with_sb3_and_scripted(tmp_path, capsys):
     env = gym.make("AwesomeDog/Parkour-v0", depth=False)
     path = tmp_path / "cmd_agent.zip"
     PPO("MultiInputPolicy", env, n_steps=64, batch_size=32, device="cpu").save(path)
-    args = argparse.Namespace(policies=["scripted", str(path)], env="AwesomeDog/Parkour-v0", track="course", terrain="flat",
-                              episodes=1, seed=0, max_steps=50, plot=None, runs=[], json=None, quiet=True,
-                              env_kwargs='{"depth": false}')
+    args = argparse.Namespace(
+        policies=["scripted", str(path)],
+        env="AwesomeDog/Parkour-v0",
+        track="course",
+        terrain="flat",
+        episodes=1,
+        seed=0,
+        max_steps=50,
+        plot=None,
+        runs=[],
+        json=None,
+        quiet=True,
+        env_kwargs='{"depth": false}',
+    )
     assert compare_main(args) == 0
     out = capsys.readouterr().out
     assert "finished" in out and "cmd_agent.zip" in out
@@ -661,9 +765,15 @@ def test_config_sets_envs_steps_and_a_decaying_learning_rate(tmp_path):
         load_config("residual", "ppo", bad)
 
 
-@pytest.mark.parametrize("value, message", [({"initial": 1e-3}, "exactly the fields 'initial' and 'final'"),
-                                            ({"initial": 1e-3, "final": -1}, "numbers in"),
-                                            ("fast", "must be a number"), (0.0, "must be a number")])
+@pytest.mark.parametrize(
+    "value, message",
+    [
+        ({"initial": 1e-3}, "exactly the fields 'initial' and 'final'"),
+        ({"initial": 1e-3, "final": -1}, "numbers in"),
+        ("fast", "must be a number"),
+        (0.0, "must be a number"),
+    ],
+)
 def test_bad_learning_rate(value, message):
     with pytest.raises(ValueError, match=message):
         learning_rate_schedule(value, "my.json")
@@ -676,7 +786,24 @@ def test_cli_parsers():
     sub = p.add_subparsers(dest="verb")
     add_train_parser(sub)
     add_compare_parser(sub)
-    a = p.parse_args(["train", "residual", "--algo", "sac", "--timesteps", "10", "--seed", "3", "--n-envs", "2", "--out", "x", "--config", "c.json"])
+    a = p.parse_args(
+        [
+            "train",
+            "residual",
+            "--algo",
+            "sac",
+            "--timesteps",
+            "10",
+            "--seed",
+            "3",
+            "--n-envs",
+            "2",
+            "--out",
+            "x",
+            "--config",
+            "c.json",
+        ]
+    )
     assert (a.task, a.algo, a.timesteps, a.seed, a.n_envs, a.out, a.config) == ("residual", "sac", 10, 3, 2, "x", "c.json")
     c = p.parse_args(["compare", "expert", "expert:gait=m.zip", "m2.zip", "--plot", "p.png"])
     assert c.policies == ["expert", "expert:gait=m.zip", "m2.zip"] and c.plot == "p.png"

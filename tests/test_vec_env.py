@@ -17,7 +17,9 @@ def _make(i: int):
         from awesomedog_gym import WALK_ENV_ID  # importing the package registers the envs
 
         # short episodes and varied terrain so that resets and falls happen within the test
-        return Monitor(gym.make(WALK_ENV_ID, terrain="mix", n_terrains=3, residual=True, terrain_seed=i, max_episode_steps=15 + 4 * i))
+        return Monitor(
+            gym.make(WALK_ENV_ID, terrain="mix", n_terrains=3, residual=True, terrain_seed=i, max_episode_steps=15 + 4 * i)
+        )
 
     return init
 
@@ -41,7 +43,10 @@ def test_same_steps_resets_and_infos_as_dummy_vec_env():
                 assert ia.keys() == ib.keys()
                 if "terminal_observation" in ia:
                     np.testing.assert_array_equal(ia["terminal_observation"], ib["terminal_observation"])
-                    assert (ia["episode"]["r"], ia["episode"]["l"]) == (ib["episode"]["r"], ib["episode"]["l"])  # "t" is wall time
+                    assert (ia["episode"]["r"], ia["episode"]["l"]) == (
+                        ib["episode"]["r"],
+                        ib["episode"]["l"],
+                    )  # "t" is wall time
             n_done += int(a[2].sum())
         assert n_done >= 5  # every env finished an episode at least once
     finally:

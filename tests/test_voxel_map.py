@@ -139,8 +139,11 @@ def test_free_only_mask_equals_free_only_points(backend):
     kw = {"dedupe_rays": False} if backend == "numpy" else {}  # order-independent rays
     a, b = make_voxel_map(backend, BOUNDS, **kw), make_voxel_map(backend, BOUNDS, **kw)
     a.insert(pts, origin, ground)
-    b.insert(np.concatenate([ground[:50], pts, ground[50:]]), origin,
-             free_only_mask=np.r_[np.ones(50, bool), np.zeros(len(pts), bool), np.ones(len(ground) - 50, bool)])
+    b.insert(
+        np.concatenate([ground[:50], pts, ground[50:]]),
+        origin,
+        free_only_mask=np.r_[np.ones(50, bool), np.zeros(len(pts), bool), np.ones(len(ground) - 50, bool)],
+    )
     for lo, hi in [(0.15, 5.0), (0.0, 5.0)]:
         np.testing.assert_array_equal(a.project(lo, hi).data, b.project(lo, hi).data)
 

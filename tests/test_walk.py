@@ -40,12 +40,29 @@ def test_residual_zero_action_is_the_scripted_gait_bit_for_bit():
         np.testing.assert_array_equal(data.qpos, qpos_env[k], err_msg=f"diverged at step {k}")
 
 
-@pytest.mark.parametrize("residual, contacts, scan, yaw_cycle", [(False, False, False, False), (True, False, False, False),
-                                                                (True, True, False, False), (False, False, True, False),
-                                                                (True, True, True, True), (False, False, False, True)])
+@pytest.mark.parametrize(
+    "residual, contacts, scan, yaw_cycle",
+    [
+        (False, False, False, False),
+        (True, False, False, False),
+        (True, True, False, False),
+        (False, False, True, False),
+        (True, True, True, True),
+        (False, False, False, True),
+    ],
+)
 def test_gymnasium_check_env(residual, contacts, scan, yaw_cycle):
-    check_env(WalkEnv(terrain="mix", residual=residual, n_terrains=3, observe_foot_contact=contacts,
-                      observe_height_scan=scan, observe_yaw_rate_cycle=yaw_cycle), skip_render_check=True)
+    check_env(
+        WalkEnv(
+            terrain="mix",
+            residual=residual,
+            n_terrains=3,
+            observe_foot_contact=contacts,
+            observe_height_scan=scan,
+            observe_yaw_rate_cycle=yaw_cycle,
+        ),
+        skip_render_check=True,
+    )
 
 
 @pytest.mark.parametrize("residual", [False, True])
@@ -68,7 +85,7 @@ def test_observation_is_build_observation_of_the_state():
     env = WalkEnv(terrain="flat")
     obs, info = env.reset(seed=1)
     for _ in range(5):
-        obs, *_ , info = env.step(np.full(8, 0.1, dtype=np.float32))
+        obs, *_, info = env.step(np.full(8, 0.1, dtype=np.float32))
     expected = build_observation(env._state, env.command, env._phase(), np.full(8, 0.1, dtype=np.float32))
     np.testing.assert_array_equal(obs, expected)
     assert obs[0:8] == pytest.approx(env._state.joint_pos - DEFAULT_POSE, abs=1e-6)
@@ -116,7 +133,7 @@ def test_yaw_rate_cycle_observation_is_the_period_mean_of_the_yaw_rate_read():
     for k in range(80):
         read.append(float(seeing._state.ang_vel[2]))
         np.testing.assert_array_equal(b[:46], a)  # the same episode, one more number
-        window = read[-seeing.cycle_steps:]
+        window = read[-seeing.cycle_steps :]
         assert b[46] == pytest.approx(0.25 * np.mean(window), abs=1e-6), f"step {k}"
         action = np.full(8, 0.2, dtype=np.float32)
         a, *_ = plain.step(action)
@@ -126,8 +143,15 @@ def test_yaw_rate_cycle_observation_is_the_period_mean_of_the_yaw_rate_read():
 
 
 def _clearance_penalty(amplitude: float, weight: float = 1.0) -> float:
-    env = WalkEnv(terrain="flat", residual=True, foot_clearance_weight=weight, speed_range=(0.5, 0.5), turn_range=(0.0, 0.0),
-                  p_zero_speed=0.0, amplitude_range=(amplitude, amplitude))
+    env = WalkEnv(
+        terrain="flat",
+        residual=True,
+        foot_clearance_weight=weight,
+        speed_range=(0.5, 0.5),
+        turn_range=(0.0, 0.0),
+        p_zero_speed=0.0,
+        amplitude_range=(amplitude, amplitude),
+    )
     env.reset(seed=2)
     terms = [env.step(np.zeros(8, dtype=np.float32))[4]["reward_foot_clearance"] for _ in range(100)]
     return -float(np.mean(terms))
@@ -162,7 +186,7 @@ def test_terrain_profile_matches_track_heights():
     rng = np.random.default_rng(0)
     for kind in ("steps", "slopes"):
         track, ys, zs = make_terrain(kind, rng)
-        assert (track.boxes or track.ramps)
+        assert track.boxes or track.ramps
         y = rng.uniform(-14, 26, 400)
         # away from the vertical faces of steps the profile and the track agree
         faces = np.array([b.y_min for b in track.boxes] + [b.y_max for b in track.boxes])
@@ -180,8 +204,23 @@ def test_rewards_info_and_tracking_errors():
     env.reset(seed=2)
     _, reward, _, _, info = env.step(np.zeros(8))
     terms = [k for k in info if k.startswith("reward_")]
-    assert set(terms) == {f"reward_{t}" for t in ("tracking_lin", "tracking_yaw", "orientation", "action_rate", "energy", "foot_slip", "fall",
-                                                  "speed_error", "yaw_rate_error", "yaw_rate_error_cycle", "yaw_rate_shortfall_cycle", "foot_clearance")}
+    assert set(terms) == {
+        f"reward_{t}"
+        for t in (
+            "tracking_lin",
+            "tracking_yaw",
+            "orientation",
+            "action_rate",
+            "energy",
+            "foot_slip",
+            "fall",
+            "speed_error",
+            "yaw_rate_error",
+            "yaw_rate_error_cycle",
+            "yaw_rate_shortfall_cycle",
+            "foot_clearance",
+        )
+    }
     assert reward == pytest.approx(sum(info[t] for t in terms))
     assert info["speed_error"] == pytest.approx(abs(info["v_x"] - info["command"][0]))
     assert info["yaw_rate_error"] >= 0 and 0 < info["reward_tracking_lin"] <= 1.0
@@ -221,8 +260,15 @@ def test_cycle_yaw_error_is_the_error_of_the_yaw_rate_averaged_over_the_last_gai
     assert reward == pytest.approx(sum(v for k, v in infos[-1].items() if k.startswith("reward_")))
 
 
-@pytest.mark.parametrize("bad", [{"speed_error_weight": -1.0}, {"fall_weight": float("nan")}, {"tracking_lateral_factor": -0.5},
-                                 {"tracking_lateral_factor": float("inf")}])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        {"speed_error_weight": -1.0},
+        {"fall_weight": float("nan")},
+        {"tracking_lateral_factor": -0.5},
+        {"tracking_lateral_factor": float("inf")},
+    ],
+)
 def test_bad_reward_weights_are_rejected(bad):
     name = next(iter(bad))
     with pytest.raises(ValueError, match=name.removesuffix("_weight")):
@@ -282,32 +328,37 @@ def test_mix_kinds_weight_the_terrain_variants():
     assert [v.kind for v in env.variants] == ["flat", "steps", "steps", "slopes"] * 2
     assert [v.kind for v in WalkEnv(terrain="mix", n_terrains=3).variants] == ["flat", "steps", "slopes"]
     steps = [v for v in env.variants if v.kind == "steps"]
-    assert all(len(v.track.boxes) > 0 for v in steps) and len({tuple(v.zs) for v in steps}) == len(steps)  # distinct step terrains
+    assert all(len(v.track.boxes) > 0 for v in steps) and len({tuple(v.zs) for v in steps}) == len(
+        steps
+    )  # distinct step terrains
 
 
-@pytest.mark.parametrize("kwargs, match", [
-    ({"terrain": "lava"}, "terrain"),
-    ({"residual_scale": 0.0}, "residual_scale"),
-    ({"speed_range": (1.0, -1.0)}, "speed_range"),
-    ({"domain_randomization": {"gravity": (0, 1)}}, "unknown domain_randomization"),
-    ({"domain_randomization": {"kp": (-1, 1)}}, "kp"),
-    ({"max_step_height": 0.5}, "max_step_height"),
-    ({"terrain": "mix", "mix_kinds": ["flat", "stairs"]}, "mix_kinds must be a non-empty list of flat, steps, slopes"),
-    ({"terrain": "mix", "mix_kinds": []}, "mix_kinds"),
-    ({"reset_noise_scale": float("nan")}, "reset_noise_scale must be a finite number"),
-    ({"start_yaw_jitter": -0.1}, "start_yaw_jitter must be >= 0"),
-    ({"n_terrains": 2.5}, "n_terrains must be a whole number"),
-    ({"terrain_seed": -1}, "terrain_seed must be >= 0"),
-    ({"phase_period": float("nan")}, "phase_period must be a finite number"),
-    ({"command_interval": 0.0}, "command_interval must be > 0"),
-    ({"p_zero_turn": 1.5}, "p_zero_turn must be <= 1"),
-    ({"turn_range": (0.0, float("inf"))}, r"turn_range\[1\] must be a finite number"),
-    ({"amplitude_range": 1.0}, "amplitude_range must be a pair"),
-    ({"tracking_sigma_lin": 0.0}, "tracking_sigma_lin must be > 0"),
-    ({"fall_height": float("nan")}, "fall_height must be a finite number"),
-    ({"width": 0}, "width must be >= 1"),
-    ({"camera_name": "nope"}, "camera_name 'nope'"),
-])
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"terrain": "lava"}, "terrain"),
+        ({"residual_scale": 0.0}, "residual_scale"),
+        ({"speed_range": (1.0, -1.0)}, "speed_range"),
+        ({"domain_randomization": {"gravity": (0, 1)}}, "unknown domain_randomization"),
+        ({"domain_randomization": {"kp": (-1, 1)}}, "kp"),
+        ({"max_step_height": 0.5}, "max_step_height"),
+        ({"terrain": "mix", "mix_kinds": ["flat", "stairs"]}, "mix_kinds must be a non-empty list of flat, steps, slopes"),
+        ({"terrain": "mix", "mix_kinds": []}, "mix_kinds"),
+        ({"reset_noise_scale": float("nan")}, "reset_noise_scale must be a finite number"),
+        ({"start_yaw_jitter": -0.1}, "start_yaw_jitter must be >= 0"),
+        ({"n_terrains": 2.5}, "n_terrains must be a whole number"),
+        ({"terrain_seed": -1}, "terrain_seed must be >= 0"),
+        ({"phase_period": float("nan")}, "phase_period must be a finite number"),
+        ({"command_interval": 0.0}, "command_interval must be > 0"),
+        ({"p_zero_turn": 1.5}, "p_zero_turn must be <= 1"),
+        ({"turn_range": (0.0, float("inf"))}, r"turn_range\[1\] must be a finite number"),
+        ({"amplitude_range": 1.0}, "amplitude_range must be a pair"),
+        ({"tracking_sigma_lin": 0.0}, "tracking_sigma_lin must be > 0"),
+        ({"fall_height": float("nan")}, "fall_height must be a finite number"),
+        ({"width": 0}, "width must be >= 1"),
+        ({"camera_name": "nope"}, "camera_name 'nope'"),
+    ],
+)
 def test_bad_keywords_raise(kwargs, match):
     with pytest.raises(ValueError, match=match):
         WalkEnv(**kwargs)
@@ -384,7 +435,7 @@ def test_tracking_lateral_factor_weighs_the_sideways_sway_in_the_speed_kernel():
     for _ in range(60):
         infos = {f: env.step(np.zeros(8))[4] for f, env in envs.items()}
         assert infos[0.0]["speed_error"] == infos[0.25]["speed_error"] == infos[1.0]["speed_error"]
-        forward_only = math.exp(-infos[0.0]["speed_error"] ** 2 / 0.1**2)
+        forward_only = math.exp(-(infos[0.0]["speed_error"] ** 2) / 0.1**2)
         assert infos[0.0]["reward_tracking_lin"] == pytest.approx(forward_only, rel=1e-12)
         assert infos[1.0]["reward_tracking_lin"] <= infos[0.25]["reward_tracking_lin"] <= forward_only
         gaps.append(forward_only - infos[1.0]["reward_tracking_lin"])

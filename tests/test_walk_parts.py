@@ -36,10 +36,17 @@ FLAGS = list(itertools.product((False, True), repeat=4))  # residual, foot conta
 
 def _state() -> RobotState:
     """A state whose every reading is distinct, so a field written to the wrong place shows."""
-    return RobotState(time=0.0, joint_pos=DEFAULT_POSE + np.arange(8) * 0.01, joint_vel=np.arange(8) + 10.0,
-                      lin_vel=np.array([0.3, -0.2, 0.1]), ang_vel=np.array([0.4, 0.8, -1.2]), gravity=np.array([0.1, 0.2, -0.97]),
-                      foot_contact=np.array([True, False, True, False]), height=0.25,
-                      height_scan=np.linspace(-2.0, 2.0, 18))
+    return RobotState(
+        time=0.0,
+        joint_pos=DEFAULT_POSE + np.arange(8) * 0.01,
+        joint_vel=np.arange(8) + 10.0,
+        lin_vel=np.array([0.3, -0.2, 0.1]),
+        ang_vel=np.array([0.4, 0.8, -1.2]),
+        gravity=np.array([0.1, 0.2, -0.97]),
+        foot_contact=np.array([True, False, True, False]),
+        height=0.25,
+        height_scan=np.linspace(-2.0, 2.0, 18),
+    )
 
 
 @pytest.mark.parametrize("flags", FLAGS)
@@ -60,10 +67,18 @@ def test_every_field_lands_in_its_slice_with_its_scale(flags):
     obs = build_observation(state, command, phase, prev, targets, None, contact, scan, 0.9 if cycle else None)
     assert obs.shape == (observation_dim(*flags),) and obs.dtype == np.float32
     expected = {
-        "joint_pos": np.arange(8) * 0.01, "joint_vel": 0.1 * (np.arange(8) + 10.0), "lin_vel": state.lin_vel,
-        "ang_vel": 0.25 * state.ang_vel, "gravity": state.gravity, "command": [0.5, 3.0 / TURN_SCALE, 0.2],
-        "phase": [1.0, 0.0], "prev_action": prev, "gait_targets": np.full(8, 0.05), "foot_contact": [1.0, 0.0, 1.0, 0.0],
-        "height_scan": 5.0 * np.clip(state.height_scan, -1.0, 1.0), "yaw_rate_cycle": [0.25 * 0.9],
+        "joint_pos": np.arange(8) * 0.01,
+        "joint_vel": 0.1 * (np.arange(8) + 10.0),
+        "lin_vel": state.lin_vel,
+        "ang_vel": 0.25 * state.ang_vel,
+        "gravity": state.gravity,
+        "command": [0.5, 3.0 / TURN_SCALE, 0.2],
+        "phase": [1.0, 0.0],
+        "prev_action": prev,
+        "gait_targets": np.full(8, 0.05),
+        "foot_contact": [1.0, 0.0, 1.0, 0.0],
+        "height_scan": 5.0 * np.clip(state.height_scan, -1.0, 1.0),
+        "yaw_rate_cycle": [0.25 * 0.9],
     }
     for name, _, _ in observation_layout(*flags):
         np.testing.assert_allclose(obs[field_slice(name, *flags)], expected[name], rtol=1e-6, atol=1e-7, err_msg=name)

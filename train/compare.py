@@ -77,8 +77,15 @@ def model_walk_kwargs(meta: dict[str, Any], path: Path | None = None) -> dict[st
     return kw
 
 
-def evaluate_walk_specs(specs: list[str], terrain: str, episodes: int, seed: int, env_kwargs: dict[str, Any] | None = None,
-                        max_steps: int | None = None, quiet: bool = True) -> list[dict[str, Any]]:
+def evaluate_walk_specs(
+    specs: list[str],
+    terrain: str,
+    episodes: int,
+    seed: int,
+    env_kwargs: dict[str, Any] | None = None,
+    max_steps: int | None = None,
+    quiet: bool = True,
+) -> list[dict[str, Any]]:
     """Each Walk-v0 policy spec on the same seeds: ``[{"policy", "summary", "episodes"}]``."""
     import gymnasium as gym
 
@@ -93,11 +100,15 @@ def evaluate_walk_specs(specs: list[str], terrain: str, episodes: int, seed: int
         if spec == "scripted":
             residual, predict = True, zero_policy
         elif spec.startswith("expert"):
-            raise ValueError(f"policy {spec!r}: the expert drives the parkour envs, not {WALK_ID} (compare gaits there as saved models or 'scripted')")
+            raise ValueError(
+                f"policy {spec!r}: the expert drives the parkour envs, not {WALK_ID} (compare gaits there as saved models or 'scripted')"
+            )
         elif _is_model_path(spec):
             model, meta, p = load_sb3_model(spec)
             if not meta or meta.get("task") not in ("gait", "residual"):
-                raise ModelFileError(f"model file {p} is not a Walk-v0 gait model (no gait metadata); compare it on the env it was trained for")
+                raise ModelFileError(
+                    f"model file {p} is not a Walk-v0 gait model (no gait metadata); compare it on the env it was trained for"
+                )
             residual, predict = meta["task"] == "residual", sb3_predictor(model)
             extra = model_walk_kwargs(meta, p)
         else:
@@ -108,8 +119,10 @@ def evaluate_walk_specs(specs: list[str], terrain: str, episodes: int, seed: int
             from awesomedog_gym.train.metadata import describe_space, spaces_match
 
             if not spaces_match(model.observation_space, env.observation_space):
-                raise ModelFileError(f"model file {spec} takes {describe_space(model.observation_space)}, "
-                                     f"Walk-v0 gives {describe_space(env.observation_space)}")
+                raise ModelFileError(
+                    f"model file {spec} takes {describe_space(model.observation_space)}, "
+                    f"Walk-v0 gives {describe_space(env.observation_space)}"
+                )
         eps = []
         for s in seeds:
             eps.append(run_walk_episode(env, predict, s))
@@ -120,8 +133,17 @@ def evaluate_walk_specs(specs: list[str], terrain: str, episodes: int, seed: int
     return rows
 
 
-def evaluate_parkour_specs(specs: list[str], env_id: str, track: str, episodes: int, seed: int, env_kwargs: dict[str, Any] | None = None,
-                           max_steps: int | None = None, quiet: bool = True, expert_config: Any = None) -> list[dict[str, Any]]:
+def evaluate_parkour_specs(
+    specs: list[str],
+    env_id: str,
+    track: str,
+    episodes: int,
+    seed: int,
+    env_kwargs: dict[str, Any] | None = None,
+    max_steps: int | None = None,
+    quiet: bool = True,
+    expert_config: Any = None,
+) -> list[dict[str, Any]]:
     """Each parkour policy spec on the same seeds (lap metrics of :mod:`awesomedog_gym.metrics`);
     ``expert_config`` (an ExpertConfig, None: the defaults) for every ``expert`` spec."""
     from awesomedog_gym.metrics import run_episode, summarise
@@ -129,14 +151,22 @@ def evaluate_parkour_specs(specs: list[str], env_id: str, track: str, episodes: 
 
     rows = []
     for spec in specs:
-        env, policy = make_env_and_policy(spec, env_id, {"track": track, **(env_kwargs or {})},
-                                          expert_config=expert_config if spec.startswith("expert") else None, max_steps=max_steps)
+        env, policy = make_env_and_policy(
+            spec,
+            env_id,
+            {"track": track, **(env_kwargs or {})},
+            expert_config=expert_config if spec.startswith("expert") else None,
+            max_steps=max_steps,
+        )
         results = []
         for i in range(episodes):
             results.append(run_episode(env, policy, seed=seed + i))
             if not quiet:
                 r = results[-1]
-                print(f"  {spec}: seed {seed + i} finished {r.finished} lap {r.lap_time:.1f} s progress {r.progress:.1f} m", file=sys.stderr)
+                print(
+                    f"  {spec}: seed {seed + i} finished {r.finished} lap {r.lap_time:.1f} s progress {r.progress:.1f} m",
+                    file=sys.stderr,
+                )
         env.close()
         rows.append({"policy": spec, "summary": summarise(results), "episodes": [r.to_dict() for r in results]})
     return rows
@@ -149,8 +179,10 @@ def check_specs(specs: list[str], walk: bool) -> None:
 
     for spec in specs:
         if walk and (spec == "expert" or spec.startswith("expert:")):
-            raise ValueError(f"policy {spec!r}: the expert drives the parkour envs, not {WALK_ID} "
-                             "(compare gaits there as saved models or 'scripted')")
+            raise ValueError(
+                f"policy {spec!r}: the expert drives the parkour envs, not {WALK_ID} "
+                "(compare gaits there as saved models or 'scripted')"
+            )
         check_policy_spec(spec)
 
 
@@ -162,8 +194,10 @@ def format_compare_table(rows: list[dict[str, Any]], walk: bool) -> str:
         lines = [head, "-" * len(head)]
         for r in rows:
             s = r["summary"]
-            lines.append(f"{r['policy']:<{name_w}} {s['episodes']:>8} {'-':>8} {'-':>7} {'-':>5} {s['falls']:>5} "
-                         f"{s['speed_error']:>9.4f} {s['speed_error_cycle']:>9.4f} {s['yaw_rate_error']:>8.4f} {s['yaw_rate_error_cycle']:>9.4f} {s['mean_return']:>7.1f}")
+            lines.append(
+                f"{r['policy']:<{name_w}} {s['episodes']:>8} {'-':>8} {'-':>7} {'-':>5} {s['falls']:>5} "
+                f"{s['speed_error']:>9.4f} {s['speed_error_cycle']:>9.4f} {s['yaw_rate_error']:>8.4f} {s['yaw_rate_error_cycle']:>9.4f} {s['mean_return']:>7.1f}"
+            )
         return "\n".join(lines)
     head = f"{'policy':<{name_w}} {'episodes':>8} {'finished':>8} {'lap[s]':>7} {'cones':>5} {'falls':>5} {'progress[m]':>11} {'speed err':>9}"
     lines = [head, "-" * len(head)]
@@ -171,7 +205,9 @@ def format_compare_table(rows: list[dict[str, Any]], walk: bool) -> str:
         s = r["summary"]
         lap = f"{s['mean_lap_time']:.1f}" if s.get("mean_lap_time") is not None else "-"
         prog = np.mean([e["progress"] for e in r["episodes"]]) if r["episodes"] else float("nan")
-        lines.append(f"{r['policy']:<{name_w}} {s['episodes']:>8} {s['finished']:>8} {lap:>7} {s['mean_cones_hit']:>5.1f} {s['falls']:>5} {prog:>11.2f} {'-':>9}")
+        lines.append(
+            f"{r['policy']:<{name_w}} {s['episodes']:>8} {s['finished']:>8} {lap:>7} {s['mean_cones_hit']:>5.1f} {s['falls']:>5} {prog:>11.2f} {'-':>9}"
+        )
     return "\n".join(lines)
 
 
@@ -196,13 +232,17 @@ def plot_bars(rows: list[dict[str, Any]], walk: bool, path: str | Path) -> Path:
 
     names = [r["policy"] if len(r["policy"]) < 28 else "…" + r["policy"][-26:] for r in rows]
     if walk:
-        panels = [("speed error [m/s]", [r["summary"]["speed_error"] for r in rows]),
-                  ("yaw-rate error [rad/s]", [r["summary"]["yaw_rate_error"] for r in rows]),
-                  ("falls", [r["summary"]["falls"] for r in rows])]
+        panels = [
+            ("speed error [m/s]", [r["summary"]["speed_error"] for r in rows]),
+            ("yaw-rate error [rad/s]", [r["summary"]["yaw_rate_error"] for r in rows]),
+            ("falls", [r["summary"]["falls"] for r in rows]),
+        ]
     else:
-        panels = [("progress [m]", [float(np.mean([e["progress"] for e in r["episodes"]])) for r in rows]),
-                  ("finished", [r["summary"]["finished"] for r in rows]),
-                  ("mean cones hit", [r["summary"]["mean_cones_hit"] for r in rows])]
+        panels = [
+            ("progress [m]", [float(np.mean([e["progress"] for e in r["episodes"]])) for r in rows]),
+            ("finished", [r["summary"]["finished"] for r in rows]),
+            ("mean cones hit", [r["summary"]["mean_cones_hit"] for r in rows]),
+        ]
     fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.6))
     for ax, (label, values) in zip(axes, panels):
         ax.bar(range(len(values)), values, color="tab:blue")
@@ -257,7 +297,11 @@ def plot_curves(run_dirs: list[str], path: str | Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    keys = [("eval_return", "eval return (deterministic)"), ("train_return", "training episode return, running mean"), ("speed_error", "rollout speed error [m/s], running mean")]
+    keys = [
+        ("eval_return", "eval return (deterministic)"),
+        ("train_return", "training episode return, running mean"),
+        ("speed_error", "rollout speed error [m/s], running mean"),
+    ]
     fig, axes = plt.subplots(1, 3, figsize=(14, 3.8))
     for run in run_dirs:
         curves = learning_curves(run)
@@ -267,7 +311,7 @@ def plot_curves(run_dirs: list[str], path: str | Path) -> Path:
                 if key in ("train_return", "speed_error") and len(y) > 20:
                     k = max(1, len(y) // 50)
                     y = np.convolve(y, np.ones(k) / k, mode="valid")  # running mean over k episodes / rollouts
-                    x = x[k - 1:]
+                    x = x[k - 1 :]
                 ax.plot(x, y, label=Path(run).name)
     for ax, (_, title) in zip(axes, keys):
         ax.set_title(title)
@@ -300,17 +344,23 @@ def compare_main(args: argparse.Namespace) -> int:
             from awesomedog_gym.experts.expert_policy import ExpertConfig
 
             config = ExpertConfig().with_overrides(expert_overrides)
-        rows = evaluate_parkour_specs(args.policies, args.env, args.track, args.episodes, args.seed, env_kwargs, args.max_steps,
-                                      args.quiet, config)
+        rows = evaluate_parkour_specs(
+            args.policies, args.env, args.track, args.episodes, args.seed, env_kwargs, args.max_steps, args.quiet, config
+        )
     where = f"{args.env} terrain={args.terrain}" if walk else f"{args.env} track={args.track}"
     print(f"{where}, seeds {args.seed}..{args.seed + args.episodes - 1}")
     print(format_compare_table(rows, walk))
     if args.json:
         from awesomedog_gym.provenance import write_result_json
 
-        payload = {"env": args.env, "terrain": args.terrain, "track": args.track, "seed": args.seed,
-                   "expert_config": expert_overrides,
-                   "rows": rows}
+        payload = {
+            "env": args.env,
+            "terrain": args.terrain,
+            "track": args.track,
+            "seed": args.seed,
+            "expert_config": expert_overrides,
+            "rows": rows,
+        }
         print(f"wrote {write_result_json(args.json, payload)}")  # meta.provenance: versions, commit, command, date, machine
     if args.plot:
         print(f"wrote {plot_bars(rows, walk, args.plot)}")

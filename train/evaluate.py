@@ -93,9 +93,18 @@ def summarise_walk(episodes: list[dict[str, Any]]) -> dict[str, Any]:
     }
 
 
-def compare_tracking(predict: Predict, env_kwargs: dict[str, Any], terrains: list[str], episodes: int, seed: int,
-                     residual: bool, include_scripted: bool = True, include_random: bool = False,
-                     progress: bool = False, max_steps: int | None = None) -> dict[str, Any]:
+def compare_tracking(
+    predict: Predict,
+    env_kwargs: dict[str, Any],
+    terrains: list[str],
+    episodes: int,
+    seed: int,
+    residual: bool,
+    include_scripted: bool = True,
+    include_random: bool = False,
+    progress: bool = False,
+    max_steps: int | None = None,
+) -> dict[str, Any]:
     """Tracking metrics of ``predict`` (on Walk-v0 with ``env_kwargs``, ``residual`` mode) and of the
     scripted gait (and optionally a uniform random policy) on the same seeds, per terrain."""
     import gymnasium as gym
@@ -114,14 +123,18 @@ def compare_tracking(predict: Predict, env_kwargs: dict[str, Any], terrains: lis
             rng = np.random.default_rng(seed)
             runs.append(("random", residual, lambda obs: rng.uniform(-1, 1, 8).astype(np.float32)))  # noqa: B023 (called within this iteration)
         for name, mode, fn in runs:
-            env = gym.make(WALK_ENV_ID, **{**kw, "residual": mode}, **({"max_episode_steps": int(max_steps)} if max_steps else {}))
+            env = gym.make(
+                WALK_ENV_ID, **{**kw, "residual": mode}, **({"max_episode_steps": int(max_steps)} if max_steps else {})
+            )
             eps = [run_walk_episode(env, fn, s) for s in seeds]
             env.close()
             entry[name] = {"summary": summarise_walk(eps), "episodes": eps}
             if progress:
                 s = entry[name]["summary"]
-                print(f"  {terrain:>6} {name:>8}: speed error {s['speed_error']:.4f} m/s (cycle-avg {s['speed_error_cycle']:.4f}), "
-                      f"yaw-rate error {s['yaw_rate_error']:.4f} rad/s (cycle-avg {s['yaw_rate_error_cycle']:.4f}), falls {s['falls']}/{s['episodes']}, return {s['mean_return']:.1f}")
+                print(
+                    f"  {terrain:>6} {name:>8}: speed error {s['speed_error']:.4f} m/s (cycle-avg {s['speed_error_cycle']:.4f}), "
+                    f"yaw-rate error {s['yaw_rate_error']:.4f} rad/s (cycle-avg {s['yaw_rate_error_cycle']:.4f}), falls {s['falls']}/{s['episodes']}, return {s['mean_return']:.1f}"
+                )
         if include_scripted:
             p, b = entry["policy"]["summary"], entry["scripted"]["summary"]
             entry["speed_error_ratio"] = p["speed_error"] / b["speed_error"] if b["speed_error"] > 0 else None

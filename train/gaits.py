@@ -92,8 +92,11 @@ class _PolicyGait:
         self.foot_contact = options["observe_foot_contact"]
         self.height_scan = options["observe_height_scan"]
         self.height_scan_pattern: HeightScanPattern | None = HeightScanPattern() if self.height_scan else None
-        self.yaw_rate_cycle = (PeriodMean(gait_period_steps(self.phase_period, self.dt))  # as Walk-v0 counts a period
-                               if options["observe_yaw_rate_cycle"] else None)
+        self.yaw_rate_cycle = (
+            PeriodMean(gait_period_steps(self.phase_period, self.dt))  # as Walk-v0 counts a period
+            if options["observe_yaw_rate_cycle"]
+            else None
+        )
         self.low, self.high = joint_ranges()
         self._obs = np.zeros(observation_dim(self.residual, *options.values()), dtype=np.float32)
         self.reset()
@@ -136,8 +139,17 @@ class LearnedGait(_PolicyGait):
 
     def targets(self, command: np.ndarray, state: RobotState) -> np.ndarray:
         cmd = clip_command(command)
-        obs = build_observation(state, cmd, self._phase(), self.prev_action, None, self._obs, self.foot_contact,
-                                self.height_scan, self._seen_yaw_rate_cycle(state))
+        obs = build_observation(
+            state,
+            cmd,
+            self._phase(),
+            self.prev_action,
+            None,
+            self._obs,
+            self.foot_contact,
+            self.height_scan,
+            self._seen_yaw_rate_cycle(state),
+        )
         a = self._act(obs)
         return np.clip(DEFAULT_POSE + self.action_scale * a, self.low, self.high)
 
@@ -147,8 +159,9 @@ class ResidualGait(_PolicyGait):
 
     task = "residual"
 
-    def __init__(self, model: Any, meta: dict[str, Any], path: Path | None = None, base: Any = None,
-                 fallback: Sequence[str] | str = ()) -> None:
+    def __init__(
+        self, model: Any, meta: dict[str, Any], path: Path | None = None, base: Any = None, fallback: Sequence[str] | str = ()
+    ) -> None:
         """``fallback``: the command fields (of ``COMMAND_FIELDS``; or one comma-separated string)
         outside whose training range the scripted base walks alone; empty (the default): the
         residual acts on every command."""
@@ -168,8 +181,10 @@ class ResidualGait(_PolicyGait):
         return self._covers_clipped(clip_command(command))
 
     def _covers_clipped(self, cmd: np.ndarray) -> bool:
-        return all(self.command_ranges[f][0] - 1e-9 <= cmd[COMMAND_FIELDS.index(f)] <= self.command_ranges[f][1] + 1e-9
-                   for f in self.fallback)
+        return all(
+            self.command_ranges[f][0] - 1e-9 <= cmd[COMMAND_FIELDS.index(f)] <= self.command_ranges[f][1] + 1e-9
+            for f in self.fallback
+        )
 
     def targets(self, command: np.ndarray, state: RobotState) -> np.ndarray:
         base = np.asarray(self.base.targets(command, state), dtype=float)
@@ -180,8 +195,9 @@ class ResidualGait(_PolicyGait):
             self.steps += 1
             self.fallback_steps += 1
             return np.clip(base, self.low, self.high)
-        obs = build_observation(state, cmd, self._phase(), self.prev_action, base, self._obs, self.foot_contact,
-                                self.height_scan, seen_yaw_rate)
+        obs = build_observation(
+            state, cmd, self._phase(), self.prev_action, base, self._obs, self.foot_contact, self.height_scan, seen_yaw_rate
+        )
         a = self._act(obs)
         return np.clip(base + self.residual_scale * a, self.low, self.high)
 
@@ -191,8 +207,10 @@ def load_gait(path: str | Path, fallback: Sequence[str] | str = ()) -> LearnedGa
     ``fallback`` as :class:`ResidualGait` (a learned gait has no scripted base to fall back to)."""
     model, meta, p = load_sb3_model(path)
     if meta is None:
-        raise ModelFileError(f"model file {p} has no awesomedog gait metadata (saved by plain SB3, not by `awesomedog train`), "
-                             "so it cannot be used as a gait")
+        raise ModelFileError(
+            f"model file {p} has no awesomedog gait metadata (saved by plain SB3, not by `awesomedog train`), "
+            "so it cannot be used as a gait"
+        )
     task = meta.get("task")
     classes = {"gait": LearnedGait, "residual": ResidualGait}
     if task not in classes:
@@ -201,8 +219,10 @@ def load_gait(path: str | Path, fallback: Sequence[str] | str = ()) -> LearnedGa
     fallback = check_fallback(fallback)
     if task == "gait":
         if fallback:
-            raise ValueError(f"fallback {', '.join(fallback)} needs a residual gait; model file {p} is a gait learned from "
-                             "scratch, which has no scripted base to fall back to")
+            raise ValueError(
+                f"fallback {', '.join(fallback)} needs a residual gait; model file {p} is a gait learned from "
+                "scratch, which has no scripted base to fall back to"
+            )
         return LearnedGait(model, meta, p)
     return ResidualGait(model, meta, p, fallback=fallback)
 
@@ -226,8 +246,9 @@ def training_command_ranges(meta: dict[str, Any], path: Path | None = None) -> d
     try:
         ranges = {f: (float(stored[f][0]), float(stored[f][1])) for f in COMMAND_FIELDS}
     except (KeyError, IndexError, TypeError, ValueError) as e:
-        raise ModelFileError(f"model file {path}: command_ranges {stored!r} is not a (low, high) per field of "
-                             f"{', '.join(COMMAND_FIELDS)} ({e})") from e
+        raise ModelFileError(
+            f"model file {path}: command_ranges {stored!r} is not a (low, high) per field of {', '.join(COMMAND_FIELDS)} ({e})"
+        ) from e
     if any(not lo <= hi for lo, hi in ranges.values()):
         raise ModelFileError(f"model file {path}: command_ranges {stored!r} has a range with low > high")
     return ranges
@@ -237,33 +258,45 @@ def _check_gait_meta(path: Path, model: Any, meta: dict[str, Any] | None, task: 
     if meta is None:
         raise ModelFileError(f"model file {path} has no awesomedog gait metadata (saved by plain SB3, not by `awesomedog train`)")
     if meta.get("task") != task:
-        raise ModelFileError(f"model file {path} is a {meta.get('task')!r} model, not a {task!r} gait"
-                             + (" (use load_gait to pick the right class)" if meta.get("task") in ("gait", "residual") else ""))
+        raise ModelFileError(
+            f"model file {path} is a {meta.get('task')!r} model, not a {task!r} gait"
+            + (" (use load_gait to pick the right class)" if meta.get("task") in ("gait", "residual") else "")
+        )
     residual = task == "residual"
     period = meta.get("phase_period")
     if not (isinstance(period, (int, float)) and not isinstance(period, bool) and math.isfinite(period) and period > 0):
-        raise ModelFileError(f"model file {path}: its metadata has no valid phase_period (the gait clock's period in s the "
-                             f"policy was trained with; got {period!r}), so its phase input cannot be rebuilt")
+        raise ModelFileError(
+            f"model file {path}: its metadata has no valid phase_period (the gait clock's period in s the "
+            f"policy was trained with; got {period!r}), so its phase input cannot be rebuilt"
+        )
     stored = [list(f) for f in meta.get("observation_layout", [])]
     options = observed_options(stored)
     scan = options["observe_height_scan"]
     expected = [list(f) for f in observation_layout(residual, *options.values())]
     if stored != expected:
-        raise ModelFileError(f"model file {path}: observation layout {_layout_str(stored)} does not match this version's "
-                             f"Walk-v0 {task} layout {_layout_str(expected)}")
+        raise ModelFileError(
+            f"model file {path}: observation layout {_layout_str(stored)} does not match this version's "
+            f"Walk-v0 {task} layout {_layout_str(expected)}"
+        )
     if scan:
         try:
             pattern = HeightScanPattern.from_dict(meta.get("height_scan_pattern"))
         except (TypeError, ValueError) as e:
-            raise ModelFileError(f"model file {path}: the model reads a height scan but its stored pattern is unreadable ({e})") from e
+            raise ModelFileError(
+                f"model file {path}: the model reads a height scan but its stored pattern is unreadable ({e})"
+            ) from e
         if pattern != HeightScanPattern():
-            raise ModelFileError(f"model file {path}: height scan pattern {pattern.to_dict()} differs from this version's "
-                                 f"{HeightScanPattern().to_dict()}")
+            raise ModelFileError(
+                f"model file {path}: height scan pattern {pattern.to_dict()} differs from this version's "
+                f"{HeightScanPattern().to_dict()}"
+            )
     n = sum(f[1] for f in expected)
     shape = getattr(model.observation_space, "shape", None)
     if shape != (n,):
-        raise ModelFileError(f"model file {path}: the policy takes observations {describe_space(model.observation_space)}, "
-                             f"but a {task} gait builds Box({n},)")
+        raise ModelFileError(
+            f"model file {path}: the policy takes observations {describe_space(model.observation_space)}, "
+            f"but a {task} gait builds Box({n},)"
+        )
     ashape = getattr(model.action_space, "shape", None)
     if ashape != (8,):
         raise ModelFileError(f"model file {path}: the policy outputs {describe_space(model.action_space)}, a gait needs Box(8,)")
@@ -290,6 +323,9 @@ def base_gait_from_meta(meta: dict[str, Any], path: Path | None = None) -> Any:
         cfg[k] = tuple(v) if isinstance(default, tuple) and isinstance(v, list) else v
     new = sorted(set(known) - set(base.get("config", {})))
     if new:
-        warnings.warn(f"model file {path}: the scripted gait has parameters the residual was not trained with "
-                      f"({', '.join(new)}; their defaults are used): retrain the residual on this gait", stacklevel=3)
+        warnings.warn(
+            f"model file {path}: the scripted gait has parameters the residual was not trained with "
+            f"({', '.join(new)}; their defaults are used): retrain the residual on this gait",
+            stacklevel=3,
+        )
     return ScriptedGait(**cfg)

@@ -41,13 +41,19 @@ def load_sb3_policy(path: str | Path, env: Any, algo: str | None = None) -> SB3P
     if not spaces_match(model.observation_space, env.observation_space):
         hint = ""
         if meta and meta.get("task") in ("gait", "residual"):
-            hint = (f"; it is a {meta['task']} gait for {meta.get('env_id', 'AwesomeDog/Walk-v0')}: drive the parkour with it "
-                    f"as a gait (--policy expert --gait {p}, or Parkour-v0's gait=)")
-        raise ModelFileError(f"model file {p} was trained for observations {describe_space(model.observation_space)}, "
-                             f"but this env gives {describe_space(env.observation_space)}{hint}")
+            hint = (
+                f"; it is a {meta['task']} gait for {meta.get('env_id', 'AwesomeDog/Walk-v0')}: drive the parkour with it "
+                f"as a gait (--policy expert --gait {p}, or Parkour-v0's gait=)"
+            )
+        raise ModelFileError(
+            f"model file {p} was trained for observations {describe_space(model.observation_space)}, "
+            f"but this env gives {describe_space(env.observation_space)}{hint}"
+        )
     if not spaces_match(model.action_space, env.action_space):
-        raise ModelFileError(f"model file {p} outputs actions {describe_space(model.action_space)}, "
-                             f"but this env takes {describe_space(env.action_space)}")
+        raise ModelFileError(
+            f"model file {p} outputs actions {describe_space(model.action_space)}, "
+            f"but this env takes {describe_space(env.action_space)}"
+        )
     return SB3Policy(model, p, meta)
 
 

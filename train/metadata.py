@@ -56,7 +56,9 @@ def check_zip(path: Path) -> None:
     if bad is not None:
         raise ModelFileError(f"model file {path} is corrupt (member {bad!r} fails its checksum)")
     if "data" not in names or "policy.pth" not in names:
-        raise ModelFileError(f"model file {path} is not a stable-baselines3 model (it lacks 'data' or 'policy.pth'; members: {names[:6]})")
+        raise ModelFileError(
+            f"model file {path} is not a stable-baselines3 model (it lacks 'data' or 'policy.pth'; members: {names[:6]})"
+        )
 
 
 def write_metadata(path: str | Path, meta: dict[str, Any]) -> None:
@@ -130,7 +132,9 @@ def load_sb3_model(path: str | Path, algo: str | None = None):
     except ModelFileError:
         raise
     except Exception as exc:  # SB3 raises many kinds on a damaged archive
-        raise ModelFileError(f"model file {p} could not be loaded as an SB3 {algo.upper()} model: {type(exc).__name__}: {exc}") from None
+        raise ModelFileError(
+            f"model file {p} could not be loaded as an SB3 {algo.upper()} model: {type(exc).__name__}: {exc}"
+        ) from None
     return model, meta, p
 
 

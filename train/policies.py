@@ -47,7 +47,7 @@ class PolicySpec:
         if spec in ("expert", "scripted"):
             return cls(spec)
         if spec.startswith("expert:"):
-            opts = dict(part.split("=", 1) for part in spec[len("expert:"):].split(",") if "=" in part)
+            opts = dict(part.split("=", 1) for part in spec[len("expert:") :].split(",") if "=" in part)
             if "gait" not in opts or set(opts) - {"gait", "fallback"}:
                 raise ValueError(f"policy {spec!r}: expected expert:gait=PATH[,fallback=FIELD[+FIELD]]")
             return cls("expert", opts["gait"], opts.get("fallback", "").replace("+", ","))
@@ -109,24 +109,34 @@ def build_policy(spec: str, env: Any, gait: Any = None, expert_config: Any = Non
         raise ValueError(f"policy {spec!r}: a gait and an expert config go with the expert")
     if parsed.kind == "expert":
         if parsed.path is not None:
-            raise ValueError(f"policy {spec!r}: its gait walks inside the env, which must be built with it "
-                             "(make_env_and_policy; on the command line: --policy expert --gait PATH)")
+            raise ValueError(
+                f"policy {spec!r}: its gait walks inside the env, which must be built with it "
+                "(make_env_and_policy; on the command line: --policy expert --gait PATH)"
+            )
         from awesomedog_gym.experts.expert_policy import ExpertPolicy
 
         return ExpertPolicy.for_env(env, gait=gait, config=expert_config)
     if parsed.kind == "scripted":
         if env.action_space.shape != (len(SCRIPTED_COMMAND),):
-            raise ValueError(f"policy 'scripted' needs the command interface ({COMMAND_ENV_ID}), this env takes "
-                             f"actions of shape {env.action_space.shape}")
+            raise ValueError(
+                f"policy 'scripted' needs the command interface ({COMMAND_ENV_ID}), this env takes "
+                f"actions of shape {env.action_space.shape}"
+            )
         return ConstantCommand(SCRIPTED_COMMAND)
     from awesomedog_gym.train.loading import load_sb3_policy
 
     return load_sb3_policy(parsed.path, env)
 
 
-def make_env_and_policy(spec: str, env_id: str = COMMAND_ENV_ID, env_kwargs: dict[str, Any] | None = None,
-                        gait: Any = None, gait_fallback: str = "", expert_config: Any = None,
-                        max_steps: int | None = None) -> tuple[Any, Any]:
+def make_env_and_policy(
+    spec: str,
+    env_id: str = COMMAND_ENV_ID,
+    env_kwargs: dict[str, Any] | None = None,
+    gait: Any = None,
+    gait_fallback: str = "",
+    expert_config: Any = None,
+    max_steps: int | None = None,
+) -> tuple[Any, Any]:
     """The env (built for this policy) and the policy.
 
     The expert gets the camera it is tuned for (``ExpertPolicy.env_kwargs``, under ``env_kwargs``);

@@ -38,18 +38,44 @@ EXIT_INTERRUPTED = 130
 
 def add_suite_arguments(parser: argparse.ArgumentParser) -> None:
     """The suite options of ``awesomedog evaluate`` (the other options keep their meaning)."""
-    g = parser.add_argument_group("suite evaluation", "with --suite: courses of suites, in parallel (awesomedog_gym.train.suite_cli)")
-    g.add_argument("--suite", default=None, metavar="NAME[,NAME...]",
-                   help="evaluate on these suites (course, train-<level>, test-<level>) instead of --track")
-    g.add_argument("--courses", type=COUNT, default=None, metavar="N",
-                   help="the first N courses of each suite (default: 100, or the whole suite if smaller)")
+    g = parser.add_argument_group(
+        "suite evaluation", "with --suite: courses of suites, in parallel (awesomedog_gym.train.suite_cli)"
+    )
+    g.add_argument(
+        "--suite",
+        default=None,
+        metavar="NAME[,NAME...]",
+        help="evaluate on these suites (course, train-<level>, test-<level>) instead of --track",
+    )
+    g.add_argument(
+        "--courses",
+        type=COUNT,
+        default=None,
+        metavar="N",
+        help="the first N courses of each suite (default: 100, or the whole suite if smaller)",
+    )
     g.add_argument("--course-index", type=SEED, default=None, metavar="I", help="only course I of each suite (a replay)")
-    g.add_argument("--episodes-per-course", type=COUNT, default=1, metavar="K",
-                   help="episodes on each course; episode e of course i has seed --seed + i + e * 100000")
+    g.add_argument(
+        "--episodes-per-course",
+        type=COUNT,
+        default=1,
+        metavar="K",
+        help="episodes on each course; episode e of course i has seed --seed + i + e * 100000",
+    )
     g.add_argument("--workers", type=COUNT, default=None, metavar="N", help="worker processes (default: the usable cores)")
-    g.add_argument("--max-steps", type=COUNT, default=None, metavar="STEPS", help="cap each episode at STEPS control steps (with or without --suite)")
-    g.add_argument("--resume", default=None, metavar="FILE",
-                   help="run only the jobs missing from FILE (the --json of an interrupted run with the same options)")
+    g.add_argument(
+        "--max-steps",
+        type=COUNT,
+        default=None,
+        metavar="STEPS",
+        help="cap each episode at STEPS control steps (with or without --suite)",
+    )
+    g.add_argument(
+        "--resume",
+        default=None,
+        metavar="FILE",
+        help="run only the jobs missing from FILE (the --json of an interrupted run with the same options)",
+    )
     g.add_argument("--ray", action="store_true", help="one Ray task per job on a local Ray (needs the 'distributed' extra)")
     g.add_argument("--ray-address", default=None, metavar="ADDR", help="one Ray task per job on the Ray cluster at ADDR")
 
@@ -82,10 +108,20 @@ def build_run(args: argparse.Namespace) -> Any:
         check_fallback(args.gait_fallback)
     suites = tuple(s.strip() for s in args.suite.split(",") if s.strip())
     env_kwargs = {"odometry_noise": args.odometry_noise, "start_jitter": [args.start_jitter, math.radians(args.start_jitter_deg)]}
-    return SuiteRun(suites=suites, courses=args.courses, course_index=args.course_index,
-                    episodes_per_course=args.episodes_per_course, seed=args.seed, policy=args.policy, env_id=args.env,
-                    env_kwargs=env_kwargs, expert_config=overrides, gait=args.gait, gait_fallback=args.gait_fallback,
-                    max_steps=args.max_steps)
+    return SuiteRun(
+        suites=suites,
+        courses=args.courses,
+        course_index=args.course_index,
+        episodes_per_course=args.episodes_per_course,
+        seed=args.seed,
+        policy=args.policy,
+        env_id=args.env,
+        env_kwargs=env_kwargs,
+        expert_config=overrides,
+        gait=args.gait,
+        gait_fallback=args.gait_fallback,
+        max_steps=args.max_steps,
+    )
 
 
 def _options(args: argparse.Namespace) -> list[str]:
@@ -95,11 +131,18 @@ def _options(args: argparse.Namespace) -> list[str]:
         opts += ["--policy", args.policy]
     if args.env != DEFAULT_ENV_ID:
         opts += ["--env", args.env]
-    for flag, value in (("--expert-config", args.expert_config), ("--gait", args.gait), ("--gait-fallback", args.gait_fallback or None)):
+    for flag, value in (
+        ("--expert-config", args.expert_config),
+        ("--gait", args.gait),
+        ("--gait-fallback", args.gait_fallback or None),
+    ):
         if value is not None:
             opts += [flag, value]
-    for flag, value in (("--odometry-noise", args.odometry_noise), ("--start-jitter", args.start_jitter),
-                        ("--start-jitter-deg", args.start_jitter_deg)):
+    for flag, value in (
+        ("--odometry-noise", args.odometry_noise),
+        ("--start-jitter", args.start_jitter),
+        ("--start-jitter-deg", args.start_jitter_deg),
+    ):
         if value:
             opts += [flag, repr(value)]
     if args.episodes_per_course != 1:
@@ -112,15 +155,30 @@ def _options(args: argparse.Namespace) -> list[str]:
 def replay_command(args: argparse.Namespace, record: dict[str, Any]) -> str:
     """The command that runs ``record``'s course again, with the same seeds and options."""
     course = record["course"]
-    return shlex.join(["awesomedog", "evaluate", "--suite", str(course["suite"]), "--course-index", str(course["index"]),
-                       "--seed", str(args.seed), *_options(args)])
+    return shlex.join(
+        [
+            "awesomedog",
+            "evaluate",
+            "--suite",
+            str(course["suite"]),
+            "--course-index",
+            str(course["index"]),
+            "--seed",
+            str(args.seed),
+            *_options(args),
+        ]
+    )
 
 
 def resume_command(args: argparse.Namespace, path: str) -> str:
-    where = ["--course-index", str(args.course_index)] if args.course_index is not None else (
-        ["--courses", str(args.courses)] if args.courses is not None else [])
-    return shlex.join(["awesomedog", "evaluate", "--suite", args.suite, *where, "--seed", str(args.seed), *_options(args),
-                       "--resume", path])
+    where = (
+        ["--course-index", str(args.course_index)]
+        if args.course_index is not None
+        else (["--courses", str(args.courses)] if args.courses is not None else [])
+    )
+    return shlex.join(
+        ["awesomedog", "evaluate", "--suite", args.suite, *where, "--seed", str(args.seed), *_options(args), "--resume", path]
+    )
 
 
 def _record_replay(args: argparse.Namespace, run: Any, jobs: list[Any]) -> int:
@@ -176,13 +234,23 @@ def _evaluate(args: argparse.Namespace) -> int:
             try:
                 ray.init(address=args.ray_address, include_dashboard=False, log_to_driver=False, logging_level="ERROR")
             except Exception as exc:  # Ray raises several kinds for an address it cannot reach
-                raise UsageError(f"--ray-address {args.ray_address}: cannot start or reach Ray ({type(exc).__name__}: {exc})") from None
+                raise UsageError(
+                    f"--ray-address {args.ray_address}: cannot start or reach Ray ({type(exc).__name__}: {exc})"
+                ) from None
             ray_started = True
     results = ResultFile(out, run.to_dict(), len(jobs), done) if out else None
     kept: dict[int, dict[str, Any]] = {int(r["job"]): r for r in done}
     todo = [j for j in jobs if j.index not in kept]
-    bar = tqdm(total=len(jobs), initial=len(kept), desc="courses", unit="ep", disable=args.quiet, file=sys.stderr,
-               dynamic_ncols=True, leave=False)
+    bar = tqdm(
+        total=len(jobs),
+        initial=len(kept),
+        desc="courses",
+        unit="ep",
+        disable=args.quiet,
+        file=sys.stderr,
+        dynamic_ncols=True,
+        leave=False,
+    )
 
     def on_record(record: dict[str, Any]) -> None:
         kept[int(record["job"])] = record
@@ -222,7 +290,9 @@ def _evaluate(args: argparse.Namespace) -> int:
     if failed:
         print(f"not finished: {len(failed)} of {len(records)} (replay each with the command after it)")
         for r, why in failed:
-            label = f"{r['course'].get('suite')}/{r['course'].get('index')}" + (f" episode {r['episode']}" if r["episode"] else "")
+            label = f"{r['course'].get('suite')}/{r['course'].get('index')}" + (
+                f" episode {r['episode']}" if r["episode"] else ""
+            )
             print(f"  {label} seed {r['seed']}: {why}\n    {replay_command(args, r)}")
     if out:
         print(f"wrote {out}")

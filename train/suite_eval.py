@@ -192,9 +192,22 @@ class SuiteRun:
                 course = CourseSpec(suite=name, index=i).to_dict()
                 for e in range(self.episodes_per_course):
                     n = len(out)
-                    out.append(EvalJob(n, course, e, episode_seed(self.seed, i, e), self.policy, self.env_id,
-                                       dict(self.env_kwargs), dict(self.expert_config), self.gait, self.gait_fallback,
-                                       self.max_steps, fault(n) if fault else None))
+                    out.append(
+                        EvalJob(
+                            n,
+                            course,
+                            e,
+                            episode_seed(self.seed, i, e),
+                            self.policy,
+                            self.env_id,
+                            dict(self.env_kwargs),
+                            dict(self.expert_config),
+                            self.gait,
+                            self.gait_fallback,
+                            self.max_steps,
+                            fault(n) if fault else None,
+                        )
+                    )
         return out
 
     def to_dict(self) -> dict[str, Any]:
@@ -210,8 +223,14 @@ class SuiteRun:
 # ----------------------------------------------------------------------------- one job
 def error_record(job: EvalJob, message: str, attempts: int) -> dict[str, Any]:
     """The record of a job that failed ``attempts`` times: its identity and the last failure's message."""
-    return {"job": job.index, "course": dict(job.course), "episode": job.episode, "seed": job.seed,
-            "error": message, "attempts": attempts}
+    return {
+        "job": job.index,
+        "course": dict(job.course),
+        "episode": job.episode,
+        "seed": job.seed,
+        "error": message,
+        "attempts": attempts,
+    }
 
 
 def job_in_worker(job: EvalJob) -> dict[str, Any]:
@@ -234,8 +253,15 @@ def run_job(job: EvalJob, observe: Callable[[Any, Any], Any] | None = None) -> d
 
     course = CourseSpec.from_dict(job.course)
     config = expert_config(job.expert_config) if PolicySpec.parse(job.policy).kind == "expert" else None
-    env, policy = make_env_and_policy(job.policy, job.env_id, {**job.env_kwargs, "track": course.track()}, gait=job.gait,
-                                      gait_fallback=job.gait_fallback, expert_config=config, max_steps=job.max_steps)
+    env, policy = make_env_and_policy(
+        job.policy,
+        job.env_id,
+        {**job.env_kwargs, "track": course.track()},
+        gait=job.gait,
+        gait_fallback=job.gait_fallback,
+        expert_config=config,
+        max_steps=job.max_steps,
+    )
     on_step = observe(env, policy) if observe is not None else None
     if job.fault is not None and job.fault.arm(job.index):
         steps = [0]
@@ -325,8 +351,9 @@ def _describe_exit(code: int | None) -> str:
     return f"exit code {code}"
 
 
-def run_local(jobs: Iterable[EvalJob], workers: int | None = None, on_record: OnRecord | None = None,
-              report: Report = _stderr) -> list[dict[str, Any]]:
+def run_local(
+    jobs: Iterable[EvalJob], workers: int | None = None, on_record: OnRecord | None = None, report: Report = _stderr
+) -> list[dict[str, Any]]:
     """Run ``jobs`` in ``workers`` processes (default :func:`default_workers`); records sorted by job.
 
     A worker that dies holding a job is reported (``report``) and replaced; the job goes back to the
@@ -354,8 +381,10 @@ def run_local(jobs: Iterable[EvalJob], workers: int | None = None, on_record: On
     def failed(job: EvalJob, message: str) -> None:
         tries = attempts[job.index]
         again = tries < MAX_ATTEMPTS
-        report(f"{job.label} (job {job.index}, attempt {tries} of {MAX_ATTEMPTS}): {message}"
-               + ("; running it again" if again else "; recorded as an error"))
+        report(
+            f"{job.label} (job {job.index}, attempt {tries} of {MAX_ATTEMPTS}): {message}"
+            + ("; running it again" if again else "; recorded as an error")
+        )
         if again:
             queue.appendleft(job)
         else:
@@ -399,8 +428,9 @@ def run_local(jobs: Iterable[EvalJob], workers: int | None = None, on_record: On
 
 
 # ----------------------------------------------------------------------------- Ray
-def run_ray(jobs: Iterable[EvalJob], address: str | None = None, on_record: OnRecord | None = None,
-            report: Report = _stderr) -> list[dict[str, Any]]:
+def run_ray(
+    jobs: Iterable[EvalJob], address: str | None = None, on_record: OnRecord | None = None, report: Report = _stderr
+) -> list[dict[str, Any]]:
     """Run ``jobs`` as Ray tasks, one per job (1 CPU each); records sorted by job.
 
     Uses the Ray already initialised in this process if there is one; else connects to ``address``
@@ -418,8 +448,9 @@ def run_ray(jobs: Iterable[EvalJob], address: str | None = None, on_record: OnRe
     started = not ray.is_initialized()
     if started:
         ray.init(address=address, include_dashboard=False, log_to_driver=False, logging_level="ERROR")
-    task = ray.remote(job_in_worker).options(num_cpus=1, max_retries=MAX_ATTEMPTS - 1, retry_exceptions=True,
-                                       runtime_env={"env_vars": dict(THREAD_ENV)})
+    task = ray.remote(job_in_worker).options(
+        num_cpus=1, max_retries=MAX_ATTEMPTS - 1, retry_exceptions=True, runtime_env={"env_vars": dict(THREAD_ENV)}
+    )
     pending = {task.remote(job): job for job in jobs}
     records: list[dict[str, Any]] = []
     try:

@@ -59,10 +59,17 @@ def _summary(records: list[dict[str, Any]]) -> dict[str, Any]:
     s = summarise(ran) if ran else {}
     n = len(records)
     finished, clean = s.get("finished", 0), s.get("finished_clean", 0)
-    s.update(episodes=n, errors=n - len(ran), finished=finished, finished_clean=clean,
-             success_rate=finished / n if n else None, success_rate_ci95=list(wilson_interval(finished, n)) if n else None,
-             clean_success_rate=clean / n if n else None, clean_success_rate_ci95=list(wilson_interval(clean, n)) if n else None,
-             falls=s.get("falls", 0))
+    s.update(
+        episodes=n,
+        errors=n - len(ran),
+        finished=finished,
+        finished_clean=clean,
+        success_rate=finished / n if n else None,
+        success_rate_ci95=list(wilson_interval(finished, n)) if n else None,
+        clean_success_rate=clean / n if n else None,
+        clean_success_rate_ci95=list(wilson_interval(clean, n)) if n else None,
+        falls=s.get("falls", 0),
+    )
     s.setdefault("mean_lap_time", None)
     return s
 
@@ -92,8 +99,10 @@ def format_summary(summary: dict[str, Any]) -> str:
         lo, hi = s["success_rate_ci95"]
         rate = f"{100 * s['success_rate']:.1f}% [{100 * lo:.1f}, {100 * hi:.1f}]"
         lap = f"{s['mean_lap_time']:.2f}" if s.get("mean_lap_time") is not None else "-"
-        rows.append(f"{name:<14} {s['episodes']:>8} {rate:>22} {100 * s['clean_success_rate']:>9.1f}% {s['falls']:>5} "
-                    f"{s['errors']:>6} {lap:>11}")
+        rows.append(
+            f"{name:<14} {s['episodes']:>8} {rate:>22} {100 * s['clean_success_rate']:>9.1f}% {s['falls']:>5} "
+            f"{s['errors']:>6} {lap:>11}"
+        )
     return "\n".join(rows)
 
 
@@ -102,7 +111,9 @@ def without_wall_clock(payload: dict[str, Any]) -> dict[str, Any]:
     episodes = [{k: v for k, v in r.items() if k not in WALL_CLOCK_FIELDS} for r in payload["episodes"]]
 
     def strip(s: dict[str, Any]) -> dict[str, Any]:
-        return {k: (v if k != "by_suite" else {n: strip(g) for n, g in v.items()}) for k, v in s.items() if k != "real_time_factor"}
+        return {
+            k: (v if k != "by_suite" else {n: strip(g) for n, g in v.items()}) for k, v in s.items() if k != "real_time_factor"
+        }
 
     meta = {k: v for k, v in payload["meta"].items() if k != "provenance"}
     return {"episodes": episodes, "summary": strip(payload["summary"]), "meta": meta}
@@ -146,7 +157,11 @@ def load_for_resume(path: str | Path, run: dict[str, Any], jobs: list[Any]) -> l
     if not isinstance(stored, dict) or not isinstance(payload.get("episodes"), list):
         raise ValueError(f"--resume {p}: not the JSON of a suite evaluation (no meta.run or episodes)")
     here = json.loads(json.dumps(run))
-    diff = [f"{k} {stored.get(k)!r} there, {here.get(k)!r} here" for k in sorted(set(stored) | set(here)) if stored.get(k) != here.get(k)]
+    diff = [
+        f"{k} {stored.get(k)!r} there, {here.get(k)!r} here"
+        for k in sorted(set(stored) | set(here))
+        if stored.get(k) != here.get(k)
+    ]
     if diff:
         raise ValueError(f"--resume {p} was written by another run configuration: {'; '.join(diff)}")
     by_index = {j.index: j for j in jobs}

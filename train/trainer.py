@@ -117,12 +117,23 @@ def check_config_keywords(cfg: dict[str, Any], algo: str, source: str) -> None:
     from awesomedog_gym import WALK_ENV_ID  # importing the package registers the envs
     from awesomedog_gym.env_keywords import check_env_kwargs
 
-    for where, kwargs in (("env", cfg["env"]), ("eval_env", cfg["eval_env"]), ("final_eval.env", cfg["final_eval"].get("env", {}))):
+    for where, kwargs in (
+        ("env", cfg["env"]),
+        ("eval_env", cfg["eval_env"]),
+        ("final_eval.env", cfg["final_eval"].get("env", {})),
+    ):
         check_env_kwargs(WALK_ENV_ID, kwargs, f"{source}: {where}")
     import stable_baselines3 as sb3
 
-    taken = set(inspect.signature({"ppo": sb3.PPO, "sac": sb3.SAC}[algo]).parameters) - {"policy", "env", "seed", "device", "verbose",
-                                                                                           "tensorboard_log", "policy_kwargs"}
+    taken = set(inspect.signature({"ppo": sb3.PPO, "sac": sb3.SAC}[algo]).parameters) - {
+        "policy",
+        "env",
+        "seed",
+        "device",
+        "verbose",
+        "tensorboard_log",
+        "policy_kwargs",
+    }
     unknown = sorted(set(cfg["hyperparams"]) - taken)
     if unknown:
         raise ValueError(f"{source}: hyperparams {', '.join(map(repr, unknown))} are not {algo.upper()} parameters")
@@ -143,7 +154,9 @@ def walk_metadata(task: str, algo: str, env_kwargs: dict[str, Any]) -> dict[str,
     from awesomedog_gym.gait import ScriptedGait
 
     residual = task == "residual"
-    options = {keyword: bool(env_kwargs.get(keyword, False)) for keyword in OPTIONAL_FIELDS}  # observation_layout's flags, in order
+    options = {
+        keyword: bool(env_kwargs.get(keyword, False)) for keyword in OPTIONAL_FIELDS
+    }  # observation_layout's flags, in order
     env_kwargs = dict(env_kwargs)
     if env_kwargs.get("phase_period") is None:  # store the clock explicitly: the gait's default may change
         env_kwargs["phase_period"] = default_phase_period(ScriptedGait() if residual else None)
@@ -309,8 +322,16 @@ def build_model(algo: str, vec_env: Any, cfg: dict[str, Any], seed: int, tensorb
     hyperparams = dict(cfg["hyperparams"])
     if "learning_rate" in hyperparams:
         hyperparams["learning_rate"] = learning_rate_schedule(hyperparams["learning_rate"], cfg.get("source", "config"))
-    return cls("MlpPolicy", vec_env, seed=seed, device="cpu", verbose=0, tensorboard_log=tensorboard_log,
-               policy_kwargs=dict(cfg["policy_kwargs"]), **hyperparams)
+    return cls(
+        "MlpPolicy",
+        vec_env,
+        seed=seed,
+        device="cpu",
+        verbose=0,
+        tensorboard_log=tensorboard_log,
+        policy_kwargs=dict(cfg["policy_kwargs"]),
+        **hyperparams,
+    )
 
 
 def learning_rate_schedule(value: Any, source: str = "config"):
@@ -324,7 +345,9 @@ def learning_rate_schedule(value: Any, source: str = "config"):
 
     if isinstance(value, dict):
         if set(value) != {"initial", "final"}:
-            raise ValueError(f"{source}: learning_rate as an object needs exactly the fields 'initial' and 'final', got {sorted(value)}")
+            raise ValueError(
+                f"{source}: learning_rate as an object needs exactly the fields 'initial' and 'final', got {sorted(value)}"
+            )
         rates = [value["initial"], value["final"]]
         if not all(is_rate(r) for r in rates):
             raise ValueError(f"{source}: learning_rate initial/final must be numbers in (0, 1), got {rates}")
@@ -366,9 +389,22 @@ def make_vec_env(fns: list, vec: str) -> Any:
     return DummyVecEnv(fns)
 
 
-def train(task: str, algo: str = "ppo", timesteps: int | None = None, seed: int = 0, n_envs: int | None = None, out: str | Path = "runs/train",
-          config: str | Path | None = None, vec: str | None = None, progress_bar: bool = True, max_minutes: float | None = None,
-          final_eval: bool = True, eval_freq: int | None = None, torch_threads: int = 1, stop_at_steps: int | None = None) -> dict[str, Any]:
+def train(
+    task: str,
+    algo: str = "ppo",
+    timesteps: int | None = None,
+    seed: int = 0,
+    n_envs: int | None = None,
+    out: str | Path = "runs/train",
+    config: str | Path | None = None,
+    vec: str | None = None,
+    progress_bar: bool = True,
+    max_minutes: float | None = None,
+    final_eval: bool = True,
+    eval_freq: int | None = None,
+    torch_threads: int = 1,
+    stop_at_steps: int | None = None,
+) -> dict[str, Any]:
     """Train and return ``{"model", "model_path", "evaluation", "timesteps", "wall_s"}`` (see the module docstring).
 
     ``stop_at_steps`` ends training once that many env steps were collected while the
@@ -401,15 +437,26 @@ def train(task: str, algo: str = "ppo", timesteps: int | None = None, seed: int 
     residual = task == "residual"
     env_kwargs = {**cfg["env"], "residual": residual}
     eval_kwargs = {**cfg["eval_env"], "residual": residual}
-    run_cfg = {**cfg, "cli": {"timesteps": timesteps, "seed": seed, "n_envs": n_envs, "vec": vec, "max_minutes": max_minutes,
-                              "stop_at_steps": stop_at_steps}}
+    run_cfg = {
+        **cfg,
+        "cli": {
+            "timesteps": timesteps,
+            "seed": seed,
+            "n_envs": n_envs,
+            "vec": vec,
+            "max_minutes": max_minutes,
+            "stop_at_steps": stop_at_steps,
+        },
+    }
     from awesomedog_gym.provenance import provenance, write_result_json
 
     write_result_json(out / "config.json", run_cfg)  # meta.provenance: versions, commit, command, date, machine
 
     (out / "monitor").mkdir(exist_ok=True)
-    fns = [make_env_fn(training_env_kwargs(env_kwargs, i, cfg.get("terrain_seed_per_env", False)), seed, i, out / "monitor")
-           for i in range(n_envs)]
+    fns = [
+        make_env_fn(training_env_kwargs(env_kwargs, i, cfg.get("terrain_seed_per_env", False)), seed, i, out / "monitor")
+        for i in range(n_envs)
+    ]
     vec_env = make_vec_env(fns, vec)
     import gymnasium as gym
 
@@ -431,10 +478,19 @@ def train(task: str, algo: str = "ppo", timesteps: int | None = None, seed: int 
     freq = int(eval_freq or cfg["eval"].get("freq", 20000))
     callbacks = [
         TrackingLogger(),
-        EvalCallback(eval_env, n_eval_episodes=int(cfg["eval"].get("episodes", 3)), eval_freq=max(1, freq // n_envs),
-                     log_path=str(out / "eval"), best_model_save_path=str(out / "best"), deterministic=True, verbose=0,
-                     callback_on_new_best=BestModelMetadata(out / "best" / "best_model.zip", meta)),
-        GaitCheckpoint(meta, save_freq=max(1, int(cfg["checkpoint_freq"]) // n_envs), save_path=str(out / "checkpoints"), name_prefix=task),
+        EvalCallback(
+            eval_env,
+            n_eval_episodes=int(cfg["eval"].get("episodes", 3)),
+            eval_freq=max(1, freq // n_envs),
+            log_path=str(out / "eval"),
+            best_model_save_path=str(out / "best"),
+            deterministic=True,
+            verbose=0,
+            callback_on_new_best=BestModelMetadata(out / "best" / "best_model.zip", meta),
+        ),
+        GaitCheckpoint(
+            meta, save_freq=max(1, int(cfg["checkpoint_freq"]) // n_envs), save_path=str(out / "checkpoints"), name_prefix=task
+        ),
     ]
     if max_minutes is not None:
         callbacks.append(WallClockLimit(max_minutes))
@@ -453,16 +509,32 @@ def train(task: str, algo: str = "ppo", timesteps: int | None = None, seed: int 
     write_metadata(model_path, meta)
     vec_env.close()
     eval_env.close()
-    result: dict[str, Any] = {"model": model, "model_path": str(model_path), "timesteps": int(model.num_timesteps), "wall_s": wall,
-                              "steps_per_s": model.num_timesteps / wall if wall > 0 else None}
-    print(f"trained {task}/{algo} for {model.num_timesteps} steps in {wall / 60:.1f} min "
-          f"({result['steps_per_s']:.0f} steps/s); saved {model_path}")
+    result: dict[str, Any] = {
+        "model": model,
+        "model_path": str(model_path),
+        "timesteps": int(model.num_timesteps),
+        "wall_s": wall,
+        "steps_per_s": model.num_timesteps / wall if wall > 0 else None,
+    }
+    print(
+        f"trained {task}/{algo} for {model.num_timesteps} steps in {wall / 60:.1f} min "
+        f"({result['steps_per_s']:.0f} steps/s); saved {model_path}"
+    )
     if final_eval:
         fe = cfg["final_eval"]
         trained_kwargs = {k: v for k, v in meta["env_kwargs"].items() if k != "residual"}
-        evaluation = compare_tracking(sb3_predictor(model), {**trained_kwargs, **fe.get("env", {})}, list(fe.get("terrains", ["flat"])),
-                                      int(fe.get("episodes", 3)), int(fe.get("seed", 10000)), residual, include_scripted=True,
-                                      include_random=task == "gait", progress=progress_bar, max_steps=fe.get("max_steps"))
+        evaluation = compare_tracking(
+            sb3_predictor(model),
+            {**trained_kwargs, **fe.get("env", {})},
+            list(fe.get("terrains", ["flat"])),
+            int(fe.get("episodes", 3)),
+            int(fe.get("seed", 10000)),
+            residual,
+            include_scripted=True,
+            include_random=task == "gait",
+            progress=progress_bar,
+            max_steps=fe.get("max_steps"),
+        )
         evaluation.update(model=str(model_path), task=task, algo=algo, timesteps=int(model.num_timesteps), train_wall_s=wall)
         write_result_json(out / "evaluation.json", evaluation)
         ratio = evaluation["overall"]["speed_error_ratio"]

@@ -161,8 +161,12 @@ class ChunkedSubprocVecEnv(VecEnv):
             self.waiting = False  # every answer was read, an error or not
         obs, rews, dones, infos, reset_infos = zip(*results)
         self.reset_infos = [info for part in reset_infos for info in part]
-        return (_concat_obs(obs, self.observation_space), np.concatenate(rews), np.concatenate(dones),
-                [info for part in infos for info in part])
+        return (
+            _concat_obs(obs, self.observation_space),
+            np.concatenate(rews),
+            np.concatenate(dones),
+            [info for part in infos for info in part],
+        )
 
     def close(self) -> None:
         if self.closed:
