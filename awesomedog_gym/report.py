@@ -357,7 +357,8 @@ def suite_baseline_table(root: Path) -> str:
     paths = [experiment_files(root, [SUITE_BASELINE.format(suite=s)])[0] for s in SUITE_BASELINE_SUITES]
     lines += [suite_row(p, f"`{s}`") for p, s in zip(paths, SUITE_BASELINE_SUITES)]
     command = (
-        f"awesomedog evaluate --policy expert --suite SUITE --courses 100 --workers 2 --seed 0 {JITTER} "
-        f"--json docs/experiments/{SUITE_BASELINE.format(suite='SUITE')}"
+        f"awesomedog evaluate --policy expert --suite test-easy --courses 100 --workers 2 --seed 0 {JITTER} "
+        f"--json docs/experiments/{SUITE_BASELINE.format(suite='test-easy')}"
     )
-    return "\n".join([*lines, "", f"`{command}`", "", provenance_note(paths)]) + "\n"
+    others = ", ".join(f"`{s}`" for s in SUITE_BASELINE_SUITES[1:])
+    return "\n".join([*lines, "", f"`{command}` (and the same with {others})", "", provenance_note(paths)]) + "\n"

@@ -135,6 +135,8 @@ SKIP: dict[str, str] = {
     'pip install -c constraints.txt torch==2.13.0 && pip install -c constraints.txt -e ".[train,octomap,video,dev]"': "installs into the environment this check runs in (minutes, the network); `make setup` installs the same "
     "packages from constraints.txt and is how this environment was made",
     "pip install .": "installs into the environment this check runs in (see the line above); `make setup` covers it",
+    "make lock": "upgrades the pins: installs the newest allowed releases in a scratch venv (minutes, the network) and "
+    "rewrites constraints.txt; tests/test_pins.py checks the pins it writes",
 }
 
 #: Budget rewrites, applied in this order to every shell command that is run.
