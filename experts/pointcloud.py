@@ -1,4 +1,4 @@
-"""Depth image -> point cloud -> world frame (the seed's ``depth_image_proc`` step).
+"""Depth image -> point cloud -> world frame (the original's ``depth_image_proc`` step).
 
 Frames (all metres):
 
@@ -137,8 +137,9 @@ def _check_pose(body_position: np.ndarray, body_rotation: np.ndarray) -> tuple[n
     return pos, rot
 
 
-def camera_pose_world(body_position: np.ndarray, body_rotation: np.ndarray,
-                      mount: CameraMount = CameraMount()) -> tuple[np.ndarray, np.ndarray]:
+def camera_pose_world(
+    body_position: np.ndarray, body_rotation: np.ndarray, mount: CameraMount = CameraMount()
+) -> tuple[np.ndarray, np.ndarray]:
     """World position (3,) and rotation (3, 3) of the optical frame (columns: x right, y down, z forward).
 
     ``body_position``: trunk centre in the world frame (m); ``body_rotation``: trunk -> world
@@ -150,8 +151,9 @@ def camera_pose_world(body_position: np.ndarray, body_rotation: np.ndarray,
     return origin, rot @ mount.rotation
 
 
-def camera_to_world(points_optical: np.ndarray, body_position: np.ndarray, body_rotation: np.ndarray,
-                    mount: CameraMount = CameraMount()) -> np.ndarray:
+def camera_to_world(
+    points_optical: np.ndarray, body_position: np.ndarray, body_rotation: np.ndarray, mount: CameraMount = CameraMount()
+) -> np.ndarray:
     """(N, 3) world points (m) from (N, 3) optical-frame points (m) seen from the given trunk pose."""
     pts = np.asarray(points_optical, dtype=float)
     if pts.ndim != 2 or pts.shape[1] != 3:
@@ -164,7 +166,7 @@ def body_rotation_from_yaw_gravity(yaw: float, gravity_body: np.ndarray) -> np.n
     """Trunk -> world rotation (3, 3) from the pose's yaw (rad) and the gravity direction in the body frame.
 
     ``yaw`` is the heading of the trunk's x axis, ``atan2(R[1, 0], R[0, 0])`` (the ZYX Euler
-    yaw, as ``envs/parkour.py``'s ``yaw_of``), 0 along +x, counter-clockwise positive.
+    yaw, as :func:`awesomedog_gym.physics.yaw_of`), 0 along +x, counter-clockwise positive.
     ``gravity_body`` is the direction of gravity in the body frame (``(0, 0, -1)`` when
     level; any positive length, it is normalised): it fixes roll and pitch, since the
     third row of R is ``-gravity_body``. The result is ``Rz(yaw) Ry(pitch) Rx(roll)`` and
@@ -190,8 +192,13 @@ def body_rotation_from_yaw_gravity(yaw: float, gravity_body: np.ndarray) -> np.n
     return rz @ ry @ rx
 
 
-def depth_to_world(depth: np.ndarray, intrinsics: CameraIntrinsics, body_position: np.ndarray,
-                   body_rotation: np.ndarray, mount: CameraMount = CameraMount()) -> tuple[np.ndarray, np.ndarray]:
+def depth_to_world(
+    depth: np.ndarray,
+    intrinsics: CameraIntrinsics,
+    body_position: np.ndarray,
+    body_rotation: np.ndarray,
+    mount: CameraMount = CameraMount(),
+) -> tuple[np.ndarray, np.ndarray]:
     """World points (N, 3) of a depth image (row-major pixel order, invalid pixels dropped) and
     the sensor origin (3,), in metres. Same as ``camera_to_world(depth_to_points(...), ...)``."""
     origin, rot = camera_pose_world(body_position, body_rotation, mount)

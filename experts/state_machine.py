@@ -1,12 +1,12 @@
-"""The seed's 7-state machine (stack.md section 6) with an explicit transition table.
+"""The original stack's 7-state machine (stack.md section 6) with an explicit transition table.
 
 World frame: x east, y north, metres; yaw in radians, 0 along +x,
 counter-clockwise positive.
 
-States and controller modes carry the seed's names. ``TRANSITIONS`` maps
+States and controller modes carry the original's names. ``TRANSITIONS`` maps
 (state, condition) to a :class:`Transition`; it is the single source of truth
 of the machine's behaviour. SET_YAW is entered with a target yaw and a pending
-``next_state`` (the seed's variable) that the table names in ``Transition.then``;
+``next_state`` (the original's variable) that the table names in ``Transition.then``;
 ``(SET_YAW, YAW_REACHED)`` has ``to=None``: "continue with the pending next
 state".
 
@@ -18,16 +18,17 @@ SET_YAW already at its target) do not cost a control tick.
 
 ``climb_backwards=False`` uses ``TRANSITIONS_FORWARD_CLIMB`` (no turn-around:
 UPSTAIR walks forwards with the raised amplitude, mode ``UPSTAIR_FORWARD``,
-an addition to the seed's 6 modes).
+an addition to the original's 6 modes).
 
-Detection: ``detection="seed"`` counts detections of the seed's occupancy rule
-(``FsmInputs.obstacle_ahead``) and takes their kind from ``seed_sequence`` by
-order (the seed: first = step, second = slope; later ones are ignored);
+Detection: ``detection="original"`` counts detections of the original's occupancy rule
+(``FsmInputs.obstacle_ahead``) and takes their kind from ``original_sequence`` by
+order (the original: first = step, second = slope; later ones are ignored);
 ``detection="classify"`` uses ``FsmInputs.obstacle_kind`` (STEP / STAIR ->
 climb, SLOPE -> slope). Detections count only in FOLLOW_PATH, when
-``FsmInputs.detection_enabled`` (the seed ran it only in the obstacle corridor)
+``FsmInputs.detection_enabled`` (the original ran it only in the obstacle corridor)
 and after ``detection_cooldown`` m of travel in FOLLOW_PATH (map 2 still shows
-the step's top right after climbing it).
+the step's top right after climbing it). ``detection="seed"`` and ``seed_sequence=`` are the
+deprecated names of ``"original"`` and ``original_sequence=`` (warned about, for one release).
 """
 
 from __future__ import annotations
@@ -40,10 +41,13 @@ from typing import Literal
 import numpy as np
 
 from awesomedog_gym.experts.detection import ObstacleKind
+from awesomedog_gym.renamed import renamed_value, warn_renamed
+
+DETECTIONS = ("original", "classify")
 
 
 class State(IntEnum):
-    """The seed's states (the integer is what the seed's waypoint carried in z)."""
+    """The original's states (the integer is what the original's waypoint carried in z)."""
 
     SET_YAW = 0
     END = 1
@@ -55,7 +59,7 @@ class State(IntEnum):
 
 
 class Mode(IntEnum):
-    """Controller modes: the seed's six, plus UPSTAIR_FORWARD (``climb_backwards=False``)."""
+    """Controller modes: the original's six, plus UPSTAIR_FORWARD (``climb_backwards=False``)."""
 
     DEFAULT = 0
     CLOCKWISE_TURN = 1
@@ -105,7 +109,7 @@ S, C = State, Condition
 #: The machine's start: turn to the initial heading, then INITIAL.
 START = Transition(S.SET_YAW, then=S.INITIAL, yaw=YawGoal.INITIAL)
 
-#: The seed's machine (climbing the step backwards).
+#: The original's machine (climbing the step backwards).
 TRANSITIONS: dict[tuple[State, Condition], Transition] = {
     (S.SET_YAW, C.YAW_REACHED): Transition(None),  # -> the pending next_state
     (S.INITIAL, C.INITIAL_DONE): Transition(S.FOLLOW_PATH),
@@ -164,7 +168,7 @@ class FsmInputs:
     y: float
     yaw: float
     path: np.ndarray | None = None
-    obstacle_ahead: bool = False  # the seed's rule (detection="seed")
+    obstacle_ahead: bool = False  # the original's rule (detection="original")
     obstacle_kind: ObstacleKind = ObstacleKind.NONE  # the classifier (detection="classify")
     distance_to_goal: float | None = None
     travelled: float | None = None
@@ -201,42 +205,103 @@ _STATE_MODES: dict[State, Mode] = {
 }
 
 
-class StateMachine:
-    """The seed's state machine; see the module docstring.
+@dataclass(frozen=True)
+class StateMachineConfig:
+    """The state machine's settings (distances m, angles rad); one default each, the expert's.
+    :data:`ORIGINAL_STATE_MACHINE` is the original's machine."""
 
-    Distances in metres, angles in radians (world yaw).
+    detection: Literal["original", "classify"] = "classify"
+    """How a detection's kind is known: "original" by order (``original_sequence``: the original's
+    first = step, second = slope), "classify" from ``FsmInputs.obstacle_kind`` (the height profile:
+    a generated course has its obstacles in any order)."""
+    climb_backwards: bool = False
+    """The original's trick: turn round and climb the step backwards (UPSTAIR, then DOWN_STAIR and a
+    turn back). False: climb forwards (UPSTAIR_FORWARD): the scripted trot climbs forwards."""
+    yaw_tolerance: float = 0.05
+    """rad: SET_YAW ends within this yaw error (the original's 0.05 rad)."""
+    initial_distance: float = 0.3
+    """m: INITIAL's straight walk before FOLLOW_PATH (the original's short walk forward, 0.3 m)."""
+    upstair_distance: float = 2.0
+    """m: the most UPSTAIR lasts, measured from where detection fired (about 0.55 m before the
+    obstacle): the approach, the original course's 1.2 m step and stair, and the trunk past
+    their far edge (a course's length, not the robot's: the climb exit test, map 2 clear, usually
+    ends the climb sooner)."""
+    down_stair_distance: float = 0.0
+    """m: DOWN_STAIR's walk (backwards climbing only; 0: it only turns back, as the original)."""
+    slope_distance: float = 1.6
+    """m: the most SLOPE lasts, from where detection fired: the approach (about 0.55 m) and the
+    original course's 1.0 m hump (the original's 1.2 m counted from the ramp's foot)."""
+    goal_radius: float = 0.3
+    """m: FOLLOW_PATH ends (END) this close to the goal: the original's reached radius (0.3 m)."""
+    detection_cooldown: float = 0.0
+    """m of FOLLOW_PATH travel before a detection counts (map 2 still shows a climbed block's top);
+    0: detection looks ``ExpertConfig.behaviour.detector.offset`` m ahead on the path, beyond the
+    block just climbed, so no cooldown is needed (a cooldown would miss obstacles close together)."""
+    original_sequence: tuple[ObstacleKind, ...] = (ObstacleKind.STEP, ObstacleKind.SLOPE)
+    """``detection="original"``: the kinds of the first, second, ... detection (the original's
+    course: the step, then the slope; later detections are ignored). Names allowed (``["STEP"]``)."""
+    max_chain: int = 4
+    """Transitions taken in one step at most, so zero-length states cost no control tick (4: the
+    longest chain, DOWN_STAIR -> SET_YAW -> FOLLOW_PATH -> ..., has 3)."""
+
+    def __post_init__(self) -> None:
+        detection = renamed_value(self.detection, "detection", stacklevel=5)
+        if detection not in DETECTIONS:
+            raise ValueError(f"detection must be 'original' or 'classify', got {detection!r}")
+        object.__setattr__(self, "detection", detection)
+        # kinds by enum or by name (a JSON config gives names: ["STEP", "SLOPE"])
+        object.__setattr__(
+            self,
+            "original_sequence",
+            tuple(ObstacleKind[k] if isinstance(k, str) else ObstacleKind(k) for k in self.original_sequence),
+        )
+        if int(self.max_chain) != self.max_chain or self.max_chain < 1:
+            raise ValueError(f"max_chain must be a positive integer, got {self.max_chain!r}")
+
+
+#: The original's machine (stack.md section 6): kinds by order, climbing the step backwards, 1.2 m
+#: of SLOPE; its UPSTAIR ran "until past the step" (1.0 m here) with a 0.5 m detection cooldown.
+ORIGINAL_STATE_MACHINE = StateMachineConfig(
+    detection="original", climb_backwards=True, upstair_distance=1.0, slope_distance=1.2, detection_cooldown=0.5
+)
+
+
+class StateMachine:
+    """The original's state machine; see the module docstring.
+
+    ``config``: a :class:`StateMachineConfig` (None: its defaults, the expert's); keyword arguments
+    replace some of its fields (``StateMachine(ORIGINAL_STATE_MACHINE, max_chain=1)``).
+    ``initial_yaw``: rad, the heading SET_YAW turns to at the start (the spawn's; the course's
+    faces north). Distances in metres, angles in radians (world yaw).
     """
 
     def __init__(
         self,
-        detection: Literal["seed", "classify"] = "seed",
-        climb_backwards: bool = True,
-        initial_yaw: float = math.pi / 2,  # the course's spawn faces north (+y)
-        yaw_tolerance: float = 0.05,
-        initial_distance: float = 0.3,
-        upstair_distance: float = 1.0,
-        down_stair_distance: float = 0.0,
-        slope_distance: float = 1.2,
-        goal_radius: float = 0.3,
-        detection_cooldown: float = 0.5,
-        seed_sequence: tuple[ObstacleKind, ...] = (ObstacleKind.STEP, ObstacleKind.SLOPE),
-        max_chain: int = 4,
+        config: StateMachineConfig | None = None,
+        initial_yaw: float = math.pi / 2,
+        seed_sequence: tuple[ObstacleKind, ...] | None = None,  # deprecated name of original_sequence
+        **overrides,
     ) -> None:
-        if detection not in ("seed", "classify"):
-            raise ValueError(f"detection must be 'seed' or 'classify', got {detection!r}")
-        self.detection = detection
-        self.climb_backwards = climb_backwards
-        self.transitions = TRANSITIONS if climb_backwards else TRANSITIONS_FORWARD_CLIMB
+        if seed_sequence is not None:
+            warn_renamed("StateMachine(seed_sequence=...)", "StateMachine(original_sequence=...)")
+            overrides["original_sequence"] = seed_sequence
+        config = config if config is not None else StateMachineConfig()
+        if overrides:
+            config = replace(config, **overrides)
+        self.config = config
+        self.detection = config.detection
+        self.climb_backwards = config.climb_backwards
+        self.transitions = TRANSITIONS if config.climb_backwards else TRANSITIONS_FORWARD_CLIMB
         self.initial_yaw = float(initial_yaw)
-        self.yaw_tolerance = float(yaw_tolerance)
-        self.initial_distance = float(initial_distance)
-        self.upstair_distance = float(upstair_distance)
-        self.down_stair_distance = float(down_stair_distance)
-        self.slope_distance = float(slope_distance)
-        self.goal_radius = float(goal_radius)
-        self.detection_cooldown = float(detection_cooldown)
-        self.seed_sequence = tuple(seed_sequence)
-        self.max_chain = int(max_chain)
+        self.yaw_tolerance = float(config.yaw_tolerance)
+        self.initial_distance = float(config.initial_distance)
+        self.upstair_distance = float(config.upstair_distance)
+        self.down_stair_distance = float(config.down_stair_distance)
+        self.slope_distance = float(config.slope_distance)
+        self.goal_radius = float(config.goal_radius)
+        self.detection_cooldown = float(config.detection_cooldown)
+        self.original_sequence = config.original_sequence
+        self.max_chain = int(config.max_chain)
         self.reset()
 
     # ------------------------------------------------------------------ state
@@ -313,10 +378,10 @@ class StateMachine:
 
     # ------------------------------------------------------------- conditions
     def _detected_kind(self, inp: FsmInputs) -> ObstacleKind:
-        if self.detection == "seed":
-            if not inp.obstacle_ahead or self.detections >= len(self.seed_sequence):
+        if self.detection == "original":
+            if not inp.obstacle_ahead or self.detections >= len(self.original_sequence):
                 return ObstacleKind.NONE
-            return self.seed_sequence[self.detections]
+            return self.original_sequence[self.detections]
         return inp.obstacle_kind
 
     def conditions(self, inp: FsmInputs, travelled: float) -> set[Condition]:

@@ -11,7 +11,7 @@ from gymnasium.utils.env_checker import check_env
 
 import awesomedog_gym  # noqa: F401  (registers the envs)
 from awesomedog_gym.envs.parkour_joint import joint_action_from_targets
-from awesomedog_gym.observation import SLICES, STATE_DIM
+from awesomedog_gym.observation import STATE_DIM
 from awesomedog_gym.robot import NOMINAL_HEIGHT
 from awesomedog_gym.track import TrackError
 
@@ -81,32 +81,37 @@ def test_out_of_box_actions_are_clipped():
     assert np.all(obs["proprio"][STATE_DIM:] == 1.0)
 
 
-@pytest.mark.parametrize("kwargs, match", [
-    ({"start_jitter": (float("nan"), 0.0)}, r"start_jitter\[0\] must be a finite number"),
-    ({"start_jitter": (0.1, -0.2)}, r"start_jitter\[1\] must be >= 0"),
-    ({"start_jitter": 0.1}, "start_jitter must be a pair of numbers"),
-    ({"odometry_noise": -1.0}, "odometry_noise must be >= 0"),
-    ({"odometry_noise": float("nan")}, "odometry_noise must be a finite number"),
-    ({"odometry_yaw_noise": float("inf")}, "odometry_yaw_noise must be a finite number"),
-    ({"reset_noise_scale": -0.1}, "reset_noise_scale must be >= 0"),
-    ({"frame_skip": 0}, "frame_skip must be >= 1"),
-    ({"depth_every": 1.5}, "depth_every must be a whole number"),
-    ({"depth": (0, 40)}, r"depth\[0\] must be >= 1"),
-    ({"fall_height": "low"}, "fall_height must be a number"),
-    ({"cone_hit_weight": float("nan")}, "cone_hit_weight must be a finite number"),
-    ({"timestep": float("nan")}, "timestep must be within"),
-    ({"width": 0}, "width must be >= 1"),
-    ({"height": 5000}, "height must be <= 1080"),
-    ({"camera_name": "nope"}, "camera_name 'nope' is not a camera of the model"),
-    ({"render_mode": "rgb"}, "render_mode must be one of"),
-])
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"start_jitter": (float("nan"), 0.0)}, r"start_jitter\[0\] must be a finite number"),
+        ({"start_jitter": (0.1, -0.2)}, r"start_jitter\[1\] must be >= 0"),
+        ({"start_jitter": 0.1}, "start_jitter must be a pair of numbers"),
+        ({"odometry_noise": -1.0}, "odometry_noise must be >= 0"),
+        ({"odometry_noise": float("nan")}, "odometry_noise must be a finite number"),
+        ({"odometry_yaw_noise": float("inf")}, "odometry_yaw_noise must be a finite number"),
+        ({"reset_noise_scale": -0.1}, "reset_noise_scale must be >= 0"),
+        ({"frame_skip": 0}, "frame_skip must be >= 1"),
+        ({"depth_every": 1.5}, "depth_every must be a whole number"),
+        ({"depth": (0, 40)}, r"depth\[0\] must be >= 1"),
+        ({"fall_height": "low"}, "fall_height must be a number"),
+        ({"cone_hit_weight": float("nan")}, "cone_hit_weight must be a finite number"),
+        ({"timestep": float("nan")}, "timestep must be within"),
+        ({"width": 0}, "width must be >= 1"),
+        ({"height": 5000}, "height must be <= 1080"),
+        ({"camera_name": "nope"}, "camera_name 'nope' is not a camera of the model"),
+        ({"render_mode": "rgb"}, "render_mode must be one of"),
+    ],
+)
 def test_meaningless_keywords_are_refused_by_name(kwargs, match):
     """One ValueError naming the keyword (not numpy's OverflowError from a NaN jitter at reset, nor a later crash)."""
     with pytest.raises(ValueError, match=match):
         _make("AwesomeDog/Parkour-v0", **kwargs)
 
 
-@pytest.mark.parametrize("scale, match", [(0.0, "action_scale must be > 0"), (float("nan"), "action_scale must be a finite number")])
+@pytest.mark.parametrize(
+    "scale, match", [(0.0, "action_scale must be > 0"), (float("nan"), "action_scale must be a finite number")]
+)
 def test_action_scale_of_the_joint_env_is_checked(scale, match):
     with pytest.raises(ValueError, match=match):
         _make("AwesomeDog/ParkourJoint-v0", action_scale=scale)
@@ -193,7 +198,7 @@ def test_a_touch_by_a_rear_leg_counts_on_its_first_contact():
     env.reset(seed=0)
     cone = env.unwrapped.track.cones[0]
     _teleport(env, cone[0] + 0.38, cone[1] - 0.165, 0.0, vel=(-1.5, 0.0))  # facing +x: the left legs 0.165 m north
-    for step in range(25):
+    for _ in range(25):
         _, _, _, _, info = env.step(np.zeros(8))
         if _touches_cone(env, 0):
             break

@@ -7,8 +7,14 @@ import numpy as np
 import pytest
 
 import awesomedog_gym  # noqa: F401
-from awesomedog_gym.train.policies import (SCRIPTED_COMMAND, ConstantCommand, PolicySpec, build_policy, expert_config,
-                                           make_env_and_policy)
+from awesomedog_gym.train.policies import (
+    SCRIPTED_COMMAND,
+    ConstantCommand,
+    PolicySpec,
+    build_policy,
+    expert_config,
+    make_env_and_policy,
+)
 
 
 @pytest.fixture(scope="module")
@@ -59,13 +65,13 @@ def test_scripted_sends_its_command_and_needs_the_command_interface():
 
 
 def test_the_expert_gets_its_camera_and_its_config():
-    config = expert_config('{"goal_offset": 0.5}')
-    assert config == expert_config({"goal_offset": 0.5}) and config.goal_offset == 0.5
+    config = expert_config('{"planning": {"route": {"goal_offset": 0.5}}}')
+    assert config == expert_config({"planning": {"route": {"goal_offset": 0.5}}}) and config.planning.route.goal_offset == 0.5
     with pytest.raises(ValueError, match="unknown ExpertConfig field"):
         expert_config({"speed": 2})
     env, policy = make_env_and_policy("expert", expert_config=config, max_steps=5)
-    assert (env.unwrapped.camera.intrinsics.width, env.unwrapped.camera.intrinsics.height) == tuple(config.depth_size)
-    assert policy.config.goal_offset == 0.5
+    assert (env.unwrapped.camera.intrinsics.width, env.unwrapped.camera.intrinsics.height) == tuple(config.perception.depth_size)
+    assert policy.config.planning.route.goal_offset == 0.5
     env.reset(seed=0)
     steps = 0
     while True:
@@ -82,3 +88,16 @@ def test_evaluate_cli_refuses_a_policy_file_that_is_not_a_model(not_a_zip, capsy
     assert main(["evaluate", "--policy", str(not_a_zip), "--quiet"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and f"model file {not_a_zip} is not a stable-baselines3 model" in err[0]
+
+
+def test_evaluate_without_a_suite_caps_each_lap_at_max_steps(run_cli, tmp_path):
+    """``--max-steps`` is not only a suite option: a plain ``evaluate`` truncates each lap there too
+    (before, it was accepted and ignored, and every lap ran to the finish or the 9,000-step limit)."""
+    import json
+
+    out = tmp_path / "laps.json"
+    code, _, err = run_cli(["evaluate", "--policy", "scripted", "--episodes", "2", "--max-steps", "7", "--quiet", "--json", out])
+    assert code == 0, err
+    data = json.loads(out.read_text())
+    assert [e["steps"] for e in data["episodes"]] == [7, 7] and not any(e["finished"] for e in data["episodes"])
+    assert data["meta"]["max_steps"] == 7

@@ -104,7 +104,7 @@ def test_one_hit_occupies_three_misses_free(backend):
     origin = centre((0, 0, 6))
     target = (10, 0, 6)
     vm.insert(centre(target)[None], origin)
-    for k in range(3):
+    for _ in range(3):
         assert state(vm, target) == OCCUPIED
         vm.insert(centre((20, 0, 6))[None], origin)  # passes through the target voxel
     assert state(vm, target) == FREE  # 0.847 - 3 * 0.405 < 0
@@ -139,8 +139,11 @@ def test_free_only_mask_equals_free_only_points(backend):
     kw = {"dedupe_rays": False} if backend == "numpy" else {}  # order-independent rays
     a, b = make_voxel_map(backend, BOUNDS, **kw), make_voxel_map(backend, BOUNDS, **kw)
     a.insert(pts, origin, ground)
-    b.insert(np.concatenate([ground[:50], pts, ground[50:]]), origin,
-             free_only_mask=np.r_[np.ones(50, bool), np.zeros(len(pts), bool), np.ones(len(ground) - 50, bool)])
+    b.insert(
+        np.concatenate([ground[:50], pts, ground[50:]]),
+        origin,
+        free_only_mask=np.r_[np.ones(50, bool), np.zeros(len(pts), bool), np.ones(len(ground) - 50, bool)],
+    )
     for lo, hi in [(0.15, 5.0), (0.0, 5.0)]:
         np.testing.assert_array_equal(a.project(lo, hi).data, b.project(lo, hi).data)
 
