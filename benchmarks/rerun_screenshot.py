@@ -23,8 +23,8 @@ import functools
 import http.server
 import json
 import os
-import signal
 import shutil
+import signal
 import socket
 import subprocess
 import sys
@@ -98,16 +98,34 @@ def screenshot(rrd: Path, out: Path, width: int, height: int, wait: float, brows
     rr.serve_web_viewer(web_port=web, open_browser=False)
     profile = tempfile.mkdtemp(prefix="rerun-shot-")
     display = f":{free_display()}"
-    xvfb = subprocess.Popen(["Xvfb", display, "-screen", "0", f"{width}x{height}x24", "-nolisten", "tcp"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    xvfb = subprocess.Popen(
+        ["Xvfb", display, "-screen", "0", f"{width}x{height}x24", "-nolisten", "tcp"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
     chrome = None
     try:
         wait_for_http(f"http://127.0.0.1:{web}/", 60)
-        chrome = subprocess.Popen([browser, "--no-sandbox", "--no-first-run", "--kiosk", "--use-angle=swiftshader",
-                                   "--enable-unsafe-swiftshader", "--window-position=0,0", f"--window-size={width},{height}",
-                                   f"--remote-debugging-port={devtools}", f"--user-data-dir={profile}", "about:blank"],
-                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True,
-                                  env={**os.environ, "DISPLAY": display})
+        chrome = subprocess.Popen(
+            [
+                browser,
+                "--no-sandbox",
+                "--no-first-run",
+                "--kiosk",
+                "--use-angle=swiftshader",
+                "--enable-unsafe-swiftshader",
+                "--window-position=0,0",
+                f"--window-size={width},{height}",
+                f"--remote-debugging-port={devtools}",
+                f"--user-data-dir={profile}",
+                "about:blank",
+            ],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            start_new_session=True,
+            env={**os.environ, "DISPLAY": display},
+        )
         pages = json.loads(wait_for_http(f"http://127.0.0.1:{devtools}/json/list", 60))
         page = next(p for p in pages if p.get("type") == "page")
         url = f"http://127.0.0.1:{web}/?url={urllib.parse.quote(f'http://127.0.0.1:{files}/{rrd.name}', safe='')}"

@@ -8,9 +8,9 @@
   MJCF) and ``world/dog/camera`` (the depth camera's frustum); ``world/feet``; ``world/trajectory``
   (true, at the mapping rate); ``world/pose_estimate`` (the pose the expert was given: with odometry
   drift it leaves the dog);
-- at the mapping rate (the expert's ``map_every``): ``world/cloud`` (the world point cloud the mapper
+- at the mapping rate (the expert's ``perception.map_every``): ``world/cloud`` (the world point cloud the mapper
   inserted, coloured by height) and ``camera/depth`` (the depth image it came from);
-- at the replanning rate (``plan_every``): ``world/voxels`` (occupied voxels), ``world/plan`` (the
+- at the replanning rate (``planning.planner.plan_every``): ``world/voxels`` (occupied voxels), ``world/plan`` (the
   planned path; no strip when no path was found), ``world/goal`` (the route carrot), and map 1, map 2
   and the costmap as PNG images on the ground (``world/maps/<name>/image``, placed by a pinhole camera
   ``world/maps/<name>`` looking straight down from ``MAP_CAMERA_HEIGHT``, which also roots the 2D map

@@ -31,7 +31,8 @@ needs_rerun = pytest.mark.skipif(not HAVE_RERUN, reason="rerun-sdk (the viz extr
 
 STEPS = 150
 # Rates unlike each other and the defaults, so that a cloud logged at the planning rate (or the reverse) is noticed.
-CONFIG = ExpertConfig(map_every=5, plan_every=15)
+CONFIG = ExpertConfig().with_overrides({"perception": {"map_every": 5}, "planning": {"planner": {"plan_every": 15}}})
+MAP_EVERY, PLAN_EVERY = CONFIG.perception.map_every, CONFIG.planning.planner.plan_every
 
 ENTITIES = {
     "/world/track/cones",
@@ -129,8 +130,9 @@ def test_clouds_follow_the_mapping_rate_and_plans_the_replanning_rate(recorded):
     path, env, expert, result = recorded
     dt = env.unwrapped.dt
     times = recording_times(path)
-    mapped = np.arange(0, STEPS, CONFIG.map_every) * dt
-    planned = np.arange(0, STEPS, CONFIG.plan_every) * dt
+    assert (MAP_EVERY, PLAN_EVERY) == (5, 15)
+    mapped = np.arange(0, STEPS, MAP_EVERY) * dt
+    planned = np.arange(0, STEPS, PLAN_EVERY) * dt
     assert len(mapped) == expert.mapper.frames_inserted == 30
     assert len(planned) == 10
     for entity in ("/world/cloud", "/camera/depth"):
@@ -269,7 +271,7 @@ def test_a_suite_record_replays_into_a_recording(tmp_path, capsys):
     assert record["steps"] == 60
     times = recording_times(out)
     assert times["/world/dog"].max() == pytest.approx(record["sim_time"])
-    assert len(times["/world/cloud"]) == math.ceil(60 / ExpertConfig().map_every)
+    assert len(times["/world/cloud"]) == math.ceil(60 / ExpertConfig().perception.map_every)
 
 
 @needs_rerun
