@@ -132,4 +132,7 @@ def get_suite(name: str) -> Suite:
     split, _, level = name.partition("-")
     if split in ("train", "test") and level in difficulties():
         return Suite(name, level, TRAIN_SEEDS if split == "train" else TEST_SEEDS)
-    raise SuiteError(f"unknown suite {name!r}; suites: {', '.join(suite_names())}")
+    hint = ""
+    if split in ("train", "test") and level:
+        hint = f" (unknown difficulty {level!r}; difficulties: {', '.join(difficulties())})"
+    raise SuiteError(f"unknown suite {name!r}; suites: {', '.join(suite_names())}{hint}")

@@ -37,7 +37,7 @@ from multiprocessing.connection import wait
 from pathlib import Path
 from typing import Any, Callable, Iterable, Iterator
 
-from awesomedog_gym.suites import TRAIN_SEEDS, CourseSpec, Suite, SuiteError, difficulties, get_suite
+from awesomedog_gym.suites import TRAIN_SEEDS, CourseSpec, SuiteError, get_suite
 from awesomedog_gym.train.policies import COMMAND_ENV_ID, PolicySpec
 
 #: Seed offset between episodes on one course: the largest suite's size (the training suites'
@@ -124,14 +124,6 @@ def episode_seed(seed: int, course_index: int, episode: int) -> int:
     return int(seed) + int(course_index) + int(episode) * EPISODE_SEED_STRIDE
 
 
-def resolve_suite(name: str) -> Suite:
-    """The suite called ``name``; a :class:`SuiteError` names an unknown suite or an unknown difficulty."""
-    split, dash, level = name.partition("-")
-    if dash and split in ("train", "test") and level not in difficulties():
-        raise SuiteError(f"unknown difficulty {level!r} in suite {name!r}; difficulties: {', '.join(difficulties())}")
-    return get_suite(name)
-
-
 @dataclass(frozen=True)
 class SuiteRun:
     """What a suite evaluation runs; its :meth:`to_dict` goes into the result JSON's meta, and a
@@ -164,7 +156,7 @@ class SuiteRun:
         if self.courses is not None and (isinstance(self.courses, bool) or not isinstance(self.courses, int) or self.courses < 1):
             raise ValueError(f"--courses must be >= 1, got {self.courses}")
         for name in self.suites:
-            suite = resolve_suite(name)
+            suite = get_suite(name)
             if self.course_index is not None:
                 suite.check_index(self.course_index)
             elif self.courses is not None and self.courses > len(suite):
@@ -181,7 +173,7 @@ class SuiteRun:
     def course_indices(self, suite: str) -> range:
         if self.course_index is not None:
             return range(self.course_index, self.course_index + 1)
-        return range(self.courses if self.courses is not None else min(DEFAULT_COURSES, len(resolve_suite(suite))))
+        return range(self.courses if self.courses is not None else min(DEFAULT_COURSES, len(get_suite(suite))))
 
     def jobs(self, fault: Callable[[int], FaultInjection | None] | None = None) -> list[EvalJob]:
         """Every job of the run, suite by suite, course by course, episode by episode; ``fault``
