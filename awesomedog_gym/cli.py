@@ -224,7 +224,11 @@ def cmd_map(args: argparse.Namespace) -> int:
         trajectory=np.asarray(expert.telemetry.positions),
         paths=expert.telemetry.plans[-1:] or None,
         titles=(
-            f"map 1: z {c.map1_min_z}-{c.max_z} m (planning: cones)",
+            (
+                f"map 1: z {c.map1_min_z}-{c.max_z} m (planning: cones)"
+                if c.map1_rule == "original"
+                else f"map 1: over {c.obstacle_rise} m above local ground (planning: cones)"
+            ),
             f"map 2: z {c.map2_min_z}-{c.max_z} m, ground filtered (step, slope, stair)",
         ),
     )

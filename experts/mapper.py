@@ -36,11 +36,14 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from awesomedog_gym.experts.elevation import ElevationMap, relative_obstacle_map
 from awesomedog_gym.experts.occupancy_grid import OccupancyGrid
 from awesomedog_gym.experts.pointcloud import CameraMount, camera_pose_world, depth_to_world, valid_depth_mask
 from awesomedog_gym.experts.voxel_map import BoundsLike, SensorModel, VoxelMap, make_voxel_map
 from awesomedog_gym.sensors import CameraIntrinsics
 from awesomedog_gym.track import Track
+
+MAP1_RULES = ("original", "relative")
 
 
 @dataclass(frozen=True)
@@ -53,7 +56,9 @@ class MapperConfig:
     ``update_every`` integrate every n-th frame; ``z_range`` vertical extent of the numpy
     voxel grid (m); ``dedupe_rays`` numpy only: one ray per distinct end voxel (faster;
     off = one ray per point, OctoMap's exact semantics); ``mount`` the camera on the trunk;
-    ``sensor`` the occupancy model.
+    ``sensor`` the occupancy model; ``map1_rule`` how map 1 is made: ``"original"`` (the original's
+    projection of ``map1_z``) or ``"relative"`` (cells rising over ``obstacle_rise`` m above the
+    lowest surface within ``ground_radius`` m: :mod:`~awesomedog_gym.experts.elevation`).
     """
 
     resolution: float = 0.05
@@ -68,6 +73,9 @@ class MapperConfig:
     dedupe_rays: bool = True
     mount: CameraMount = field(default_factory=CameraMount)
     sensor: SensorModel = field(default_factory=SensorModel)
+    map1_rule: str = "original"
+    obstacle_rise: float = 0.14
+    ground_radius: float = 0.15
 
     def __post_init__(self) -> None:
         if int(self.update_every) != self.update_every or self.update_every < 1:
@@ -78,7 +86,13 @@ class MapperConfig:
                 raise ValueError(f"{name} must be (min_z, max_z) with min_z < max_z, got {(lo, hi)}")
         if not (np.isfinite(self.ground_tolerance) and self.ground_tolerance >= 0):
             raise ValueError(f"ground_tolerance must be >= 0 m, got {self.ground_tolerance}")
-        if self.filter_ground and self.ground_tolerance >= self.map1_z[0]:
+        if self.map1_rule not in MAP1_RULES:
+            raise ValueError(f"map1_rule must be one of {MAP1_RULES}, got {self.map1_rule!r}")
+        for name in ("obstacle_rise", "ground_radius"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be > 0 m, got {value}")
+        if self.map1_rule == "original" and self.filter_ground and self.ground_tolerance >= self.map1_z[0]:
             raise ValueError("ground_tolerance must lie below map1_z's lower edge (one voxel map serves both maps)")
 
 
@@ -101,12 +115,14 @@ class Mapper:
         self.voxels: VoxelMap = make_voxel_map(
             config.backend, bounds, config.resolution, config.max_range, config.z_range, config.sensor, **extra
         )
+        self.elevation = ElevationMap(self.voxels.volume.empty_grid())
         self.reset()
 
     # ------------------------------------------------------------------ state
     def reset(self) -> None:
         """Forget the map (all unknown) and the frame counter."""
         self.voxels.reset()
+        self.elevation.reset()
         self.frames_seen = 0
         self.frames_inserted = 0
         self._map1: OccupancyGrid | None = None
@@ -114,9 +130,14 @@ class Mapper:
 
     @property
     def map1(self) -> OccupancyGrid:
-        """Planning map: band ``config.map1_z`` (cones occupied; step, slope, stair not)."""
+        """Planning map (cones occupied; step, slope, stair not): the band ``config.map1_z``
+        (``map1_rule="original"``) or map 2's cells too high to climb (``"relative"``)."""
         if self._map1 is None:
-            self._map1 = self.voxels.project(*self.config.map1_z)
+            c = self.config
+            if c.map1_rule == "relative":
+                self._map1 = relative_obstacle_map(self.map2, self.elevation.top, c.obstacle_rise, c.ground_radius)
+            else:
+                self._map1 = self.voxels.project(*c.map1_z)
         return self._map1
 
     @property
@@ -158,9 +179,12 @@ class Mapper:
         if pts.ndim != 2 or pts.shape[1] != 3:
             raise ValueError(f"points_world must have shape (N, 3), got {pts.shape}")
         if self.config.filter_ground:
-            self.voxels.insert(pts, sensor_origin, free_only_mask=pts[:, 2] < self.config.ground_tolerance)
+            ground = pts[:, 2] < self.config.ground_tolerance
+            self.voxels.insert(pts, sensor_origin, free_only_mask=ground)
+            self.elevation.insert(pts[~ground])
         else:
             self.voxels.insert(pts, sensor_origin)
+            self.elevation.insert(pts)
         self.frames_inserted += 1
         self._map1 = None
         self._map2 = None

@@ -40,11 +40,24 @@ class PerceptionConfig:
     """m: voxel and map cell edge (octomap_server's 0.05 m in the original)."""
     max_range: float = _MAPPER.max_range
     """m: points farther away only clear space (octomap_server's max_range, the original's 15 m)."""
-    map1_min_z: float = 0.10
-    """m: map 1's (planning's) band floor: above the climbable steps, tiers and ramps (the course's
-    highest, the stair's upper tier, is 0.094 m), below a cone's 0.187 m. The original's 0.15 m
-    (the mapper's default) leaves only the top 3.7 cm of a cone in the band, which a 120x90 image
-    misses beyond about 2 m."""
+    map1_rule: Literal["relative", "original"] = "relative"
+    """How map 1 (planning) is made. "relative": the cells of map 2 rising more than ``obstacle_rise``
+    above the lowest surface within ``ground_radius`` (:mod:`~awesomedog_gym.experts.elevation`), so
+    a cone is an obstacle on any tier and no climbable tier is one. "original": the original's
+    absolute band z in [``map1_min_z``, ``max_z``]."""
+    obstacle_rise: float = 0.14
+    """m: a cell rising more than this over its local ground is an obstacle. Midway between the
+    highest rise the scripted gait climbs (``course_gen.CLIMB_LIMIT``, 0.10 m) and a cone's 0.187 m,
+    leaving 4 cm either side for pose and depth error."""
+    ground_radius: float = 0.15
+    """m: how far around a cell its local ground is looked for. A cone's base radius (0.0725 m) plus
+    about two cells, so a cone's tip cell reaches the surface beside its foot; below the stairs' 0.2 m
+    upper-tier inset (``course_gen.STAIR_UPPER_INSET``), so an upper tier's cells are measured
+    against the lower tier, not the floor."""
+    map1_min_z: float = _MAPPER.map1_z[0]
+    """m: map 1's band floor under the "original" rule (octomap_server's 0.15 m in the original, which
+    leaves only the top 3.7 cm of a cone in the band: a 120x90 image misses it beyond about 2 m; and
+    any climbable tier above it is a wall)."""
     map2_min_z: float = _MAPPER.map2_z[0]
     """m: map 2's (detection's) band floor: the floor, ground points filtered (the original's 0)."""
     max_z: float = _MAPPER.map1_z[1]
@@ -72,6 +85,9 @@ class Perception:
             map2_z=(c.map2_min_z, c.max_z),
             max_range=c.max_range,
             mount=mount,
+            map1_rule=c.map1_rule,
+            obstacle_rise=c.obstacle_rise,
+            ground_radius=c.ground_radius,
         )
         self.last_points: np.ndarray | None = None  # world (N, 3) m: the latest inserted cloud
 
