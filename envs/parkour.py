@@ -33,6 +33,12 @@ climb: 1.2 slope, 1.4 step). Actions outside the box are clipped; NaN/inf or a w
   ray-cast camera on the head (:class:`awesomedog_gym.sensors.DepthCamera`); ``0.0``
   where nothing is hit within 10 m. Cast every ``depth_every`` control steps (the
   last image is repeated in between).
+- ``scan`` (only with ``observe_scan=True``): float32 ``(252,)``, a privileged egocentric scan read
+  from the track, no ray casting (:mod:`awesomedog_gym.envs.parkour_scan`): in the trunk's heading
+  frame (x forward, y left, m), 121 terrain heights on an 11 x 11 grid (0.2 m cells, forward -0.4 to
+  1.6 m, lateral -1 to 1 m; trunk z - terrain z - nominal height), then 121 cone cells on the
+  same grid (1.0 where a cone centre lies in the cell), then the centre line's (x, y) at 0.5, 1,
+  2, 3 and 4 m beyond the dog's ``progress`` (the route the expert knows). From the true pose.
 
 ## Rewards
 ``progress_weight * Δs`` (metres gained along the track's centre line) ``-
@@ -76,7 +82,7 @@ track is never rebuilt. ``dynamic_cones`` (free cones that can be knocked over),
 ``odometry_yaw_noise``,
 ``reset_noise_scale`` (joint-angle noise at reset, rad), ``start_jitter`` ((metres, rad)
 uniform spawn jitter), ``frame_skip`` (physics steps per action), ``timestep``,
-``render_mode``, ``width``/``height``/``camera_name`` (rendering), ``*_weight``,
+``observe_scan`` (the ``scan`` observation), ``render_mode``, ``width``/``height``/``camera_name`` (rendering), ``*_weight``,
 ``fall_height``, ``gait`` (Parkour-v0 only; a gait whose ``height_scan_pattern`` is set gets
 ``RobotState.height_scan`` read from the track each step, :mod:`awesomedog_gym.height_scan`).
 
@@ -84,7 +90,7 @@ uniform spawn jitter), ``frame_skip`` (physics steps per action), ``timestep``,
 - v0: the original course; generated courses and suites (``track="generated"``,
   ``"suite:<name>"``, ``difficulty``, ``num_courses``, ``start_course``,
   ``course_cache_size``, ``info["course"]``) added without changing the default task,
-  which stays v0. The action box's amplitude high is 1.6, the gait's clip (it was 2.0, which
+  which stays v0. ``observe_scan`` (the ``scan`` observation, off by default) added. The action box's amplitude high is 1.6, the gait's clip (it was 2.0, which
   the gait clipped to 1.6: the walk is the same; only ``proprio``'s previous action reads 1.6
   where it read up to 2.0); a divergence in the first step of an episode is now reported (it
   went unseen).
@@ -104,7 +110,8 @@ from gymnasium import spaces
 from awesomedog_gym.control import COMMAND_HIGH, COMMAND_LOW, FRAME_SKIP, PHYSICS_TIMESTEP
 from awesomedog_gym.course_pool import CoursePool, LRUCache, course_key
 from awesomedog_gym.envs.base import DogEnv
-from awesomedog_gym.errors import check_number, check_pair
+from awesomedog_gym.envs.parkour_scan import ParkourScan
+from awesomedog_gym.errors import UsageError, check_number, check_pair
 from awesomedog_gym.height_scan import HeightScanner
 from awesomedog_gym.observation import STATE_DIM, pack_proprio
 from awesomedog_gym.physics import FALL_HEIGHT, DogPhysics, yaw_of  # noqa: F401  (yaw_of re-exported)
@@ -233,6 +240,7 @@ class ParkourEnv(DogEnv):
         num_courses: int = 0,
         start_course: int = 0,
         course_cache_size: int = COURSE_CACHE_SIZE,
+        observe_scan: bool = False,
     ) -> None:
         check_keywords(
             frame_skip=frame_skip,
@@ -265,6 +273,9 @@ class ParkourEnv(DogEnv):
         self.depth_every = int(depth_every)
         self.camera: DepthCamera | None = None
         self._depth_size = None if not depth else (DEFAULT_DEPTH_SIZE if depth is True else depth)
+        if not isinstance(observe_scan, bool):
+            raise UsageError(f"observe_scan must be true or false, got {observe_scan!r}")
+        self._scan = ParkourScan() if observe_scan else None
 
         self.course: CourseSpec | None = None
         self._load_course(self.courses.first())
@@ -277,6 +288,8 @@ class ParkourEnv(DogEnv):
         if self.camera is not None:
             w, h = self.camera.intrinsics.width, self.camera.intrinsics.height
             obs_spaces["depth"] = spaces.Box(0.0, self.camera.intrinsics.max_range, (h, w), np.float32)
+        if self._scan is not None:
+            obs_spaces["scan"] = spaces.Box(-np.inf, np.inf, (self._scan.size,), np.float32)
         self.observation_space = spaces.Dict(obs_spaces)
         self._proprio = np.zeros(STATE_DIM + self.action_space.shape[0], dtype=np.float32)
         self._depth_image: np.ndarray | None = None
@@ -317,6 +330,8 @@ class ParkourEnv(DogEnv):
                 self.camera.bind(self.model)
         pattern = getattr(self.gait, "height_scan_pattern", None)  # a gait that reads the terrain ahead
         self._scanner = HeightScanner(self.track.ground_height, pattern) if pattern is not None else None
+        if self._scan is not None:
+            self._scan.bind(self.track, world.progress)
 
     # ------------------------------------------------------------ actions
     def _init_action(self, gait: Any) -> None:
@@ -455,6 +470,8 @@ class ParkourEnv(DogEnv):
             if self._depth_image is None or self._steps % self.depth_every == 0:
                 self._depth_image = self.camera.render(self.data)
             obs["depth"] = self._depth_image.copy()
+        if self._scan is not None:
+            obs["scan"] = self._scan.observe(self.data.qpos[0:3], self.reader.rotation(self.data), self._progress)
         return obs
 
     def _info(self, physics_error: bool) -> dict[str, Any]:
