@@ -119,7 +119,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
     import awesomedog_gym  # noqa: F401
     from awesomedog_gym.metrics import format_table, run_episode, summarise, write_json
-    from awesomedog_gym.train.policies import build_policy, check_policy_spec, expert_config
+    from awesomedog_gym.train.policies import build_policy, check_policy_spec, expert_config, model_env_kwargs
 
     recording = None
     if args.rerun or args.rerun_serve:  # a Rerun recording of the first lap (a UsageError if Rerun is missing)
@@ -162,6 +162,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
             raise UsageError("--gait-fallback goes with --gait")
     elif args.gait is not None or args.expert_config is not None or args.gait_fallback:
         raise UsageError("--gait, --gait-fallback and --expert-config go with --policy expert")
+    else:
+        env_kwargs.update(model_env_kwargs(args.policy))  # a parkour model's camera and scan, as it was trained
     if args.max_steps is not None:  # a lap cut short: the env's TimeLimit truncates it
         env_kwargs["max_episode_steps"] = args.max_steps
     env = gym.make(args.env, **env_kwargs)

@@ -18,17 +18,22 @@ from awesomedog_gym.train.metadata import ModelFileError, describe_space, load_s
 
 
 class SB3Policy:
-    """A loaded SB3 model with the metrics' policy interface."""
+    """A loaded SB3 model with the metrics' policy interface. ``keys``: the observation keys it reads
+    (a model trained on some keys of a ``Dict`` observation, e.g. ``proprio`` and ``scan``, is given
+    only those); None: the whole observation."""
 
-    def __init__(self, model: Any, path: Path, meta: dict[str, Any] | None = None) -> None:
+    def __init__(self, model: Any, path: Path, meta: dict[str, Any] | None = None, keys: tuple[str, ...] | None = None) -> None:
         self.model = model
         self.path = path
         self.meta = meta
+        self.keys = keys
 
     def reset(self) -> None:
         pass
 
     def predict(self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True):
+        if self.keys is not None:
+            observation = {k: observation[k] for k in self.keys}
         return self.model.predict(observation, state=state, episode_start=episode_start, deterministic=deterministic)
 
     def __repr__(self) -> str:
@@ -38,7 +43,8 @@ class SB3Policy:
 def load_sb3_policy(path: str | Path, env: Any, algo: str | None = None) -> SB3Policy:
     """The saved agent at ``path`` (``.zip`` optional), checked against ``env``'s spaces."""
     model, meta, p = load_sb3_model(path, algo)
-    if not spaces_match(model.observation_space, env.observation_space):
+    keys = _observed_keys(model.observation_space, env.observation_space)
+    if keys is None and not spaces_match(model.observation_space, env.observation_space):
         hint = ""
         if meta and meta.get("task") in ("gait", "residual"):
             hint = (
@@ -54,7 +60,22 @@ def load_sb3_policy(path: str | Path, env: Any, algo: str | None = None) -> SB3P
             f"model file {p} outputs actions {describe_space(model.action_space)}, "
             f"but this env takes {describe_space(env.action_space)}"
         )
-    return SB3Policy(model, p, meta)
+    return SB3Policy(model, p, meta, keys)
+
+
+def _observed_keys(model_space: Any, env_space: Any) -> tuple[str, ...] | None:
+    """The model's keys when it reads a strict subset of the env's ``Dict`` observation (each of the
+    same shape), else None (the whole observation, or a mismatch)."""
+    from gymnasium import spaces
+
+    if not (isinstance(model_space, spaces.Dict) and isinstance(env_space, spaces.Dict)):
+        return None
+    keys = tuple(model_space.spaces)
+    if set(keys) >= set(env_space.spaces) or not set(keys) <= set(env_space.spaces):
+        return None
+    if all(spaces_match(model_space.spaces[k], env_space.spaces[k]) for k in keys):
+        return keys
+    return None
 
 
 def predict_batch(policy: SB3Policy, observations: np.ndarray) -> np.ndarray:

@@ -8,7 +8,14 @@ Specs on the parkour envs (Parkour-v0, ParkourJoint-v0):
 - ``scripted``: a constant forward command (speed 1, turn 0, amplitude 1) on Parkour-v0, a reference
   that needs no planner (it reads no observation: :func:`make_env_and_policy` builds its env without
   the depth camera unless ``env_kwargs`` ask for one);
-- a path: a saved stable-baselines3 model (``.zip`` optional), checked against the env's spaces.
+- a path: a saved stable-baselines3 model (``.zip`` optional), checked against the env's spaces;
+- the name of an agent shipped in the package (:mod:`awesomedog_gym.train.shipped`, e.g. ``ppo-scan``):
+  that agent's model file.
+
+A model trained on the parkour (``awesomedog train parkour``) records the observation keywords it was
+trained with (``observation_kwargs`` in its metadata: depth image size, ``observe_scan``):
+:func:`make_env_and_policy` builds its env with them, and it reads only the observation keys it was
+trained on (:func:`awesomedog_gym.train.loading.load_sb3_policy`).
 
 :func:`build_policy` turns a spec into a policy for an env that exists; :func:`make_env_and_policy`
 builds the env the policy needs (the expert's camera, the gait in the env) and the policy. Any bad
@@ -26,7 +33,10 @@ import numpy as np
 from awesomedog_gym.json_object import parse_json_object
 
 #: What a policy spec may be, for error messages and help texts.
-SPEC_FORMS = "'expert', 'expert:gait=PATH[,fallback=FIELD[+FIELD]]', 'scripted' or the path of a saved SB3 model"
+SPEC_FORMS = (
+    "'expert', 'expert:gait=PATH[,fallback=FIELD[+FIELD]]', 'scripted', the path of a saved SB3 model "
+    "or the name of a shipped agent"
+)
 #: The parkour env whose gait walks the dog (commands in, a gait object inside the env).
 COMMAND_ENV_ID = "AwesomeDog/Parkour-v0"
 #: ``scripted``: full speed straight ahead at the trot's normal amplitude (Parkour-v0's command units).
@@ -51,14 +61,35 @@ class PolicySpec:
             if "gait" not in opts or set(opts) - {"gait", "fallback"}:
                 raise ValueError(f"policy {spec!r}: expected expert:gait=PATH[,fallback=FIELD[+FIELD]]")
             return cls("expert", opts["gait"], opts.get("fallback", "").replace("+", ","))
+        from awesomedog_gym.train.shipped import describe_shipped, shipped_agent_path
+
+        shipped = shipped_agent_path(spec)
+        if shipped is not None and not Path(spec).exists():
+            return cls("model", str(shipped))
         if _is_model_path(spec):
             return cls("model", spec)
-        raise ValueError(f"policy {spec!r} is not {SPEC_FORMS} (no such file)")
+        raise ValueError(f"policy {spec!r} is not {SPEC_FORMS} (no such file; shipped agents: {describe_shipped()})")
 
 
 def _is_model_path(spec: str) -> bool:
     p = Path(spec)
     return p.exists() or p.with_name(p.name + ".zip").exists() or spec.endswith(".zip") or "/" in spec
+
+
+def model_env_kwargs(spec: str) -> dict[str, Any]:
+    """The env keywords that decide the observation of the model ``spec`` names (its metadata's
+    ``observation_kwargs``, e.g. ``{"depth": [32, 24], "depth_every": 1, "observe_scan": false}``);
+    ``{}`` for another spec or a model without them."""
+    parsed = PolicySpec.parse(spec)
+    if parsed.kind != "model":
+        return {}
+    from awesomedog_gym.train.metadata import read_metadata
+
+    meta = read_metadata(parsed.path) or {}
+    kw = dict(meta.get("observation_kwargs") or {})
+    if isinstance(kw.get("depth"), list):
+        kw["depth"] = tuple(kw["depth"])
+    return kw
 
 
 def check_policy_spec(spec: str) -> PolicySpec:
@@ -157,6 +188,7 @@ def make_env_and_policy(
             raise ValueError(f"policy {spec!r}: a gait, a gait fallback and an expert config go with the expert")
         if parsed.kind == "scripted":
             kw = {"depth": False, **kw}  # it reads no observation: no depth image to render
+        kw = {**kw, **model_env_kwargs(spec)}  # a parkour model's camera and scan: what it was trained to read
         env = gym.make(env_id, **kw, **limit)
         return env, build_policy(spec, env)
     if parsed.path is not None:
