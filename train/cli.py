@@ -10,13 +10,43 @@ from __future__ import annotations
 import argparse
 
 from awesomedog_gym.cli_args import COUNT, SEED, existing_dir, number, output_dir, output_file
+from awesomedog_gym.train.parkour_trainer import PARKOUR_ALGOS  # light, as the trainer below
 from awesomedog_gym.train.trainer import VEC_KINDS  # light: the trainer imports torch and SB3 only when it trains
+
+GAIT_ALGOS = ("ppo", "sac")
 
 
 def cmd_train(args: argparse.Namespace) -> int:
-    from awesomedog_gym.train.trainer import train
+    from awesomedog_gym.errors import UsageError
 
     out = args.out or f"runs/{args.task}_{args.algo}_s{args.seed}"
+    if args.task == "parkour":
+        if args.algo not in PARKOUR_ALGOS:
+            raise UsageError(f"--algo {args.algo}: the parkour trains with {', '.join(PARKOUR_ALGOS)}")
+        if args.stop_at_steps is not None or args.no_eval:
+            raise UsageError("--stop-at-steps and --no-eval go with the gait tasks")
+        from awesomedog_gym.train.parkour_trainer import train_parkour
+
+        train_parkour(
+            args.algo,
+            timesteps=args.timesteps,
+            seed=args.seed,
+            n_envs=args.n_envs,
+            out=out,
+            config=args.config,
+            vec=args.vec,
+            progress_bar=not args.quiet,
+            max_minutes=args.max_minutes,
+            torch_threads=args.torch_threads,
+            eval_freq=args.eval_freq,
+        )
+        return 0
+    if args.algo not in GAIT_ALGOS:
+        raise UsageError(
+            f"--algo {args.algo}: a {args.task} trains with {', '.join(GAIT_ALGOS)} (bc and dagger: the parkour task)"
+        )
+    from awesomedog_gym.train.trainer import train
+
     train(
         args.task,
         algo=args.algo,
@@ -39,14 +69,20 @@ def cmd_train(args: argparse.Namespace) -> int:
 def add_train_parser(subparsers) -> argparse.ArgumentParser:
     t = subparsers.add_parser(
         "train",
-        help="train a learned gait or a residual on the scripted gait (stable-baselines3, Walk-v0)",
-        description="Train on AwesomeDog/Walk-v0 and write TensorBoard logs, evaluations, checkpoints, the final model "
-        "(with its gait metadata) and evaluation.json (speed-tracking error vs the scripted gait, same seeds) to --out.",
+        help="train a gait or a residual (Walk-v0), or a parkour agent (PPO, BC, DAgger on generated courses)",
+        description="gait/residual: train on AwesomeDog/Walk-v0 and write TensorBoard logs, evaluations, checkpoints, the "
+        "final model (with its gait metadata) and evaluation.json (speed-tracking error vs the scripted gait, same seeds) "
+        "to --out. parkour: PPO with the privileged scan, or BC/DAgger of the expert into a depth student, on generated "
+        "courses (awesomedog_gym.train.parkour_trainer); compare the result with `awesomedog compare --suite`.",
     )
     t.add_argument(
-        "task", choices=["gait", "residual"], help="gait: joint targets from scratch; residual: offsets on the scripted gait"
+        "task",
+        choices=["gait", "residual", "parkour"],
+        help="gait: joint targets from scratch; residual: offsets on the scripted gait; parkour: the lap itself",
     )
-    t.add_argument("--algo", choices=["ppo", "sac"], default="ppo")
+    t.add_argument(
+        "--algo", choices=[*GAIT_ALGOS, *PARKOUR_ALGOS[1:]], default="ppo", help="gaits: ppo, sac; parkour: ppo, bc, dagger"
+    )
     t.add_argument(
         "--timesteps", type=COUNT, default=None, help="env steps to train (default: the config's timesteps, else 200000)"
     )
@@ -89,12 +125,24 @@ def cmd_compare(args: argparse.Namespace) -> int:
 def add_compare_parser(subparsers) -> argparse.ArgumentParser:
     c = subparsers.add_parser(
         "compare",
-        help="evaluate several policies on the same seeds and print one table",
+        help="evaluate several policies on the same seeds and print one table (with --suite: the leaderboard)",
         description="POLICY: 'expert', 'expert:gait=PATH' (the expert driving a learned/residual gait), 'scripted' "
-        "(Walk-v0: the scripted gait), or the path of a saved SB3 model. On AwesomeDog/Walk-v0 the table "
-        "has the command-tracking errors; on the parkour envs finished / lap time / cones hit / falls.",
+        "(Walk-v0: the scripted gait), the path of a saved SB3 model or a shipped agent's name. On AwesomeDog/Walk-v0 "
+        "the table has the command-tracking errors; on the parkour envs finished / lap time / cones hit / falls. "
+        "With --suite: the leaderboard (agents also 'expert:config=FILE', 'expert:gait=PATH,config=FILE'), every agent "
+        "on the same courses and seeds: success, clean laps, falls, lap time and lap time relative to the expert.",
     )
     c.add_argument("policies", nargs="+", metavar="POLICY")
+    g = c.add_argument_group(
+        "leaderboard", "with --suite: every agent on the same courses and seeds, in parallel (awesomedog_gym.train.leaderboard)"
+    )
+    g.add_argument(
+        "--suite", default=None, metavar="NAME[,NAME...]", help="suites of courses (e.g. test-easy) instead of --track"
+    )
+    g.add_argument(
+        "--courses", type=COUNT, default=None, metavar="N", help="the first N courses of each suite (default: 100, or all)"
+    )
+    g.add_argument("--workers", type=COUNT, default=None, metavar="N", help="worker processes (default: the usable cores)")
     c.add_argument("--env", default="AwesomeDog/Parkour-v0", help="env id (AwesomeDog/Walk-v0 for gaits)")
     c.add_argument("--track", default="course", help="parkour envs: track name or path")
     c.add_argument("--terrain", default="flat", help="Walk-v0: flat, steps, slopes or mix")

@@ -328,6 +328,12 @@ def compare_main(args: argparse.Namespace) -> int:
     from awesomedog_gym.env_keywords import check_env_kwargs
     from awesomedog_gym.errors import UsageError
 
+    if getattr(args, "suite", None) is not None:  # the leaderboard: agents over suites of courses
+        from awesomedog_gym.train.leaderboard import leaderboard_main
+
+        return leaderboard_main(args)
+    if getattr(args, "courses", None) is not None or getattr(args, "workers", None) is not None:
+        raise UsageError("--courses and --workers go with --suite")
     env_kwargs, expert_overrides = None, {}
     if getattr(args, "env_kwargs", None):
         env_kwargs = parse_json_object(args.env_kwargs, "--env-kwargs", UsageError)

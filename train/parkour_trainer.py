@@ -1,0 +1,370 @@
+"""Train an agent on the parkour itself (``awesomedog train parkour --algo ppo|bc|dagger``), on generated courses.
+
+- ``ppo``: SB3 PPO on Parkour-v0's command action, reading the keys of ``observation_keys`` (the
+  packaged ``parkour_ppo.json``: ``proprio`` and the privileged ``scan``, ``observe_scan=True``,
+  :mod:`awesomedog_gym.envs.parkour_scan`): the ``ppo-scan`` teacher.
+- ``bc`` / ``dagger``: a student cloned from the expert (:class:`~awesomedog_gym.experts.expert_policy.ExpertPolicy`
+  the demonstrator) by :mod:`awesomedog_gym.train.imitation`, seeing ``student.keys`` (``proprio``, ``pose``)
+  and a ``student.depth_size`` depth image (:class:`~awesomedog_gym.train.student_view.StudentView`):
+  ``bc-depth`` / ``dagger-depth``. The expert runs with its own camera and ``expert_config``.
+
+The courses: the config's ``env`` (``track="generated"``, a ``difficulty``: a new training course at
+every reset, never a test course, :mod:`awesomedog_gym.suites`); episodes cut at ``max_episode_steps``.
+
+What a run writes to ``out`` (as the gait training, :mod:`awesomedog_gym.train.trainer`):
+``config.json`` (the config with the CLI's values, ``meta.provenance``); ``tb/`` (TensorBoard: PPO's
+``rollout/`` and ``train/`` plus ``parkour/finished`` and ``parkour/progress`` of the episodes that ended;
+imitation's ``imitation/loss``, ``imitation/action_error``, ``imitation/beta``, ``imitation/dataset``,
+``rollout/finished``, ``rollout/progress`` per round); ``checkpoints/parkour_<steps>_steps.zip``;
+``model.zip``, whose metadata (:mod:`awesomedog_gym.train.metadata`) holds ``observation_kwargs`` (the
+env keywords of its observation: ``awesomedog evaluate --policy`` and ``compare`` build its env with
+them), ``observation_keys``, the training config, ``timesteps``, ``train_wall_s``, ``steps_per_s`` and
+provenance; ``training.json`` (throughput and, for imitation, every round's statistics).
+"""
+
+from __future__ import annotations
+
+import inspect
+import math
+import time
+from dataclasses import asdict
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from awesomedog_gym.json_object import parse_json_object
+
+PARKOUR_ALGOS = ("ppo", "bc", "dagger")
+#: Info keys the training envs keep (the rest is dropped before SB3 copies it each step: :mod:`.info_filter`).
+PARKOUR_INFO_KEYS = ("finished", "fallen", "progress", "cones_hit")
+DEFAULT_MAX_EPISODE_STEPS = 3000  # 60 s of sim time: a generated easy course takes the expert about 30 s
+
+
+def default_parkour_config_path(algo: str):
+    return resources.files("awesomedog_gym.train") / "configs" / f"parkour_{algo}.json"
+
+
+def load_parkour_config(algo: str, path: str | Path | None = None) -> dict[str, Any]:
+    """The config of ``algo`` (the packaged ``parkour_<algo>.json`` unless ``path``), checked: env keywords
+    Parkour-v0 takes, PPO hyperparameters, imitation settings; a ``ValueError`` names what is wrong."""
+    from awesomedog_gym import PARKOUR_ENV_ID
+    from awesomedog_gym.env_keywords import check_env_kwargs
+
+    if algo not in PARKOUR_ALGOS:
+        raise ValueError(f"the parkour trains with --algo {', '.join(PARKOUR_ALGOS)}, got {algo!r}")
+    if path is None:
+        source, text = f"packaged config parkour_{algo}.json", default_parkour_config_path(algo).read_text(encoding="utf-8")
+    else:
+        p = Path(path)
+        if not p.is_file():
+            raise ValueError(f"config file {p} does not exist")
+        source, text = str(p), p.read_text(encoding="utf-8")
+    cfg = parse_json_object(text, source)
+    if cfg.get("task", "parkour") != "parkour" or cfg.get("algo", algo) != algo:
+        raise ValueError(f"{source} is a {cfg.get('task')}/{cfg.get('algo')} config, not parkour/{algo}")
+    for key in ("env", "hyperparams", "policy_kwargs", "eval", "imitation", "student", "expert_config"):
+        if key in cfg and not isinstance(cfg[key], dict):
+            raise ValueError(f"{source}: field {key!r} must be an object")
+    cfg.setdefault("env", {"track": "generated", "difficulty": "easy"})
+    cfg.setdefault("policy_kwargs", {})
+    cfg.setdefault("max_episode_steps", DEFAULT_MAX_EPISODE_STEPS)
+    cfg.setdefault("timesteps", 100_000)
+    cfg.setdefault("checkpoint_freq", 50_000)
+    for key in ("timesteps", "max_episode_steps", "checkpoint_freq"):
+        n = cfg[key]
+        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+            raise ValueError(f"{source}: {key} must be a whole number >= 1, got {n!r}")
+    check_env_kwargs(PARKOUR_ENV_ID, cfg["env"], f"{source}: env")
+    if algo == "ppo":
+        import stable_baselines3 as sb3
+
+        cfg.setdefault("hyperparams", {})
+        cfg.setdefault("n_envs", 2)
+        cfg.setdefault("vec", "dummy")
+        cfg.setdefault("observation_keys", None)
+        cfg.setdefault("eval", {"freq": 20_000, "episodes": 3, "env": {}})
+        check_env_kwargs(PARKOUR_ENV_ID, cfg["eval"].get("env", {}), f"{source}: eval.env")
+        taken = set(inspect.signature(sb3.PPO).parameters) - {
+            "policy",
+            "env",
+            "seed",
+            "device",
+            "verbose",
+            "tensorboard_log",
+            "policy_kwargs",
+        }
+        unknown = sorted(set(cfg["hyperparams"]) - taken)
+        if unknown:
+            raise ValueError(f"{source}: hyperparams {', '.join(map(repr, unknown))} are not PPO parameters")
+        from awesomedog_gym.train.trainer import check_vec
+
+        check_vec(cfg["vec"], f"{source}: ")
+    else:
+        from awesomedog_gym.train.imitation import ImitationConfig
+        from awesomedog_gym.train.policies import expert_config
+
+        cfg.setdefault("imitation", {})
+        cfg.setdefault("student", {})
+        cfg.setdefault("expert_config", {})
+        ImitationConfig.from_dict(cfg["imitation"], f"{source}: imitation")
+        expert_config(cfg["expert_config"])
+        unknown = sorted(set(cfg["student"]) - {"keys", "depth_size"})
+        if unknown:
+            raise ValueError(f"{source}: student {', '.join(map(repr, unknown))} unknown (student takes keys, depth_size)")
+    cfg["task"], cfg["algo"], cfg["source"] = "parkour", algo, source
+    return cfg
+
+
+def parkour_metadata(
+    algo: str, cfg: dict[str, Any], observation_kwargs: dict[str, Any], keys: list[str] | None
+) -> dict[str, Any]:
+    """The metadata stored inside a parkour model (see the module docstring)."""
+    from awesomedog_gym import PARKOUR_ENV_ID
+    from awesomedog_gym.control import CONTROL_DT
+    from awesomedog_gym.provenance import provenance
+
+    return {
+        "task": "parkour",
+        "algo": "ppo",  # the SB3 class that loads it (a BC/DAgger student is a PPO model)
+        "trained_by": algo,
+        "env_id": PARKOUR_ENV_ID,
+        "observation_kwargs": observation_kwargs,
+        "observation_keys": keys,
+        "env_kwargs": cfg["env"],
+        "config": {k: v for k, v in cfg.items() if k != "source"},
+        "dt": CONTROL_DT,
+        "provenance": provenance(),
+    }
+
+
+def _env_fn(env_kwargs: dict[str, Any], keys: list[str] | None, max_steps: int, seed: int, rank: int, monitor_dir: Path | None):
+    def _init():
+        import gymnasium as gym
+        from stable_baselines3.common.monitor import Monitor
+
+        from awesomedog_gym import PARKOUR_ENV_ID
+        from awesomedog_gym.train.info_filter import KeepInfoKeys
+
+        env = gym.make(PARKOUR_ENV_ID, **env_kwargs, max_episode_steps=max_steps)
+        if keys:
+            env = gym.wrappers.FilterObservation(env, list(keys))
+        env = KeepInfoKeys(env, PARKOUR_INFO_KEYS)
+        env = Monitor(
+            env, str(monitor_dir / f"{rank}") if monitor_dir is not None else None, info_keywords=("finished", "progress")
+        )
+        env.reset(seed=seed + rank)
+        env.action_space.seed(seed + rank)
+        return env
+
+    return _init
+
+
+def _parkour_logger():
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class ParkourLogger(BaseCallback):
+        """Logs ``parkour/finished`` and ``parkour/progress`` (m) over the episodes that ended in each rollout."""
+
+        def _on_rollout_start(self) -> None:
+            self._finished: list[float] = []
+            self._progress: list[float] = []
+
+        def _on_step(self) -> bool:
+            for info in self.locals.get("infos", []):
+                ep = info.get("episode")
+                if ep is not None:
+                    self._finished.append(float(ep.get("finished", 0.0)))
+                    self._progress.append(float(ep.get("progress", 0.0)))
+            return True
+
+        def _on_rollout_end(self) -> None:
+            if self._finished:
+                self.logger.record("parkour/finished", float(np.mean(self._finished)))
+                self.logger.record("parkour/progress", float(np.mean(self._progress)))
+
+    return ParkourLogger
+
+
+def train_parkour(
+    algo: str,
+    timesteps: int | None = None,
+    seed: int = 0,
+    n_envs: int | None = None,
+    out: str | Path = "runs/parkour",
+    config: str | Path | None = None,
+    vec: str | None = None,
+    progress_bar: bool = True,
+    max_minutes: float | None = None,
+    torch_threads: int = 1,
+    eval_freq: int | None = None,
+) -> dict[str, Any]:
+    """Train (see the module docstring); returns ``{"model_path", "timesteps", "wall_s", "steps_per_s", ...}``."""
+    import torch
+
+    from awesomedog_gym.provenance import write_result_json
+
+    cfg = load_parkour_config(algo, config)
+    if algo != "ppo" and (n_envs not in (None, 1) or vec not in (None, "dummy")):
+        raise ValueError("--n-envs and --vec go with --algo ppo: the expert labels one env")
+    timesteps = int(timesteps if timesteps is not None else cfg["timesteps"])
+    torch.set_num_threads(int(torch_threads))
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    cli = {"timesteps": timesteps, "seed": seed, "n_envs": n_envs, "vec": vec, "max_minutes": max_minutes}
+    write_result_json(out / "config.json", {**cfg, "cli": cli})
+    if algo == "ppo":
+        result = _train_ppo(cfg, timesteps, seed, n_envs, out, vec, progress_bar, max_minutes, eval_freq)
+    else:
+        result = _train_imitation(cfg, timesteps, seed, out, progress_bar, max_minutes)
+    write_result_json(out / "training.json", {k: v for k, v in result.items() if k != "model"})
+    print(
+        f"trained parkour/{algo} for {result['timesteps']} steps in {result['wall_s'] / 60:.1f} min "
+        f"({result['steps_per_s']:.0f} steps/s); saved {result['model_path']}"
+    )
+    return result
+
+
+def _train_ppo(cfg, timesteps, seed, n_envs, out, vec, progress_bar, max_minutes, eval_freq) -> dict[str, Any]:
+    import stable_baselines3 as sb3
+    from stable_baselines3.common.callbacks import EvalCallback
+
+    from awesomedog_gym.train.metadata import write_metadata
+    from awesomedog_gym.train.trainer import _callbacks, learning_rate_schedule, make_vec_env
+
+    _, WallClockLimit, _, TqdmProgress, GaitCheckpoint, BestModelMetadata = _callbacks()
+    n_envs = int(n_envs or cfg["n_envs"])
+    vec = vec or cfg["vec"]
+    keys = cfg.get("observation_keys")
+    env_kwargs = dict(cfg["env"])
+    observation_kwargs = {k: env_kwargs[k] for k in ("depth", "depth_every", "observe_scan") if k in env_kwargs}
+    meta = parkour_metadata("ppo", cfg, observation_kwargs, keys)
+    (out / "monitor").mkdir(exist_ok=True)
+    fns = [_env_fn(env_kwargs, keys, cfg["max_episode_steps"], seed, i, out / "monitor") for i in range(n_envs)]
+    vec_env = make_vec_env(fns, vec)
+    eval_env = _env_fn({**env_kwargs, **cfg["eval"].get("env", {})}, keys, cfg["max_episode_steps"], seed + 10_000, 0, None)()
+    freq = int(eval_freq or cfg["eval"].get("freq", 20_000))
+    callbacks = [
+        _parkour_logger()(),
+        EvalCallback(
+            eval_env,
+            n_eval_episodes=int(cfg["eval"].get("episodes", 3)),
+            eval_freq=max(1, freq // n_envs),
+            log_path=str(out / "eval"),
+            best_model_save_path=str(out / "best"),
+            deterministic=True,
+            verbose=0,
+            callback_on_new_best=BestModelMetadata(out / "best" / "best_model.zip", meta),
+        ),
+        GaitCheckpoint(
+            meta,
+            save_freq=max(1, int(cfg["checkpoint_freq"]) // n_envs),
+            save_path=str(out / "checkpoints"),
+            name_prefix="parkour",
+        ),
+    ]
+    if max_minutes is not None:
+        callbacks.append(WallClockLimit(max_minutes))
+    if progress_bar:
+        callbacks.append(TqdmProgress(timesteps))
+    hyperparams = dict(cfg["hyperparams"])
+    if "learning_rate" in hyperparams:
+        hyperparams["learning_rate"] = learning_rate_schedule(hyperparams["learning_rate"], cfg["source"])
+    policy = "MultiInputPolicy"
+    model = sb3.PPO(
+        policy,
+        vec_env,
+        seed=seed,
+        device="cpu",
+        verbose=0,
+        tensorboard_log=str(out / "tb"),
+        policy_kwargs=dict(cfg["policy_kwargs"]),
+        **hyperparams,
+    )
+    t0 = time.perf_counter()
+    model.learn(total_timesteps=timesteps, callback=callbacks, progress_bar=False, tb_log_name="parkour")
+    wall = time.perf_counter() - t0
+    model_path = out / "model.zip"
+    model.save(model_path)
+    steps = int(model.num_timesteps)
+    meta.update(timesteps=steps, train_wall_s=wall, steps_per_s=steps / wall if wall > 0 else None)
+    write_metadata(model_path, meta)
+    vec_env.close()
+    eval_env.close()
+    return {"model": model, "model_path": str(model_path), "timesteps": steps, "wall_s": wall, "steps_per_s": meta["steps_per_s"]}
+
+
+def _train_imitation(cfg, timesteps, seed, out, progress_bar, max_minutes) -> dict[str, Any]:
+    import sys
+
+    import gymnasium as gym
+    from stable_baselines3.common.logger import configure
+    from tqdm import tqdm
+
+    from awesomedog_gym import PARKOUR_ENV_ID
+    from awesomedog_gym.experts.expert_policy import ExpertPolicy
+    from awesomedog_gym.train.imitation import ImitationConfig, make_student, run_imitation
+    from awesomedog_gym.train.metadata import write_metadata
+    from awesomedog_gym.train.policies import expert_config
+    from awesomedog_gym.train.student_view import STUDENT_DEPTH_SIZE, STUDENT_KEYS, StudentView, student_env_kwargs
+
+    icfg = ImitationConfig.from_dict({"max_episode_steps": cfg["max_episode_steps"], **cfg["imitation"]})
+    expert_cfg = expert_config(cfg["expert_config"])
+    keys = list(cfg["student"].get("keys", STUDENT_KEYS))
+    depth_size = tuple(cfg["student"].get("depth_size", STUDENT_DEPTH_SIZE))
+    env = gym.make(PARKOUR_ENV_ID, **{**cfg["env"], **ExpertPolicy.env_kwargs(expert_cfg)})
+    teacher = ExpertPolicy.for_env(env, config=expert_cfg)
+    view = StudentView(env, tuple(keys), depth_size)
+    student = make_student(view.observation_space, view.action_space, seed=seed, policy_kwargs=dict(cfg["policy_kwargs"]))
+    logger = configure(str(out / "tb" / "parkour_1"), ["tensorboard"])
+    student.set_logger(logger)
+    observation_kwargs = {**student_env_kwargs(depth_size), "observe_scan": False}
+    meta = parkour_metadata(cfg["algo"], cfg, observation_kwargs, [*keys, "depth"])
+    (out / "checkpoints").mkdir(exist_ok=True)
+    bar = tqdm(
+        total=timesteps, unit="step", desc=f"train {cfg['algo']}", file=sys.stderr, dynamic_ncols=True, disable=not progress_bar
+    )
+    collected = [0]
+    last_checkpoint = [0]
+
+    def on_round(stats) -> None:
+        collected[0] += stats.steps
+        for key in ("loss", "action_error", "beta", "dataset"):
+            logger.record(f"imitation/{key}", float(getattr(stats, key)))
+        if stats.episodes:
+            logger.record("rollout/finished", stats.finished / stats.episodes)
+            if stats.mean_progress is not None:
+                logger.record("rollout/progress", stats.mean_progress)
+        logger.dump(collected[0])
+        bar.set_postfix(loss=f"{stats.loss:.3f}", err=f"{stats.action_error:.3f}", refresh=False)
+        if collected[0] - last_checkpoint[0] >= cfg["checkpoint_freq"]:
+            path = out / "checkpoints" / f"parkour_{collected[0]}_steps.zip"
+            student.save(path)
+            write_metadata(path, {**meta, "timesteps": collected[0]})
+            last_checkpoint[0] = collected[0]
+
+    t0 = time.perf_counter()
+    try:
+        history = run_imitation(
+            student, view, teacher, icfg, timesteps, seed, max_minutes, on_round, on_step=lambda: bar.update(1)
+        )
+    finally:
+        bar.close()
+        env.close()
+    wall = time.perf_counter() - t0
+    steps = sum(h.steps for h in history)
+    model_path = out / "model.zip"
+    student.save(model_path)
+    meta.update(timesteps=steps, train_wall_s=wall, steps_per_s=steps / wall if wall > 0 else None, rounds=len(history))
+    write_metadata(model_path, meta)
+    logger.close()
+    rounds = [{k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in asdict(h).items()} for h in history]
+    return {
+        "model": student,
+        "model_path": str(model_path),
+        "timesteps": steps,
+        "wall_s": wall,
+        "steps_per_s": meta["steps_per_s"],
+        "rounds": rounds,
+    }
