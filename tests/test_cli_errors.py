@@ -92,6 +92,27 @@ ROWS = [
     (["compare", "{tmp}/notzip.zip"], "not a readable zip"),
     (["compare", "expert:gait={tmp}/missing.zip"], "does not exist"),
     (["compare", "expert:gate=m.zip"], "expected expert:gait=PATH"),
+    (["compare", "--courses", "3", "expert"], "--courses and --workers go with --suite"),
+    # compare --suite: the leaderboard
+    (["compare", "--suite", "test-easy", "nope"], "'nope'"),
+    (["compare", "--suite", "test-easy", "ppo-nope"], "shipped agents"),
+    (["compare", "--suite", "", "expert"], "--suite: no suite named"),
+    (["compare", "--suite", ",", "expert"], "--suite: no suite named"),
+    (["compare", "--suite", "test-nope", "expert"], "unknown suite 'test-nope'"),
+    (["compare", "--suite", "test-easy", "--courses", "5000", "expert"], "--courses 5000"),
+    (["compare", "--suite", "test-easy", "--workers", "0", "expert"], "--workers"),
+    (["compare", "--suite", "test-easy", "expert:config={tmp}/missing.json"], "does not exist"),
+    (["compare", "--suite", "test-easy", "expert:config={tmp}/bad.json"], "not valid JSON"),
+    (["compare", "--suite", "test-easy", "expert:fallback=amplitude"], "a fallback goes with a gait"),
+    (["compare", "--suite", "test-easy", "--env", "AwesomeDog/Walk-v0", "expert"], "runs laps on"),
+    (["compare", "--suite", "test-easy", "{tmp}/walk_gait.zip"], "as a gait"),
+    (["compare", "--suite", "test-easy", "{tmp}/wrong_layout.zip"], "was trained for observations"),
+    # train parkour
+    (["train", "parkour", "--algo", "sac"], "--algo sac"),
+    (["train", "gait", "--algo", "dagger"], "bc and dagger"),
+    (["train", "parkour", "--algo", "dagger", "--n-envs", "2", "--out", "{tmp}/run"], "--n-envs"),
+    (["train", "parkour", "--algo", "bc", "--config", "{tmp}/bad_imitation.json", "--out", "{tmp}/run"], "'nope'"),
+    (["train", "parkour", "--algo", "ppo", "--config", "{tmp}/bad_env.json", "--out", "{tmp}/run"], "'terrian'"),
 ]
 
 
@@ -104,7 +125,29 @@ def bad_files(tmp_path_factory):
     (tmp / "badtrack.json").write_text(json.dumps({"name": "bad"}))
     (tmp / "bad_env.json").write_text(json.dumps({"env": {"terrian": "flat"}}))
     (tmp / "bad_hyperparams.json").write_text(json.dumps({"hyperparams": {"n_stepz": 64}}))
+    (tmp / "bad_imitation.json").write_text(json.dumps({"imitation": {"nope": 1}}))
+    _models(tmp)
     return tmp
+
+
+def _models(tmp):
+    """``walk_gait.zip``: a Walk-v0 gait model; ``wrong_layout.zip``: a parkour model whose depth image is
+    not the one its metadata names (both untrained: only their spaces and metadata matter)."""
+    import gymnasium as gym
+
+    import awesomedog_gym  # noqa: F401
+    from awesomedog_gym.train.imitation import make_student
+    from awesomedog_gym.train.metadata import write_metadata
+
+    walk = gym.make("AwesomeDog/Walk-v0")
+    make_student(walk.observation_space, walk.action_space).save(tmp / "walk_gait.zip")
+    write_metadata(tmp / "walk_gait.zip", {"task": "gait", "algo": "ppo", "env_id": "AwesomeDog/Walk-v0"})
+    small = gym.make("AwesomeDog/Parkour-v0", depth=(16, 12))
+    make_student(small.observation_space, small.action_space).save(tmp / "wrong_layout.zip")
+    write_metadata(
+        tmp / "wrong_layout.zip",
+        {"task": "parkour", "algo": "ppo", "env_id": "AwesomeDog/Parkour-v0", "observation_kwargs": {"depth": [32, 24]}},
+    )
 
 
 @pytest.mark.parametrize("argv, word", ROWS, ids=[" ".join(a) or "(none)" for a, _ in ROWS])

@@ -1,0 +1,105 @@
+"""The leaderboard (train/leaderboard.py): agents on the same courses and seeds, one table, JSON and plot."""
+
+import json
+
+import gymnasium as gym
+import pytest
+
+import awesomedog_gym  # noqa: F401  (registers the envs)
+from awesomedog_gym.errors import UsageError
+from awesomedog_gym.train.leaderboard import agent_row, parse_agent, relative_lap_time
+
+
+def _record(index, finished, lap, fell=False, cones=0):
+    return {
+        "job": index,
+        "course": {"suite": "test-easy", "index": index, "generator_seed": 1_000_000_000 + index, "difficulty": "easy"},
+        "episode": 0,
+        "seed": index,
+        "finished": finished,
+        "lap_time": lap,
+        "cones_hit": cones,
+        "fell": fell,
+        "sim_time": lap,
+        "wall_time": 1.0,
+        "path_length": 10.0,
+        "progress": 10.0,
+        "steps": 100,
+        "physics_error": False,
+        "extra": {},
+    }
+
+
+def test_lap_time_is_compared_on_the_courses_both_finished():
+    agent = [_record(0, True, 11.0), _record(1, True, 12.0), _record(2, True, 13.0), _record(3, False, 30.0)]
+    expert = [_record(0, True, 10.0), _record(1, True, 10.0), _record(2, False, 40.0), _record(3, True, 20.0)]
+    ratio, both = relative_lap_time(agent, expert)
+    assert both == 2 and ratio == pytest.approx(11.5 / 10.0)
+    assert relative_lap_time(agent, [_record(9, True, 5.0)]) == (None, 0)
+
+
+def test_an_agents_row_counts_success_clean_laps_and_falls():
+    records = [_record(0, True, 11.0), _record(1, True, 12.0, cones=2), _record(2, False, 5.0, fell=True), _record(3, False, 9.0)]
+    records.append({"job": 4, "course": _record(4, False, 0)["course"], "episode": 0, "seed": 4, "error": "boom", "attempts": 2})
+    row = agent_row(parse_agent("expert"), records, records)
+    assert row["episodes"] == 5 and row["errors"] == 1
+    assert row["success_rate"] == pytest.approx(2 / 5) and row["clean_rate"] == pytest.approx(1 / 5)
+    assert row["fall_rate"] == pytest.approx(1 / 5)
+    assert row["mean_lap_time"] == pytest.approx(11.5)
+    assert row["lap_time_vs_expert"] == pytest.approx(1.0) and row["both_finished"] == 2
+
+
+def _untrained_student(path, depth=(32, 24)):
+    """A parkour model as the trainer saves it (a PPO student and its metadata), untrained."""
+    from awesomedog_gym.train.imitation import make_student
+    from awesomedog_gym.train.metadata import write_metadata
+    from awesomedog_gym.train.student_view import student_env_kwargs
+
+    env = gym.make("AwesomeDog/Parkour-v0", **student_env_kwargs(depth))
+    make_student(env.observation_space, env.action_space).save(path)
+    write_metadata(
+        path,
+        {
+            "task": "parkour",
+            "algo": "ppo",
+            "trained_by": "bc",
+            "env_id": "AwesomeDog/Parkour-v0",
+            "observation_kwargs": {**student_env_kwargs(depth), "observe_scan": False},
+        },
+    )
+    env.close()
+    return path
+
+
+def test_shipped_agents_are_found_by_name(tmp_path, monkeypatch):
+    import awesomedog_gym.train.shipped as shipped
+
+    _untrained_student(tmp_path / "tiny-student.zip")
+    monkeypatch.setattr(shipped, "agents_dir", lambda: tmp_path)
+    agent = parse_agent("tiny-student")
+    assert agent.policy == str(tmp_path / "tiny-student.zip") and agent.settings["trained_by"] == "bc"
+    with pytest.raises(UsageError, match="shipped agents: tiny-student"):
+        parse_agent("ppo-scan")
+
+
+def test_the_leaderboard_runs_every_agent_on_the_same_courses_and_seeds(run_cli, tmp_path):
+    model = _untrained_student(tmp_path / "student.zip")
+    (tmp_path / "fast.json").write_text(json.dumps({"control": {"controller": {"max_speed": 0.8}}}))
+    out, png = tmp_path / "board.json", tmp_path / "board.png"
+    argv = ["compare", "--suite", "test-easy", "--courses", "2", "--workers", "2", "--max-steps", "40", "--seed", "5"]
+    code, stdout, err = run_cli(
+        [*argv, "expert", f"expert:config={tmp_path / 'fast.json'}", model, "--json", out, "--plot", png, "--quiet"]
+    )
+    assert code == 0, err
+    board = json.loads(out.read_text())
+    assert board["suite"] == "test-easy" and board["courses"] == 2 and board["reference"] == "expert"
+    assert [a["agent"] for a in board["agents"]] == ["expert", f"expert:config={tmp_path / 'fast.json'}", str(model)]
+    runs = [[(r["course"]["index"], r["seed"], r["steps"]) for r in a["records"]] for a in board["agents"]]
+    assert runs[0] == runs[1] == runs[2] == [(0, 5, 40), (1, 6, 40)]
+    assert board["agents"][1]["settings"]["expert_config"] == {"control": {"controller": {"max_speed": 0.8}}}
+    assert board["agents"][2]["settings"]["observation_kwargs"]["depth"] == [32, 24]
+    for key in ("success_rate", "clean_rate", "fall_rate", "mean_lap_time", "episodes"):
+        assert key in board["agents"][0]
+    assert board["meta"]["provenance"]["versions"]["mujoco"]
+    assert png.stat().st_size > 10_000
+    assert "lap vs expert" in stdout and "settings:" in stdout

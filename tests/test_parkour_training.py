@@ -1,0 +1,147 @@
+"""``awesomedog train parkour`` (train/parkour_trainer.py): tiny budgets, outcomes checked (the real runs are 60 min)."""
+
+import json
+import zipfile
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import awesomedog_gym  # noqa: F401  (registers the envs)
+from awesomedog_gym.experts.expert_policy import ExpertPolicy
+from awesomedog_gym.train.imitation import Demonstrations, ImitationConfig, collect, make_student, run_imitation
+from awesomedog_gym.train.metadata import read_metadata
+from awesomedog_gym.train.parkour_trainer import load_parkour_config, train_parkour
+from awesomedog_gym.train.student_view import StudentView, student_env_kwargs
+
+
+@pytest.fixture(autouse=True)
+def one_torch_thread():
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
+def _tiny_config(tmp_path, algo, **changes):
+    cfg = {k: v for k, v in load_parkour_config(algo).items() if k not in ("source", "task", "algo")}
+    for key, value in changes.items():
+        if isinstance(value, dict):
+            cfg[key] = {**cfg.get(key, {}), **value}
+        else:
+            cfg[key] = value
+    path = tmp_path / f"{algo}.json"
+    path.write_text(json.dumps(cfg))
+    return path
+
+
+@pytest.fixture(scope="module")
+def tiny_student(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("bc")
+    config = _tiny_config(tmp, "bc", imitation={"steps_per_round": 100, "epochs": 1}, max_episode_steps=100, checkpoint_freq=100)
+    result = train_parkour("bc", timesteps=200, out=tmp / "run", config=config, progress_bar=False)
+    return tmp / "run", result
+
+
+def test_a_bc_run_writes_a_model_checkpoints_and_tensorboard(tiny_student):
+    run, result = tiny_student
+    assert result["timesteps"] == 200 and len(result["rounds"]) == 2
+    assert sorted(p.name for p in (run / "checkpoints").iterdir()) == ["parkour_100_steps.zip", "parkour_200_steps.zip"]
+    assert list((run / "tb").glob("*/events.out.tfevents.*"))
+    meta = read_metadata(run / "model.zip")
+    assert meta["trained_by"] == "bc" and meta["timesteps"] == 200
+    assert meta["observation_kwargs"] == {"depth": [32, 24], "depth_every": 1, "observe_scan": False}
+    assert meta["provenance"]["versions"]["stable-baselines3"]
+    training = json.loads((run / "training.json").read_text())
+    assert training["rounds"][1]["dataset"] == 200 and "provenance" in training["meta"]
+    with zipfile.ZipFile(run / "model.zip") as z:
+        assert {"data", "policy.pth"} <= set(z.namelist())
+
+
+def test_the_student_runs_where_sb3_and_the_cli_take_a_policy(tiny_student, run_cli, tmp_path):
+    """PPO.load + evaluate_policy on the plain env its metadata names; ``awesomedog evaluate --policy PATH``."""
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.evaluation import evaluate_policy
+    from stable_baselines3.common.monitor import Monitor
+
+    run, _ = tiny_student
+    model = PPO.load(run / "model.zip", device="cpu")
+    env = Monitor(gym.make("AwesomeDog/Parkour-v0", **student_env_kwargs(), max_episode_steps=10))
+    _, lengths = evaluate_policy(model, env, n_eval_episodes=1, return_episode_rewards=True)
+    assert lengths == [10]
+    code, out, err = run_cli(
+        ["evaluate", "--policy", run / "model.zip", "--max-steps", "15", "--quiet", "--json", tmp_path / "laps.json"]
+    )
+    assert code == 0, err
+    assert json.loads((tmp_path / "laps.json").read_text())["episodes"][0]["steps"] == 15
+
+
+def test_the_student_view_is_the_plain_envs_small_camera():
+    """What the student learns from (a second camera beside the expert's) is what Parkour-v0 with
+    ``depth=(32, 24), depth_every=1`` gives it at run time."""
+    view = StudentView(gym.make("AwesomeDog/Parkour-v0", **ExpertPolicy.env_kwargs()))
+    plain = gym.make("AwesomeDog/Parkour-v0", **student_env_kwargs())
+    assert view.observation_space == plain.observation_space
+    (a, info), (b, _) = view.reset(seed=3), plain.reset(seed=3)
+    rng = np.random.default_rng(0)
+    for _ in range(6):
+        action = rng.uniform(plain.action_space.low, plain.action_space.high).astype(np.float32)
+        (a, _, _, _, info), (b, *_) = view.step(action), plain.step(action)
+        for key in b:
+            np.testing.assert_allclose(a[key], b[key], atol=1e-5, err_msg=key)
+    assert info["teacher_observation"]["depth"].shape == (90, 120)
+    assert 0 < np.count_nonzero(b["depth"]) < b["depth"].size
+
+
+def test_dagger_on_short_parkour_episodes_learns_the_expert():
+    """900 expert-labelled steps (DAgger, 3 rounds) on generated courses: on states the student reaches
+    driving itself, its actions are 4x closer to the expert's than the untrained student's."""
+    env = gym.make("AwesomeDog/Parkour-v0", track="generated", difficulty="easy", **ExpertPolicy.env_kwargs())
+    teacher, view = ExpertPolicy.for_env(env), StudentView(env)
+    kwargs = {"net_arch": {"pi": [256, 256], "vf": [64]}, "log_std_init": -1.0}
+    student = make_student(view.observation_space, view.action_space, seed=0, policy_kwargs=kwargs)
+
+    def error():
+        rng = np.random.default_rng(0)
+        return collect(view, student, teacher, 300, 0.0, rng, Demonstrations([], []), 777, max_episode_steps=150)["action_error"]
+
+    before = error()
+    cfg = ImitationConfig(steps_per_round=300, beta_decay=0.5, epochs=20, batch_size=64, max_episode_steps=150)
+    history = run_imitation(student, view, teacher, cfg, 900, seed=0)
+    after = error()
+    assert history[-1].loss < history[0].loss
+    assert before > 0.3 and after < before / 4, (before, after)
+
+
+def test_ppo_trains_with_the_scan_and_reads_only_its_keys(tmp_path):
+    config = _tiny_config(
+        tmp_path,
+        "ppo",
+        hyperparams={"n_steps": 32, "batch_size": 32, "n_epochs": 1},
+        max_episode_steps=40,
+        checkpoint_freq=32,
+        eval={"freq": 10**6},
+    )
+    result = train_parkour("ppo", timesteps=64, n_envs=1, out=tmp_path / "run", config=config, progress_bar=False)
+    run = tmp_path / "run"
+    assert result["timesteps"] == 64
+    assert (run / "checkpoints" / "parkour_64_steps.zip").is_file()
+    assert list((run / "tb").glob("*/events.out.tfevents.*")) and list((run / "monitor").glob("*.monitor.csv"))
+    meta = read_metadata(run / "model.zip")
+    assert meta["observation_keys"] == ["proprio", "scan"] and meta["observation_kwargs"]["observe_scan"] is True
+    from awesomedog_gym.metrics import run_episode
+    from awesomedog_gym.train.policies import make_env_and_policy
+
+    env, policy = make_env_and_policy(str(run / "model.zip"), max_steps=12)
+    assert set(env.observation_space.spaces) == {"proprio", "pose", "scan"}  # no camera: the model reads none
+    assert policy.keys == ("proprio", "scan")
+    assert run_episode(env, policy, seed=0).steps == 12
+
+
+def test_max_minutes_stops_an_imitation_run_and_still_saves(tmp_path):
+    config = _tiny_config(tmp_path, "dagger", imitation={"steps_per_round": 50, "epochs": 1}, max_episode_steps=100)
+    result = train_parkour("dagger", timesteps=100_000, out=tmp_path / "run", config=config, progress_bar=False, max_minutes=0.05)
+    assert 0 < result["timesteps"] < 100_000
+    assert read_metadata(tmp_path / "run" / "model.zip")["timesteps"] == result["timesteps"]
