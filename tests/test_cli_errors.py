@@ -113,6 +113,9 @@ ROWS = [
     (["train", "parkour", "--algo", "dagger", "--n-envs", "2", "--out", "{tmp}/run"], "--n-envs"),
     (["train", "parkour", "--algo", "bc", "--config", "{tmp}/bad_imitation.json", "--out", "{tmp}/run"], "'nope'"),
     (["train", "parkour", "--algo", "ppo", "--config", "{tmp}/bad_env.json", "--out", "{tmp}/run"], "'terrian'"),
+    (["train", "parkour", "--algo", "bc", "--seeds", "0,x"], "--seeds"),
+    (["train", "parkour", "--algo", "bc", "--seeds", "0,1", "--config", "{tmp}/bad_imitation.json"], "'nope'"),
+    (["train", "gait", "--ray-address", "ray://nowhere:1"], "--ray-address goes with --seeds"),
 ]
 
 

@@ -19,6 +19,10 @@ GAIT_ALGOS = ("ppo", "sac")
 def cmd_train(args: argparse.Namespace) -> int:
     from awesomedog_gym.errors import UsageError
 
+    if args.seeds is not None:
+        return _sweep(args)
+    if args.ray_address is not None:
+        raise UsageError("--ray-address goes with --seeds")
     out = args.out or f"runs/{args.task}_{args.algo}_s{args.seed}"
     if args.task == "parkour":
         if args.algo not in PARKOUR_ALGOS:
@@ -66,6 +70,36 @@ def cmd_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _sweep(args: argparse.Namespace) -> int:
+    """``--seeds``: the same run for each seed, as Ray tasks (:mod:`awesomedog_gym.train.sweep`)."""
+    from awesomedog_gym.errors import UsageError
+    from awesomedog_gym.train.sweep import format_sweep, parse_seeds, run_sweep
+
+    seeds = parse_seeds(args.seeds)
+    if args.task == "parkour":
+        if args.algo not in PARKOUR_ALGOS:
+            raise UsageError(f"--algo {args.algo}: the parkour trains with {', '.join(PARKOUR_ALGOS)}")
+        from awesomedog_gym.train.parkour_trainer import load_parkour_config
+
+        load_parkour_config(args.algo, args.config)  # a bad config is refused here, not in every trial
+        kwargs = {"timesteps": args.timesteps, "n_envs": args.n_envs, "config": args.config, "vec": args.vec,
+                  "max_minutes": args.max_minutes, "eval_freq": args.eval_freq}  # fmt: skip
+    else:
+        if args.algo not in GAIT_ALGOS:
+            raise UsageError(f"--algo {args.algo}: a {args.task} trains with {', '.join(GAIT_ALGOS)}")
+        from awesomedog_gym.train.trainer import load_config
+
+        load_config(args.task, args.algo, args.config)
+        kwargs = {"timesteps": args.timesteps, "n_envs": args.n_envs, "config": args.config, "vec": args.vec,
+                  "max_minutes": args.max_minutes, "final_eval": not args.no_eval, "eval_freq": args.eval_freq,
+                  "stop_at_steps": args.stop_at_steps}  # fmt: skip
+    out = args.out or f"runs/{args.task}_{args.algo}_sweep"
+    rows = run_sweep(args.task, args.algo, seeds, out, kwargs, address=args.ray_address, quiet=args.quiet)
+    print(format_sweep(rows))
+    print(f"wrote {out}/sweep.json")
+    return 0 if all("error" not in r for r in rows) else 1
+
+
 def add_train_parser(subparsers) -> argparse.ArgumentParser:
     t = subparsers.add_parser(
         "train",
@@ -87,6 +121,13 @@ def add_train_parser(subparsers) -> argparse.ArgumentParser:
         "--timesteps", type=COUNT, default=None, help="env steps to train (default: the config's timesteps, else 200000)"
     )
     t.add_argument("--seed", type=SEED, default=0)
+    t.add_argument(
+        "--seeds",
+        default=None,
+        metavar="S,S,...",
+        help="a sweep: the same run for each seed, as Ray tasks (local Ray, or --ray-address), into --out/seed<S>, one table",
+    )
+    t.add_argument("--ray-address", default=None, metavar="ADDR", help="with --seeds: the Ray cluster to run the trials on")
     t.add_argument("--n-envs", type=COUNT, default=None, help="training envs (default: the config's n_envs, else 2)")
     t.add_argument(
         "--vec",

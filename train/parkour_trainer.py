@@ -39,7 +39,9 @@ from awesomedog_gym.json_object import parse_json_object
 PARKOUR_ALGOS = ("ppo", "bc", "dagger")
 #: Info keys the training envs keep (the rest is dropped before SB3 copies it each step: :mod:`.info_filter`).
 PARKOUR_INFO_KEYS = ("finished", "fallen", "progress", "cones_hit")
-DEFAULT_MAX_EPISODE_STEPS = 3000  # 60 s of sim time: a generated easy course takes the expert about 30 s
+DEFAULT_MAX_EPISODE_STEPS = (
+    3000  # 60 s of sim time: over twice the expert's lap of a generated easy course (train-easy 0-3: 24.7 s)
+)
 
 
 def default_parkour_config_path(algo: str):
