@@ -184,6 +184,7 @@ class TiledRayCaster:
             raise ValueError(f"threads must be >= 1, got {threads}")
         self.tiles = Tiles.of(self.unit_rays, width, height, tile)
         self._pool: ThreadPoolExecutor | None = None  # made on the first threaded cast
+        self._pool_pid = os.getpid()
         self.bind(model)
 
     # ------------------------------------------------------------------ model
@@ -305,8 +306,9 @@ class TiledRayCaster:
             for k in range(n_runs):
                 run(k)
         else:
-            if self._pool is None:
+            if self._pool is None or self._pool_pid != os.getpid():  # none yet, or inherited by a fork
                 self._pool = ThreadPoolExecutor(self.threads, thread_name_prefix="raycast")
+                self._pool_pid = os.getpid()
             list(self._pool.map(run, range(n_runs)))
         for (_, _, _, _, dist, geomid), (_, _, d_out, g_out) in zip(jobs, tiled):
             dist[order] = d_out

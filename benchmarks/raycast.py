@@ -4,8 +4,8 @@ Frames: the dog placed kinematically at evenly spaced poses along the centre lin
 ``course`` and of generated courses (facing along it), one depth frame per pose. Every lever
 casts every frame; levers take turns frame by frame (so machine load hits them alike), each
 frame ``--repeats`` times, keeping its fastest; the table gives the median over frames.
-"max |diff|" is the largest depth difference against today's cast over all frames (0 = the
-same image bit for bit).
+"image vs today" compares every pixel with today's cast: the same doubles (bit for bit), or
+the largest difference and the share of pixels more than 1 mm off.
 
 Levers (cumulative where marked +):
 
@@ -159,6 +159,8 @@ def main() -> None:
     names = list(scenes[0].levers)
     times: dict[str, list[float]] = {k: [] for k in names}
     diffs = dict.fromkeys(names, 0.0)
+    off = dict.fromkeys(names, 0)  # pixels more than 1 mm off
+    n_pixels = 0
     for scene in scenes:
         for i in range(len(scene.datas)):
             ref = scene.levers["today"](i)
@@ -169,10 +171,19 @@ def main() -> None:
                     image = scene.levers[name](i)
                     best = min(best, time.perf_counter() - t0)
                 times[name].append(best / scene.batch_size.get(name, 1))
-                diffs[name] = max(diffs[name], float(np.max(np.abs(image.astype(np.float64) - ref))))
+                err = np.abs(image.astype(np.float64) - ref)
+                diffs[name] = max(diffs[name], float(np.max(err)))
+                off[name] += int(np.count_nonzero(err > 1e-3))
+            n_pixels += ref.size
     today = float(np.median(times["today"]))
     rows = [
-        {"lever": k, "ms": float(np.median(v)) * 1e3, "speedup": today / float(np.median(v)), "max_diff_m": diffs[k]}
+        {
+            "lever": k,
+            "ms": float(np.median(v)) * 1e3,
+            "speedup": today / float(np.median(v)),
+            "max_diff_m": diffs[k],
+            "share_off_by_1mm": off[k] / n_pixels,
+        }
         for k, v in times.items()
     ]
     n_frames = sum(len(s.datas) for s in scenes)
@@ -182,10 +193,13 @@ def main() -> None:
         f"{os.cpu_count()} CPUs, load average {load_before:.1f} before / {load_after:.1f} after; "
         f"median over frames of the fastest of {args.repeats} casts.\n"
     )
-    print("| lever | ms per frame | x vs today | max abs diff vs today |")
+    print("| lever | ms per frame | x vs today | image vs today |")
     print("|---|---|---|---|")
     for r in rows:
-        diff = "0 (bit for bit)" if r["max_diff_m"] == 0 else f"{r['max_diff_m'] * 1e3:.2f} mm"
+        if r["max_diff_m"] == 0:
+            diff = "same, bit for bit"
+        else:
+            diff = f"max {r['max_diff_m'] * 1e3:.1f} mm; {r['share_off_by_1mm']:.2%} of pixels > 1 mm off"
         print(f"| {r['lever']} | {r['ms']:.2f} | {r['speedup']:.2f}x | {diff} |")
     if args.json:
         write_result_json(
