@@ -53,6 +53,10 @@ if TYPE_CHECKING:
 #: ``Track.bounds`` (anything with x_min, x_max, y_min, y_max) or ``(x_min, y_min, x_max, y_max)``, m.
 BoundsLike = Union["Bounds", "tuple[float, float, float, float]"]
 
+#: Crossings per chunk of the vectorised DDA: small enough that a chunk's per-crossing arrays
+#: (~7 x 4 bytes each) stay in a core's L2 cache, large enough that numpy's per-call cost is small.
+_CAST_CHUNK = 16384
+
 OCTOMAP_INSTALL_HINT = 'pip install "awesomedog-gym[octomap]"'
 
 
@@ -320,6 +324,9 @@ class NumpyVoxelMap(VoxelMap):
         self._pshape = (pz, py, px)
         self._strides_f = np.array([1, px, px * py], dtype=np.float64)
         self._kpad_f = np.array(self.volume.key_min, dtype=np.float64) - 1.0
+        self._key_first = np.array(self.volume.key_min, dtype=np.float64)  # keys of the volume, inclusive
+        self._key_last = self._key_first + self._dims_f - 1.0
+        self._lin_offset = float(self._kpad_f @ self._strides_f)  # storage index = key @ strides - this
         self._n = px * py * pz
         self._inv = 1.0 / self.resolution
         self._lo = self.volume.lower
@@ -331,7 +338,7 @@ class NumpyVoxelMap(VoxelMap):
         self._thres = sensor.log_threshold
         self._touched = np.zeros(self._n, dtype=bool)
         self._hitmark = np.zeros(self._n, dtype=bool)
-        self._owner = np.full(self._n, -1, dtype=np.intp)
+        self._owner = np.full(self._n, -1, dtype=np.int32)
         self._arange = np.arange(1 << 16, dtype=np.float32)
         self.reset()
 
@@ -362,6 +369,14 @@ class NumpyVoxelMap(VoxelMap):
         kf = np.floor(points.astype(np.float32).astype(np.float64) * self._inv)
         kf -= self._kpad_f
         return kf
+
+    def _inside_keys(self, kf: np.ndarray) -> np.ndarray:
+        """Which of the (N, 3) OctoMap keys lie in the volume (column by column)."""
+        ok = (kf[:, 0] >= self._key_first[0]) & (kf[:, 0] <= self._key_last[0])
+        for c in (1, 2):
+            ok &= kf[:, c] >= self._key_first[c]
+            ok &= kf[:, c] <= self._key_last[c]
+        return ok
 
     def _inside(self, kf: np.ndarray) -> np.ndarray:
         ok = (kf >= 1.0) & (kf <= self._dims_f)
@@ -405,18 +420,18 @@ class NumpyVoxelMap(VoxelMap):
                 ends[far] = (o + d[far] * (self.max_range / np.sqrt(d2[far]))[:, None]).astype(np.float32)
                 can_hit &= ~far
 
-        # Voxel keys (storage-relative, float64: exact for these integers, and fast).
+        # Voxel keys (float64: exact for these integers, and fast), tested column by column against
+        # the volume's key range (an (N, 3) op with a (3,) operand runs a 3-long inner loop per row).
         kf = np.floor(ends * self._inv)
-        kf -= self._kpad_f
         k_lo, k_hi = _column_min_max(kf)
-        if np.all(k_lo >= 1.0) and np.all(k_hi <= self._dims_f):
+        if np.all(k_lo >= self._key_first) and np.all(k_hi <= self._key_last):
             in_idx = np.arange(len(kf))
             out_idx = in_idx[:0]
         else:
-            inside = self._inside(kf)
+            inside = self._inside_keys(kf)
             in_idx = np.flatnonzero(inside)
             out_idx = np.flatnonzero(~inside)
-        lin = (kf @ self._strides_f).astype(np.intp)  # valid where inside
+        lin = (kf @ self._strides_f - self._lin_offset).astype(np.intp)  # storage index, valid where inside
         hit_lin = lin[in_idx[can_hit[in_idx]]]
 
         # Rays: one per distinct in-volume end voxel (or one per point), plus rays clipped to the volume.
@@ -454,7 +469,7 @@ class NumpyVoxelMap(VoxelMap):
         touched[idx] = False
         hitmark[idx] = False
         L = self.logodds[idx]
-        np.nan_to_num(L, copy=False, nan=0.0)
+        L[np.isnan(L)] = 0.0  # unknown: log-odds 0
         L += np.where(is_hit, self._hit, self._miss)
         np.clip(L, self._cmin, self._cmax, out=L)
         self.logodds[idx] = L
@@ -489,7 +504,7 @@ class NumpyVoxelMap(VoxelMap):
         margin voxel 0; duplicates are not removed.
         """
         if len(ends) == 0:
-            return np.empty(0, dtype=np.intp)
+            return np.empty(0, dtype=np.int32)
         inv = self._inv
         s_vox = starts * inv  # positions in voxel units
         e_vox = ends * inv
@@ -501,9 +516,9 @@ class NumpyVoxelMap(VoxelMap):
         ks_rel = ks - self._kpad_f
         strides = self._strides_f
         kpad = self._kpad_f
-        first_vox = (ks_rel[moving | include_end] @ strides).astype(np.intp)
+        first_vox = (ks_rel[moving | include_end] @ strides).astype(np.int32)
         n_axis = [int(nsteps[:, a].sum()) for a in range(3)]
-        out = np.empty(len(first_vox) + sum(n_axis), dtype=np.intp)
+        out = np.empty(len(first_vox) + sum(n_axis), dtype=np.int32)  # < 2^31 voxels: 4 bytes do
         out[: len(first_vox)] = first_vox
         offset = len(first_vox)
         if len(self._arange) < max(n_axis):
@@ -532,43 +547,53 @@ class NumpyVoxelMap(VoxelMap):
             if item is None:
                 continue
             sel, n_s, s, t0, dt = item
-            total = n_axis[a]
-            first = np.cumsum(n_s) - n_s
             c1, c2 = [c for c in range(3) if c != a]
             # Per segment: the entered index along a is ks + s (j + 1), i.e. linear part base + j step;
             # along c the position at crossing j is p_c + j q_c, its voxel the floor of that.
             per_seg = np.empty((7, len(sel)), dtype=np.float32)
-            per_seg[0] = first
             per_seg[1] = (ks_rel[sel, a] + s) * strides[a]
             per_seg[2] = s * strides[a]
             per_seg[3] = dt * v_cols[c1][sel]
             per_seg[4] = s_cols[c1][sel] + t0 * v_cols[c1][sel] - kpad[c1]
             per_seg[5] = dt * v_cols[c2][sel]
             per_seg[6] = s_cols[c2][sel] + t0 * v_cols[c2][sel] - kpad[c2]
-            # One 2D repeat is several times faster than seven 1D ones. Per-crossing arithmetic in
-            # float32: exact for these integers (< 2^24), positions to ~1e-5 voxel.
-            rep = np.repeat(per_seg, n_s, axis=1)
-            jf = self._arange[:total] - rep[0]
-            lin = rep[2] * jf
-            lin += rep[1]
-            tmp = rep[3]
-            tmp *= jf
-            tmp += rep[4]
-            np.floor(tmp, out=tmp)
-            tmp *= np.float32(strides[c1])
-            lin += tmp
-            tmp = rep[5]
-            tmp *= jf
-            tmp += rep[6]
-            np.floor(tmp, out=tmp)
-            tmp *= np.float32(strides[c2])
-            lin += tmp
             # The last crossing of a segment enters its end voxel: drop it unless include_end.
             drop = drop_last[sel] & (t_last[sel, a] == last[sel])
-            lin[(first + n_s - 1)[drop]] = 0.0
-            out[offset : offset + total] = lin
-            offset += total
+            # Chunks of ~CHUNK crossings, so the per-crossing arrays stay in cache.
+            ends_cum = np.cumsum(n_s)
+            cuts = np.searchsorted(ends_cum, np.arange(_CAST_CHUNK, int(ends_cum[-1]), _CAST_CHUNK), side="right")
+            for i0, i1 in zip(np.concatenate([[0], cuts]), np.concatenate([cuts, [len(sel)]])):
+                if i1 <= i0:
+                    continue
+                offset = self._cast_chunk(out, offset, per_seg[:, i0:i1], n_s[i0:i1], drop[i0:i1], strides[c1], strides[c2])
         return out
+
+    def _cast_chunk(self, out, offset, per_seg, n_s, drop, stride1, stride2) -> int:
+        """The crossings of some segments along one axis into ``out[offset:]``; the new offset."""
+        total = int(n_s.sum())
+        first = np.cumsum(n_s) - n_s
+        per_seg[0] = first
+        # One 2D repeat is several times faster than seven 1D ones. Per-crossing arithmetic in
+        # float32: exact for these integers (< 2^24), positions to ~1e-5 voxel.
+        rep = np.repeat(per_seg, n_s, axis=1)
+        jf = self._arange[:total] - rep[0]
+        lin = rep[2] * jf
+        lin += rep[1]
+        tmp = rep[3]
+        tmp *= jf
+        tmp += rep[4]
+        np.floor(tmp, out=tmp)
+        tmp *= np.float32(stride1)
+        lin += tmp
+        tmp = rep[5]
+        tmp *= jf
+        tmp += rep[6]
+        np.floor(tmp, out=tmp)
+        tmp *= np.float32(stride2)
+        lin += tmp
+        lin[(first + n_s - 1)[drop]] = 0.0
+        out[offset : offset + total] = lin
+        return offset + total
 
     # --------------------------------------------------------------- project
     def project(self, min_z: float, max_z: float) -> OccupancyGrid:
