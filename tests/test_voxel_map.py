@@ -370,3 +370,19 @@ def test_occupied_voxels_are_the_occupied_ones(backend):
     grid = vm.project(vm.volume.lower[2], 5.0)
     col, row = grid.world_to_cell(centres[:, 0], centres[:, 1])
     assert np.all(grid.grid[row, col] == OCCUPIED)
+
+
+@pytest.mark.parametrize("dedupe", [True, False])
+def test_chunked_ray_casting_is_the_one_chunk_cast(monkeypatch, dedupe):
+    """The DDA runs in cache-sized chunks of crossings: any chunk size gives the same map, bit for bit."""
+    from awesomedog_gym.experts import voxel_map
+
+    maps = []
+    for chunk in (10**9, 97):
+        monkeypatch.setattr(voxel_map, "_CAST_CHUNK", chunk)
+        vm = make_voxel_map("numpy", BOUNDS, max_range=8.0, dedupe_rays=dedupe)
+        for pts, origin, ground in _random_scans(3):
+            vm.insert(pts, origin, ground)
+        maps.append(vm.logodds.copy())
+    assert np.count_nonzero(~np.isnan(maps[0])) > 10000
+    np.testing.assert_array_equal(maps[0], maps[1])
