@@ -48,6 +48,7 @@ mutation: setup
 bench: setup
 	$(PY) benchmarks/env_throughput.py
 	$(PY) benchmarks/mapping.py
+	$(PY) benchmarks/raycast.py
 	$(PY) benchmarks/gait_tracking.py
 	$(PY) benchmarks/lap_tracking.py
 

@@ -11,7 +11,7 @@ occupied) on which both agree, and the same over cells either marks occupied.
 numpy timings are the per-frame minimum over ``--repeats`` runs of the whole sequence
 (the machine may be shared), OctoMap's one run. Prints a markdown table.
 
-    .venv/bin/python benchmarks/mapping.py [--frames 24] [--sizes 320x240,80x60] [--repeats 3]
+    .venv/bin/python benchmarks/mapping.py [--frames 24] [--sizes 320x240,80x60] [--repeats 3] [--json out.json]
 """
 
 from __future__ import annotations
@@ -26,6 +26,7 @@ import numpy as np
 
 from awesomedog_gym.experts.mapper import Mapper
 from awesomedog_gym.experts.occupancy_grid import OCCUPIED, UNKNOWN
+from awesomedog_gym.provenance import write_result_json
 from awesomedog_gym.robot import DEFAULT_POSE
 from awesomedog_gym.sensors import DepthCamera
 from awesomedog_gym.track import Track
@@ -90,7 +91,9 @@ def main() -> None:
     ap.add_argument("--sizes", default="320x240,80x60", help="comma-separated WxH frame sizes")
     ap.add_argument("--repeats", type=int, default=3, help="numpy runs per size; per-frame minimum is reported")
     ap.add_argument("--no-octomap", action="store_true", help="skip the OctoMap reference")
+    ap.add_argument("--json", help="also write the table and its provenance to this JSON file")
     args = ap.parse_args()
+    load_before = os.getloadavg()[0]
     track = Track.load("course")
     rows = []
     for size in args.sizes.split(","):
@@ -134,9 +137,10 @@ def main() -> None:
                 row["a2"] = agreement(m2, ref[4])
             rows.append(row)
 
+    load_after = os.getloadavg()[0]
     print(
         f"Mapping along the course: {args.frames} frames per size, {os.cpu_count()} CPUs, "
-        f"load average {os.getloadavg()[0]:.1f}; time = Mapper.update + map1 + map2 per frame "
+        f"load average {load_before:.1f} before / {load_after:.1f} after; time = Mapper.update + map1 + map2 per frame "
         f"(wall-clock median and 90th percentile, CPU-time median; update = depth -> voxels).\n"
     )
     print(
@@ -152,6 +156,10 @@ def main() -> None:
             f"| {r['frame']} | {r['points']} | {r['backend']} | {r['median']:.1f} | {r['p90']:.1f} | {r['cpu']:.1f} | "
             f"{r['insert']:.1f} | {r['proj']:.2f} | {sp} | {a1} | {a2} |"
         )
+
+    if args.json:
+        payload = {"frames": args.frames, "repeats": args.repeats, "load_average": [load_before, load_after], "rows": rows}
+        write_result_json(args.json, payload)
 
 
 if __name__ == "__main__":
