@@ -3,7 +3,8 @@
 Frames: the dog placed kinematically at evenly spaced poses along the centre line of the
 ``course`` and of generated courses (facing along it), one depth frame per pose. Every lever
 casts every frame; levers take turns frame by frame (so machine load hits them alike), each
-frame ``--repeats`` times, keeping its fastest; the table gives the median over frames.
+frame ``--repeats`` times, keeping its fastest (wall clock; and its least CPU time, summed over
+threads: the work, which machine load changes less); the table gives the median over frames.
 "image vs today" compares every pixel with today's cast: the same doubles (bit for bit), or
 the largest difference and the share of pixels more than 1 mm off.
 
@@ -158,6 +159,7 @@ def main() -> None:
     scenes += [Scene(generate_course(seed, level), max(1, args.frames // 3), w, h) for level, seed in GENERATED]
     names = list(scenes[0].levers)
     times: dict[str, list[float]] = {k: [] for k in names}
+    cpu: dict[str, list[float]] = {k: [] for k in names}
     diffs = dict.fromkeys(names, 0.0)
     off = dict.fromkeys(names, 0)  # pixels more than 1 mm off
     n_pixels = 0
@@ -165,12 +167,14 @@ def main() -> None:
         for i in range(len(scene.datas)):
             ref = scene.levers["today"](i)
             for name in names:
-                best = math.inf
+                best = best_cpu = math.inf
                 for _ in range(args.repeats):
-                    t0 = time.perf_counter()
+                    c0, t0 = time.process_time(), time.perf_counter()
                     image = scene.levers[name](i)
                     best = min(best, time.perf_counter() - t0)
+                    best_cpu = min(best_cpu, time.process_time() - c0)
                 times[name].append(best / scene.batch_size.get(name, 1))
+                cpu[name].append(best_cpu / scene.batch_size.get(name, 1))
                 err = np.abs(image.astype(np.float64) - ref)
                 diffs[name] = max(diffs[name], float(np.max(err)))
                 off[name] += int(np.count_nonzero(err > 1e-3))
@@ -181,6 +185,7 @@ def main() -> None:
             "lever": k,
             "ms": float(np.median(v)) * 1e3,
             "speedup": today / float(np.median(v)),
+            "cpu_ms": float(np.median(cpu[k])) * 1e3,
             "max_diff_m": diffs[k],
             "share_off_by_1mm": off[k] / n_pixels,
         }
@@ -193,14 +198,14 @@ def main() -> None:
         f"{os.cpu_count()} CPUs, load average {load_before:.1f} before / {load_after:.1f} after; "
         f"median over frames of the fastest of {args.repeats} casts.\n"
     )
-    print("| lever | ms per frame | x vs today | image vs today |")
-    print("|---|---|---|---|")
+    print("| lever | ms per frame | x vs today | CPU ms per frame (all threads) | image vs today |")
+    print("|---|---|---|---|---|")
     for r in rows:
         if r["max_diff_m"] == 0:
             diff = "same, bit for bit"
         else:
             diff = f"max {r['max_diff_m'] * 1e3:.1f} mm; {r['share_off_by_1mm']:.2%} of pixels > 1 mm off"
-        print(f"| {r['lever']} | {r['ms']:.2f} | {r['speedup']:.2f}x | {diff} |")
+        print(f"| {r['lever']} | {r['ms']:.2f} | {r['speedup']:.2f}x | {r['cpu_ms']:.2f} | {diff} |")
     if args.json:
         write_result_json(
             args.json,
