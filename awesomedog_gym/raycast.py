@@ -261,7 +261,8 @@ class TiledRayCaster:
                 mujoco.mj_multiRay(self.model, data, pnt, vec, self.groups, 1, -1, geomid, dist, None, len(dist), self.cutoff)
             return
         order = self.tiles.order
-        work = []  # (job, tile, geoms)
+        bounds = self.tiles.bounds
+        work = []  # (job, first ray, end ray, geoms): runs of consecutive tiles with the same geoms
         tiled = []
         for j, (data, pnt, rot, vec, _, _) in enumerate(jobs):
             pnt = np.array(pnt, dtype=np.float64)
@@ -269,16 +270,20 @@ class TiledRayCaster:
             vec_t = np.asarray(vec, dtype=np.float64).reshape(-1, 3)[order].reshape(-1)
             tiled.append((pnt, vec_t, np.empty(len(order)), np.empty(len(order), dtype=np.int32)))
             for t, geoms in enumerate(self.candidates(data, pnt, rot)):
-                work.append((j, t, geoms))
+                if work and work[-1][0] == j and np.array_equal(work[-1][3], geoms):
+                    work[-1] = (j, work[-1][1], int(bounds[t + 1]), geoms)  # tiles are contiguous in `order`
+                else:
+                    work.append((j, int(bounds[t]), int(bounds[t + 1]), geoms))
+        if self.threads > 1:  # no run longer than a quarter of a thread's share of the rays
+            longest = max(1, -(-len(order) // (4 * self.threads)))
+            work = [(j, a0, min(a0 + longest, b), g) for j, a, b, g in work for a0 in range(a, b, longest)]
         # Static interleaved split (balances sky and floor tiles): thread k takes work k, k + n, ...
         n_runs = min(self.threads, len(work))
-        bounds = self.tiles.bounds
 
         def run(k: int) -> None:
             slots = self._slots[k]
-            for j, t, geoms in work[k::n_runs]:
+            for j, a, b, geoms in work[k::n_runs]:
                 pnt, vec_t, d_out, g_out = tiled[j]
-                a, b = int(bounds[t]), int(bounds[t + 1])
                 if len(geoms) == 0:
                     d_out[a:b] = -1.0
                     g_out[a:b] = -1
