@@ -61,8 +61,8 @@ _SLOT_MODEL_FIELDS = (
     "geom_rgba",
 )
 #: Default culling tile edge, px: 40 x 40 tiles (48 at 320x240) balance the per-call cost of
-#: ``mj_multiRay`` (~2 us + slot loading) against tighter culling (measured in
-#: ``benchmarks/raycast.py``: 20 and 80 px are no faster).
+#: ``mj_multiRay`` (~2 us + slot loading) against tighter culling (``benchmarks/raycast.py``: the
+#: fastest at 120x90, within the machine's noise of 80 px at 320x240; 20 px is slower at both).
 DEFAULT_TILE = 40
 #: Angular safety margin of the tile test, rad (float error of the test itself is ~1e-8 rad).
 ANGLE_MARGIN = 1e-6
