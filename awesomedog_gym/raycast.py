@@ -207,10 +207,18 @@ class TiledRayCaster:
             self._pool.shutdown(wait=True)
             self._pool = None
 
-    def __getstate__(self) -> dict:  # copies and pickles (e.g. of an env) get their own threads
+    def __getstate__(self) -> dict:
+        """Copies and pickles (e.g. of an env) get their own threads and slot models: the slot
+        copies are not valid models to MuJoCo's loader, so they are rebuilt, not pickled."""
         state = self.__dict__.copy()
         state["_pool"] = None
+        state["_slots"] = None
         return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._pool_pid = os.getpid()
+        self.bind(self.model)
 
     # ---------------------------------------------------------------- culling
     def candidates(self, data: mujoco.MjData, pnt: np.ndarray, rot: np.ndarray) -> list[np.ndarray]:

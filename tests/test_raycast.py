@@ -116,3 +116,18 @@ def test_tiles_cover_every_ray_once_and_bound_them():
     for t in range(len(tiles.planes)):
         inside = r[tiles.order[tiles.bounds[t] : tiles.bounds[t + 1]]] @ tiles.planes[t].T
         assert inside.min() >= -1e-12
+
+
+def test_a_pickled_or_copied_camera_casts_the_same_image(course):
+    """Envs get copied and pickled (vector envs): the caster's slot models are rebuilt, not pickled."""
+    import copy
+    import pickle
+
+    model, _ = build_world(course)
+    data = mujoco.MjData(model)
+    x, y, yaw = _poses(course, 3)[1]
+    _place(model, data, course, x, y, yaw)
+    cam = DepthCamera(model, width=80, height=60, threads=2)
+    image = cam.render(data)
+    for other in (pickle.loads(pickle.dumps(cam)), copy.deepcopy(cam)):
+        np.testing.assert_array_equal(other.render(data), image)
