@@ -69,7 +69,10 @@ ANGLE_MARGIN = 1e-6
 
 
 def default_threads() -> int:
-    """Threads of a caster when none is asked for: one per CPU."""
+    """Threads of a caster when none is asked for: one per core this process may run on (a suite
+    worker pinned to one core casts on one thread, not on all the machine's)."""
+    if hasattr(os, "sched_getaffinity"):
+        return max(1, len(os.sched_getaffinity(0)))
     return max(1, os.cpu_count() or 1)
 
 
