@@ -362,3 +362,36 @@ def suite_baseline_table(root: Path) -> str:
     )
     others = ", ".join(f"`{s}`" for s in SUITE_BASELINE_SUITES[1:])
     return "\n".join([*lines, "", f"`{command}` (and the same with {others})", "", provenance_note(paths)]) + "\n"
+
+
+ANY_COURSE = "expert-any-course/expert_{rule}_{suite}.json"
+#: (label, the JSON of each suite (None: not measured), the --expert-config of the command)
+MAP1_RULE_ROWS = (
+    ("new default: map 1 by height over the local ground", "relative", ""),
+    ("original rule: map 1 the band z >= 0.15 m", "original", """ --expert-config '{"perception": {"map1_rule": "original"}}'"""),
+)
+
+
+@register_table("map1-rules")
+def map1_rules_table(root: Path) -> str:
+    """The expert on the test suites under each map-1 rule, and the earlier default (a 0.10 m band,
+    the suite-baseline JSONs), one lap per course, start jitter 0.1 m / 10 deg."""
+    lines = [
+        "| suite | expert | laps | finished | finished, no cone | falls | errors | mean lap (s) |",
+        "|---|---|---:|---|---|---:|---:|---:|",
+    ]
+    paths: list[Path] = []
+    for suite in SUITE_BASELINE_SUITES:
+        rows = [(label, ANY_COURSE.format(rule=rule, suite=suite)) for label, rule, _ in MAP1_RULE_ROWS]
+        rows.append(("earlier default: the band z >= 0.10 m", SUITE_BASELINE.format(suite=suite)))
+        for label, pattern in rows:
+            found = experiment_files(root, [pattern]) if (root / EXPERIMENTS / pattern).exists() else []
+            if not found:
+                continue
+            paths += found
+            lines.append(suite_row(found[0], f"`{suite}` | {label}"))
+    commands = [
+        f"- {label}: `awesomedog evaluate --policy expert --suite SUITE --courses 100 --workers 2 --seed 0 {JITTER}{config}`"
+        for label, _, config in MAP1_RULE_ROWS
+    ]
+    return "\n".join([*lines, "", *commands, "", provenance_note(paths)]) + "\n"

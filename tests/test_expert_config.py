@@ -134,7 +134,7 @@ OLD_FLAT = {
     "plan_every": 5,
     "map_resolution": 0.1,
     "map_max_range": 6.0,
-    "map1_min_z": 0.15,
+    "map1_min_z": 0.12,
     "map2_min_z": 0.01,
     "max_z": 2.0,
     "backend": "octomap",
@@ -241,7 +241,7 @@ def test_flat_keywords_and_reads_of_before_still_work_warned():
         {"perception": {"backend": "octomap"}, "control": {"speed_limits": {"narrow_speed": [0.3, 0.4]}}}
     )
     with pytest.warns(DeprecationWarning, match=r"ExpertConfig.map1_min_z is deprecated.*perception.map1_min_z"):
-        assert config.map1_min_z == config.perception.map1_min_z == 0.10
+        assert config.map1_min_z == config.perception.map1_min_z == 0.15
     with pytest.raises(AttributeError, match="no_such_knob"):
         _ = config.no_such_knob
     with pytest.raises(TypeError, match="unknown keyword"):

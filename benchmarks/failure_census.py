@@ -1,0 +1,130 @@
+"""Where the expert's laps go wrong: per course, the result and the FSM state at every cone hit and fall.
+
+Runs the expert on courses of a suite (one lap each, start jitter 0.1 m / 10 deg, episode seed =
+``--seed`` + course index as ``awesomedog evaluate --suite``), in ``--workers`` processes, and prints
+one line per course that did not finish clean: the states (3 FOLLOW_PATH, 4 UPSTAIR, 6 SLOPE, ...)
+in which cones were hit, and for a fall the nearest block, its height and the ground under the trunk.
+The summary line counts finished, clean, falls and time-outs. Tune on ``train-*`` suites only.
+
+    python benchmarks/failure_census.py --suite train-medium --courses 20-59 \\
+        [--expert-config '{"control": {...}}'] [--json census.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from multiprocessing import Pool
+from typing import Any
+
+import numpy as np
+
+from awesomedog_gym.provenance import write_result_json
+
+JITTER = (0.1, math.radians(10.0))  # m, rad: the suites' reporting jitter
+
+
+def _nearest_block(track: Any, x: float, y: float) -> dict[str, Any] | None:
+    best = None
+    for block in list(track.boxes) + list(track.ramps):
+        centre = np.asarray(block.corners()).mean(axis=0)
+        d = float(np.hypot(*(centre - [x, y])))
+        height = getattr(block, "height", None)
+        height = max(block.height_start, block.height_end) if height is None else height
+        if best is None or d < best["distance"]:
+            best = {"name": block.name, "distance": round(d, 2), "height": round(float(height), 3)}
+    return best
+
+
+def census_job(args: tuple[str, int, dict[str, Any], int, float]) -> dict[str, Any]:
+    """One lap of course ``index`` of ``suite``: its record and the events (state, x, y) of cone hits and a fall."""
+    from awesomedog_gym.suites import CourseSpec
+    from awesomedog_gym.train.suite_eval import EvalJob, episode_seed, run_job
+
+    suite, index, config, seed, odometry_noise = args
+    hits: list[dict[str, Any]] = []
+    held: dict[str, Any] = {}
+
+    def observe(env: Any, policy: Any):
+        count = [0]
+        expert = getattr(policy, "expert", policy)
+        held["env"] = env.unwrapped
+
+        def on_step(obs: Any, action: Any, info: dict[str, Any]) -> None:
+            n = int(info.get("cones_hit", 0))
+            if n > count[0]:
+                xy = env.unwrapped.data.qpos[:2]
+                hits.append({"state": int(expert.state), "x": round(float(xy[0]), 2), "y": round(float(xy[1]), 2)})
+                count[0] = n
+
+        return on_step
+
+    kwargs: dict[str, Any] = {"start_jitter": list(JITTER)}
+    if odometry_noise:
+        kwargs["odometry_noise"] = odometry_noise
+    job = EvalJob(
+        0,
+        CourseSpec(suite=suite, index=index).to_dict(),
+        0,
+        episode_seed(seed, index, 0),
+        env_kwargs=kwargs,
+        expert_config=config,
+    )
+    record = run_job(job, observe)
+    out = {k: record[k] for k in ("finished", "cones_hit", "fell", "sim_time", "progress")}
+    out.update(course=index, hits=hits)
+    if record["fell"]:
+        env = held["env"]
+        x, y = (float(v) for v in env.data.qpos[:2])
+        out["fall"] = {"x": round(x, 2), "y": round(y, 2), "ground": round(float(env.track.ground_height(x, y)), 3)}
+        out["fall"]["block"] = _nearest_block(env.track, x, y)
+    return out
+
+
+def parse_courses(text: str) -> list[int]:
+    """``"20-59"``, ``"0,3,7"`` or ``"20"`` (the first 20)."""
+    if "-" in text:
+        lo, hi = (int(v) for v in text.split("-"))
+        return list(range(lo, hi + 1))
+    if "," in text:
+        return [int(v) for v in text.split(",")]
+    return list(range(int(text)))
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--suite", default="train-medium")
+    p.add_argument("--courses", default="20", help="'N' (the first N), 'A-B' or 'i,j,k'")
+    p.add_argument("--expert-config", default="{}", help="ExpertConfig overrides by stage (JSON)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--odometry-noise", type=float, default=0.0)
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--json", default=None)
+    args = p.parse_args()
+    config = json.loads(args.expert_config)
+    jobs = [(args.suite, i, config, args.seed, args.odometry_noise) for i in parse_courses(args.courses)]
+    with Pool(args.workers) as pool:
+        laps = pool.map(census_job, jobs, chunksize=1)
+    for lap in laps:
+        if lap["finished"] and lap["cones_hit"] == 0:
+            continue
+        hit_states = ",".join(str(h["state"]) for h in lap["hits"]) or "-"
+        fall = lap.get("fall")
+        fall_text = f" fell near {fall['block']['name']} ({fall['block']['height']} m), ground {fall['ground']} m" if fall else ""
+        print(f"{args.suite}/{lap['course']}: finished {lap['finished']}, cones {lap['cones_hit']} (states {hit_states}){fall_text}")
+    summary = {
+        "laps": len(laps),
+        "finished": sum(lap["finished"] for lap in laps),
+        "clean": sum(lap["finished"] and lap["cones_hit"] == 0 for lap in laps),
+        "falls": sum(lap["fell"] for lap in laps),
+        "timeouts": sum((not lap["finished"]) and (not lap["fell"]) for lap in laps),
+    }
+    print(f"{args.suite} courses {args.courses}: " + ", ".join(f"{k} {v}" for k, v in summary.items()))
+    if args.json:
+        payload = {"suite": args.suite, "courses": args.courses, "expert_config": config, "summary": summary, "laps": laps}
+        write_result_json(args.json, payload)
+
+
+if __name__ == "__main__":
+    main()
