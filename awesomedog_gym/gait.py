@@ -204,6 +204,11 @@ class ScriptedGait:
         self._phase_offset = (0.0, 0.5, 0.5, 0.0)  # diagonal pairs FL+RR and FR+RL
         self._swing_flat = tuple(float(v) for v in c.swing_flat)
         self._swing_delta = tuple(float(b) - float(a) for a, b in zip(c.swing_flat, c.swing_climb))
+        # the low-pass gains dt / (tau + dt) of the command, velocity, activity and tilt filters
+        self._a_command = c.dt / (c.command_filter + c.dt)
+        self._a_velocity = c.dt / (c.velocity_filter + c.dt)
+        self._a_activity = c.dt / (c.activity_filter + c.dt)
+        self._a_tilt = c.dt / (c.tilt_filter + c.dt)
         self.reset()
 
     def reset(self) -> None:
@@ -221,7 +226,7 @@ class ScriptedGait:
         self.foot_x = [0.0] * 4  # foot x targets relative to the hips, m
         self.liftoff_x = [0.0] * 4
         self.in_swing = [False] * 4
-        self.tilt_slow = np.zeros(3)
+        self._tilt_slow = (0.0, 0.0, 0.0)
         self.found = [False] * 4  # stance foot has touched the ground this stance
         self.search = [0.0] * 4  # search-down leg extension, m
 
@@ -240,23 +245,35 @@ class ScriptedGait:
         speed, _, amp = clip_command_values(command)
         return self._aimed_speed(speed, min(self._climb_fraction(amp), 1.0))
 
-    def _lowpass(self, old, new, tau: float):
-        a = self.cfg.dt / (tau + self.cfg.dt)
-        return old + a * (new - old)
-
     def targets(self, command: np.ndarray, state: RobotState) -> np.ndarray:
+        """(8,) joint targets (rad, actuator order) for ``command`` at ``state``.
+
+        Written for speed on Python floats; the few operations whose rounding depends on
+        how numpy computes them (the BLAS dot products and matrix products, ``hypot``,
+        ``arccos``, ``arctan2``) are numpy's, so the targets are bit for bit those of the
+        array formulation :class:`awesomedog_gym.gait_batch.ScriptedGaitBatch` (a test).
+        """
         c = self.cfg
         dt = c.dt
         raw = clip_command_values(command)
-        self.cmd = speed, turn, amp = tuple(self._lowpass(old, new, c.command_filter) for old, new in zip(self.cmd, raw))
-        climb = self._climb_fraction(amp)
-        k = min(climb, 1.0)
+        a_cmd = self._a_command
+        s0, t0, m0 = self.cmd
+        speed = s0 + a_cmd * (raw[0] - s0)
+        turn = t0 + a_cmd * (raw[1] - t0)
+        amp = m0 + a_cmd * (raw[2] - m0)
+        self.cmd = (speed, turn, amp)
+        climb = (amp - 1.0) / 0.4
+        climb = 0.0 if climb < 0.0 else (1.5 if climb > 1.5 else climb)
+        k = climb if climb < 1.0 else 1.0
 
-        self.v_meas = self._lowpass(self.v_meas, float(state.lin_vel[0]), c.velocity_filter)
-        self.w_meas = self._lowpass(self.w_meas, float(state.ang_vel[2]), c.velocity_filter)
+        a_vel = self._a_velocity
+        lin_x = float(state.lin_vel[0])
+        yaw_rate = float(state.ang_vel[2])
+        self.v_meas = self.v_meas + a_vel * (lin_x - self.v_meas)
+        self.w_meas = self.w_meas + a_vel * (yaw_rate - self.w_meas)
 
         # outer loops -> the body speed and yaw rate the foot pattern is computed for
-        v_des = self._aimed_speed(speed, k)
+        v_des = speed * c.max_speed * (1.0 - (1.0 - c.climb_speed_scale) * k)
         w_des = -turn * c.yaw_rate_per_turn  # turn positive = clockwise = negative yaw rate
         commanded = abs(raw[0]) > 0.02 or abs(raw[1]) > 0.05
         if commanded:
@@ -277,7 +294,7 @@ class ScriptedGait:
         dw = c.max_yaw_accel * dt
         self.w_cmd = _clamp(w_cmd, self.w_cmd - dw, self.w_cmd + dw)
         moving = commanded or abs(self.v_cmd) > 0.05 or abs(self.w_cmd) > 0.1
-        self.activity = self._lowpass(self.activity, 1.0 if moving else 0.0, c.activity_filter)
+        self.activity = self.activity + self._a_activity * ((1.0 if moving else 0.0) - self.activity)
 
         # stride per leg: the stance foot moves at -(v - w y); turning takes its share of the speed budget
         w_eff = c.turn_slip_gain * self.w_cmd
@@ -286,30 +303,33 @@ class ScriptedGait:
 
         # phase clock
         self.phase = (self.phase + dt / c.period) % 1.0
-        t_stance = c.duty * c.period
+        duty = c.duty
+        t_stance = duty * c.period
         x_lim = c.max_foot_x
         # swing timing at this amplitude: lift end, advance start/end, descent start, touchdown
-        lift_end, x0, x1, down, td = [f + k * d for f, d in zip(self._swing_flat, self._swing_delta)]
+        f, d = self._swing_flat, self._swing_delta
+        lift_end, x0, x1, down, td = f[0] + k * d[0], f[1] + k * d[1], f[2] + k * d[2], f[3] + k * d[3], f[4] + k * d[4]
         if amp <= 1.0:
             apex = c.step_height * amp
         else:
             apex = c.step_height + (c.climb_step_height - c.step_height) * climb
         z_stand = -(c.height - FOOT_RADIUS)
-        phases, stances, feet_x, feet_z = [], [], [], []
+        foot_x, liftoff_x, in_swing = self.foot_x, self.liftoff_x, self.in_swing
+        phases, stances, feet_x, feet_z = [0.0] * 4, [False] * 4, [0.0] * 4, [0.0] * 4
         for leg in range(4):
             p = (self.phase + self._phase_offset[leg]) % 1.0
-            stance = p < c.duty
-            s = 0.0 if stance else (p - c.duty) / (1.0 - c.duty)  # swing progress 0..1
+            stance = p < duty
             v_leg = v_body - w_eff * _LEG_Y[leg]
             # fore-aft: stance feet sweep back at the leg speed; swing feet go from liftoff to the next touchdown
             if stance:
-                fx = _clamp(self.foot_x[leg] - v_leg * dt, -x_lim, x_lim)
+                fx = _clamp(foot_x[leg] - v_leg * dt, -x_lim, x_lim)
                 lift = 0.0
             else:
-                if not self.in_swing[leg]:
-                    self.liftoff_x[leg] = self.foot_x[leg]
+                s = (p - duty) / (1.0 - duty)  # swing progress 0..1
+                if not in_swing[leg]:
+                    liftoff_x[leg] = foot_x[leg]
                 x_td = _clamp(0.5 * v_leg * t_stance, -x_lim, x_lim)
-                liftoff = self.liftoff_x[leg]
+                liftoff = liftoff_x[leg]
                 fx = liftoff + (x_td - liftoff) * _smoothstep_scalar((s - x0) / (x1 - x0))
                 # vertical: lift over [0, lift_end], hold, lower over [down, td]
                 if s < lift_end:
@@ -318,43 +338,111 @@ class ScriptedGait:
                     lift = 1.0 - _smoothstep_scalar((s - down) / (td - down))
                 else:
                     lift = 1.0
-            self.foot_x[leg] = fx
-            self.in_swing[leg] = not stance
-            phases.append(p)
-            stances.append(stance)
-            feet_x.append(_LEG_X[leg] + fx)
-            feet_z.append(z_stand + lift * apex * self.activity)
+            foot_x[leg] = fx
+            in_swing[leg] = not stance
+            phases[leg] = p
+            stances[leg] = stance
+            feet_x[leg] = _LEG_X[leg] + fx
+            feet_z[leg] = z_stand + lift * apex * self.activity
 
         # attitude: turn the pattern by level_gain of the trunk's roll/pitch back to the vertical
-        tilt = tilt_vector(state.gravity)
-        self.tilt_slow = self._lowpass(self.tilt_slow, tilt, c.tilt_filter)
-        fast, slow = tilt - self.tilt_slow, self.tilt_slow
-        r = np.array(
-            [c.roll_gain * fast[0] + c.roll_gain_slow * slow[0], c.level_gain * fast[1] + c.level_gain_slow * slow[1], 0.0]
-        )
-        A = rotation_from_vector(r)
-        P = (A @ np.array([feet_x, _LEG_Y, feet_z])).tolist()  # feet from the trunk centre
+        tx, ty, tz = _tilt_vector_floats(state.gravity)
+        a_tilt = self._a_tilt
+        sx, sy, sz = self._tilt_slow
+        sx, sy, sz = sx + a_tilt * (tx - sx), sy + a_tilt * (ty - sy), sz + a_tilt * (tz - sz)
+        self._tilt_slow = (sx, sy, sz)
+        r0 = c.roll_gain * (tx - sx) + c.roll_gain_slow * sx
+        r1 = c.level_gain * (ty - sy) + c.level_gain_slow * sy
+        P = (_rotation_of_pitch_roll(r0, r1) @ np.array([feet_x, _LEG_Y, feet_z])).tolist()  # feet from the trunk centre
 
         # search down: a stance foot that has not found the ground extends its leg (stepping down);
         # then keep the targets within reach
-        contact = np.asarray(state.foot_contact, dtype=bool).tolist()
+        contact = state.foot_contact.tolist() if type(state.foot_contact) is np.ndarray else list(state.foot_contact)
         search_step = c.search_rate * dt
         search_max = c.search_max * k
         r_max2 = (0.98 * LEG_LENGTH) ** 2
-        out_x, out_z = [], []
+        found_list, search = self.found, self.search
+        out_x, out_z = [0.0] * 4, [0.0] * 4
         for leg in range(4):
             stance = stances[leg]
-            found = stance and (self.found[leg] or contact[leg])
-            self.found[leg] = found
+            found = stance and (found_list[leg] or bool(contact[leg]))
+            found_list[leg] = found
             if stance and not found and phases[leg] > c.search_delay:
-                self.search[leg] = min(self.search[leg] + search_step, search_max)
+                search[leg] = min(search[leg] + search_step, search_max)
             elif not stance:
-                self.search[leg] = 0.0
+                search[leg] = 0.0
             fx = P[0][leg] - _LEG_X[leg]
-            z = P[2][leg] - self.search[leg]
-            out_x.append(fx)
-            out_z.append(max(z, -math.sqrt(max(r_max2 - fx * fx, 1e-6))))
-        return joints_from_feet(np.array(out_x), np.array(out_z))
+            z = P[2][leg] - search[leg]
+            out_x[leg] = fx
+            out_z[leg] = max(z, -math.sqrt(max(r_max2 - fx * fx, 1e-6)))
+        return _joints_from_feet_lists(out_x, out_z)
+
+    @property
+    def tilt_slow(self) -> np.ndarray:
+        """(3,) the low-passed trunk tilt (rotation vector, body frame, rad)."""
+        return np.array(self._tilt_slow)
+
+
+def _tilt_vector_floats(gravity: np.ndarray) -> tuple[float, float, float]:
+    """:func:`tilt_vector` as three Python floats, bit for bit (the norms are numpy's BLAS dot products)."""
+    g = np.asarray(gravity, dtype=float)
+    n = math.sqrt(float(g.dot(g)))
+    m = n if n > 1e-9 else 1e-9
+    gx, gy, gz = g.tolist()
+    gx, gy, gz = gx / m, gy / m, gz / m
+    axis = np.array((gy, -gx, 0.0))  # (0, 0, -1) x g
+    sn = math.sqrt(float(axis.dot(axis)))
+    if sn < 1e-12:
+        return (0.0, 0.0, 0.0) if gz < 0 else (math.pi, 0.0, 0.0)
+    angle = math.atan2(sn, -gz)
+    return gy / sn * angle, -gx / sn * angle, 0.0 / sn * angle
+
+
+def _rotation_of_pitch_roll(r0: float, r1: float) -> np.ndarray:
+    """:func:`rotation_from_vector` of ``(r0, r1, 0)``, bit for bit (its products are numpy's)."""
+    r = np.array((r0, r1, 0.0))
+    angle = math.sqrt(float(r.dot(r)))
+    if angle < 1e-12:
+        return np.eye(3)
+    k0, k1, k2 = r0 / angle, r1 / angle, 0.0 / angle
+    K = np.array(((0.0, -k2, k1), (k2, 0.0, -k0), (-k1, k0, 0.0)))
+    return _EYE3 + math.sin(angle) * K + (1.0 - math.cos(angle)) * (K @ K)
+
+
+_REACH = 0.999 * (THIGH_LENGTH + SHANK_LENGTH)
+_KNEE_DENOM = 2 * THIGH_LENGTH * SHANK_LENGTH
+_THIGH2, _SHANK2 = THIGH_LENGTH**2, SHANK_LENGTH**2
+
+
+def _joints_from_feet_lists(x: list[float], z: list[float]) -> np.ndarray:
+    """:func:`joints_from_feet` of four feet given as lists, bit for bit (:func:`~awesomedog_gym.robot.leg_ik`
+    on Python floats, with numpy's ``hypot``, ``arccos`` and ``arctan2``, whose results differ from ``math``'s)."""
+    r_list = np.hypot(x, z).tolist()
+    xs, zs, cos_knee = [0.0] * 4, [0.0] * 4, [0.0] * 4
+    for i in range(4):
+        r = r_list[i]
+        scale = _REACH / (r if r > 1e-9 else 1e-9)
+        if scale > 1.0:
+            scale = 1.0
+        if r > _REACH:
+            r = _REACH
+        xs[i], zs[i] = x[i] * scale, z[i] * scale
+        ck = (r * r - _THIGH2 - _SHANK2) / _KNEE_DENOM
+        cos_knee[i] = -1.0 if ck < -1.0 else (1.0 if ck > 1.0 else ck)
+    knee = (-np.arccos(cos_knee)).tolist()
+    num, den = [0.0] * 8, [0.0] * 8
+    for i in range(4):
+        kn = knee[i]
+        num[i], den[i] = -xs[i], -zs[i]
+        num[4 + i], den[4 + i] = SHANK_LENGTH * math.sin(-kn), THIGH_LENGTH + SHANK_LENGTH * math.cos(kn)
+    angles = np.arctan2(num, den).tolist()
+    out = [0.0] * 8
+    for i in range(4):
+        hip = angles[i] + angles[4 + i]
+        kn = knee[i]
+        out[2 * i] = -HIP_RANGE if hip < -HIP_RANGE else (HIP_RANGE if hip > HIP_RANGE else hip)
+        out[2 * i + 1] = KNEE_RANGE[0] if kn < KNEE_RANGE[0] else (KNEE_RANGE[1] if kn > KNEE_RANGE[1] else kn)
+    return np.array(out)
 
 
 # ---------------------------------------------------------------------------- the course's law

@@ -40,6 +40,9 @@ MAX_TILT_COS = math.cos(math.radians(MAX_TILT_DEG))
 _DIVERGENCE_WARNINGS = np.array(
     [int(mujoco.mjtWarning.mjWARN_BADQPOS), int(mujoco.mjtWarning.mjWARN_BADQVEL), int(mujoco.mjtWarning.mjWARN_BADQACC)]
 )
+# The three are consecutive in mjtWarning: a slice of the counters reads them without fancy indexing.
+_DIVERGENCE_SLICE = slice(int(_DIVERGENCE_WARNINGS.min()), int(_DIVERGENCE_WARNINGS.max()) + 1)
+assert _DIVERGENCE_SLICE.stop - _DIVERGENCE_SLICE.start == len(_DIVERGENCE_WARNINGS)
 
 
 def yaw_quat(yaw: float) -> np.ndarray:
@@ -76,7 +79,12 @@ class DogPhysics:
             raise ValueError("model lacks the AwesomeDog's free joint 'root'")
         self.root_qpos = int(model.jnt_qposadr[root])
         self.root_dof = int(model.jnt_dofadr[root])
-        self._warning_counts = self.data.warning.number  # a live view of MuJoCo's warning counters
+        self._bind_views()
+
+    def _bind_views(self) -> None:
+        """Live views into the data, made once (the arrays of an ``MjData`` never move)."""
+        self._divergence_counts = self.data.warning.number[_DIVERGENCE_SLICE]  # MuJoCo's bad qpos/qvel/qacc counters
+        self._qpos, self._qvel = self.data.qpos, self.data.qvel
 
     # ------------------------------------------------------------------ state
     def spawn(
@@ -104,29 +112,35 @@ class DogPhysics:
         finite) with the clock where the ``nstep`` steps would have put it.
         """
         m, d = self.model, self.data
-        counts = self._warning_counts
+        counts = self._divergence_counts
         t_before = d.time
-        before = counts[_DIVERGENCE_WARNINGS]
-        if before.any():
+        if counts.any():
             # Only an unchecked divergence leaves them set; MuJoCo counts a reset as 1 again, so
             # start from zero for the step to tell its own.
-            counts[_DIVERGENCE_WARNINGS] = 0
+            counts[:] = 0
         mujoco.mj_step(m, d, nstep=nstep)
-        if counts[_DIVERGENCE_WARNINGS].any() or not math.isfinite(float(d.qvel.sum() + d.qpos.sum())):
+        if counts.any() or not self.state_finite():
             mujoco.mj_resetData(m, d)
             d.time = t_before + nstep * m.opt.timestep
             mujoco.mj_forward(m, d)
             return True
         return False
 
+    def state_finite(self) -> bool:
+        """Whether ``qpos`` and ``qvel`` are finite: their dot products with themselves are, for every
+        state below 1e154 in magnitude (MuJoCo resets any beyond 1e10 at the next step's check)."""
+        qpos, qvel = self._qpos, self._qvel
+        return math.isfinite(float(qpos.dot(qpos)) + float(qvel.dot(qvel)))
+
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
-        del state["_warning_counts"]  # a view into the data: rebuilt on the copy's own data
+        for view in ("_divergence_counts", "_qpos", "_qvel"):  # views into the data: rebuilt on the copy's own data
+            del state[view]
         return state
 
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state)
-        self._warning_counts = self.data.warning.number
+        self._bind_views()
 
     # -------------------------------------------------------------- accessors
     def trunk_rotation(self) -> np.ndarray:
@@ -136,13 +150,13 @@ class DogPhysics:
     def trunk_xy(self) -> np.ndarray:
         """(2,) trunk centre (x, y), world, m (a copy)."""
         r = self.root_qpos
-        return self.data.qpos[r : r + 2].copy()
+        return self._qpos[r : r + 2].copy()
 
     def true_pose(self) -> np.ndarray:
         """Noise-free (x, y, z, yaw) of the trunk: world frame, m and rad."""
         r = self.root_qpos
-        q = self.data.qpos
-        return np.array([q[r], q[r + 1], q[r + 2], yaw_of(q[r + 3 : r + 7])])
+        x, y, z, w, qx, qy, qz = self._qpos[r : r + 7].tolist()
+        return np.array((x, y, z, math.atan2(2 * (w * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))))
 
     def fallen(self, height: float, fall_height: float = FALL_HEIGHT) -> bool:
         """:func:`has_fallen` for the trunk now, ``height`` m over the ground under it."""

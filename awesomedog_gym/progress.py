@@ -26,14 +26,15 @@ class CenterlineProgress:
     def project(self, xy: np.ndarray, last_s: float | None = None) -> float:
         """Arc length (m) of the closest centre-line point, within ``window`` of ``last_s`` if given."""
         if last_s is not None:
-            return self._project_near(float(xy[0]), float(xy[1]), last_s)
+            return self.project_near(float(xy[0]), float(xy[1]), last_s)
         rel = np.asarray(xy, dtype=float)[:2] - self.start
         t = np.clip(np.einsum("ij,ij->i", rel, self.seg) / self.seg_len**2, 0.0, 1.0)
         d2 = np.sum((rel - t[:, None] * self.seg) ** 2, axis=1)
         s = self.s0 + t * self.seg_len
         return float(s[int(np.argmin(d2))])
 
-    def _project_near(self, x: float, y: float, last_s: float) -> float:
+    def project_near(self, x: float, y: float, last_s: float) -> float:
+        """:meth:`project` of the point (x, y) (world, m; Python floats) within ``window`` of ``last_s``."""
         lo, hi = last_s - self.window, last_s + self.window
         best_d2, best_s = float("inf"), last_s
         for ax, ay, dx, dy, length, s0 in self._segments:

@@ -117,15 +117,17 @@ class RobotReader:
 
     def read(self, data: mujoco.MjData, ground_height: float = 0.0, scanner: "HeightScanner | None" = None) -> RobotState:
         """The state; with ``scanner``, its ``height_scan`` read at the trunk's pose (else None)."""
-        rot = self.rotation(data)
+        rot = data.xmat[self.trunk].reshape(3, 3)
+        qpos, sensors = data.qpos, data.sensordata
+        g = self.gyro_adr
         return RobotState(
             time=float(data.time),
-            joint_pos=data.qpos[self.qpos_adr].copy(),
-            joint_vel=data.qvel[self.dof_adr].copy(),
+            joint_pos=qpos[self.qpos_adr],  # fancy indexing copies
+            joint_vel=data.qvel[self.dof_adr],
             lin_vel=rot.T @ data.qvel[0:3],
-            ang_vel=data.sensordata[self.gyro_adr : self.gyro_adr + 3].copy(),
-            gravity=-rot[2, :].copy(),
-            foot_contact=data.sensordata[self.touch_adr] > 0.0,
-            height=float(data.qpos[2] - ground_height),
-            height_scan=scanner.scan(data.qpos[0:3], rot) if scanner is not None else None,
+            ang_vel=sensors[g : g + 3].copy(),
+            gravity=-rot[2, :],
+            foot_contact=sensors[self.touch_adr] > 0.0,
+            height=float(qpos[2] - ground_height),
+            height_scan=scanner.scan(qpos[0:3], rot) if scanner is not None else None,
         )

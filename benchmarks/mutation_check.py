@@ -166,8 +166,8 @@ MUTATIONS: tuple[Mutation, ...] = (
     Mutation(
         "divergence_by_state_only",
         "awesomedog_gym/physics.py",
-        "if counts[_DIVERGENCE_WARNINGS].any() or not math.isfinite(",
-        "if not math.isfinite(",
+        "if counts.any() or not self.state_finite():",
+        "if not self.state_finite():",
         ("tests/test_physics.py",),
         "MuJoCo's own resets (its bad-state warnings) go unseen: the episode walks on from the reset state",
     ),

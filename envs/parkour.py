@@ -309,6 +309,7 @@ class ParkourEnv(DogEnv):
         self.progress_tracker, self.finish_s = world.progress, world.finish_s
         self._cone_of_geom, self._is_robot_geom, self._cone_buckets = world.cone_of_geom, world.is_robot_geom, world.cone_buckets
         self._cone_hit = np.zeros(len(world.ids.cone_geoms), dtype=bool)
+        self._n_cones_hit = 0
         if self._depth_size is not None:
             if self.camera is None:
                 w, h = self._depth_size
@@ -351,6 +352,7 @@ class ParkourEnv(DogEnv):
         self._reset_action()
 
         self._cone_hit[:] = False
+        self._n_cones_hit = 0  # self._cone_hit.sum(), kept as a count
         self._steps = 0
         self._finished = False
         self._fallen = False
@@ -366,11 +368,12 @@ class ParkourEnv(DogEnv):
 
     def _task_step(self, a: np.ndarray, physics_error: bool):
         xy = self.physics.trunk_xy()
-        ground = self.track.ground_height_at(xy[0], xy[1]) if not physics_error else 0.0
+        x, y = xy.tolist()
+        ground = self.track.ground_height_at(x, y) if not physics_error else 0.0
         self._state = self.reader.read(self.data, ground, self._scanner)
 
         new_hits = self._update_cone_hits(xy)
-        new_s = self.progress_tracker.project(xy, self._progress) if not physics_error else self._progress
+        new_s = self.progress_tracker.project_near(x, y, self._progress) if not physics_error else self._progress
         delta_s = new_s - self._progress
         self._progress = new_s
         if not self._finished:
@@ -388,9 +391,12 @@ class ParkourEnv(DogEnv):
         reward_fall = -self.fall_weight if fell else 0.0
         reward = reward_progress + reward_cones + reward_fall
         terminated = bool(fell or self._finished or physics_error)
-        obs = self._observation()
-        info = self._info(physics_error=physics_error)
-        info.update(reward_progress=reward_progress, reward_cones=reward_cones, reward_fall=reward_fall)
+        pose = self.true_pose()
+        obs = self._observation(pose)
+        info = self._info(physics_error=physics_error, pose=pose)
+        info["reward_progress"] = reward_progress
+        info["reward_cones"] = reward_cones
+        info["reward_fall"] = reward_fall
         return obs, reward, terminated, info
 
     def _next_course(self, options: dict[str, Any] | None) -> None:
@@ -433,8 +439,12 @@ class ParkourEnv(DogEnv):
         if cone.size == 0:
             return 0
         new = cone[~self._cone_hit[cone]]
+        if new.size == 0:
+            return 0
         self._cone_hit[new] = True
-        return int(np.unique(new).size)
+        n_new = int(np.unique(new).size)
+        self._n_cones_hit += n_new
+        return n_new
 
     def _update_odometry(self, xy: np.ndarray) -> None:
         if self.odometry_noise <= 0 and self.odometry_yaw_noise <= 0:
@@ -446,27 +456,33 @@ class ParkourEnv(DogEnv):
         self._odom_offset[1] += self.odometry_noise * step * math.sin(self._odom_dir)
         self._odom_offset[2] += self.odometry_yaw_noise * math.sqrt(step) * rng.normal()
 
-    def _observation(self) -> dict[str, np.ndarray]:
-        pose = self.true_pose()
-        pose[[0, 1, 3]] += self._odom_offset
-        pose[3] = (pose[3] + math.pi) % (2 * math.pi) - math.pi
-        obs = {"proprio": pack_proprio(self._state, self._prev_action, self._proprio).copy(), "pose": pose.astype(np.float32)}
+    def _observation(self, pose: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """The observation; ``pose``: :meth:`true_pose` now, if the caller has it."""
+        x, y, z, yaw = (self.true_pose() if pose is None else pose).tolist()
+        ox, oy, oyaw = self._odom_offset.tolist()
+        yaw = (yaw + oyaw + math.pi) % (2 * math.pi) - math.pi
+        obs = {
+            "proprio": pack_proprio(self._state, self._prev_action, self._proprio).copy(),
+            "pose": np.array((x + ox, y + oy, z, yaw), dtype=np.float32),
+        }
         if self.camera is not None:
             if self._depth_image is None or self._steps % self.depth_every == 0:
                 self._depth_image = self.camera.render(self.data)
             obs["depth"] = self._depth_image.copy()
         return obs
 
-    def _info(self, physics_error: bool) -> dict[str, Any]:
+    def _info(self, physics_error: bool, pose: np.ndarray | None = None) -> dict[str, Any]:
+        """The info of this step; ``pose``: :meth:`true_pose` now, if the caller has it (the info holds a copy)."""
+        distance = self.finish_s - self._progress
         return {
             "lap_time": self._lap_time,
             "finished": self._finished,
-            "cones_hit": int(self._cone_hit.sum()),
+            "cones_hit": self._n_cones_hit,
             "fallen": self._fallen,
             "progress": self._progress,
-            "distance_to_finish": max(0.0, self.finish_s - self._progress),
+            "distance_to_finish": distance if distance > 0.0 else 0.0,
             "physics_error": physics_error,
-            "true_pose": self.true_pose(),
+            "true_pose": self.true_pose() if pose is None else pose.copy(),
             "sim_time": float(self.data.time),
             "course": dict(self._course_info) if self._course_info is not None else None,
         }
