@@ -20,13 +20,19 @@ WALK_ENV_ID = "AwesomeDog/Walk-v0"
 LAP_LIMIT_STEPS = 9000  # 180 s of sim time at 50 Hz
 WALK_LIMIT_STEPS = 1000  # 20 s of command tracking
 
-#: Every env of the package: id -> (entry point, max_episode_steps). The one place they are registered.
+#: Every env of the package: id -> (entry point, native vector entry point, max_episode_steps).
+#: The one place they are registered; ``gym.make_vec(id, num_envs=N)`` builds the native vector env
+#: (:mod:`awesomedog_gym.envs.vector`), ``vectorization_mode="sync"`` a ``SyncVectorEnv``.
 _ENVS = {
-    PARKOUR_ENV_ID: ("awesomedog_gym.envs.parkour:ParkourEnv", LAP_LIMIT_STEPS),
-    PARKOUR_JOINT_ENV_ID: ("awesomedog_gym.envs.parkour_joint:ParkourJointEnv", LAP_LIMIT_STEPS),
-    WALK_ENV_ID: ("awesomedog_gym.envs.walk:WalkEnv", WALK_LIMIT_STEPS),
+    PARKOUR_ENV_ID: ("awesomedog_gym.envs.parkour:ParkourEnv", "awesomedog_gym.envs.vector:parkour_vector", LAP_LIMIT_STEPS),
+    PARKOUR_JOINT_ENV_ID: (
+        "awesomedog_gym.envs.parkour_joint:ParkourJointEnv",
+        "awesomedog_gym.envs.vector:parkour_joint_vector",
+        LAP_LIMIT_STEPS,
+    ),
+    WALK_ENV_ID: ("awesomedog_gym.envs.walk:WalkEnv", "awesomedog_gym.envs.vector:walk_vector", WALK_LIMIT_STEPS),
 }
 
-for _env_id, (_entry_point, _limit) in _ENVS.items():
+for _env_id, (_entry_point, _vector_entry_point, _limit) in _ENVS.items():
     if _env_id not in registry:
-        register(id=_env_id, entry_point=_entry_point, max_episode_steps=_limit)
+        register(id=_env_id, entry_point=_entry_point, vector_entry_point=_vector_entry_point, max_episode_steps=_limit)

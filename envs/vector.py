@@ -1,0 +1,333 @@
+"""Native vector envs: N of the dog's envs stepped together, their physics on threads.
+
+``gym.make_vec("AwesomeDog/Parkour-v0", num_envs=N, vectorization_mode="vector_entry_point")``
+(the default mode for the three ids, which register :func:`make_vector` as their
+``vector_entry_point``) builds a :class:`DogVectorEnv`: N single envs of the id (the task
+objects, without Gymnasium's wrappers) whose ``MjData`` are stepped together each step. What
+it saves over a ``SyncVectorEnv`` of the same N:
+
+- the physics: the N ``mj_step`` calls run on ``num_threads`` threads (default: the usable
+  cores, at most N); MuJoCo's bindings release the GIL inside ``mj_step``;
+- the gait: Parkour-v0's scripted gaits run as one
+  :class:`~awesomedog_gym.gait_batch.ScriptedGaitBatch` over the N envs;
+- the wrappers and the batching: no ``TimeLimit``/``OrderEnforcing``/``PassiveEnvChecker``
+  layers per env, the observations stacked once per key, the infos merged by key.
+
+It steps as a ``SyncVectorEnv`` of ``gym.make(id, **kwargs)`` envs does: env ``i`` is reset
+with ``seed + i`` (or ``seed[i]``), the same autoreset (``NEXT_STEP`` by default: an env that
+ended is reset by the next step, which returns its reset observation with reward 0; or
+``SAME_STEP``: reset at once, the last observation and info in ``info["final_obs"]`` and
+``info["final_info"]``), truncation at the registered ``max_episode_steps``; the same
+observations, rewards, flags and infos bit for bit (tests/test_vector_env.py).
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from awesomedog_gym.envs.base import DogEnv
+
+
+def usable_cores() -> int:
+    """CPU cores this process may run on (its affinity mask, e.g. under ``taskset``)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+class _PhysicsPool:
+    """Steps chunks of the envs' physics on threads: the calling thread does the first chunk,
+    one worker thread per further chunk (started once, woken per step)."""
+
+    def __init__(self, n_threads: int) -> None:
+        self.n_threads = max(1, int(n_threads))
+        self._go = [threading.Semaphore(0) for _ in range(self.n_threads - 1)]
+        self._done = threading.Semaphore(0)
+        self._jobs: list[tuple[Sequence[Any], int, list[bool], Sequence[int]]] = [((), 0, [], ())] * (self.n_threads - 1)
+        self._closed = False
+        self._errors: list[BaseException] = []
+        self._threads = [threading.Thread(target=self._serve, args=(k,), daemon=True) for k in range(self.n_threads - 1)]
+        for t in self._threads:
+            t.start()
+
+    @staticmethod
+    def _run(physics: Sequence[Any], nstep: int, errors: list[bool], indices: Sequence[int]) -> None:
+        for i in indices:
+            errors[i] = physics[i].step(nstep)
+
+    def _serve(self, k: int) -> None:
+        while True:
+            self._go[k].acquire()
+            if self._closed:
+                return
+            try:
+                self._run(*self._jobs[k])
+            except BaseException as e:  # noqa: BLE001 - raised in the calling thread
+                self._errors.append(e)
+            self._done.release()
+
+    def step(self, physics: Sequence[Any], nstep: int, indices: Sequence[int]) -> list[bool]:
+        """``physics[i].step(nstep)`` for each ``i`` of ``indices``; the divergence flags, indexed as ``physics``."""
+        errors = [False] * len(physics)
+        chunks = [indices[k :: self.n_threads] for k in range(self.n_threads)]
+        busy = [k for k in range(1, self.n_threads) if chunks[k]]
+        for k in busy:
+            self._jobs[k - 1] = (physics, nstep, errors, chunks[k])
+            self._go[k - 1].release()
+        self._run(physics, nstep, errors, chunks[0])
+        for _ in busy:
+            self._done.acquire()
+        if self._errors:
+            error, self._errors = self._errors[0], []
+            raise error
+        return errors
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        for go in self._go:
+            go.release()
+        for t in self._threads:
+            t.join(timeout=5)
+
+
+def _stack(space: gym.Space, items: list[Any]) -> Any:
+    """The batch of ``items`` (one observation per env) in ``space``'s batched layout."""
+    if isinstance(space, gym.spaces.Dict):
+        return {key: np.stack([item[key] for item in items]) for key in space.spaces}
+    return np.stack(items)
+
+
+class DogVectorEnv(VectorEnv):
+    """``num_envs`` envs made by ``make_env()`` (unwrapped :class:`~awesomedog_gym.envs.base.DogEnv`
+    tasks), stepped together (see the module docstring).
+
+    ``max_episode_steps``: truncation as Gymnasium's ``TimeLimit`` (None: never);
+    ``num_threads``: threads for the physics (default the usable cores, capped at ``num_envs``);
+    ``autoreset_mode``: ``AutoresetMode.NEXT_STEP`` (default) or ``SAME_STEP``.
+    """
+
+    def __init__(
+        self,
+        make_env: Callable[[], DogEnv],
+        num_envs: int,
+        max_episode_steps: int | None = None,
+        num_threads: int | None = None,
+        autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+    ) -> None:
+        if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
+            raise ValueError(f"num_envs must be a whole number >= 1, got {num_envs!r}")
+        autoreset_mode = AutoresetMode(autoreset_mode)
+        if autoreset_mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
+            raise ValueError(f"autoreset_mode must be next-step or same-step, got {autoreset_mode.value!r}")
+        self.envs: list[DogEnv] = [make_env() for _ in range(num_envs)]
+        first = self.envs[0]
+        self.num_envs = num_envs
+        self.max_episode_steps = max_episode_steps
+        self.autoreset_mode = autoreset_mode
+        self.metadata = {**first.metadata, "autoreset_mode": autoreset_mode}
+        self.render_mode = first.render_mode
+        self.single_observation_space = first.observation_space
+        self.single_action_space = first.action_space
+        self.observation_space = batch_space(self.single_observation_space, num_envs)
+        self.action_space = batch_space(self.single_action_space, num_envs)
+        n_threads = min(num_envs, usable_cores()) if num_threads is None else num_threads
+        if isinstance(n_threads, bool) or not isinstance(n_threads, int) or n_threads < 1:
+            raise ValueError(f"num_threads must be a whole number >= 1, got {num_threads!r}")
+        self._pool = _PhysicsPool(n_threads)
+        self._controls = self._control_fn()
+        self._elapsed = np.zeros(num_envs, dtype=np.int64)
+        self._autoreset_envs = np.zeros(num_envs, dtype=bool)
+        self._obs: list[Any] = [None] * num_envs
+        self.closed = False
+
+    def _control_fn(self) -> Callable[[list[int], list[np.ndarray]], list[np.ndarray]]:
+        """The per-step control law of the envs: one batched scripted gait where every env runs
+        the default one (Parkour-v0), else each env's own ``_control``."""
+        from awesomedog_gym.envs.parkour import ParkourEnv
+        from awesomedog_gym.gait import ScriptedGait
+        from awesomedog_gym.gait_batch import ScriptedGaitBatch
+
+        gaits = [env.gait if isinstance(env, ParkourEnv) and env.action_kind == "command" else None for env in self.envs]
+        if all(type(g) is ScriptedGait for g in gaits) and all(g.cfg == gaits[0].cfg for g in gaits):
+            self._gait_batch = ScriptedGaitBatch(self.num_envs, gaits[0].cfg)
+
+            def batched(indices: list[int], actions: list[np.ndarray]) -> list[np.ndarray]:
+                states = [self.envs[i]._state for i in indices]
+                return list(self._gait_batch.targets(indices, np.array(actions), states))
+
+            return batched
+        self._gait_batch = None
+        return lambda indices, actions: [self.envs[i]._control(a) for i, a in zip(indices, actions)]
+
+    # ------------------------------------------------------------------ resets
+    def _reset_env(self, i: int, seed: int | None = None, options: dict[str, Any] | None = None) -> dict[str, Any]:
+        env = self.envs[i]
+        obs, info = env.reset(seed=seed, options=options)
+        if self._gait_batch is not None:
+            self._gait_batch.reset(i)
+        self._elapsed[i] = 0
+        self._obs[i] = obs
+        return info
+
+    def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None):
+        """Reset every env (or those of ``options["reset_mask"]``): env ``i`` with ``seed + i`` or ``seed[i]``."""
+        if seed is None:
+            seeds: list[int | None] = [None] * self.num_envs
+        elif isinstance(seed, int):
+            seeds = [seed + i for i in range(self.num_envs)]
+        else:
+            seeds = list(seed)
+        if len(seeds) != self.num_envs:
+            raise ValueError(f"seed must be an int or a list of {self.num_envs} seeds, got {len(seeds)}")
+        options = dict(options) if options is not None else None
+        mask = np.ones(self.num_envs, dtype=bool)
+        if options is not None and "reset_mask" in options:
+            mask = np.asarray(options.pop("reset_mask"))
+            if mask.shape != (self.num_envs,) or mask.dtype != np.bool_ or not mask.any():
+                raise ValueError(f"options['reset_mask'] must be a bool array of shape ({self.num_envs},) with a True value")
+        infos: dict[str, Any] = {}
+        for i in np.flatnonzero(mask).tolist():
+            infos = self._add_info(infos, self._reset_env(i, seeds[i], options), i)
+            self._autoreset_envs[i] = False
+        return _stack(self.single_observation_space, self._obs), infos
+
+    # ------------------------------------------------------------------- steps
+    def step_envs(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
+        """Step every env that is not waiting for its autoreset (those are reset instead, reward 0):
+        ``(rewards, terminations, truncations, infos)``, the observations in ``self._obs``, an info dict per env."""
+        actions = np.asarray(actions)
+        shape = (self.num_envs, *self.single_action_space.shape)
+        if actions.shape != shape:
+            raise ValueError(f"actions must have shape {shape} (one row per env), got {actions.shape}")
+        rewards = np.zeros(self.num_envs)
+        terminations = np.zeros(self.num_envs, dtype=bool)
+        truncations = np.zeros(self.num_envs, dtype=bool)
+        infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+        stepping: list[int] = []
+        for i in range(self.num_envs):
+            if self._autoreset_envs[i]:
+                infos[i] = self._reset_env(i)
+            else:
+                stepping.append(i)
+        if stepping:
+            validated = [self.envs[i]._validate(actions[i]) for i in stepping]
+            for i, ctrl in zip(stepping, self._controls(stepping, validated)):
+                self.envs[i].physics.data.ctrl[:] = ctrl
+            errors = self._pool.step([env.physics for env in self.envs], self.envs[0].frame_skip, stepping)
+            for i, a in zip(stepping, validated):
+                env = self.envs[i]
+                env._steps += 1
+                self._obs[i], reward, terminated, infos[i] = env._task_step(a, errors[i])
+                rewards[i] = float(reward)
+                terminations[i] = bool(terminated)
+                self._elapsed[i] += 1
+                truncations[i] = self.max_episode_steps is not None and self._elapsed[i] >= self.max_episode_steps
+        return rewards, terminations, truncations, infos
+
+    def step(self, actions: Any):
+        rewards, terminations, truncations, env_infos = self.step_envs(actions)
+        done = terminations | truncations
+        if self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
+            infos: dict[str, Any] = {}
+            for i in range(self.num_envs):
+                if done[i]:
+                    infos = self._add_info(infos, {"final_obs": self._obs[i], "final_info": env_infos[i]}, i)
+                    env_infos[i] = self._reset_env(i)
+                infos = self._add_info(infos, env_infos[i], i)
+        else:
+            infos = self._merge_infos(env_infos)
+        if self.autoreset_mode == AutoresetMode.NEXT_STEP:
+            self._autoreset_envs = done
+        return _stack(self.single_observation_space, self._obs), rewards, terminations, truncations, infos
+
+    def _merge_infos(self, env_infos: list[dict[str, Any]]) -> dict[str, Any]:
+        """The vector info of one info dict per env, as ``VectorEnv._add_info`` over them in order builds
+        it (a ``key`` array and its ``_key`` mask per key, nested dicts merged alike), by key rather than
+        by env where every env has the same keys with values of one type and shape."""
+        first = env_infos[0]
+        if any(info.keys() != first.keys() for info in env_infos):
+            return self._add_info_all(env_infos)
+        merged: dict[str, Any] = {}
+        for key, value in first.items():
+            values = [info[key] for info in env_infos]
+            kind = type(value)
+            if key == "final_obs" or any(type(v) is not kind for v in values):
+                return self._add_info_all(env_infos)
+            if kind is dict:
+                array = self._merge_infos(values)
+            elif kind in (int, float, bool) or issubclass(kind, np.number):
+                array = np.array(values, dtype=kind)
+            elif kind is np.ndarray:
+                if any(v.shape != value.shape or v.dtype != value.dtype for v in values):
+                    return self._add_info_all(env_infos)
+                array = np.stack(values)
+            else:
+                array = np.full(self.num_envs, fill_value=None, dtype=object)
+                for i, v in enumerate(values):
+                    array[i] = v
+            merged[key], merged[f"_{key}"] = array, np.ones(self.num_envs, dtype=bool)
+        return merged
+
+    def _add_info_all(self, env_infos: list[dict[str, Any]]) -> dict[str, Any]:
+        infos: dict[str, Any] = {}
+        for i, info in enumerate(env_infos):
+            infos = self._add_info(infos, info, i)
+        return infos
+
+    def render(self) -> tuple[Any, ...] | None:
+        """Each env's frame (``render_mode`` ``rgb_array`` or ``depth_array``), as ``SyncVectorEnv.render``."""
+        return tuple(env.render() for env in self.envs)
+
+    def close_extras(self, **kwargs: Any) -> None:
+        self._pool.close()
+        for env in self.envs:
+            env.close()
+
+
+def make_vector(env_cls: type[DogEnv]) -> Callable[..., DogVectorEnv]:
+    """The ``vector_entry_point`` of an env class: ``(num_envs, max_episode_steps=None, num_threads=None,
+    autoreset_mode=NEXT_STEP, **env_kwargs) -> DogVectorEnv`` of ``env_cls(**env_kwargs)`` envs."""
+
+    def make(
+        num_envs: int = 1,
+        max_episode_steps: int | None = None,
+        num_threads: int | None = None,
+        autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+        **env_kwargs: Any,
+    ) -> DogVectorEnv:
+        return DogVectorEnv(lambda: env_cls(**env_kwargs), num_envs, max_episode_steps, num_threads, autoreset_mode)
+
+    make.__name__ = make.__qualname__ = f"make_{env_cls.__name__}_vector"
+    return make
+
+
+def parkour_vector(**kwargs: Any) -> DogVectorEnv:
+    """The ``vector_entry_point`` of ``AwesomeDog/Parkour-v0``."""
+    from awesomedog_gym.envs.parkour import ParkourEnv
+
+    return make_vector(ParkourEnv)(**kwargs)
+
+
+def parkour_joint_vector(**kwargs: Any) -> DogVectorEnv:
+    """The ``vector_entry_point`` of ``AwesomeDog/ParkourJoint-v0``."""
+    from awesomedog_gym.envs.parkour_joint import ParkourJointEnv
+
+    return make_vector(ParkourJointEnv)(**kwargs)
+
+
+def walk_vector(**kwargs: Any) -> DogVectorEnv:
+    """The ``vector_entry_point`` of ``AwesomeDog/Walk-v0``."""
+    from awesomedog_gym.envs.walk import WalkEnv
+
+    return make_vector(WalkEnv)(**kwargs)
