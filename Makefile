@@ -45,11 +45,11 @@ readme-check: setup
 mutation: setup
 	$(PY) benchmarks/mutation_check.py
 
+# Issue 24's figures in one table against their anchors, measured in one run (benchmarks/bench_table.py;
+# also written with provenance to docs/experiments/throughput/bench.json). The tracking benchmarks run
+# on their own: benchmarks/gait_tracking.py, benchmarks/lap_tracking.py.
 bench: setup
-	$(PY) benchmarks/env_throughput.py
-	$(PY) benchmarks/mapping.py
-	$(PY) benchmarks/gait_tracking.py
-	$(PY) benchmarks/lap_tracking.py
+	$(PY) benchmarks/bench_table.py
 
 # Upgrade the pins: install the newest releases pyproject.toml allows in a scratch venv (torch stays
 # at its pin) and rewrite each `name==version` line of constraints.txt with what was installed.

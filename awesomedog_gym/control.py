@@ -28,8 +28,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from awesomedog_gym.clipping import clamp_scalar
-
 PHYSICS_TIMESTEP = 0.002  # s, robot.xml's <option timestep>
 FRAME_SKIP = 10  # physics steps per control step
 CONTROL_DT = 0.02  # s, FRAME_SKIP * PHYSICS_TIMESTEP: the 50 Hz control period
@@ -61,16 +59,21 @@ class Command:
 
 def clip_command_values(command) -> tuple[float, float, float]:
     """:func:`clip_command` as three Python floats (the gait's 50 Hz loop works on scalars)."""
-    c = np.asarray(command, dtype=float).reshape(-1)
-    values = list(NEUTRAL_COMMAND)  # also the values of missing or non-finite entries
-    for i, v in enumerate(c[:3].tolist()):
-        if math.isfinite(v):
-            values[i] = v
-    return (
-        clamp_scalar(values[0], *SPEED_RANGE),
-        clamp_scalar(values[1], *TURN_RANGE),
-        clamp_scalar(values[2], *AMPLITUDE_RANGE),
-    )
+    if type(command) is np.ndarray and command.shape == (3,) and command.dtype == np.float64:
+        speed, turn, amplitude = command.tolist()  # an env's validated action: the common case, read directly
+    else:
+        speed, turn, amplitude = (np.asarray(command, dtype=float).reshape(-1)[:3].tolist() + [math.nan] * 3)[:3]
+    # missing or non-finite entries take the neutral values
+    speed = speed if math.isfinite(speed) else NEUTRAL_COMMAND[0]
+    turn = turn if math.isfinite(turn) else NEUTRAL_COMMAND[1]
+    amplitude = amplitude if math.isfinite(amplitude) else NEUTRAL_COMMAND[2]
+    lo, hi = SPEED_RANGE
+    speed = lo if speed < lo else (hi if speed > hi else speed)
+    lo, hi = TURN_RANGE
+    turn = lo if turn < lo else (hi if turn > hi else turn)
+    lo, hi = AMPLITUDE_RANGE
+    amplitude = lo if amplitude < lo else (hi if amplitude > hi else amplitude)
+    return speed, turn, amplitude
 
 
 def clip_command(command) -> np.ndarray:

@@ -114,12 +114,12 @@ class DogPhysics:
         m, d = self.model, self.data
         counts = self._divergence_counts
         t_before = d.time
-        if counts.any():
+        if counts[0] or counts[1] or counts[2]:
             # Only an unchecked divergence leaves them set; MuJoCo counts a reset as 1 again, so
             # start from zero for the step to tell its own.
             counts[:] = 0
         mujoco.mj_step(m, d, nstep=nstep)
-        if counts.any() or not self.state_finite():
+        if counts[0] or counts[1] or counts[2] or not self.state_finite():
             mujoco.mj_resetData(m, d)
             d.time = t_before + nstep * m.opt.timestep
             mujoco.mj_forward(m, d)

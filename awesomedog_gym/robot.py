@@ -110,6 +110,13 @@ class RobotReader:
             [model.sensor_adr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, f"{leg}_touch")] for leg in LEGS]
         )
         self.gyro_adr = model.sensor_adr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, "gyro")]
+        # The same addresses as slices where they are consecutive (robot.xml's order): a slice and a
+        # copy read them several times faster than fancy indexing.
+        self._qpos_index, self._dof_index, self._touch_index = (
+            _as_slice(self.qpos_adr),
+            _as_slice(self.dof_adr),
+            _as_slice(self.touch_adr),
+        )
 
     def rotation(self, data: mujoco.MjData) -> np.ndarray:
         """Trunk rotation matrix, body -> world."""
@@ -122,12 +129,20 @@ class RobotReader:
         g = self.gyro_adr
         return RobotState(
             time=float(data.time),
-            joint_pos=qpos[self.qpos_adr],  # fancy indexing copies
-            joint_vel=data.qvel[self.dof_adr],
+            joint_pos=qpos[self._qpos_index].copy(),
+            joint_vel=data.qvel[self._dof_index].copy(),
             lin_vel=rot.T @ data.qvel[0:3],
             ang_vel=sensors[g : g + 3].copy(),
             gravity=-rot[2, :],
-            foot_contact=sensors[self.touch_adr] > 0.0,
+            foot_contact=sensors[self._touch_index] > 0.0,
             height=float(qpos[2] - ground_height),
             height_scan=scanner.scan(qpos[0:3], rot) if scanner is not None else None,
         )
+
+
+def _as_slice(index: np.ndarray) -> slice | np.ndarray:
+    """``index`` as a slice if its entries are consecutive and increasing, else itself."""
+    first = int(index[0])
+    if np.array_equal(index, np.arange(first, first + len(index))):
+        return slice(first, first + len(index))
+    return index

@@ -166,7 +166,7 @@ MUTATIONS: tuple[Mutation, ...] = (
     Mutation(
         "divergence_by_state_only",
         "awesomedog_gym/physics.py",
-        "if counts.any() or not self.state_finite():",
+        "if counts[0] or counts[1] or counts[2] or not self.state_finite():",
         "if not self.state_finite():",
         ("tests/test_physics.py",),
         "MuJoCo's own resets (its bad-state warnings) go unseen: the episode walks on from the reset state",

@@ -44,15 +44,17 @@ def usable_cores() -> int:
         return os.cpu_count() or 1
 
 
-class _PhysicsPool:
-    """Steps chunks of the envs' physics on threads: the calling thread does the first chunk,
-    one worker thread per further chunk (started once, woken per step)."""
+class _ThreadPool:
+    """Runs ``fn(i)`` for the indices of a step on threads, in chunks (``indices[k::n_threads]`` on
+    thread ``k``): the calling thread does the first chunk, one worker thread each further chunk
+    (started once, woken per step). ``fn`` must touch env ``i`` only; MuJoCo releases the GIL in
+    ``mj_step``, so one thread's physics runs while another runs Python."""
 
     def __init__(self, n_threads: int) -> None:
         self.n_threads = max(1, int(n_threads))
         self._go = [threading.Semaphore(0) for _ in range(self.n_threads - 1)]
         self._done = threading.Semaphore(0)
-        self._jobs: list[tuple[Sequence[Any], int, list[bool], Sequence[int]]] = [((), 0, [], ())] * (self.n_threads - 1)
+        self._jobs: list[tuple[Callable[[int], None], Sequence[int]]] = [(lambda i: None, ())] * (self.n_threads - 1)
         self._closed = False
         self._errors: list[BaseException] = []
         self._threads = [threading.Thread(target=self._serve, args=(k,), daemon=True) for k in range(self.n_threads - 1)]
@@ -60,9 +62,9 @@ class _PhysicsPool:
             t.start()
 
     @staticmethod
-    def _run(physics: Sequence[Any], nstep: int, errors: list[bool], indices: Sequence[int]) -> None:
+    def _run(fn: Callable[[int], None], indices: Sequence[int]) -> None:
         for i in indices:
-            errors[i] = physics[i].step(nstep)
+            fn(i)
 
     def _serve(self, k: int) -> None:
         while True:
@@ -75,21 +77,21 @@ class _PhysicsPool:
                 self._errors.append(e)
             self._done.release()
 
-    def step(self, physics: Sequence[Any], nstep: int, indices: Sequence[int]) -> list[bool]:
-        """``physics[i].step(nstep)`` for each ``i`` of ``indices``; the divergence flags, indexed as ``physics``."""
-        errors = [False] * len(physics)
+    def map(self, fn: Callable[[int], None], indices: Sequence[int]) -> None:
+        """``fn(i)`` for every ``i`` of ``indices``, on the threads; the first error raised here."""
         chunks = [indices[k :: self.n_threads] for k in range(self.n_threads)]
         busy = [k for k in range(1, self.n_threads) if chunks[k]]
         for k in busy:
-            self._jobs[k - 1] = (physics, nstep, errors, chunks[k])
+            self._jobs[k - 1] = (fn, chunks[k])
             self._go[k - 1].release()
-        self._run(physics, nstep, errors, chunks[0])
-        for _ in busy:
-            self._done.acquire()
+        try:
+            self._run(fn, chunks[0])
+        finally:
+            for _ in busy:
+                self._done.acquire()
         if self._errors:
             error, self._errors = self._errors[0], []
             raise error
-        return errors
 
     def close(self) -> None:
         if self._closed:
@@ -124,6 +126,7 @@ class DogVectorEnv(VectorEnv):
         max_episode_steps: int | None = None,
         num_threads: int | None = None,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+        batch_gait: bool = False,
     ) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs must be a whole number >= 1, got {num_envs!r}")
@@ -144,14 +147,14 @@ class DogVectorEnv(VectorEnv):
         n_threads = min(num_envs, usable_cores()) if num_threads is None else num_threads
         if isinstance(n_threads, bool) or not isinstance(n_threads, int) or n_threads < 1:
             raise ValueError(f"num_threads must be a whole number >= 1, got {num_threads!r}")
-        self._pool = _PhysicsPool(n_threads)
-        self._controls = self._control_fn()
+        self._pool = _ThreadPool(n_threads)
+        self._controls = self._control_fn(batch_gait)
         self._elapsed = np.zeros(num_envs, dtype=np.int64)
         self._autoreset_envs = np.zeros(num_envs, dtype=bool)
         self._obs: list[Any] = [None] * num_envs
         self.closed = False
 
-    def _control_fn(self) -> Callable[[list[int], list[np.ndarray]], list[np.ndarray]]:
+    def _control_fn(self, batch_gait: bool) -> Callable[[list[int], list[np.ndarray]], list[np.ndarray]]:
         """The per-step control law of the envs: one batched scripted gait where every env runs
         the default one (Parkour-v0), else each env's own ``_control``."""
         from awesomedog_gym.envs.parkour import ParkourEnv
@@ -159,7 +162,7 @@ class DogVectorEnv(VectorEnv):
         from awesomedog_gym.gait_batch import ScriptedGaitBatch
 
         gaits = [env.gait if isinstance(env, ParkourEnv) and env.action_kind == "command" else None for env in self.envs]
-        if all(type(g) is ScriptedGait for g in gaits) and all(g.cfg == gaits[0].cfg for g in gaits):
+        if batch_gait and all(type(g) is ScriptedGait for g in gaits) and all(g.cfg == gaits[0].cfg for g in gaits):
             self._gait_batch = ScriptedGaitBatch(self.num_envs, gaits[0].cfg)
 
             def batched(indices: list[int], actions: list[np.ndarray]) -> list[np.ndarray]:
@@ -221,14 +224,26 @@ class DogVectorEnv(VectorEnv):
             else:
                 stepping.append(i)
         if stepping:
-            validated = [self.envs[i]._validate(actions[i]) for i in stepping]
-            for i, ctrl in zip(stepping, self._controls(stepping, validated)):
-                self.envs[i].physics.data.ctrl[:] = ctrl
-            errors = self._pool.step([env.physics for env in self.envs], self.envs[0].frame_skip, stepping)
-            for i, a in zip(stepping, validated):
-                env = self.envs[i]
+            validated = [self.envs[i]._validate(actions[i]) for i in stepping]  # every action checked before any env steps
+            results: list[Any] = [None] * self.num_envs
+            if self._gait_batch is not None:  # the batched gait reads every state at once, before the threads start
+                for i, ctrl in zip(stepping, self._controls(stepping, validated)):
+                    self.envs[i].physics.data.ctrl[:] = ctrl
+            action_of = dict(zip(stepping, validated))
+            control = self._gait_batch is None
+
+            def advance(i: int) -> None:
+                """Env i's step after its action's check (each on its thread: one env's physics runs while another's Python does)."""
+                env, a = self.envs[i], action_of[i]
+                if control:
+                    env.physics.data.ctrl[:] = env._control(a)
+                error = env.physics.step(env.frame_skip)
                 env._steps += 1
-                self._obs[i], reward, terminated, infos[i] = env._task_step(a, errors[i])
+                results[i] = env._task_step(a, error)
+
+            self._pool.map(advance, stepping)
+            for i in stepping:
+                self._obs[i], reward, terminated, infos[i] = results[i]
                 rewards[i] = float(reward)
                 terminations[i] = bool(terminated)
                 self._elapsed[i] += 1
@@ -304,9 +319,10 @@ def make_vector(env_cls: type[DogEnv]) -> Callable[..., DogVectorEnv]:
         max_episode_steps: int | None = None,
         num_threads: int | None = None,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+        batch_gait: bool = False,
         **env_kwargs: Any,
     ) -> DogVectorEnv:
-        return DogVectorEnv(lambda: env_cls(**env_kwargs), num_envs, max_episode_steps, num_threads, autoreset_mode)
+        return DogVectorEnv(lambda: env_cls(**env_kwargs), num_envs, max_episode_steps, num_threads, autoreset_mode, batch_gait)
 
     make.__name__ = make.__qualname__ = f"make_{env_cls.__name__}_vector"
     return make
