@@ -4,7 +4,8 @@ For each env id: ``gym.make_vec(id, num_envs=N)`` (the native vector env: physic
 per usable core, Parkour's gaits batched) and ``gym.make_vec(id, num_envs=N,
 vectorization_mode="sync")`` step the same actions in short rounds that take turns; the speed-up
 is the median of the per-round ratios of their times (so a burst of load on a shared machine
-hits both alike). Prints a markdown table of env steps/s (N envs x vector steps per second).
+hits both alike). Prints a markdown table of env steps/s (N envs x vector steps per second), and the CPU time per
+env step of each (all threads): the share of the gain that does not need a free core.
 
     python benchmarks/vector_throughput.py [--num-envs 8,16] [--steps 40] [--rounds 9]
 
@@ -50,23 +51,32 @@ def time_pair(env_id: str, num_envs: int, steps: int, rounds: int) -> dict[str, 
     native = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **kw)
     sync = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="sync", **kw)
     times: dict[str, list[float]] = {"native": [], "sync": []}
+    cpu: dict[str, list[float]] = {"native": [], "sync": []}
     try:
         for venv in (native, sync):
             venv.reset(seed=0)
         for r in range(rounds + 1):  # round 0 warms up
             actions = _actions(native, env_id, steps, r)
             for name, venv in (("native", native), ("sync", sync)):
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.process_time()
                 for a in actions:
                     venv.step(a)
                 if r:
                     times[name].append(time.perf_counter() - t0)
+                    cpu[name].append(time.process_time() - c0)
     finally:
         native.close()
         sync.close()
     per_s = {name: statistics.median([steps * num_envs / t for t in ts]) for name, ts in times.items()}
     speedup = statistics.median([s / n for n, s in zip(times["native"], times["sync"])])
-    return {"native": per_s["native"], "sync": per_s["sync"], "speedup": speedup}
+    cpu_us = {name: statistics.median(ts) / (steps * num_envs) * 1e6 for name, ts in cpu.items()}
+    return {
+        "native": per_s["native"],
+        "sync": per_s["sync"],
+        "speedup": speedup,
+        "native_cpu_us": cpu_us["native"],
+        "sync_cpu_us": cpu_us["sync"],
+    }
 
 
 def measure(num_envs: tuple[int, ...] = (8, 16), steps: int = 40, rounds: int = 9) -> list[dict[str, Any]]:
@@ -87,7 +97,8 @@ def measure(num_envs: tuple[int, ...] = (8, 16), steps: int = 40, rounds: int = 
                     "ratio": r["speedup"],
                     "target": f">= {TARGET_SPEEDUP:.1f}x",
                     "meets": r["speedup"] >= TARGET_SPEEDUP,
-                    "note": f"{cores} cores, {rounds} rounds of {steps} vector steps taking turns; medians",
+                    "note": f"{cores} cores, {rounds} rounds of {steps} vector steps taking turns, wall time, medians; "
+                    f"CPU per env step {r['native_cpu_us']:.0f} us native, {r['sync_cpu_us']:.0f} us sync",
                 }
             )
     return rows
@@ -105,12 +116,12 @@ def main() -> None:
         p.error(f"--num-envs must be comma-separated whole numbers, got {args.num_envs!r}")
     rows = measure(sizes, args.steps, args.rounds)
     print(f"Vector envs on {usable_cores()} cores, load average {os.getloadavg()[0]:.1f}\n")
-    print("| env, N | native env steps/s | SyncVectorEnv env steps/s | speed-up |")
-    print("|---|---:|---:|---:|")
+    print("| env, N | native env steps/s | SyncVectorEnv env steps/s | speed-up | CPU per env step |")
+    print("|---|---:|---:|---:|---|")
     for r in rows:
-        print(
-            f"| {r['figure'].replace(' native vector env', '').replace(', env steps/s', '')} | {r['value']:,.0f} | {r['anchor_value']:,.0f} | {r['ratio']:.2f}x |"
-        )
+        name = r["figure"].replace(" native vector env", "").replace(", env steps/s", "")
+        cpu = r["note"].split("; ")[-1].replace("CPU per env step ", "")
+        print(f"| {name} | {r['value']:,.0f} | {r['anchor_value']:,.0f} | {r['ratio']:.2f}x | {cpu} |")
 
 
 if __name__ == "__main__":

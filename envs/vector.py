@@ -6,10 +6,11 @@
 objects, without Gymnasium's wrappers) whose ``MjData`` are stepped together each step. What
 it saves over a ``SyncVectorEnv`` of the same N:
 
-- the physics: the N ``mj_step`` calls run on ``num_threads`` threads (default: the usable
-  cores, at most N); MuJoCo's bindings release the GIL inside ``mj_step``;
-- the gait: Parkour-v0's scripted gaits run as one
-  :class:`~awesomedog_gym.gait_batch.ScriptedGaitBatch` over the N envs;
+- the physics: each env's step (control, ``mj_step``, the task's bookkeeping) runs on one of
+  ``num_threads`` threads (default: the usable cores, at most N); MuJoCo's bindings release the
+  GIL inside ``mj_step``, so one env's physics runs while another env's Python does;
+- the gait: from :data:`BATCH_GAIT_MIN_ENVS` envs on, Parkour-v0's scripted gaits run as one
+  :class:`~awesomedog_gym.gait_batch.ScriptedGaitBatch` over the N envs (before the threads start);
 - the wrappers and the batching: no ``TimeLimit``/``OrderEnforcing``/``PassiveEnvChecker``
   layers per env, the observations stacked once per key, the infos merged by key.
 
@@ -34,6 +35,11 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from awesomedog_gym.envs.base import DogEnv
+
+#: From this many envs on, Parkour-v0's gaits run as one ScriptedGaitBatch by default: its numpy
+#: passes cost about 230 us whatever the count, N scalar gaits about 30 us each, so the batch breaks
+#: even at 8 (measured 2026-12-16 on this 2-core VM: 31 vs 33 us per env at N=8, 17 vs 32 at N=16).
+BATCH_GAIT_MIN_ENVS = 8
 
 
 def usable_cores() -> int:
@@ -115,8 +121,10 @@ class DogVectorEnv(VectorEnv):
     tasks), stepped together (see the module docstring).
 
     ``max_episode_steps``: truncation as Gymnasium's ``TimeLimit`` (None: never);
-    ``num_threads``: threads for the physics (default the usable cores, capped at ``num_envs``);
-    ``autoreset_mode``: ``AutoresetMode.NEXT_STEP`` (default) or ``SAME_STEP``.
+    ``num_threads``: threads the envs step on (default the usable cores, capped at ``num_envs``);
+    ``autoreset_mode``: ``AutoresetMode.NEXT_STEP`` (default) or ``SAME_STEP``; ``batch_gait``:
+    Parkour-v0's gaits as one :class:`~awesomedog_gym.gait_batch.ScriptedGaitBatch` (default: from
+    :data:`BATCH_GAIT_MIN_ENVS` envs on; the same targets either way).
     """
 
     def __init__(
@@ -126,7 +134,7 @@ class DogVectorEnv(VectorEnv):
         max_episode_steps: int | None = None,
         num_threads: int | None = None,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
-        batch_gait: bool = False,
+        batch_gait: bool | None = None,
     ) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs must be a whole number >= 1, got {num_envs!r}")
@@ -148,7 +156,7 @@ class DogVectorEnv(VectorEnv):
         if isinstance(n_threads, bool) or not isinstance(n_threads, int) or n_threads < 1:
             raise ValueError(f"num_threads must be a whole number >= 1, got {num_threads!r}")
         self._pool = _ThreadPool(n_threads)
-        self._controls = self._control_fn(batch_gait)
+        self._controls = self._control_fn(num_envs >= BATCH_GAIT_MIN_ENVS if batch_gait is None else bool(batch_gait))
         self._elapsed = np.zeros(num_envs, dtype=np.int64)
         self._autoreset_envs = np.zeros(num_envs, dtype=bool)
         self._obs: list[Any] = [None] * num_envs
@@ -319,7 +327,7 @@ def make_vector(env_cls: type[DogEnv]) -> Callable[..., DogVectorEnv]:
         max_episode_steps: int | None = None,
         num_threads: int | None = None,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
-        batch_gait: bool = False,
+        batch_gait: bool | None = None,
         **env_kwargs: Any,
     ) -> DogVectorEnv:
         return DogVectorEnv(lambda: env_cls(**env_kwargs), num_envs, max_episode_steps, num_threads, autoreset_mode, batch_gait)

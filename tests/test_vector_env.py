@@ -93,14 +93,25 @@ def test_same_step_autoreset_and_reset_mask_as_sync_vector_env():
         sync.close()
 
 
-def test_physics_on_threads_gives_the_same_steps_as_on_one():
-    envs = [gym.make_vec("AwesomeDog/ParkourJoint-v0", num_envs=5, num_threads=t, depth=False) for t in (1, 3)]
+def test_threads_and_the_batched_gait_give_the_same_steps():
+    """One thread or three, the gaits one by one or batched: the same steps (and a sync vector env's)."""
+    kw = dict(depth=False, start_jitter=(0.2, 0.3))
+    envs = [
+        gym.make_vec("AwesomeDog/Parkour-v0", num_envs=5, num_threads=t, batch_gait=b, max_episode_steps=12, **kw)
+        for t, b in ((1, False), (3, False), (1, True), (3, True))
+    ]
+    envs.append(gym.make_vec("AwesomeDog/Parkour-v0", num_envs=5, vectorization_mode="sync", max_episode_steps=12, **kw))
+    assert [e._gait_batch is not None for e in envs[:4]] == [False, False, True, True]
     try:
-        _assert_same(envs[0].reset(seed=2), envs[1].reset(seed=2), "reset")
+        first = envs[0].reset(seed=2)
+        for e in envs[1:]:
+            _assert_same(first, e.reset(seed=2), "reset")
         rng = np.random.default_rng(0)
-        for k in range(10):
-            actions = rng.uniform(-1, 1, (5, 8)).astype(np.float32)
-            _assert_same(envs[0].step(actions), envs[1].step(actions), f"step {k}")
+        for k in range(30):
+            actions = rng.uniform(envs[0].action_space.low, envs[0].action_space.high).astype(np.float32)
+            first = envs[0].step(actions)
+            for e in envs[1:]:
+                _assert_same(first, e.step(actions), f"step {k}")
     finally:
         for e in envs:
             e.close()
