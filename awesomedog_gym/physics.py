@@ -85,6 +85,7 @@ class DogPhysics:
         """Live views into the data, made once (the arrays of an ``MjData`` never move)."""
         self._divergence_counts = self.data.warning.number[_DIVERGENCE_SLICE]  # MuJoCo's bad qpos/qvel/qacc counters
         self._qpos, self._qvel = self.data.qpos, self.data.qvel
+        self._trunk_rotation = self.reader.rotation(self.data)  # (3, 3) view of the trunk's xmat
 
     # ------------------------------------------------------------------ state
     def spawn(
@@ -134,7 +135,7 @@ class DogPhysics:
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
-        for view in ("_divergence_counts", "_qpos", "_qvel"):  # views into the data: rebuilt on the copy's own data
+        for view in ("_divergence_counts", "_qpos", "_qvel", "_trunk_rotation"):  # views into the data: rebuilt on the copy's own data
             del state[view]
         return state
 
@@ -160,4 +161,4 @@ class DogPhysics:
 
     def fallen(self, height: float, fall_height: float = FALL_HEIGHT) -> bool:
         """:func:`has_fallen` for the trunk now, ``height`` m over the ground under it."""
-        return has_fallen(height, self.trunk_rotation(), fall_height)
+        return has_fallen(height, self._trunk_rotation, fall_height)

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from bisect import bisect_left, bisect_right
+from itertools import accumulate
+
 import numpy as np
 
 
@@ -17,11 +20,14 @@ class CenterlineProgress:
         self.s0 = np.concatenate([[0.0], np.cumsum(self.seg_len)[:-1]])
         self.length = float(self.seg_len.sum())
         self.window = window
-        # Plain-float copies for the per-step scalar path.
+        # Plain-float copies for the per-step scalar path, and the segments' start and end arc lengths
+        # (both increasing) to find the ones within the window by bisection.
         self._segments = [
             (float(a[0]), float(a[1]), float(d[0]), float(d[1]), float(length), float(s0))
             for a, d, length, s0 in zip(self.start, self.seg, self.seg_len, self.s0)
         ]
+        self._seg_starts = [seg[5] for seg in self._segments]
+        self._seg_ends = list(accumulate((seg[5] + seg[4] for seg in self._segments), max))  # kept non-decreasing
 
     def project(self, xy: np.ndarray, last_s: float | None = None) -> float:
         """Arc length (m) of the closest centre-line point, within ``window`` of ``last_s`` if given."""
@@ -37,7 +43,10 @@ class CenterlineProgress:
         """:meth:`project` of the point (x, y) (world, m; Python floats) within ``window`` of ``last_s``."""
         lo, hi = last_s - self.window, last_s + self.window
         best_d2, best_s = float("inf"), last_s
-        for ax, ay, dx, dy, length, s0 in self._segments:
+        # only the segments from the first whose end reaches lo to the last starting by hi can pass the
+        # test below (the bounds are conservative, the test decides, in the segments' order)
+        first, stop = bisect_left(self._seg_ends, lo), bisect_right(self._seg_starts, hi)
+        for ax, ay, dx, dy, length, s0 in self._segments[first:stop]:
             if s0 + length < lo or s0 > hi:
                 continue
             t = ((x - ax) * dx + (y - ay) * dy) / (length * length)

@@ -127,16 +127,17 @@ class RobotReader:
         rot = data.xmat[self.trunk].reshape(3, 3)
         qpos, sensors = data.qpos, data.sensordata
         g = self.gyro_adr
-        return RobotState(
-            time=float(data.time),
-            joint_pos=qpos[self._qpos_index].copy(),
-            joint_vel=data.qvel[self._dof_index].copy(),
-            lin_vel=rot.T @ data.qvel[0:3],
-            ang_vel=sensors[g : g + 3].copy(),
-            gravity=-rot[2, :],
-            foot_contact=sensors[self._touch_index] > 0.0,
-            height=float(qpos[2] - ground_height),
-            height_scan=scanner.scan(qpos[0:3], rot) if scanner is not None else None,
+        qvel = data.qvel
+        return RobotState(  # positional, in the field order: time, joint_pos, joint_vel, lin_vel, ang_vel, gravity, ...
+            float(data.time),
+            qpos[self._qpos_index].copy(),
+            qvel[self._dof_index].copy(),
+            rot.T @ qvel[0:3],
+            sensors[g : g + 3].copy(),
+            -rot[2, :],
+            sensors[self._touch_index] > 0.0,  # foot_contact
+            float(qpos[2] - ground_height),  # height
+            scanner.scan(qpos[0:3], rot) if scanner is not None else None,  # height_scan
         )
 
 

@@ -21,6 +21,7 @@ line) passes through a cone (within a cone's base radius of its centre).
 from __future__ import annotations
 
 import json
+import functools
 import math
 from dataclasses import asdict, dataclass
 from importlib import resources
@@ -167,9 +168,9 @@ class FinishLine:
         """The version-1 finish: the line at ``y`` from ``x_min`` to ``x_max``, crossed heading north."""
         return cls((x_min, y), (x_max, y), math.pi / 2)
 
-    @property
+    @functools.cached_property
     def direction(self) -> tuple[float, float]:
-        """Unit vector (x, y) of the crossing direction."""
+        """Unit vector (x, y) of the crossing direction (computed once: :meth:`crossed` runs every env step)."""
         return _unit(self.heading)
 
     @property

@@ -175,6 +175,7 @@ class _CourseWorld:
     finish_s: float  # m along the centre line
     cone_of_geom: np.ndarray  # geom id -> cone index (-1 if not a cone)
     is_robot_geom: np.ndarray  # geom id -> whether a robot geom
+    cone_of_pair: np.ndarray  # (geom a, geom b) -> the cone index of a robot-cone contact between them, else -1
     cone_buckets: dict[tuple[int, int], list[tuple[float, float]]]  # 1 m cell -> cones within CONE_REACH of it
 
     @classmethod
@@ -184,6 +185,11 @@ class _CourseWorld:
         cone_of_geom[ids.cone_geoms] = np.arange(len(ids.cone_geoms))
         is_robot_geom = np.zeros(model.ngeom, dtype=bool)
         is_robot_geom[ids.robot_geoms] = True
+        # a contact's cone as _update_cone_hits read it pair by pair: geom 0's cone if geom 1 is the
+        # robot's, then the larger of that and geom 1's cone if geom 0 is the robot's
+        a, b = np.meshgrid(np.arange(model.ngeom), np.arange(model.ngeom), indexing="ij")
+        cone_of_pair = np.where(is_robot_geom[b], cone_of_geom[a], -1)
+        cone_of_pair = np.where(is_robot_geom[a], np.maximum(cone_of_pair, cone_of_geom[b]), cone_of_pair).astype(np.int16)
         buckets: dict[tuple[int, int], list[tuple[float, float]]] = {}
         for cx, cy, _ in track.cones:
             for bx in range(math.floor(cx - CONE_REACH), math.floor(cx + CONE_REACH) + 1):
@@ -199,6 +205,7 @@ class _CourseWorld:
             progress.project(track.finish_point),
             cone_of_geom,
             is_robot_geom,
+            cone_of_pair,
             buckets,
         )
 
@@ -308,6 +315,7 @@ class ParkourEnv(DogEnv):
         self.physics = DogPhysics(world.model, reader=world.reader)
         self.progress_tracker, self.finish_s = world.progress, world.finish_s
         self._cone_of_geom, self._is_robot_geom, self._cone_buckets = world.cone_of_geom, world.is_robot_geom, world.cone_buckets
+        self._cone_of_pair = world.cone_of_pair
         self._cone_hit = np.zeros(len(world.ids.cone_geoms), dtype=bool)
         self._n_cones_hit = 0
         if self._depth_size is not None:
@@ -433,8 +441,7 @@ class ParkourEnv(DogEnv):
         if ncon == 0 or not (self.dynamic_cones or self._cones_nearby(xy)):
             return 0
         g = self.data.contact.geom[:ncon]
-        cone = np.where(self._is_robot_geom[g[:, 1]], self._cone_of_geom[g[:, 0]], -1)
-        cone = np.where(self._is_robot_geom[g[:, 0]], np.maximum(cone, self._cone_of_geom[g[:, 1]]), cone)
+        cone = self._cone_of_pair[g[:, 0], g[:, 1]]
         cone = cone[cone >= 0]
         if cone.size == 0:
             return 0
