@@ -135,7 +135,12 @@ class DogPhysics:
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
-        for view in ("_divergence_counts", "_qpos", "_qvel", "_trunk_rotation"):  # views into the data: rebuilt on the copy's own data
+        for view in (
+            "_divergence_counts",
+            "_qpos",
+            "_qvel",
+            "_trunk_rotation",
+        ):  # views into the data: rebuilt on the copy's own data
             del state[view]
         return state
 

@@ -20,8 +20,8 @@ line) passes through a cone (within a cone's base radius of its centre).
 
 from __future__ import annotations
 
-import json
 import functools
+import json
 import math
 from dataclasses import asdict, dataclass
 from importlib import resources
