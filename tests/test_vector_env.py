@@ -2,6 +2,7 @@
 envs does, bit for bit, and SB3 trains on them through NativeVecEnv as on a DummyVecEnv."""
 
 import gymnasium as gym
+import gymnasium.wrappers.common
 import numpy as np
 import pytest
 from gymnasium.vector import AutoresetMode
@@ -15,6 +16,16 @@ CASES = {
     "AwesomeDog/ParkourJoint-v0": dict(depth=False, reset_noise_scale=0.1),
     "AwesomeDog/Walk-v0": dict(terrain="mix", n_terrains=3, residual=True),
 }
+
+
+@pytest.fixture(autouse=True)
+def gymnasium_time_limit(monkeypatch):
+    """gym.make with Gymnasium's own TimeLimit: importing RL Zoo (tests/test_ecosystem.py) swaps in its
+    patched one, which adds info["TimeLimit.truncated"] and leaves truncated False at a terminal step."""
+    original = gymnasium.wrappers.common.TimeLimit
+    while original.__module__ != "gymnasium.wrappers.common":
+        original = original.__bases__[0]
+    monkeypatch.setattr(gymnasium.wrappers, "TimeLimit", original)  # what gym.make wraps with
 
 
 def _assert_same(a, b, where: str) -> None:
