@@ -20,6 +20,7 @@ Rendering (``render_mode`` ``human``, ``rgb_array``, ``depth_array``; ``width``,
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import gymnasium as gym
@@ -57,6 +58,8 @@ class DogEnv(gym.Env):
         """Cache the action box's bounds as float64 for :meth:`_validate` (after ``action_space`` is set)."""
         self._act_low = self.action_space.low.astype(np.float64)
         self._act_high = self.action_space.high.astype(np.float64)
+        self._act_shape = tuple(self.action_space.shape)
+        self._act_bounds = list(zip(self._act_low.tolist(), self._act_high.tolist()))  # per entry, for a 1-D box
 
     def _init_control_rate(self) -> None:
         """``dt`` (s per action) and the render rate, from the physics' timestep and ``frame_skip``."""
@@ -99,11 +102,17 @@ class DogEnv(gym.Env):
     def _validate(self, action: Any) -> np.ndarray:
         """The action as float64, clipped to the action box; a wrong shape or a NaN/inf raises ``ValueError``."""
         a = np.asarray(action, dtype=np.float64)
-        if a.shape != self.action_space.shape:
+        if a.shape != self._act_shape:
             raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
-        if not np.isfinite(a).all():
-            raise ValueError(f"action must be finite, got {a.tolist()}")
-        return clip(a, self._act_low, self._act_high)
+        values = a.tolist()
+        if a.ndim != 1:  # not one of the dog's boxes: the array path
+            if not np.isfinite(a).all():
+                raise ValueError(f"action must be finite, got {values}")
+            return clip(a, self._act_low, self._act_high)
+        if not all(map(math.isfinite, values)):
+            raise ValueError(f"action must be finite, got {values}")
+        # clip as np.minimum(np.maximum(a, low), high) does, entry by entry on Python floats (cheaper for 3-8 entries)
+        return np.array([lo if v < lo else (hi if v > hi else v) for v, (lo, hi) in zip(values, self._act_bounds)])
 
     def _fell(self, height: float, physics_error: bool) -> bool:
         """The fall rule (:func:`awesomedog_gym.physics.has_fallen`) with this env's ``fall_height``;

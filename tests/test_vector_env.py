@@ -128,6 +128,23 @@ def test_threads_and_the_batched_gait_give_the_same_steps():
             e.close()
 
 
+def test_depth_images_on_threads_are_a_sync_vector_envs():
+    """Each env casts its depth image on its thread (its own camera and model): the same images."""
+    kw = dict(depth=(16, 12), depth_every=2, start_jitter=(0.2, 0.3))
+    native = gym.make_vec("AwesomeDog/Parkour-v0", num_envs=3, num_threads=2, **kw)
+    sync = gym.make_vec("AwesomeDog/Parkour-v0", num_envs=3, vectorization_mode="sync", **kw)
+    try:
+        _assert_same(native.reset(seed=1), sync.reset(seed=1), "reset")
+        actions = np.array([[1.0, 0.0, 1.0], [0.5, -3.0, 1.2], [0.0, 6.0, 1.0]], dtype=np.float32)
+        for k in range(6):
+            a, b = native.step(actions), sync.step(actions)
+            _assert_same(a, b, f"step {k}")
+        assert (a[0]["depth"] > 0).any()  # the cones and the ground are seen
+    finally:
+        native.close()
+        sync.close()
+
+
 def test_bad_action_and_bad_sizes_are_refused():
     venv = gym.make_vec("AwesomeDog/Parkour-v0", num_envs=2, depth=False)
     try:
