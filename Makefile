@@ -47,7 +47,8 @@ mutation: setup
 
 # Issue 24's figures in one table against their anchors, measured in one run (benchmarks/bench_table.py;
 # also written with provenance to docs/experiments/throughput/bench.json). The tracking benchmarks run
-# on their own: benchmarks/gait_tracking.py, benchmarks/lap_tracking.py.
+# on their own: benchmarks/gait_tracking.py, benchmarks/lap_tracking.py (and each benchmark's own table: env_throughput,
+# vector_throughput, raycast, mapping).
 bench: setup
 	$(PY) benchmarks/bench_table.py
 
