@@ -12,7 +12,9 @@ The contract: ``measure(quick: bool = False)`` (``quick`` optional) returns a li
 dict with ``item`` (the issue's item, "1".."5"), ``figure``, ``value``, ``unit``, ``anchor``,
 ``anchor_value``, ``ratio`` (the figure against its anchor, as the target states it), ``target``
 (text such as ``">= 3.0x"``), ``meets`` (bool, or None where there is no target) and ``note``.
-A module that is missing, has no ``measure()`` or fails gives one row saying so, and the table
+A module without ``measure()`` but with a JSON adapter here (:data:`JSON_ADAPTERS`: ``raycast.py``
+and ``mapping.py``, which write their tables with ``--json``) is run as a script and its JSON turned
+into rows. A module that is missing, has neither or fails gives one row saying so, and the table
 goes on. Prints a markdown table and writes it, with provenance, to
 ``docs/experiments/throughput/bench.json`` (``--json`` elsewhere).
 
@@ -24,8 +26,11 @@ from __future__ import annotations
 import argparse
 import importlib.util
 import inspect
+import json
 import os
+import subprocess
 import sys
+import tempfile
 import time
 import traceback
 from pathlib import Path
@@ -47,6 +52,86 @@ QUICK_KWARGS = {
     "env_throughput": {"steps": 100, "rounds": 3},
     "vector_throughput": {"num_envs": (8,), "steps": 15, "rounds": 3},
 }
+#: Issue 24's targets for the figures read from the scripts' JSON.
+RAYCAST_TARGET, RAYCAST_TOLERANCE_M = 3.0, 0.001  # item 1: >= 3x today's cast, within 1 mm pixel for pixel
+MAPPING_INSERT_TARGET, MAPPING_FRAME_MS = 30.0, 10.0  # item 4: insert >= 30x OctoMap's, <= 10 ms a frame
+
+
+def _raycast_rows(result: dict[str, Any]) -> list[dict[str, Any]]:
+    rows = {r["lever"]: r for r in result["rows"]}
+    today = rows["today"]
+    default = next(r for lever, r in rows.items() if "default" in lever)
+    exact = default["max_diff_m"] <= RAYCAST_TOLERANCE_M
+    w, h = result["size"]
+    return [
+        {
+            "item": "1",
+            "figure": f"depth cast {w}x{h}, the default caster ({default['lever']}), ms per frame",
+            "value": default["ms"],
+            "unit": "ms",
+            "anchor": "today's cast (one mj_multiRay)",
+            "anchor_value": today["ms"],
+            "ratio": default["speedup"],
+            "target": f">= {RAYCAST_TARGET:.1f}x, within 1 mm",
+            "meets": default["speedup"] >= RAYCAST_TARGET and exact,
+            "note": f"max abs diff {default['max_diff_m']:.4f} m; {result['frames']} frames, wall time",
+        }
+    ]
+
+
+def _mapping_rows(result: dict[str, Any]) -> list[dict[str, Any]]:
+    numpy_row = next(r for r in result["rows"] if r["backend"] == "numpy")
+    octomap = next(r for r in result["rows"] if r["backend"] == "octomap")
+    frame = numpy_row["frame"]
+    agreement = f"agreement with OctoMap, map 1 {numpy_row['a1'][0]:.4f}, map 2 {numpy_row['a2'][0]:.4f} of known cells"
+    return [
+        {
+            "item": "4",
+            "figure": f"numpy map insert, {frame} frame, ms",
+            "value": numpy_row["insert"],
+            "unit": "ms",
+            "anchor": "OctoMap's insert",
+            "anchor_value": octomap["insert"],
+            "ratio": numpy_row["speedup_insert"],
+            "target": f">= {MAPPING_INSERT_TARGET:.0f}x",
+            "meets": numpy_row["speedup_insert"] >= MAPPING_INSERT_TARGET,
+            "note": agreement,
+        },
+        {
+            "item": "4",
+            "figure": f"numpy mapping total, {frame} frame, ms",
+            "value": numpy_row["median"],
+            "unit": "ms",
+            "anchor": "OctoMap's total",
+            "anchor_value": octomap["median"],
+            "ratio": numpy_row["speedup"],
+            "target": f"<= {MAPPING_FRAME_MS:.0f} ms",
+            "meets": numpy_row["median"] <= MAPPING_FRAME_MS,
+            "note": f"{result['frames']} frames, median",
+        },
+    ]
+
+
+#: For a benchmark without measure(): (its arguments, its --quick arguments, JSON -> rows).
+JSON_ADAPTERS = {
+    "raycast": (["--size", "320x240"], ["--size", "320x240", "--frames", "3", "--repeats", "1"], _raycast_rows),
+    "mapping": (["--sizes", "320x240"], ["--sizes", "320x240", "--frames", "4", "--repeats", "1"], _mapping_rows),
+}
+
+
+def run_json_adapter(path: Path, quick: bool) -> list[dict[str, Any]]:
+    """Run the benchmark script ``path`` with ``--json`` into a scratch file and turn its JSON into rows."""
+    args, quick_args, to_rows = JSON_ADAPTERS[path.stem]
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "result.json"
+        command = [sys.executable, str(path), *(quick_args if quick else args), "--json", str(out)]
+        done = subprocess.run(command, capture_output=True, text=True)
+        if done.returncode != 0:
+            last = (done.stderr.strip().splitlines() or ["no output"])[-1]
+            raise RuntimeError(f"{path.name} exited {done.returncode}: {last}")
+        return to_rows(json.loads(out.read_text()))
+
+
 ROW_KEYS = ("item", "figure", "value", "unit", "anchor", "anchor_value", "ratio", "target", "meets", "note")
 
 
@@ -91,6 +176,8 @@ def collect(module_name: str, item: str, what: str, quick: bool, directory: Path
     except Exception as e:  # noqa: BLE001 - a broken benchmark is reported in the table, the others still run
         return [_missing(item, what, f"not measured: importing benchmarks/{module_name}.py failed ({type(e).__name__}: {e})")]
     measure = getattr(module, "measure", None)
+    if not callable(measure) and module_name in JSON_ADAPTERS:
+        measure = lambda quick=False: run_json_adapter(path, quick)  # noqa: E731
     if not callable(measure):
         return [_missing(item, what, f"not measured: benchmarks/{module_name}.py has no measure() yet")]
     kwargs: dict[str, Any] = {}

@@ -60,3 +60,25 @@ def test_the_env_step_rows_are_measured_and_written_with_provenance(tmp_path):
     assert vs_ant["meets"] == (vs_ant["ratio"] >= 1.0) and overhead["meets"] == (overhead["ratio"] <= 1.3)
     assert set(result["meta"]["provenance"]) >= {"versions", "commit", "command", "date", "machine"}
     assert result["markdown"].startswith("| item | figure |")
+
+
+def test_the_raycast_and_mapping_json_become_rows_with_their_targets():
+    """The stored results of benchmarks/raycast.py and mapping.py (docs/experiments/speed-raycast)."""
+    stored = Path(__file__).resolve().parents[1] / "docs/experiments/speed-raycast"
+    raycast = json.loads((stored / "raycast_320x240.json").read_text())
+    (cast,) = bench_table._raycast_rows(raycast)
+    default = next(r for r in raycast["rows"] if "default" in r["lever"])
+    today = next(r for r in raycast["rows"] if r["lever"] == "today")
+    assert (cast["item"], cast["value"], cast["anchor_value"], cast["ratio"]) == (
+        "1",
+        default["ms"],
+        today["ms"],
+        default["speedup"],
+    )
+    assert cast["meets"] == (default["speedup"] >= 3.0 and default["max_diff_m"] <= 0.001)
+    mapping = json.loads((stored / "mapping_320x240.json").read_text())
+    insert, total = bench_table._mapping_rows(mapping)
+    numpy_row = next(r for r in mapping["rows"] if r["backend"] == "numpy")
+    assert insert["ratio"] == numpy_row["speedup_insert"] and insert["meets"] == (numpy_row["speedup_insert"] >= 30)
+    assert total["value"] == numpy_row["median"] and total["meets"] == (numpy_row["median"] <= 10.0)
+    assert all(line.count("|") == 9 for line in bench_table.markdown([cast, insert, total]).splitlines())  # 8 cells a row
