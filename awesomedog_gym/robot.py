@@ -110,6 +110,13 @@ class RobotReader:
             [model.sensor_adr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, f"{leg}_touch")] for leg in LEGS]
         )
         self.gyro_adr = model.sensor_adr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, "gyro")]
+        # The same addresses as slices where they are consecutive (robot.xml's order): a slice and a
+        # copy read them several times faster than fancy indexing.
+        self._qpos_index, self._dof_index, self._touch_index = (
+            _as_slice(self.qpos_adr),
+            _as_slice(self.dof_adr),
+            _as_slice(self.touch_adr),
+        )
 
     def rotation(self, data: mujoco.MjData) -> np.ndarray:
         """Trunk rotation matrix, body -> world."""
@@ -117,15 +124,26 @@ class RobotReader:
 
     def read(self, data: mujoco.MjData, ground_height: float = 0.0, scanner: "HeightScanner | None" = None) -> RobotState:
         """The state; with ``scanner``, its ``height_scan`` read at the trunk's pose (else None)."""
-        rot = self.rotation(data)
-        return RobotState(
-            time=float(data.time),
-            joint_pos=data.qpos[self.qpos_adr].copy(),
-            joint_vel=data.qvel[self.dof_adr].copy(),
-            lin_vel=rot.T @ data.qvel[0:3],
-            ang_vel=data.sensordata[self.gyro_adr : self.gyro_adr + 3].copy(),
-            gravity=-rot[2, :].copy(),
-            foot_contact=data.sensordata[self.touch_adr] > 0.0,
-            height=float(data.qpos[2] - ground_height),
-            height_scan=scanner.scan(data.qpos[0:3], rot) if scanner is not None else None,
+        rot = data.xmat[self.trunk].reshape(3, 3)
+        qpos, sensors = data.qpos, data.sensordata
+        g = self.gyro_adr
+        qvel = data.qvel
+        return RobotState(  # positional, in the field order: time, joint_pos, joint_vel, lin_vel, ang_vel, gravity, ...
+            float(data.time),
+            qpos[self._qpos_index].copy(),
+            qvel[self._dof_index].copy(),
+            rot.T @ qvel[0:3],
+            sensors[g : g + 3].copy(),
+            -rot[2, :],
+            sensors[self._touch_index] > 0.0,  # foot_contact
+            float(qpos[2] - ground_height),  # height
+            scanner.scan(qpos[0:3], rot) if scanner is not None else None,  # height_scan
         )
+
+
+def _as_slice(index: np.ndarray) -> slice | np.ndarray:
+    """``index`` as a slice if its entries are consecutive and increasing, else itself."""
+    first = int(index[0])
+    if np.array_equal(index, np.arange(first, first + len(index))):
+        return slice(first, first + len(index))
+    return index

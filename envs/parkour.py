@@ -182,6 +182,7 @@ class _CourseWorld:
     finish_s: float  # m along the centre line
     cone_of_geom: np.ndarray  # geom id -> cone index (-1 if not a cone)
     is_robot_geom: np.ndarray  # geom id -> whether a robot geom
+    cone_of_pair: np.ndarray  # (geom a, geom b) -> the cone index of a robot-cone contact between them, else -1
     cone_buckets: dict[tuple[int, int], list[tuple[float, float]]]  # 1 m cell -> cones within CONE_REACH of it
 
     @classmethod
@@ -191,6 +192,11 @@ class _CourseWorld:
         cone_of_geom[ids.cone_geoms] = np.arange(len(ids.cone_geoms))
         is_robot_geom = np.zeros(model.ngeom, dtype=bool)
         is_robot_geom[ids.robot_geoms] = True
+        # a contact's cone as _update_cone_hits read it pair by pair: geom 0's cone if geom 1 is the
+        # robot's, then the larger of that and geom 1's cone if geom 0 is the robot's
+        a, b = np.meshgrid(np.arange(model.ngeom), np.arange(model.ngeom), indexing="ij")
+        cone_of_pair = np.where(is_robot_geom[b], cone_of_geom[a], -1)
+        cone_of_pair = np.where(is_robot_geom[a], np.maximum(cone_of_pair, cone_of_geom[b]), cone_of_pair).astype(np.int16)
         buckets: dict[tuple[int, int], list[tuple[float, float]]] = {}
         for cx, cy, _ in track.cones:
             for bx in range(math.floor(cx - CONE_REACH), math.floor(cx + CONE_REACH) + 1):
@@ -206,6 +212,7 @@ class _CourseWorld:
             progress.project(track.finish_point),
             cone_of_geom,
             is_robot_geom,
+            cone_of_pair,
             buckets,
         )
 
@@ -321,7 +328,9 @@ class ParkourEnv(DogEnv):
         self.physics = DogPhysics(world.model, reader=world.reader)
         self.progress_tracker, self.finish_s = world.progress, world.finish_s
         self._cone_of_geom, self._is_robot_geom, self._cone_buckets = world.cone_of_geom, world.is_robot_geom, world.cone_buckets
+        self._cone_of_pair = world.cone_of_pair
         self._cone_hit = np.zeros(len(world.ids.cone_geoms), dtype=bool)
+        self._n_cones_hit = 0
         if self._depth_size is not None:
             if self.camera is None:
                 w, h = self._depth_size
@@ -366,6 +375,7 @@ class ParkourEnv(DogEnv):
         self._reset_action()
 
         self._cone_hit[:] = False
+        self._n_cones_hit = 0  # self._cone_hit.sum(), kept as a count
         self._steps = 0
         self._finished = False
         self._fallen = False
@@ -381,11 +391,12 @@ class ParkourEnv(DogEnv):
 
     def _task_step(self, a: np.ndarray, physics_error: bool):
         xy = self.physics.trunk_xy()
-        ground = self.track.ground_height_at(xy[0], xy[1]) if not physics_error else 0.0
+        x, y = xy.tolist()
+        ground = self.track.ground_height_at(x, y) if not physics_error else 0.0
         self._state = self.reader.read(self.data, ground, self._scanner)
 
         new_hits = self._update_cone_hits(xy)
-        new_s = self.progress_tracker.project(xy, self._progress) if not physics_error else self._progress
+        new_s = self.progress_tracker.project_near(x, y, self._progress) if not physics_error else self._progress
         delta_s = new_s - self._progress
         self._progress = new_s
         if not self._finished:
@@ -403,9 +414,12 @@ class ParkourEnv(DogEnv):
         reward_fall = -self.fall_weight if fell else 0.0
         reward = reward_progress + reward_cones + reward_fall
         terminated = bool(fell or self._finished or physics_error)
-        obs = self._observation()
-        info = self._info(physics_error=physics_error)
-        info.update(reward_progress=reward_progress, reward_cones=reward_cones, reward_fall=reward_fall)
+        pose = self.true_pose()
+        obs = self._observation(pose)
+        info = self._info(physics_error=physics_error, pose=pose)
+        info["reward_progress"] = reward_progress
+        info["reward_cones"] = reward_cones
+        info["reward_fall"] = reward_fall
         return obs, reward, terminated, info
 
     def _next_course(self, options: dict[str, Any] | None) -> None:
@@ -442,14 +456,17 @@ class ParkourEnv(DogEnv):
         if ncon == 0 or not (self.dynamic_cones or self._cones_nearby(xy)):
             return 0
         g = self.data.contact.geom[:ncon]
-        cone = np.where(self._is_robot_geom[g[:, 1]], self._cone_of_geom[g[:, 0]], -1)
-        cone = np.where(self._is_robot_geom[g[:, 0]], np.maximum(cone, self._cone_of_geom[g[:, 1]]), cone)
+        cone = self._cone_of_pair[g[:, 0], g[:, 1]]
         cone = cone[cone >= 0]
         if cone.size == 0:
             return 0
         new = cone[~self._cone_hit[cone]]
+        if new.size == 0:
+            return 0
         self._cone_hit[new] = True
-        return int(np.unique(new).size)
+        n_new = int(np.unique(new).size)
+        self._n_cones_hit += n_new
+        return n_new
 
     def _update_odometry(self, xy: np.ndarray) -> None:
         if self.odometry_noise <= 0 and self.odometry_yaw_noise <= 0:
@@ -461,11 +478,15 @@ class ParkourEnv(DogEnv):
         self._odom_offset[1] += self.odometry_noise * step * math.sin(self._odom_dir)
         self._odom_offset[2] += self.odometry_yaw_noise * math.sqrt(step) * rng.normal()
 
-    def _observation(self) -> dict[str, np.ndarray]:
-        pose = self.true_pose()
-        pose[[0, 1, 3]] += self._odom_offset
-        pose[3] = (pose[3] + math.pi) % (2 * math.pi) - math.pi
-        obs = {"proprio": pack_proprio(self._state, self._prev_action, self._proprio).copy(), "pose": pose.astype(np.float32)}
+    def _observation(self, pose: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """The observation; ``pose``: :meth:`true_pose` now, if the caller has it."""
+        x, y, z, yaw = (self.true_pose() if pose is None else pose).tolist()
+        ox, oy, oyaw = self._odom_offset.tolist()
+        yaw = (yaw + oyaw + math.pi) % (2 * math.pi) - math.pi
+        obs = {
+            "proprio": pack_proprio(self._state, self._prev_action, self._proprio).copy(),
+            "pose": np.array((x + ox, y + oy, z, yaw), dtype=np.float32),
+        }
         if self.camera is not None:
             if self._depth_image is None or self._steps % self.depth_every == 0:
                 self._depth_image = self.camera.render(self.data)
@@ -474,16 +495,18 @@ class ParkourEnv(DogEnv):
             obs["scan"] = self._scan.observe(self.data.qpos[0:3], self.reader.rotation(self.data), self._progress)
         return obs
 
-    def _info(self, physics_error: bool) -> dict[str, Any]:
+    def _info(self, physics_error: bool, pose: np.ndarray | None = None) -> dict[str, Any]:
+        """The info of this step; ``pose``: :meth:`true_pose` now, if the caller has it (the info holds a copy)."""
+        distance = self.finish_s - self._progress
         return {
             "lap_time": self._lap_time,
             "finished": self._finished,
-            "cones_hit": int(self._cone_hit.sum()),
+            "cones_hit": self._n_cones_hit,
             "fallen": self._fallen,
             "progress": self._progress,
-            "distance_to_finish": max(0.0, self.finish_s - self._progress),
+            "distance_to_finish": distance if distance > 0.0 else 0.0,
             "physics_error": physics_error,
-            "true_pose": self.true_pose(),
+            "true_pose": self.true_pose() if pose is None else pose.copy(),
             "sim_time": float(self.data.time),
             "course": dict(self._course_info) if self._course_info is not None else None,
         }
