@@ -105,6 +105,8 @@ def evaluation_meta(args: argparse.Namespace) -> dict[str, Any]:
         "odometry_noise": args.odometry_noise,
         "max_steps": args.max_steps,
     }
+    if args.odometry_z_noise:  # recorded only when on: the records of before stay as they were
+        meta["odometry_z_noise"] = args.odometry_z_noise
     if args.policy == "expert":
         meta.update(
             gait=args.gait,
@@ -144,6 +146,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         "odometry_noise": args.odometry_noise,
         "start_jitter": (args.start_jitter, math.radians(args.start_jitter_deg)),
     }
+    if args.odometry_z_noise:
+        env_kwargs["odometry_z_noise"] = args.odometry_z_noise
     policy_gait = args.gait
     config = None
     if args.policy == "expert":
@@ -328,6 +332,9 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--episodes", type=COUNT, default=1)
     e.add_argument("--seed", type=SEED, default=0)
     e.add_argument("--odometry-noise", type=NON_NEGATIVE, default=0.0, help="pose drift, metres per metre travelled")
+    e.add_argument(
+        "--odometry-z-noise", type=NON_NEGATIVE, default=0.0, help="pose height drift, metres per metre travelled (off: 0)"
+    )
     e.add_argument("--start-jitter", type=NON_NEGATIVE, default=0.0, help="uniform spawn jitter, metres")
     e.add_argument("--start-jitter-deg", type=NON_NEGATIVE, default=0.0, help="uniform spawn yaw jitter, degrees")
     e.add_argument("--json", type=output_file, default=None, help="write the results as JSON")

@@ -28,7 +28,9 @@ climb: 1.2 slope, 1.4 step). Actions outside the box are clipped; NaN/inf or a w
   ``odometry_noise > 0`` it drifts: per metre travelled the position error grows by
   ``odometry_noise`` metres along a slowly turning random direction, and with
   ``odometry_yaw_noise > 0`` the yaw error random-walks by that many rad per sqrt(metre);
-  both re-drawn at each reset.
+  with ``odometry_z_noise > 0`` the height error grows by up to ``odometry_z_noise`` metres
+  per metre travelled, its rate ``odometry_z_noise * cos(phase)`` with a slowly turning phase
+  (the vertical twin of the position drift); all re-drawn at each reset.
 - ``depth`` (unless ``depth=False``): float32 ``(H, W)`` z-depth in metres from the
   ray-cast camera on the head (:class:`awesomedog_gym.sensors.DepthCamera`); ``0.0``
   where nothing is hit within 10 m. Cast every ``depth_every`` control steps (the
@@ -73,7 +75,7 @@ advancing the cycle. A changed course is compiled at reset, or taken from a cach
 last ``course_cache_size`` (8) compiled courses (``benchmarks/course_switch.py``); a fixed
 track is never rebuilt. ``dynamic_cones`` (free cones that can be knocked over),
 ``depth`` (True, False or ``(width, height)``), ``depth_every``, ``odometry_noise``,
-``odometry_yaw_noise``,
+``odometry_yaw_noise``, ``odometry_z_noise`` (off by default),
 ``reset_noise_scale`` (joint-angle noise at reset, rad), ``start_jitter`` ((metres, rad)
 uniform spawn jitter), ``frame_skip`` (physics steps per action), ``timestep``,
 ``render_mode``, ``width``/``height``/``camera_name`` (rendering), ``*_weight``,
@@ -87,7 +89,8 @@ uniform spawn jitter), ``frame_skip`` (physics steps per action), ``timestep``,
   which stays v0. The action box's amplitude high is 1.6, the gait's clip (it was 2.0, which
   the gait clipped to 1.6: the walk is the same; only ``proprio``'s previous action reads 1.6
   where it read up to 2.0); a divergence in the first step of an episode is now reported (it
-  went unseen).
+  went unseen). ``odometry_z_noise`` (height drift of the pose, off by default) added: with it
+  at 0 the observations and random draws are the same as before.
 """
 
 from __future__ import annotations
@@ -136,6 +139,7 @@ def check_keywords(
     odometry_yaw_noise: Any,
     reset_noise_scale: Any,
     start_jitter: Any,
+    odometry_z_noise: Any,
     progress_weight: Any,
     cone_hit_weight: Any,
     fall_weight: Any,
@@ -153,6 +157,7 @@ def check_keywords(
     for name, value in (
         ("odometry_noise", odometry_noise),
         ("odometry_yaw_noise", odometry_yaw_noise),
+        ("odometry_z_noise", odometry_z_noise),
         ("reset_noise_scale", reset_noise_scale),
         ("progress_weight", progress_weight),
         ("cone_hit_weight", cone_hit_weight),
@@ -218,6 +223,7 @@ class ParkourEnv(DogEnv):
         depth_every: int = 1,
         odometry_noise: float = 0.0,
         odometry_yaw_noise: float = 0.0,
+        odometry_z_noise: float = 0.0,
         reset_noise_scale: float = 0.0,
         start_jitter: tuple[float, float] = (0.0, 0.0),
         dynamic_cones: bool = False,
@@ -240,6 +246,7 @@ class ParkourEnv(DogEnv):
             depth_every=depth_every,
             odometry_noise=odometry_noise,
             odometry_yaw_noise=odometry_yaw_noise,
+            odometry_z_noise=odometry_z_noise,
             reset_noise_scale=reset_noise_scale,
             start_jitter=start_jitter,
             progress_weight=progress_weight,
@@ -254,6 +261,7 @@ class ParkourEnv(DogEnv):
         self._init_dog(render_mode, width, height, camera_name, frame_skip, fall_height)
         self.odometry_noise = float(odometry_noise)
         self.odometry_yaw_noise = float(odometry_yaw_noise)
+        self.odometry_z_noise = float(odometry_z_noise)
         self.reset_noise_scale = float(reset_noise_scale)
         self.start_jitter = (float(start_jitter[0]), float(start_jitter[1]))
         self.progress_weight = progress_weight
@@ -361,6 +369,9 @@ class ParkourEnv(DogEnv):
         self._prev_action = np.zeros(self.action_space.shape, dtype=np.float32)
         self._odom_offset = np.zeros(3)  # x, y, yaw errors of the pose observation
         self._odom_dir = rng.uniform(-math.pi, math.pi)
+        self._odom_z = 0.0  # z error of the pose observation, m
+        # The z drift's phase, drawn only with z drift on (the draws without it stay as they were).
+        self._odom_z_phase = rng.uniform(-math.pi, math.pi) if self.odometry_z_noise > 0 else 0.0
         self._depth_image = None
         self._state = self.reader.read(self.data, ground, self._scanner)
 
@@ -437,7 +448,8 @@ class ParkourEnv(DogEnv):
         return int(np.unique(new).size)
 
     def _update_odometry(self, xy: np.ndarray) -> None:
-        if self.odometry_noise <= 0 and self.odometry_yaw_noise <= 0:
+        """Grow the pose observation's drift by this step's travel (see the module docstring)."""
+        if self.odometry_noise <= 0 and self.odometry_yaw_noise <= 0 and self.odometry_z_noise <= 0:
             return
         step = float(np.linalg.norm(xy - self._prev_xy))
         rng = self.np_random
@@ -445,10 +457,15 @@ class ParkourEnv(DogEnv):
         self._odom_offset[0] += self.odometry_noise * step * math.cos(self._odom_dir)
         self._odom_offset[1] += self.odometry_noise * step * math.sin(self._odom_dir)
         self._odom_offset[2] += self.odometry_yaw_noise * math.sqrt(step) * rng.normal()
+        if self.odometry_z_noise > 0:  # drawn after the others: their stream is as without z drift
+            self._odom_z_phase += rng.normal(0.0, 0.3) * math.sqrt(step)
+            self._odom_z += self.odometry_z_noise * step * math.cos(self._odom_z_phase)
 
     def _observation(self) -> dict[str, np.ndarray]:
         pose = self.true_pose()
         pose[[0, 1, 3]] += self._odom_offset
+        if self._odom_z != 0.0:
+            pose[2] += self._odom_z
         pose[3] = (pose[3] + math.pi) % (2 * math.pi) - math.pi
         obs = {"proprio": pack_proprio(self._state, self._prev_action, self._proprio).copy(), "pose": pose.astype(np.float32)}
         if self.camera is not None:

@@ -203,11 +203,17 @@ class ExpertPolicy:
         if not (np.all(np.isfinite(pose)) and np.all(np.isfinite(proprio))):
             raise ValueError("observation has non-finite pose or proprio")
         x, y, z, yaw = pose
-        rot = body_rotation_from_yaw_gravity(yaw, proprio[SLICES["gravity"]])
+        gravity = proprio[SLICES["gravity"]]
+        rot = body_rotation_from_yaw_gravity(yaw, gravity)
         step, tel = self.step_count, self.telemetry
 
         if self.perception.due(step):
             self.perception.observe(observation["depth"], np.array([x, y, z]), rot)
+        # The odometry's pose in the map's frame (as it was when the registration's correction is zero).
+        corrected = self.perception.corrected_pose(x, y, z, yaw)
+        if corrected != (x, y, z, yaw):
+            x, y, z, yaw = corrected
+            rot = body_rotation_from_yaw_gravity(yaw, gravity)
         if self.planning.due(step):
             if self.planning.replan(self.perception.map1, x, y):
                 tel.relaxed_plans += 1

@@ -6,14 +6,15 @@ latest point cloud (the detector reads its height profile). World frame: x east,
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
 
 from awesomedog_gym.experts.mapper import Mapper, MapperConfig
 from awesomedog_gym.experts.occupancy_grid import OccupancyGrid
-from awesomedog_gym.experts.pointcloud import CameraMount, depth_to_world
+from awesomedog_gym.experts.pointcloud import CameraMount, depth_to_world, valid_depth_mask
+from awesomedog_gym.experts.registration import Registration, RegistrationConfig, image_normals
 from awesomedog_gym.experts.voxel_map import BoundsLike
 from awesomedog_gym.sensors import CameraIntrinsics
 
@@ -51,6 +52,9 @@ class PerceptionConfig:
     """m: both bands' ceiling (the original's 5 m: everything the camera sees)."""
     backend: Literal["numpy", "octomap"] = "numpy"
     """The voxel map: "numpy" (ours, vectorised) or "octomap" (OctoMap's own, the ``octomap`` extra)."""
+    registration: RegistrationConfig = field(default_factory=RegistrationConfig)
+    """The pose correction before each frame is inserted (floor fit and scan-to-map ICP,
+    :mod:`~awesomedog_gym.experts.registration`; ``method="none"``: the odometry's pose as it is)."""
 
 
 class Perception:
@@ -73,12 +77,16 @@ class Perception:
             max_range=c.max_range,
             mount=mount,
         )
+        self.registration = Registration(c.registration, c.resolution, _MAPPER.ground_tolerance)
         self.last_points: np.ndarray | None = None  # world (N, 3) m: the latest inserted cloud
+        self.last_pose: np.ndarray | None = None  # (x, y, z, yaw) m, rad: the trunk pose of the latest inserted cloud
 
     def reset(self) -> None:
-        """Forget the map and the last cloud."""
+        """Forget the map, the pose correction and the last cloud."""
         self.mapper.reset()
+        self.registration.reset()
         self.last_points = None
+        self.last_pose = None
 
     def due(self, step: int) -> bool:
         """Whether control step ``step`` inserts a frame (every ``map_every`` steps, from 0)."""
@@ -86,10 +94,30 @@ class Perception:
 
     def observe(self, depth: np.ndarray, body_position: np.ndarray, body_rotation: np.ndarray) -> None:
         """Insert one depth frame (H, W) m seen from the trunk at ``body_position`` (3,) m with
-        ``body_rotation`` (3, 3) trunk -> world."""
-        points, origin = depth_to_world(np.asarray(depth), self.intrinsics, body_position, body_rotation, self.mount)
+        ``body_rotation`` (3, 3) trunk -> world, both the odometry's: the registration corrects them
+        first (:meth:`corrected_pose` gives the corrected pose after)."""
+        depth = np.asarray(depth)
+        position, rotation = self._register(depth, body_position, body_rotation)
+        points, origin = depth_to_world(depth, self.intrinsics, position, rotation, self.mount)
         self.mapper.insert_points(points, origin)
         self.last_points = points
+        self.last_pose = np.array([*position, np.arctan2(rotation[1, 0], rotation[0, 0])])
+
+    def _register(self, depth: np.ndarray, position: np.ndarray, rotation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The trunk pose (position, rotation) to insert the frame at: the odometry's, corrected."""
+        if not self.registration.enabled:
+            return position, rotation
+        seen, _ = depth_to_world(depth, self.intrinsics, *self.registration.corrected_body(position, rotation, internal=True), self.mount)
+        valid = valid_depth_mask(depth, self.intrinsics)
+        grid = np.full((*depth.shape, 3), np.nan)
+        grid[valid] = seen
+        normals = image_normals(grid, depth, self.intrinsics.fx)[valid]
+        self.registration.register(seen, normals, position)
+        return self.registration.corrected_body(position, rotation)
+
+    def corrected_pose(self, x: float, y: float, z: float, yaw: float) -> tuple[float, float, float, float]:
+        """The odometry's pose (m, rad) in the map's frame: with the registration's correction."""
+        return self.registration.corrected_pose(x, y, z, yaw)
 
     @property
     def frames_inserted(self) -> int:

@@ -108,6 +108,8 @@ def build_run(args: argparse.Namespace) -> Any:
         check_fallback(args.gait_fallback)
     suites = tuple(s.strip() for s in args.suite.split(",") if s.strip())
     env_kwargs = {"odometry_noise": args.odometry_noise, "start_jitter": [args.start_jitter, math.radians(args.start_jitter_deg)]}
+    if args.odometry_z_noise:  # only when on: the records of before stay as they were
+        env_kwargs["odometry_z_noise"] = args.odometry_z_noise
     return SuiteRun(
         suites=suites,
         courses=args.courses,
@@ -140,6 +142,7 @@ def _options(args: argparse.Namespace) -> list[str]:
             opts += [flag, value]
     for flag, value in (
         ("--odometry-noise", args.odometry_noise),
+        ("--odometry-z-noise", args.odometry_z_noise),
         ("--start-jitter", args.start_jitter),
         ("--start-jitter-deg", args.start_jitter_deg),
     ):
