@@ -108,7 +108,7 @@ class ExpertPolicy:
         (its route and final goal) and behaviour (the state machine's initial yaw, the spawn's)."""
         c = self.config
         self.track = track
-        self.perception = Perception(c.perception, self.intrinsics, self.mount, track.bounds)
+        self.perception = Perception(c.perception, self.intrinsics, self.mount, track.bounds, track.cone_shape)
         self.planning = Planning(c.planning, track)
         self.behaviour = Behaviour(c.behaviour, initial_yaw=track.spawn.yaw)
 

@@ -17,6 +17,7 @@ from awesomedog_gym.experts.pointcloud import CameraMount, depth_to_world, valid
 from awesomedog_gym.experts.registration import Registration, RegistrationConfig, image_normals
 from awesomedog_gym.experts.voxel_map import BoundsLike
 from awesomedog_gym.sensors import CameraIntrinsics
+from awesomedog_gym.track import ConeShape
 
 _MAPPER = MapperConfig()  # the mapper's own defaults (octomap_server's, as the original launched it)
 
@@ -53,17 +54,25 @@ class PerceptionConfig:
     backend: Literal["numpy", "octomap"] = "numpy"
     """The voxel map: "numpy" (ours, vectorised) or "octomap" (OctoMap's own, the ``octomap`` extra)."""
     registration: RegistrationConfig = field(default_factory=RegistrationConfig)
-    """The pose correction before each frame is inserted (floor fit and scan-to-map ICP,
+    """The pose correction before each frame is inserted (floor fit and the cones as landmarks,
     :mod:`~awesomedog_gym.experts.registration`; ``method="none"``: the odometry's pose as it is)."""
 
 
 class Perception:
     """Depth frames into the voxel map of one course; ``map1``, ``map2`` and the last cloud out.
 
-    ``bounds``: the mapped x-y area (``Track.bounds``); ``intrinsics``, ``mount``: the camera's.
+    ``bounds``: the mapped x-y area (``Track.bounds``); ``intrinsics``, ``mount``: the camera's;
+    ``cone_shape``: the track's traffic cone (``Track.cone_shape``), the registration's landmark.
     """
 
-    def __init__(self, config: PerceptionConfig, intrinsics: CameraIntrinsics, mount: CameraMount, bounds: BoundsLike) -> None:
+    def __init__(
+        self,
+        config: PerceptionConfig,
+        intrinsics: CameraIntrinsics,
+        mount: CameraMount,
+        bounds: BoundsLike,
+        cone_shape: ConeShape = ConeShape(),
+    ) -> None:
         self.config = config
         self.intrinsics = intrinsics
         self.mount = mount
@@ -77,7 +86,7 @@ class Perception:
             max_range=c.max_range,
             mount=mount,
         )
-        self.registration = Registration(c.registration, c.resolution, _MAPPER.ground_tolerance)
+        self.registration = Registration(c.registration, c.resolution, _MAPPER.ground_tolerance, cone_shape)
         self.last_points: np.ndarray | None = None  # world (N, 3) m: the latest inserted cloud
         self.last_pose: np.ndarray | None = None  # (x, y, z, yaw) m, rad: the trunk pose of the latest inserted cloud
 
@@ -107,7 +116,9 @@ class Perception:
         """The trunk pose (position, rotation) to insert the frame at: the odometry's, corrected."""
         if not self.registration.enabled:
             return position, rotation
-        seen, _ = depth_to_world(depth, self.intrinsics, *self.registration.corrected_body(position, rotation, internal=True), self.mount)
+        seen, _ = depth_to_world(
+            depth, self.intrinsics, *self.registration.corrected_body(position, rotation, internal=True), self.mount
+        )
         valid = valid_depth_mask(depth, self.intrinsics)
         grid = np.full((*depth.shape, 3), np.nan)
         grid[valid] = seen

@@ -1,29 +1,36 @@
-"""Pose correction for drifting odometry: the floor's height, then scan-to-map alignment.
+"""Pose correction for drifting odometry: the floor's height, then the cones as landmarks.
 
 The pose observation drifts (Parkour-v0's ``odometry_noise``, ``odometry_yaw_noise``,
 ``odometry_z_noise``): a cloud inserted at the drifted pose smears the cones and closes the
 corridors. :class:`Registration` keeps a correction (offsets added to the odometry's x, y, z and
-yaw) and refines it on every depth frame before the frame is inserted:
+yaw) and refines it on every depth frame, before the frame is inserted into the voxel map:
 
 - **z from the floor** (:func:`fit_floor_height`): the course's floor is flat at world z = 0, so
   the height of the lowest large horizontal plane in the frame's near field is the z error
   (octomap_server fits the ground plane rather than trusting the pose's z). Roll and pitch
   come from gravity, which the odometry does not drift, so only the plane's height is fitted.
-- **x, y, yaw by ICP** (:func:`icp_se2`, KISS-ICP's scheme in the plane): the frame's points
-  above the floor (cones, obstacle faces) are matched to their nearest neighbours in a map of
-  the points registered before (:class:`PointMap`, voxel-filtered as KISS-ICP's voxel hash
-  map), and the 2D rigid motion minimising the robust (Geman-McClure) point-to-point error is
-  solved in closed form, a few iterations.
+- **x, y, yaw from the cones** (a 2D landmark scan matcher): the frame's points on steep
+  surfaces (:func:`image_normals`) are grouped into blobs on a grid (:class:`BlobGrid`); a blob
+  whose points lie on a traffic cone's surface (:func:`fit_cone`: the cone's known radius at
+  each height, ``Track.cone_shape``) gives that cone's centre to a millimetre even from the half
+  the camera sees. The centres are matched to the cones mapped before (:class:`ConeMap`) and
+  the planar rigid motion that best aligns them (:func:`align_se2`, weighted least squares) is
+  the frame's correction.
 
-Two estimates are kept: the *internal* one, updated on every frame (the point map is built at
-it, so no drift creeps in), and the *published* one that the mapper and the controller use,
-moved to the internal one only when they differ by more than a dead band derived from the map
-resolution (half a cell; the yaw that moves a point at the match range by half a cell; for z
-half the ground filter's tolerance). Below the dead band a correction would not change which
-cell a point falls in by more than rounding; with exact odometry the published correction
-stays exactly zero and the expert's laps are the same, bit for bit. A sanity gate refuses
-a frame's correction larger than the drift the odometry can have built up since the last
-accepted one (``max_drift_rate`` times the distance travelled, plus the dead band).
+  (Point-to-point and point-to-plane ICP against the frame's own earlier points, KISS-ICP's
+  scheme, were tried first: with the 120x90 image a cone 2 m away is a dozen points, and the
+  partial views biased each frame by about 5 mm on exact poses, 0.2-0.3 m over a lap; the
+  cone fit does not depend on which side of the cone is seen.)
+
+Two estimates are kept: the *internal* one, updated on every frame (the cone map is built at
+it), and the *published* one that the mapper and the controller use, moved to the internal one
+only when they differ by more than a dead band derived from the map resolution (half a cell;
+the yaw that moves a point at the match range by half a cell; for z half the ground filter's
+tolerance). Below the dead band a correction would not move a point to another cell by more
+than rounding; with exact odometry the published correction stays exactly zero, and the
+expert's laps are the same, bit for bit. A sanity gate refuses a frame's correction larger
+than the drift the odometry can have built up since the last accepted one
+(``max_drift_rate`` times the distance travelled, plus the dead band).
 
 World frame: x east, y north, z up, metres; yaw rad, 0 along +x, counter-clockwise.
 """
@@ -35,48 +42,62 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-from scipy.spatial import cKDTree
+from scipy import ndimage
 
-#: The lowest ground the floor estimate may confuse with the floor: the generator's lowest step
-#: (``course_gen.LEVELS['easy'].step_height[0]``, 0.03 m) is this far above the floor.
+from awesomedog_gym.track import ConeShape
+from awesomedog_gym.world import CONE_SIDES
+
+#: m: the lowest ground the floor estimate may confuse with the floor: the generator's lowest
+#: step (``course_gen.LEVELS['easy'].step_height[0]``) stands this far above the floor.
 LOWEST_OBSTACLE = 0.03
+
+#: m: the farthest a fitted cone is matched to a mapped one: below half the 0.375 m between
+#: neighbouring cones along a row (course.md), so a cone never matches its neighbour.
+MAX_MATCH_DISTANCE = 0.15
+
+#: m: the farthest the dog can walk on an obstacle's top: the generator's longest obstacle along
+#: the route (``course_gen`` step and stair depths, at most 1.4 m) plus the trunk's 0.5 m length.
+#: Without a floor fit for longer, the dog stands on the floor, the lowest plane in view.
+LONGEST_ON_OBSTACLE = 1.9
 
 
 @dataclass(frozen=True)
 class RegistrationConfig:
-    """Scan-to-map registration and the floor fit (``method="none"``: trust the odometry, as before)."""
+    """The floor fit and the cone scan matcher (``method="none"``: trust the odometry, as before)."""
 
-    method: Literal["icp", "none"] = "icp"
-    """"icp": the floor fit corrects z and ICP corrects x, y and yaw before each frame is inserted;
+    method: Literal["cones", "none"] = "cones"
+    """"cones": the floor fit corrects z and the cones x, y and yaw before each frame is inserted;
     "none": the odometry's pose goes to the map as it is (the original stack)."""
     max_drift_rate: float = 0.05
     """m per m travelled: the most position (and height) drift the gate lets a frame's correction
     explain. Above the 0.03 m/m the README measures the expert under, so a true correction passes;
-    far below what a wrong match (a cone 0.3-0.5 m along a row) would give over a frame's 0.2 m."""
+    far below a wrong match (a cone matched to its neighbour 0.375 m along the row)."""
     max_yaw_drift_rate: float = 0.02
     """rad per m travelled: the most yaw drift the gate lets a frame's correction explain (about
-    1 degree per metre: the yaw a 0.05 m/m position drift amounts to at the 2.5 m match range)."""
+    1 degree per metre: the yaw that moves a cone 2.5 m away by the 0.05 m/m position drift)."""
     dead_band_cells: float = 0.5
     """Map cells: the published x, y correction moves only when the internal one differs from it
     by more (half a cell: a point then lands in its cell up to rounding); the yaw dead band is the
     angle that moves a point at ``match_range`` by as much."""
     match_range: float = 2.5
-    """m: the frame's points farther from the trunk are neither matched nor added to the point map.
-    At the 120x90 image's 45 px focal length a point 2.5 m away is 5.6 cm from its neighbour,
-    about one map cell; farther, a cone gives too few points to match."""
-    point_spacing_cells: float = 0.5
-    """Map cells: the point map keeps one point per cube of this edge (KISS-ICP keeps a few per
-    voxel): dense enough that the nearest map point of a cone's surface point lies within a
-    quarter cell of the surface, sparse enough that a lap's map stays a few 10 000 points."""
+    """m: cones farther from the trunk are not fitted. At the 120x90 image's 45 px focal length a
+    cone 2.5 m away spans 2-3 columns and about 9 points on its side, the fewest a fit takes."""
+    cluster_cells: float = 0.5
+    """Map cells: the grid the frame's steep points are grouped on (2.5 cm): finer than the
+    0.2 m between two cones' bases (0.375 m apart, 0.145 m wide), coarser than the 5.6 cm between
+    a cone's points at the match range along the diagonal of two cells."""
+    min_cone_points: int = 9
+    """Fewest points of a blob for a cone fit (a cone at the match range, see ``match_range``)."""
+    max_cone_rms: float = 0.005
+    """m: a blob is a cone when its points lie this close to the cone's surface, rms: the 16-sided
+    mesh of the cone differs from the round cone by up to 1.4 mm at the base, the exact ray-cast
+    depth by float32 rounding; a box's face or a wall fits far worse."""
     max_correspondence_cells: float = 2.0
-    """Map cells: matches farther apart are outliers (new cones, occlusions). Twice a cell covers
-    the dead band's half cell, the point spacing and a frame's drift, and stays below a cone's
-    0.2 m base, so a point never matches the next cone."""
-    min_matches: int = 30
-    """Fewest matched points for a correction: a cone 2 m away gives about 30 points in the
-    120x90 image; fewer (the map still empty at the start, a bare stretch) leave the pose as it is."""
-    iterations: int = 10
-    """Most ICP iterations per frame (it converges in 3-5 from the odometry's guess)."""
+    """Map cells: a fitted cone matches a mapped one this close (0.1 m): more than the dead band and
+    a frame's drift together, less than half the 0.375 m between neighbouring cones."""
+    min_cones: int = 2
+    """Fewest matched cones for a correction (two fix x, y and yaw; with one, a mis-fit blob alone
+    would move the pose)."""
     floor_near_field: float = 2.0
     """m: floor points within this distance of the trunk are fitted (the floor the dog is about to
     walk on, seen densely: at 2 m a pixel row of the 90 deg camera is 4 cm of floor)."""
@@ -84,8 +105,8 @@ class RegistrationConfig:
     """m: the height histogram's bin, the ground filter's tolerance (``MapperConfig.ground_tolerance``):
     the exact depth of the ray-cast camera puts all of a flat floor's points in one or two bins."""
     floor_min_points: int = 100
-    """Fewest points in the floor's bin for a plane: a 0.3 x 0.3 m floor patch at 1.5 m
-    (about 9 x 9 px); a ramp (at least 4 deg) spreads over many bins and never reaches it in one."""
+    """Fewest points in the floor's bin for a plane: a 0.3 x 0.3 m floor patch 1.5 m away (about
+    9 x 9 px); a ramp (4 degrees and steeper) spreads over many bins and never fills one so."""
     floor_dead_band: float = 0.005
     """m: the published z correction moves only when the internal one differs by more: half the
     ground filter's 0.01 m tolerance, so floor points stay filtered as ground either way."""
@@ -96,7 +117,8 @@ class RegistrationConfig:
             "max_yaw_drift_rate",
             "dead_band_cells",
             "match_range",
-            "point_spacing_cells",
+            "cluster_cells",
+            "max_cone_rms",
             "max_correspondence_cells",
             "floor_near_field",
             "floor_bin",
@@ -105,10 +127,10 @@ class RegistrationConfig:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"registration.{name} must be a finite number >= 0, got {value}")
-        for name in ("match_range", "point_spacing_cells", "max_correspondence_cells", "floor_near_field", "floor_bin"):
+        for name in ("match_range", "cluster_cells", "max_correspondence_cells", "floor_near_field", "floor_bin"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"registration.{name} must be > 0, got {getattr(self, name)}")
-        for name in ("min_matches", "iterations", "floor_min_points"):
+        for name in ("min_cone_points", "min_cones", "floor_min_points"):
             value = getattr(self, name)
             if int(value) != value or value < 1:
                 raise ValueError(f"registration.{name} must be a whole number >= 1, got {value}")
@@ -127,16 +149,35 @@ class PoseCorrection:
     def is_zero(self) -> bool:
         return self.dx == 0.0 and self.dy == 0.0 and self.dz == 0.0 and self.dyaw == 0.0
 
+    def as_array(self) -> np.ndarray:
+        """(dx, dy, dz, dyaw)."""
+        return np.array([self.dx, self.dy, self.dz, self.dyaw])
+
 
 @dataclass(frozen=True)
 class Se2Estimate:
-    """An ICP result: rotate by ``dyaw`` (rad) about ``centre``, then translate by (dx, dy) (m)."""
+    """A planar rigid motion: rotate by ``dyaw`` (rad) about a centre, then translate by (dx, dy) (m)."""
 
     dx: float
     dy: float
     dyaw: float
-    matches: int
-    rms: float  # m: the matched points' residual after alignment
+    matches: int  # cones it was fitted to
+
+
+@dataclass(frozen=True)
+class ConeFit:
+    """Fitted cones of one frame: centres (K, 2) m in the plane, points per cone (K,), rms (K,) m,
+    the centres' variances (K,) m^2."""
+
+    centres: np.ndarray
+    points: np.ndarray
+    rms: np.ndarray
+    variance: np.ndarray
+
+    @property
+    def weights(self) -> np.ndarray:
+        """(K,) 1 / m^2: inverse variances, how much each cone counts."""
+        return 1.0 / self.variance
 
 
 # ----------------------------------------------------------------- pure algorithms
@@ -166,10 +207,11 @@ def fit_floor_height(
     """Height (m) of the lowest large horizontal plane among ``points`` (N, 3) within ``near_field``
     m of ``centre_xy`` and ``window`` m of ``expected``; None if no bin holds ``min_points``.
 
-    The points' heights are binned (``bin_size``, bins aligned on ``expected``); the floor is the
-    lowest bin holding ``min_points`` (obstacles stand on the floor, so their flat tops are higher;
-    a ramp's points spread over many bins); its height is the median of the points in it and its
-    two neighbours (a plane lying on a bin edge)."""
+    The points' heights are binned (``bin_size``, bins aligned on ``expected - window``); the floor
+    is the lowest bin holding ``min_points`` that, with the bin above, holds at least half of the
+    points within three bins of it (a horizontal plane fills one or two bins; a ramp spreads over
+    many; obstacles stand on the floor, so their flat tops are higher); its height is the median
+    of the points in it and its two neighbours (a plane lying on a bin edge)."""
     pts = np.asarray(points, dtype=float)
     if pts.ndim != 2 or pts.shape[1] != 3 or len(pts) == 0:
         return None
@@ -182,7 +224,10 @@ def fit_floor_height(
     lo = expected - window
     bins = np.floor((z - lo) / bin_size).astype(np.int64)
     counts = np.bincount(bins)
-    large = np.flatnonzero(counts >= min_points)
+    # A horizontal plane fills one or two bins; a ramp (>= 4 deg) spreads evenly over several.
+    near_sum = np.convolve(np.pad(counts, 3), np.ones(7, dtype=np.int64), mode="valid")
+    pair = counts + np.concatenate([counts[1:], [0]])
+    large = np.flatnonzero((counts >= min_points) & (2 * pair >= near_sum))
     if len(large) == 0:
         return None
     b = int(large[0])
@@ -204,9 +249,12 @@ def image_normals(points_grid: np.ndarray, depth: np.ndarray, focal: float) -> n
     dv = g[2:, 1:-1] - g[:-2, 1:-1]
     limit = 4.0 * np.asarray(depth, dtype=float)[1:-1, 1:-1] / focal
     with np.errstate(invalid="ignore"):
-        ok = (np.linalg.norm(du, axis=-1) <= limit) & (np.linalg.norm(dv, axis=-1) <= limit)
-        n = np.cross(du, dv)
-        length = np.linalg.norm(n, axis=-1)
+        ok = (np.einsum("ijk,ijk->ij", du, du) <= limit * limit) & (np.einsum("ijk,ijk->ij", dv, dv) <= limit * limit)
+        n = np.empty_like(du)
+        n[..., 0] = du[..., 1] * dv[..., 2] - du[..., 2] * dv[..., 1]
+        n[..., 1] = du[..., 2] * dv[..., 0] - du[..., 0] * dv[..., 2]
+        n[..., 2] = du[..., 0] * dv[..., 1] - du[..., 1] * dv[..., 0]
+        length = np.sqrt(np.einsum("ijk,ijk->ij", n, n))
         ok &= length > 0
         n /= np.where(ok, length, 1.0)[..., None]
     n[~ok] = np.nan
@@ -214,113 +262,238 @@ def image_normals(points_grid: np.ndarray, depth: np.ndarray, focal: float) -> n
     return out
 
 
-def icp_se2(
-    source: np.ndarray,
-    target: cKDTree,
-    target_normals: np.ndarray,
-    centre_xy: np.ndarray,
-    max_distance: float,
-    iterations: int,
-    min_matches: int,
-) -> Se2Estimate | None:
-    """Align ``source`` (N, 3) to the points of the KD-tree ``target`` (normals ``target_normals``
-    (M, 3)) by a planar rigid motion about ``centre_xy``: point-to-plane ICP with the normals'
-    horizontal parts (a floor or a step's top constrains nothing in the plane; a cone's side or
-    an obstacle's face constrains along its normal), Gauss-Newton, Geman-McClure weights of
-    scale ``max_distance / 3`` as KISS-ICP's. Matches are nearest neighbours in 3D within
-    ``max_distance`` m; the motion moves x, y only. None when fewer than ``min_matches`` match.
-    A direction nothing constrains (a straight wall's length) keeps the odometry's guess."""
-    centre = np.asarray(centre_xy, dtype=float)
-    src = np.asarray(source, dtype=float)
-    if len(src) < min_matches or target.n == 0:
-        return None
-    data = target.data
-    kernel = max_distance / 3.0
-    dx = dy = dyaw = 0.0
-    matches, rms = 0, math.inf
-    for _ in range(iterations):
-        moved = apply_se2(src, centre, dx, dy, dyaw)
-        dist, idx = target.query(moved, k=1, distance_upper_bound=max_distance)
-        ok = np.isfinite(dist)
-        matches = int(ok.sum())
-        if matches < min_matches:
-            return None
-        p, q, n = moved[ok], data[idx[ok]], target_normals[idx[ok]]
-        nx, ny = n[:, 0], n[:, 1]
-        r = nx * (p[:, 0] - q[:, 0]) + ny * (p[:, 1] - q[:, 1])
-        # d(moved)/d(dx, dy, dyaw) at the current motion: (1, 0), (0, 1), (-(py - cy), px - cx).
-        jac = np.column_stack([nx, ny, -nx * (p[:, 1] - centre[1]) + ny * (p[:, 0] - centre[0])])
-        w = kernel * kernel / (kernel + r * r) ** 2
-        h = jac.T @ (jac * w[:, None])
-        g = jac.T @ (w * r)
-        # A little damping (1e-6 of the information's scale) keeps unconstrained directions at 0.
-        h += np.eye(3) * (1e-6 * max(float(np.trace(h)), 1e-12))
-        step = -np.linalg.solve(h, g)
-        # Compose: the increment rotates about the centre too, after the current motion.
-        d0 = rotate_about(np.array([[dx, dy]]) + centre, centre, float(step[2]))[0] - centre
-        dx, dy, dyaw = float(d0[0] + step[0]), float(d0[1] + step[1]), dyaw + float(step[2])
-        rms = float(np.sqrt(np.mean(r * r)))
-        if math.hypot(step[0], step[1]) < 1e-4 and abs(step[2]) < 1e-5:
-            break
-    return Se2Estimate(dx, dy, dyaw, matches, rms)
-
-
-class PointMap:
-    """The registered points (world frame, m), one per cube of edge ``spacing`` (the first kept),
-    as KISS-ICP's voxel hash map; vectorised inserts, no per-point Python loop."""
-
-    _SHIFT = 1 << 20  # keys of +-2^20 cubes per axis: +-26 km at 2.5 cm
-
-    def __init__(self, spacing: float) -> None:
-        if not (math.isfinite(spacing) and spacing > 0):
-            raise ValueError(f"point map spacing must be > 0 m, got {spacing}")
-        self.spacing = float(spacing)
-        self.reset()
-
-    def reset(self) -> None:
-        self.points = np.empty((0, 3))
-        self.normals = np.empty((0, 3))  # unit surface normals of the points
-        self._keys = np.empty(0, dtype=np.int64)  # sorted
-
-    def __len__(self) -> int:
-        return len(self.points)
-
-    def keys_of(self, points: np.ndarray) -> np.ndarray:
-        """(N,) int64 key of each point's cube."""
-        k = np.floor(points / self.spacing).astype(np.int64) + self._SHIFT
-        return (k[:, 0] << 42) | (k[:, 1] << 21) | k[:, 2]
-
-    def insert(self, points: np.ndarray, normals: np.ndarray) -> None:
-        """Add ``points`` (N, 3) with their unit ``normals`` (N, 3) whose cubes hold no point yet (one per new cube)."""
-        pts = np.asarray(points, dtype=float).reshape(-1, 3)
-        nrm = np.asarray(normals, dtype=float).reshape(-1, 3)
-        if len(pts) == 0:
-            return
-        keys = self.keys_of(pts)
-        keys, first = np.unique(keys, return_index=True)
-        pos = np.searchsorted(self._keys, keys)
-        present = np.zeros(len(keys), dtype=bool)
-        if len(self._keys):
-            present = (pos < len(self._keys)) & (self._keys[np.minimum(pos, len(self._keys) - 1)] == keys)
-        keys, first = keys[~present], first[~present]
-        if len(keys) == 0:
-            return
-        all_keys = np.concatenate([self._keys, keys])
-        order = np.argsort(all_keys, kind="stable")
-        self._keys = all_keys[order]
-        self.points = np.concatenate([self.points, pts[first]])[order]
-        self.normals = np.concatenate([self.normals, nrm[first]])[order]
-
-    def near(self, centre_xy: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
-        """The points (and their normals) within ``radius`` m of ``centre_xy`` (2,) in the plane."""
-        rel = self.points[:, :2] - np.asarray(centre_xy, dtype=float)
-        keep = np.einsum("ij,ij->i", rel, rel) <= radius * radius
-        return self.points[keep], self.normals[keep]
-
-
 def wrap_angle(angle: float) -> float:
     """``angle`` (rad) in [-pi, pi)."""
     return (angle + math.pi) % (2 * math.pi) - math.pi
+
+
+class BlobGrid:
+    """8-connected blobs of the cells (edge ``cell`` m) that hold one of ``points_xy`` (N, 2):
+    ``labels`` (N,) the blob of each point, 0..; :meth:`label_of` looks other points up."""
+
+    def __init__(self, points_xy: np.ndarray, cell: float) -> None:
+        pts = np.asarray(points_xy, dtype=float).reshape(-1, 2)
+        self.cell = float(cell)
+        if len(pts) == 0:
+            self.origin = np.zeros(2, dtype=np.int64)
+            self.grid = np.zeros((1, 1), dtype=np.int64)
+            self.labels = np.empty(0, dtype=np.int64)
+            return
+        keys = np.floor(pts / cell).astype(np.int64)
+        self.origin = keys.min(axis=0)
+        keys -= self.origin
+        occupied = np.zeros(tuple(int(v) + 1 for v in keys.max(axis=0)), dtype=bool)
+        occupied[keys[:, 0], keys[:, 1]] = True
+        self.grid, _ = ndimage.label(occupied, structure=np.ones((3, 3), dtype=bool))
+        self.labels = self.grid[keys[:, 0], keys[:, 1]].astype(np.int64) - 1
+
+    def label_of(self, points_xy: np.ndarray) -> np.ndarray:
+        """(M,) the blob whose cell holds each of ``points_xy`` (M, 2); -1 for a cell of no blob."""
+        keys = np.floor(np.asarray(points_xy, dtype=float).reshape(-1, 2) / self.cell).astype(np.int64) - self.origin
+        inside = np.all((keys >= 0) & (keys < self.grid.shape), axis=1)
+        out = np.full(len(keys), -1, dtype=np.int64)
+        out[inside] = self.grid[keys[inside, 0], keys[inside, 1]] - 1
+        return out
+
+
+def cone_radius(
+    shape: ConeShape, height_above_base: np.ndarray, angle: np.ndarray | None = None, sides: int = CONE_SIDES
+) -> np.ndarray:
+    """The cone's radius (m) at ``height_above_base`` (m), linear from the base to the top, in the
+    direction ``angle`` (rad, world frame) from its axis: the world builds it as a ``sides``-gon
+    with a vertex along +x (:func:`awesomedog_gym.world.build_spec`); None: the vertices' radius."""
+    rb, rt = shape.base_diameter / 2, shape.top_diameter / 2
+    h = np.clip(np.asarray(height_above_base, dtype=float), 0.0, shape.height)
+    radius = rb - (rb - rt) * h / shape.height
+    if angle is None:
+        return radius
+    sector = 2 * math.pi / sides
+    off = np.mod(np.asarray(angle, dtype=float), sector) - sector / 2
+    return radius * math.cos(sector / 2) / np.cos(off)
+
+
+def fit_cone(
+    points: np.ndarray, base_z: float | None, viewer_xy: np.ndarray, shape: ConeShape, iterations: int = 10
+) -> tuple[np.ndarray, float, float]:
+    """Centre (2,) m, rms (m) and the centre's variance (m^2, the trace of its covariance) of the
+    cone ``shape`` whose side holds ``points`` (N, 3), standing at ``base_z`` m (None: unknown,
+    fitted too, started at the lowest point), seen from ``viewer_xy`` (2,).
+
+    Gauss-Newton on the distances from the axis minus the (polygonal, :func:`cone_radius`) radius
+    at each point's height and bearing, started behind the points (the side seen faces the
+    viewer). The variance is the residual's (at least 1 mm, the mesh's deviation from a round
+    cone) through the fit's information, so a narrow arc or a free base counts for less."""
+    pts = np.asarray(points, dtype=float)
+    xy = pts[:, :2]
+    free = base_z is None
+    base = float(pts[:, 2].min()) if free else float(base_z)
+    slope = (shape.base_diameter - shape.top_diameter) / 2 / shape.height
+    mean = xy.mean(axis=0)
+    away = mean - np.asarray(viewer_xy, dtype=float)
+    centre = mean + away / max(float(np.linalg.norm(away)), 1e-9) * float(cone_radius(shape, pts[:, 2] - base).mean())
+
+    def residual(centre: np.ndarray, base: float) -> tuple[np.ndarray, np.ndarray]:
+        rel = xy - centre
+        dist = np.maximum(np.sqrt(rel[:, 0] * rel[:, 0] + rel[:, 1] * rel[:, 1]), 1e-9)
+        res = dist - cone_radius(shape, pts[:, 2] - base, np.arctan2(rel[:, 1], rel[:, 0]))
+        jac = np.empty((len(xy), 3 if free else 2))
+        jac[:, 0] = -rel[:, 0] / dist
+        jac[:, 1] = -rel[:, 1] / dist
+        if free:
+            jac[:, 2] = -slope
+        return res, jac
+
+    info = np.eye(3 if free else 2)
+    for _ in range(iterations):
+        res, jac = residual(centre, base)
+        info = jac.T @ jac
+        try:
+            step = -np.linalg.solve(info, jac.T @ res)
+        except np.linalg.LinAlgError:
+            return centre, math.inf, math.inf
+        centre = centre + step[:2]
+        if free:
+            base += float(step[2])
+        if float(np.abs(step).max()) < 1e-6:
+            break
+    res, jac = residual(centre, base)
+    rms = float(np.sqrt(np.mean(res * res)))
+    sigma2 = max(rms, 1e-3) ** 2
+    try:
+        cov = np.linalg.inv(jac.T @ jac) * sigma2
+        variance = float(cov[0, 0] + cov[1, 1])
+    except np.linalg.LinAlgError:
+        variance = math.inf
+    return centre, rms, variance
+
+
+def fit_cones(
+    steep: np.ndarray,
+    flat: np.ndarray,
+    viewer_xy: np.ndarray,
+    shape: ConeShape,
+    cell: float,
+    min_points: int,
+    max_rms: float,
+    max_gap: float = LOWEST_OBSTACLE - 0.01,
+) -> ConeFit:
+    """The standing cones among a frame's points on steep surfaces ``steep`` (N, 3), with
+    ``flat`` (M, 3) its points on horizontal ones (the floor at z = 0, the obstacles' tops).
+
+    Blobs of ``steep`` (:class:`BlobGrid`) with ``min_points`` and more, no wider than a cone's
+    base (plus a cell) and no higher than a cone, are fitted (:func:`fit_cone`): standing on the
+    highest horizontal surface within four cells around them below their lowest point (or the
+    floor) when their lowest point is within ``max_gap`` m of it, else on a base fitted too.
+    Those within ``max_rms`` of the cone's surface are cones."""
+    empty = ConeFit(np.empty((0, 2)), np.empty(0, dtype=np.int64), np.empty(0), np.empty(0))
+    if len(steep) == 0:
+        return empty
+    blobs = BlobGrid(steep[:, :2], cell)
+    labels = blobs.labels
+    counts = np.bincount(labels)
+    lowest = np.full(len(counts), np.inf)
+    highest = np.full(len(counts), -np.inf)
+    np.minimum.at(lowest, labels, steep[:, 2])
+    np.maximum.at(highest, labels, steep[:, 2])
+    # The surface each blob stands on: the floor, or the highest flat point around it below it.
+    support = np.zeros(len(counts))
+    if len(flat):
+        around = BlobGrid.__new__(BlobGrid)
+        around.cell, around.origin = blobs.cell, blobs.origin
+        around.grid = ndimage.maximum_filter(blobs.grid, size=9, mode="constant")
+        lab = around.label_of(flat[:, :2])
+        ok = lab >= 0
+        ok[ok] = flat[ok, 2] <= lowest[lab[ok]] + 0.5 * max_gap
+        np.maximum.at(support, lab[ok], flat[ok, 2])
+    known = lowest - support <= max_gap  # the base seen: on the floor or on the flat surface around
+    candidates = np.flatnonzero((counts >= min_points) & (highest <= np.where(known, support, lowest) + shape.height + cell))
+    width = (shape.base_diameter + cell) * math.sqrt(2)
+    order = np.argsort(labels, kind="stable")
+    bounds = np.concatenate([[0], np.cumsum(counts)])
+    centres, npts, rms, variance = [], [], [], []
+    for lab in candidates:  # one per blob (a few per frame), each fit vectorised over its points
+        blob = steep[order[bounds[lab] : bounds[lab + 1]]]
+        if float(np.hypot(*np.ptp(blob[:, :2], axis=0))) > width:
+            continue
+        centre, err, var = fit_cone(blob, float(support[lab]) if known[lab] else None, viewer_xy, shape)
+        if err <= max_rms and math.isfinite(var):
+            centres.append(centre)
+            npts.append(len(blob))
+            rms.append(err)
+            variance.append(var)
+    if not centres:
+        return empty
+    return ConeFit(np.array(centres), np.array(npts, dtype=np.int64), np.array(rms), np.array(variance))
+
+
+def align_se2(source: np.ndarray, target: np.ndarray, weights: np.ndarray, centre_xy: np.ndarray) -> Se2Estimate:
+    """The planar rigid motion about ``centre_xy`` taking ``source`` (N, 2) onto ``target`` (N, 2)
+    in the weighted least-squares sense (closed form); a translation only for one pair."""
+    src, dst = np.asarray(source, dtype=float), np.asarray(target, dtype=float)
+    w = np.asarray(weights, dtype=float)
+    centre = np.asarray(centre_xy, dtype=float)
+    cs, cd = (w @ src) / w.sum(), (w @ dst) / w.sum()
+    angle = 0.0
+    if len(src) >= 2:
+        a, b = src - cs, dst - cd
+        angle = math.atan2(float(w @ (a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])), float(w @ (a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1])))
+    # p -> R (p - C) + C + d maps cs to cd: d = cd - C - R (cs - C).
+    d = cd - rotate_about(cs[None], centre, angle)[0]
+    return Se2Estimate(float(d[0]), float(d[1]), angle, len(src))
+
+
+class ConeMap:
+    """The cones mapped so far: centres (M, 2) m, world frame, each the mean of its fits weighted
+    by their inverse variances (``weights``, 1 / m^2)."""
+
+    def __init__(self) -> None:
+        self.reset()
+
+    def reset(self) -> None:
+        self.centres = np.empty((0, 2))
+        self.weights = np.empty(0)
+
+    def __len__(self) -> int:
+        return len(self.centres)
+
+    def near(self, centre_xy: np.ndarray, radius: float) -> np.ndarray:
+        """Indices of the mapped cones within ``radius`` m of ``centre_xy`` (2,)."""
+        return np.flatnonzero(np.linalg.norm(self.centres - np.asarray(centre_xy, dtype=float), axis=1) <= radius)
+
+    def match(self, centres: np.ndarray, max_distance: float) -> np.ndarray:
+        """(K,) index of the mapped cone nearest each of ``centres`` (K, 2) within ``max_distance`` m, -1: none."""
+        if len(self.centres) == 0 or len(centres) == 0:
+            return np.full(len(centres), -1, dtype=np.int64)
+        d = np.linalg.norm(centres[:, None, :] - self.centres[None, :, :], axis=2)
+        best = d.argmin(axis=1)
+        return np.where(d[np.arange(len(centres)), best] <= max_distance, best, -1)
+
+    def update(self, centres: np.ndarray, weights: np.ndarray, matched: np.ndarray, new_min_distance: float) -> None:
+        """Fold matched fits into their cones (weighted mean); add unmatched ones farther than
+        ``new_min_distance`` m from every mapped cone (nearer ones are ambiguous: left out)."""
+        for i in np.flatnonzero(matched >= 0):
+            j = matched[i]
+            total = self.weights[j] + weights[i]
+            self.centres[j] = (self.centres[j] * self.weights[j] + centres[i] * weights[i]) / total
+            self.weights[j] = total
+        new = np.flatnonzero(matched < 0)
+        if len(new) == 0:
+            return
+        if len(self.centres):
+            d = np.linalg.norm(centres[new, None, :] - self.centres[None, :, :], axis=2).min(axis=1)
+            new = new[d > new_min_distance]
+        self.centres = np.concatenate([self.centres, centres[new]])
+        self.weights = np.concatenate([self.weights, weights[new].astype(float)])
+
+
+#: A surface whose normal is within this of vertical is horizontal (2 degrees: half the gentlest
+#: ramp the generator makes, ``course_gen.LEVELS['easy'].ramp_deg[0]`` = 4): the floor and the
+#: obstacles' tops, not a ramp nor a face. The ray-cast depth is exact, so a plane's normals are too.
+HORIZONTAL_NORMAL_Z = math.cos(math.radians(2.0))
+
+#: A surface whose normal's vertical part is below this is steep (steeper than 45 degrees): a
+#: cone's side (73 degrees), a box's face; not the floor, a step's top or a ramp (12 at most).
+STEEP_NORMAL_Z = math.cos(math.radians(45.0))
 
 
 # ------------------------------------------------------------------- the stage part
@@ -328,19 +501,22 @@ class Registration:
     """Keeps the pose correction of one lap (see the module docstring).
 
     ``resolution``: the map's cell (m), from which the dead bands and distances follow;
-    ``ground_tolerance``: the ground filter's (m): points this far above the fitted floor and more
-    are matched (the floor itself says nothing about x, y, yaw).
+    ``ground_tolerance``: the ground filter's (m): points higher above the fitted floor are
+    not floor; ``cone``: the track's traffic cone (``Track.cone_shape``).
     """
 
-    def __init__(self, config: RegistrationConfig, resolution: float, ground_tolerance: float) -> None:
+    def __init__(
+        self, config: RegistrationConfig, resolution: float, ground_tolerance: float, cone: ConeShape = ConeShape()
+    ) -> None:
         self.config = config
         self.resolution = float(resolution)
         self.ground_tolerance = float(ground_tolerance)
+        self.cone = cone
         c = config
         self.dead_band = c.dead_band_cells * self.resolution
         self.yaw_dead_band = self.dead_band / c.match_range
         self.max_distance = c.max_correspondence_cells * self.resolution
-        self.points = PointMap(c.point_spacing_cells * self.resolution)
+        self.cones = ConeMap()
         self.reset()
 
     @property
@@ -348,8 +524,8 @@ class Registration:
         return self.config.method != "none"
 
     def reset(self) -> None:
-        """Forget the correction, the point map and the distances travelled."""
-        self.points.reset()
+        """Forget the correction, the cone map and the distances travelled."""
+        self.cones.reset()
         self.correction = PoseCorrection()  # published: what the mapper and the controller use
         self._internal = np.zeros(4)  # dx, dy, dz, dyaw: the best estimate, updated every frame
         self._last_xy: np.ndarray | None = None  # odometry x, y at the last frame
@@ -358,9 +534,15 @@ class Registration:
         self.frames = 0
         self.rejected = 0  # frames whose correction the gate refused
         self.last_estimate: Se2Estimate | None = None
+        self.last_fit: ConeFit | None = None
         self.last_floor: float | None = None  # m: the last frame's fitted floor (its own frame), None if none
 
     # ---------------------------------------------------------------- poses
+    @property
+    def internal(self) -> PoseCorrection:
+        """The best estimate of the correction (updated on every frame; the cone map is built at it)."""
+        return PoseCorrection(*(float(v) for v in self._internal))
+
     def corrected_pose(self, x: float, y: float, z: float, yaw: float) -> tuple[float, float, float, float]:
         """The odometry pose with the published correction added (unchanged, bit for bit, when it is zero)."""
         c = self.correction
@@ -369,8 +551,9 @@ class Registration:
         return x + c.dx, y + c.dy, z + c.dz, wrap_angle(yaw + c.dyaw)
 
     def corrected_body(self, position: np.ndarray, rotation: np.ndarray, internal: bool = False) -> tuple[np.ndarray, np.ndarray]:
-        """Trunk position (3,) and rotation (3, 3) with the published (or ``internal``) correction."""
-        d = self._internal if internal else np.array([self.correction.dx, self.correction.dy, self.correction.dz, self.correction.dyaw])
+        """Trunk position (3,) and rotation (3, 3) with the published (or ``internal``) correction
+        (the inputs themselves when it is zero)."""
+        d = self._internal if internal else self.correction.as_array()
         if not np.any(d):
             return position, rotation
         c, s = math.cos(d[3]), math.sin(d[3])
@@ -384,8 +567,7 @@ class Registration:
 
         ``points`` (N, 3): the frame seen from the odometry pose with the *internal* correction
         (:meth:`corrected_body` with ``internal=True``), ``normals`` (N, 3) their surface normals
-        (:func:`image_normals`; NaN: none, not added to the point map); ``odom_position`` (3,):
-        the odometry's trunk position, m."""
+        (:func:`image_normals`; NaN: none); ``odom_position`` (3,): the odometry's trunk position, m."""
         c = self.config
         self.frames += 1
         odom_xy = np.asarray(odom_position, dtype=float)[:2]
@@ -397,59 +579,63 @@ class Registration:
         centre = odom_xy + self._internal[:2]  # the trunk, as the internal estimate has it
         pts = np.asarray(points, dtype=float)
 
-        floor = self._fit_floor(pts, centre)
+        nz = np.asarray(normals, dtype=float)[:, 2]
+        with np.errstate(invalid="ignore"):
+            flat = np.abs(nz) >= HORIZONTAL_NORMAL_Z
+            steep = np.abs(nz) < STEEP_NORMAL_Z
+        floor = self._fit_floor(pts[flat], centre)
         if floor is not None:
             self._internal[2] -= floor
             self._since_floor = 0.0
             pts = pts - np.array([0.0, 0.0, floor])
 
-        source, source_normals = self._source(pts, np.asarray(normals, dtype=float), centre)
+        rel = pts[:, :2] - centre
+        steep &= (pts[:, 2] > self.ground_tolerance) & (np.einsum("ij,ij->i", rel, rel) <= c.match_range * c.match_range)
+        cell = c.cluster_cells * self.resolution
+        fit = fit_cones(pts[steep], pts[flat], centre, self.cone, cell, c.min_cone_points, c.max_cone_rms)
+        self.last_fit = fit
         self.last_estimate = None
-        if len(self.points) and len(source) >= c.min_matches:
-            local, local_normals = self.points.near(centre, c.match_range + self.max_distance)
-            if len(local) >= c.min_matches:
-                tree = cKDTree(local)
-                est = icp_se2(source, tree, local_normals, centre, self.max_distance, c.iterations, c.min_matches)
-                self.last_estimate = est
-                if est is not None and self._passes_gate(est):
-                    # The motion rotates about the trunk, so the trunk moves by (dx, dy) only.
-                    self._internal[:2] += (est.dx, est.dy)
-                    self._internal[3] = wrap_angle(self._internal[3] + est.dyaw)
-                    source = apply_se2(source, centre, est.dx, est.dy, est.dyaw)
-                    source_normals = source_normals.copy()
-                    source_normals[:, :2] = rotate_about(source_normals[:, :2], np.zeros(2), est.dyaw)
-                    self._since_xy = 0.0
-                elif est is not None:
-                    self.rejected += 1
-        has_normal = np.all(np.isfinite(source_normals), axis=1)
-        self.points.insert(source[has_normal], source_normals[has_normal])
+        # The match distance grows with the drift possible since the last registered frame, up to
+        # below half the 0.375 m between neighbouring cones.
+        reach = min(self.max_distance + c.max_drift_rate * self._since_xy, MAX_MATCH_DISTANCE)
+        matched = self.cones.match(fit.centres, reach)
+        centres = fit.centres
+        ok = matched >= 0
+        refused = False
+        if int(ok.sum()) >= c.min_cones:
+            est = align_se2(centres[ok], self.cones.centres[matched[ok]], fit.weights[ok], centre)
+            self.last_estimate = est
+            if self._passes_gate(est):
+                # The motion rotates about the trunk, so the trunk moves by (dx, dy) only.
+                self._internal[:2] += (est.dx, est.dy)
+                self._internal[3] = wrap_angle(self._internal[3] + est.dyaw)
+                centres = rotate_about(centres, centre, est.dyaw) + (est.dx, est.dy)
+                self._since_xy = 0.0
+            else:
+                self.rejected += 1
+                refused = True
+        # The frame's cones go into the map at the pose it has (registered, or the odometry's where
+        # too few cones matched: new ground); a refused frame's may be misplaced: left out.
+        if not refused:
+            self.cones.update(centres, fit.weights, self.cones.match(centres, reach), 2 * reach)
         self._publish()
         return self.correction
 
     def _fit_floor(self, points: np.ndarray, centre_xy: np.ndarray) -> float | None:
-        """The frame's floor height (m, about 0 when the internal z is right), searched from the
-        drift possible since the last fit below, and up to below the lowest obstacle above (nothing
-        lies below the floor; an obstacle's top is never taken for it)."""
+        """The frame's floor height (m, about 0 when the internal z is right) among its points on
+        horizontal surfaces ``points`` (N, 3) (:data:`HORIZONTAL_NORMAL_Z`), searched from the
+        drift possible since the last fit below, and above up to below the lowest obstacle (nothing
+        lies below the floor; an obstacle's top is not taken for it), or as far as below once the
+        dog has walked farther than it can on an obstacle (:data:`LONGEST_ON_OBSTACLE`)."""
         c = self.config
         drift = c.floor_dead_band + c.floor_bin + c.max_drift_rate * self._since_floor
-        up = min(drift, LOWEST_OBSTACLE - c.floor_bin)
+        up = drift if self._since_floor > LONGEST_ON_OBSTACLE else min(drift, LOWEST_OBSTACLE - c.floor_bin)
         # fit_floor_height's window is symmetric about its expected height: centre it between the bounds.
-        mid = (up - drift) / 2.0
-        floor = fit_floor_height(points, centre_xy, mid, (up + drift) / 2.0, c.floor_near_field, c.floor_bin, c.floor_min_points)
+        floor = fit_floor_height(
+            points, centre_xy, (up - drift) / 2.0, (up + drift) / 2.0, c.floor_near_field, c.floor_bin, c.floor_min_points
+        )
         self.last_floor = floor
         return floor
-
-    def _source(self, points: np.ndarray, normals: np.ndarray, centre_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The frame's points to match (and their normals): above the floor (the ground filter's
-        tolerance), within the match range, one per point-map cube."""
-        c = self.config
-        rel = points[:, :2] - centre_xy
-        keep = (np.einsum("ij,ij->i", rel, rel) <= c.match_range * c.match_range) & (points[:, 2] > self.ground_tolerance)
-        source, source_normals = points[keep], normals[keep]
-        if len(source):
-            first = np.unique(self.points.keys_of(source), return_index=True)[1]
-            source, source_normals = source[first], source_normals[first]
-        return source, source_normals
 
     def _passes_gate(self, est: Se2Estimate) -> bool:
         """Whether the frame's correction fits the drift possible since the last accepted one."""
