@@ -9,6 +9,8 @@ yaw) and refines it on every depth frame, before the frame is inserted into the 
   the height of the lowest large horizontal plane in the frame's near field is the z error
   (octomap_server fits the ground plane rather than trusting the pose's z). Roll and pitch
   come from gravity, which the odometry does not drift, so only the plane's height is fitted.
+  Where no floor is in view (on an obstacle's top), the frame's horizontal surfaces are
+  compared with those seen before (:class:`HeightMap`).
 - **x, y, yaw from the cones** (a 2D landmark scan matcher): the frame's points on steep
   surfaces (:func:`image_normals`) are grouped into blobs on a grid (:class:`BlobGrid`); a blob
   whose points lie on a traffic cone's surface (:func:`fit_cone`: the cone's known radius at
@@ -16,11 +18,8 @@ yaw) and refines it on every depth frame, before the frame is inserted into the 
   the camera sees. The centres are matched to the cones mapped before (:class:`ConeMap`) and
   the planar rigid motion that best aligns them (:func:`align_se2`, weighted least squares) is
   the frame's correction.
-
-  (Point-to-point and point-to-plane ICP against the frame's own earlier points, KISS-ICP's
-  scheme, were tried first: with the 120x90 image a cone 2 m away is a dozen points, and the
-  partial views biased each frame by about 5 mm on exact poses, 0.2-0.3 m over a lap; the
-  cone fit does not depend on which side of the cone is seen.)
+  A cone's fit does not depend on which side of it the camera sees (docs/experiments/drift-registration
+  for the scan-to-map ICP measured against it).
 
 Two estimates are kept: the *internal* one, updated on every frame (the cone map is built at
 it), and the *published* one that the mapper and the controller use, moved to the internal one
@@ -48,7 +47,7 @@ from awesomedog_gym.track import ConeShape
 from awesomedog_gym.world import CONE_SIDES
 
 #: m: the lowest ground the floor estimate may confuse with the floor: the generator's lowest
-#: step (``course_gen.LEVELS['easy'].step_height[0]``) stands this far above the floor.
+#: step (``course_gen.DIFFICULTIES['easy'].step_height[0]``) stands this far above the floor.
 LOWEST_OBSTACLE = 0.03
 
 #: m: the farthest a fitted cone is matched to a mapped one: below half the 0.375 m between
@@ -89,9 +88,10 @@ class RegistrationConfig:
     min_cone_points: int = 9
     """Fewest points of a blob for a cone fit (a cone at the match range, see ``match_range``)."""
     max_cone_rms: float = 0.005
-    """m: a blob is a cone when its points lie this close to the cone's surface, rms: the 16-sided
-    mesh of the cone differs from the round cone by up to 1.4 mm at the base, the exact ray-cast
-    depth by float32 rounding; a box's face or a wall fits far worse."""
+    """m: a blob is a cone when its points lie this close to the cone's surface, rms: the model is
+    the world's 16-sided cone and the ray-cast depth exact up to float32 rounding, so a cone fits
+    to well under a millimetre where its base is known, a few with a fitted base; a box's face or
+    a wall fits far worse."""
     max_correspondence_cells: float = 2.0
     """Map cells: a fitted cone matches a mapped one this close (0.1 m): more than the dead band and
     a frame's drift together, less than half the 0.375 m between neighbouring cones."""
@@ -208,10 +208,11 @@ def fit_floor_height(
     m of ``centre_xy`` and ``window`` m of ``expected``; None if no bin holds ``min_points``.
 
     The points' heights are binned (``bin_size``, bins aligned on ``expected - window``); the floor
-    is the lowest bin holding ``min_points`` that, with the bin above, holds at least half of the
-    points within three bins of it (a horizontal plane fills one or two bins; a ramp spreads over
-    many; obstacles stand on the floor, so their flat tops are higher); its height is the median
-    of the points in it and its two neighbours (a plane lying on a bin edge)."""
+    is the lowest bin holding ``min_points`` that, with the bin above, holds more points than the
+    three bins above those and the three below it (a horizontal plane fills one or two bins; a
+    ramp spreads over many;
+    obstacles stand on the floor, so their flat tops are higher); its height is the median of
+    the points in it and its two neighbours (a plane lying on a bin edge)."""
     pts = np.asarray(points, dtype=float)
     if pts.ndim != 2 or pts.shape[1] != 3 or len(pts) == 0:
         return None
@@ -223,11 +224,13 @@ def fit_floor_height(
         return None
     lo = expected - window
     bins = np.floor((z - lo) / bin_size).astype(np.int64)
-    counts = np.bincount(bins)
-    # A horizontal plane fills one or two bins; a ramp (>= 4 deg) spreads evenly over several.
-    near_sum = np.convolve(np.pad(counts, 3), np.ones(7, dtype=np.int64), mode="valid")
-    pair = counts + np.concatenate([counts[1:], [0]])
-    large = np.flatnonzero((counts >= min_points) & (2 * pair >= near_sum))
+    counts = np.pad(np.bincount(bins), (3, 4))
+    # A horizontal plane fills one or two bins, more than the three above or the three below hold;
+    # a ramp (>= 4 deg) spreads evenly over many (its foot too, and its top cut by the window).
+    pair = counts[3:-4] + counts[4:-3]
+    above = counts[5:-2] + counts[6:-1] + counts[7:]
+    below = counts[:-7] + counts[1:-6] + counts[2:-5]
+    large = np.flatnonzero((counts[3:-4] >= min_points) & (pair > above) & (pair > below))
     if len(large) == 0:
         return None
     b = int(large[0])
@@ -260,6 +263,62 @@ def image_normals(points_grid: np.ndarray, depth: np.ndarray, focal: float) -> n
     n[~ok] = np.nan
     out[1:-1, 1:-1] = n
     return out
+
+
+class HeightMap:
+    """Heights (m) of the horizontal surfaces seen so far, per cell of edge ``cell`` m (world frame):
+    each cell's lowest and highest point and their count; a cell whose points span more than
+    ``spread`` m (an edge between the floor and an obstacle's top) has no height. Sparse (sorted
+    keys), vectorised."""
+
+    _SHIFT = 1 << 30
+
+    def __init__(self, cell: float, spread: float) -> None:
+        self.cell, self.spread = float(cell), float(spread)
+        self.reset()
+
+    def reset(self) -> None:
+        self._keys = np.empty(0, dtype=np.int64)
+        self._low = np.empty(0)
+        self._high = np.empty(0)
+
+    def __len__(self) -> int:
+        return len(self._keys)
+
+    def _keys_of(self, points: np.ndarray) -> np.ndarray:
+        k = np.floor(points[:, :2] / self.cell).astype(np.int64) + self._SHIFT
+        return (k[:, 0] << 32) | k[:, 1]
+
+    def heights(self, points: np.ndarray) -> np.ndarray:
+        """(N,) the height of each point's cell, NaN where none (unseen, or an edge)."""
+        out = np.full(len(points), np.nan)
+        if len(self._keys) == 0 or len(points) == 0:
+            return out
+        keys = self._keys_of(points)
+        pos = np.minimum(np.searchsorted(self._keys, keys), len(self._keys) - 1)
+        hit = self._keys[pos] == keys
+        flat = hit & (self._high[pos] - self._low[pos] <= self.spread)
+        out[flat] = 0.5 * (self._low[pos[flat]] + self._high[pos[flat]])
+        return out
+
+    def insert(self, points: np.ndarray) -> None:
+        """Fold ``points`` (N, 3) on horizontal surfaces into their cells."""
+        if len(points) == 0:
+            return
+        keys, inverse = np.unique(self._keys_of(points), return_inverse=True)
+        low = np.full(len(keys), np.inf)
+        high = np.full(len(keys), -np.inf)
+        np.minimum.at(low, inverse, points[:, 2])
+        np.maximum.at(high, inverse, points[:, 2])
+        all_keys = np.concatenate([self._keys, keys])
+        all_low = np.concatenate([self._low, low])
+        all_high = np.concatenate([self._high, high])
+        merged, inv = np.unique(all_keys, return_inverse=True)
+        self._low = np.full(len(merged), np.inf)
+        self._high = np.full(len(merged), -np.inf)
+        np.minimum.at(self._low, inv, all_low)
+        np.maximum.at(self._high, inv, all_high)
+        self._keys = merged
 
 
 def wrap_angle(angle: float) -> float:
@@ -442,6 +501,24 @@ def align_se2(source: np.ndarray, target: np.ndarray, weights: np.ndarray, centr
     return Se2Estimate(float(d[0]), float(d[1]), angle, len(src))
 
 
+def align_consistent(
+    source: np.ndarray, target: np.ndarray, weights: np.ndarray, centre_xy: np.ndarray, tolerance: float
+) -> Se2Estimate | None:
+    """:func:`align_se2` on the pairs that agree: the pair farthest (m) from the fit is dropped and
+    the rest refitted while it is farther than ``tolerance`` m (a cone matched to the wrong mapped
+    one, or a blob fitted as a cone that is none). None when fewer than two pairs agree."""
+    keep = np.arange(len(source))
+    while len(keep) >= 2:
+        est = align_se2(source[keep], target[keep], weights[keep], centre_xy)
+        moved = rotate_about(source[keep], np.asarray(centre_xy, dtype=float), est.dyaw) + (est.dx, est.dy)
+        miss = np.linalg.norm(moved - target[keep], axis=1)
+        worst = int(miss.argmax())
+        if miss[worst] <= tolerance:
+            return est
+        keep = np.delete(keep, worst)
+    return None
+
+
 class ConeMap:
     """The cones mapped so far: centres (M, 2) m, world frame, each the mean of its fits weighted
     by their inverse variances (``weights``, 1 / m^2)."""
@@ -487,7 +564,7 @@ class ConeMap:
 
 
 #: A surface whose normal is within this of vertical is horizontal (2 degrees: half the gentlest
-#: ramp the generator makes, ``course_gen.LEVELS['easy'].ramp_deg[0]`` = 4): the floor and the
+#: ramp the generator makes, ``course_gen.DIFFICULTIES['easy'].ramp_deg[0]`` = 4): the floor and the
 #: obstacles' tops, not a ramp nor a face. The ray-cast depth is exact, so a plane's normals are too.
 HORIZONTAL_NORMAL_Z = math.cos(math.radians(2.0))
 
@@ -517,6 +594,7 @@ class Registration:
         self.yaw_dead_band = self.dead_band / c.match_range
         self.max_distance = c.max_correspondence_cells * self.resolution
         self.cones = ConeMap()
+        self.heights = HeightMap(self.resolution, c.floor_bin)
         self.reset()
 
     @property
@@ -526,6 +604,7 @@ class Registration:
     def reset(self) -> None:
         """Forget the correction, the cone map and the distances travelled."""
         self.cones.reset()
+        self.heights.reset()
         self.correction = PoseCorrection()  # published: what the mapper and the controller use
         self._internal = np.zeros(4)  # dx, dy, dz, dyaw: the best estimate, updated every frame
         self._last_xy: np.ndarray | None = None  # odometry x, y at the last frame
@@ -584,10 +663,13 @@ class Registration:
             flat = np.abs(nz) >= HORIZONTAL_NORMAL_Z
             steep = np.abs(nz) < STEEP_NORMAL_Z
         floor = self._fit_floor(pts[flat], centre)
+        if floor is None:  # no floor in view (on an obstacle): the surfaces seen before, then
+            floor = self._fit_heights(pts[flat], centre)
         if floor is not None:
             self._internal[2] -= floor
             self._since_floor = 0.0
             pts = pts - np.array([0.0, 0.0, floor])
+        self.heights.insert(pts[flat & self._near(pts, centre, c.floor_near_field)])
 
         rel = pts[:, :2] - centre
         steep &= (pts[:, 2] > self.ground_tolerance) & (np.einsum("ij,ij->i", rel, rel) <= c.match_range * c.match_range)
@@ -603,15 +685,17 @@ class Registration:
         ok = matched >= 0
         refused = False
         if int(ok.sum()) >= c.min_cones:
-            est = align_se2(centres[ok], self.cones.centres[matched[ok]], fit.weights[ok], centre)
+            est = align_consistent(centres[ok], self.cones.centres[matched[ok]], fit.weights[ok], centre, self.dead_band)
             self.last_estimate = est
-            if self._passes_gate(est):
+            if est is not None and est.matches < c.min_cones:
+                est = None
+            if est is not None and self._passes_gate(est):
                 # The motion rotates about the trunk, so the trunk moves by (dx, dy) only.
                 self._internal[:2] += (est.dx, est.dy)
                 self._internal[3] = wrap_angle(self._internal[3] + est.dyaw)
                 centres = rotate_about(centres, centre, est.dyaw) + (est.dx, est.dy)
                 self._since_xy = 0.0
-            else:
+            elif est is not None:
                 self.rejected += 1
                 refused = True
         # The frame's cones go into the map at the pose it has (registered, or the odometry's where
@@ -636,6 +720,25 @@ class Registration:
         )
         self.last_floor = floor
         return floor
+
+    def _fit_heights(self, points: np.ndarray, centre_xy: np.ndarray) -> float | None:
+        """The frame's height offset (m) against the horizontal surfaces mapped before (the median
+        difference over its points on them within the near field), if enough of them were seen
+        before and the offset fits the drift possible since the last fit; else None."""
+        c = self.config
+        near = points[self._near(points, centre_xy, c.floor_near_field)]
+        diff = near[:, 2] - self.heights.heights(near)
+        diff = diff[np.isfinite(diff)]
+        if len(diff) < c.floor_min_points:
+            return None
+        offset = float(np.median(diff))
+        bound = c.floor_dead_band + c.floor_bin + c.max_drift_rate * self._since_floor
+        return offset if abs(offset) <= bound else None
+
+    @staticmethod
+    def _near(points: np.ndarray, centre_xy: np.ndarray, radius: float) -> np.ndarray:
+        rel = points[:, :2] - centre_xy
+        return np.einsum("ij,ij->i", rel, rel) <= radius * radius
 
     def _passes_gate(self, est: Se2Estimate) -> bool:
         """Whether the frame's correction fits the drift possible since the last accepted one."""

@@ -49,6 +49,7 @@ ROWS = [
     (["evaluate", "--policy", "{tmp}/missing.zip"], "--policy"),
     (["evaluate", "--odometry-noise", "-1"], "--odometry-noise"),
     (["evaluate", "--odometry-noise", "nan"], "--odometry-noise"),
+    (["evaluate", "--odometry-z-noise", "-0.1"], "--odometry-z-noise"),
     (["evaluate", "--start-jitter", "nan"], "--start-jitter"),
     (["evaluate", "--start-jitter-deg", "-5"], "--start-jitter-deg"),
     (["evaluate", "--episodes", "0"], "--episodes"),

@@ -90,6 +90,7 @@ def test_out_of_box_actions_are_clipped():
         ({"odometry_noise": -1.0}, "odometry_noise must be >= 0"),
         ({"odometry_noise": float("nan")}, "odometry_noise must be a finite number"),
         ({"odometry_yaw_noise": float("inf")}, "odometry_yaw_noise must be a finite number"),
+        ({"odometry_z_noise": -0.01}, "odometry_z_noise must be >= 0"),
         ({"reset_noise_scale": -0.1}, "reset_noise_scale must be >= 0"),
         ({"frame_skip": 0}, "frame_skip must be >= 1"),
         ({"depth_every": 1.5}, "depth_every must be a whole number"),
@@ -148,6 +149,27 @@ def test_odometry_noise_drifts_with_distance():
         obs, _, terminated, _, info = env.step(np.zeros(8))
     err = np.linalg.norm(obs["pose"][:2] - info["true_pose"][:2])
     assert 0.0 < err < 0.05
+
+
+def test_odometry_z_noise_drifts_the_height_with_distance_and_is_off_by_default():
+    """With ``odometry_z_noise`` the pose's z drifts, by at most that many metres per metre; without
+    it z is the true one, also under x-y drift."""
+    env = _make(odometry_noise=0.03, odometry_z_noise=0.03)
+    env.reset(seed=0)
+    _teleport(env, 5.5, 0.8, math.pi / 2, vel=(0.0, 1.0))
+    previous, travelled = env.unwrapped.physics.trunk_xy().copy(), 0.0
+    for _ in range(60):
+        obs, _, terminated, _, info = env.step(np.zeros(8))
+        travelled += float(np.linalg.norm(info["true_pose"][:2] - previous))  # the path, as the drift counts it
+        previous = info["true_pose"][:2]
+    err = abs(float(obs["pose"][2]) - info["true_pose"][2])
+    assert 0.0 < err <= 0.03 * travelled + 1e-6
+    flat = _make(odometry_noise=0.03)
+    flat.reset(seed=0)
+    _teleport(flat, 5.5, 0.8, math.pi / 2, vel=(0.0, 1.0))
+    for _ in range(60):
+        obs, _, terminated, _, info = flat.step(np.zeros(8))
+    assert float(obs["pose"][2]) == np.float32(info["true_pose"][2])
 
 
 def test_physics_error_ends_the_episode_and_reset_recovers():
