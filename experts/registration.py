@@ -23,11 +23,11 @@ yaw) and refines it on every depth frame, before the frame is inserted into the 
 
 Two estimates are kept: the *internal* one, updated on every frame (the cone map is built at
 it), and the *published* one that the mapper and the controller use, moved to the internal one
-only when they differ by more than a dead band derived from the map resolution (half a cell;
-the yaw that moves a point at the match range by half a cell; for z half the ground filter's
-tolerance). Below the dead band a correction would not move a point to another cell by more
-than rounding; with exact odometry the published correction stays exactly zero, and the
-expert's laps are the same, bit for bit. A sanity gate refuses a frame's correction larger
+only when they differ by more than a dead band derived from the map resolution (a cell; the
+yaw that moves a point at the match range by a cell; for z half the ground filter's tolerance).
+Below the dead band a correction would move a point by less than the map's quantisation; with
+exact odometry the published correction stays zero (the registration's own drift stays inside
+the dead band), and the expert's laps are the same, bit for bit. A sanity gate refuses a frame's correction larger
 than the drift the odometry can have built up since the last accepted one
 (``max_drift_rate`` times the distance travelled, plus the dead band).
 
@@ -74,10 +74,12 @@ class RegistrationConfig:
     max_yaw_drift_rate: float = 0.02
     """rad per m travelled: the most yaw drift the gate lets a frame's correction explain (about
     1 degree per metre: the yaw that moves a cone 2.5 m away by the 0.05 m/m position drift)."""
-    dead_band_cells: float = 0.5
+    dead_band_cells: float = 1.0
     """Map cells: the published x, y correction moves only when the internal one differs from it
-    by more (half a cell: a point then lands in its cell up to rounding); the yaw dead band is the
-    angle that moves a point at ``match_range`` by as much."""
+    by more (one cell: a smaller move shifts a point by less than the map's own quantisation; the
+    drift the cone registration itself builds up on exact poses, about 1 mm per metre, stays
+    inside it over a lap, so exact odometry leaves the expert's laps as they were); the yaw dead
+    band is the angle that moves a point at ``match_range`` by as much."""
     match_range: float = 2.5
     """m: cones farther from the trunk are not fitted. At the 120x90 image's 45 px focal length a
     cone 2.5 m away spans 2-3 columns and about 9 points on its side, the fewest a fit takes."""
@@ -93,8 +95,15 @@ class RegistrationConfig:
     to well under a millimetre where its base is known, a few with a fitted base; a box's face or
     a wall fits far worse."""
     max_correspondence_cells: float = 2.0
-    """Map cells: a fitted cone matches a mapped one this close (0.1 m): more than the dead band and
-    a frame's drift together, less than half the 0.375 m between neighbouring cones."""
+    """Map cells: a fitted cone matches a mapped one this close (0.1 m): more than the internal
+    estimate's error and a frame's drift together, less than half the 0.375 m between
+    neighbouring cones (growing with the drift possible while no frame registers, up to
+    :data:`MAX_MATCH_DISTANCE`)."""
+    cone_sigma: float = 0.003
+    """m: the error of one cone's fitted centre at best (a cone's fit is no more precise than this
+    whatever its points say; measured 1-4 mm against the true cones on train-medium, exact poses).
+    A matched pair (a fit and its mapped cone) farther than 3 sigma of both from the frame's
+    alignment is a mismatch, left out of it."""
     min_cones: int = 2
     """Fewest matched cones for a correction (two fix x, y and yaw; with one, a mis-fit blob alone
     would move the pose)."""
@@ -119,6 +128,7 @@ class RegistrationConfig:
             "match_range",
             "cluster_cells",
             "max_cone_rms",
+            "cone_sigma",
             "max_correspondence_cells",
             "floor_near_field",
             "floor_bin",
@@ -127,7 +137,7 @@ class RegistrationConfig:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"registration.{name} must be a finite number >= 0, got {value}")
-        for name in ("match_range", "cluster_cells", "max_correspondence_cells", "floor_near_field", "floor_bin"):
+        for name in ("match_range", "cluster_cells", "cone_sigma", "max_correspondence_cells", "floor_near_field", "floor_bin"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"registration.{name} must be > 0, got {getattr(self, name)}")
         for name in ("min_cone_points", "min_cones", "floor_min_points"):
@@ -372,7 +382,12 @@ def cone_radius(
 
 
 def fit_cone(
-    points: np.ndarray, base_z: float | None, viewer_xy: np.ndarray, shape: ConeShape, iterations: int = 10
+    points: np.ndarray,
+    base_z: float | None,
+    viewer_xy: np.ndarray,
+    shape: ConeShape,
+    sigma: float = 0.003,
+    iterations: int = 10,
 ) -> tuple[np.ndarray, float, float]:
     """Centre (2,) m, rms (m) and the centre's variance (m^2, the trace of its covariance) of the
     cone ``shape`` whose side holds ``points`` (N, 3), standing at ``base_z`` m (None: unknown,
@@ -417,7 +432,7 @@ def fit_cone(
             break
     res, jac = residual(centre, base)
     rms = float(np.sqrt(np.mean(res * res)))
-    sigma2 = max(rms, 1e-3) ** 2
+    sigma2 = max(rms, sigma) ** 2
     try:
         cov = np.linalg.inv(jac.T @ jac) * sigma2
         variance = float(cov[0, 0] + cov[1, 1])
@@ -428,22 +443,20 @@ def fit_cone(
 
 def fit_cones(
     steep: np.ndarray,
-    flat: np.ndarray,
     viewer_xy: np.ndarray,
     shape: ConeShape,
     cell: float,
     min_points: int,
     max_rms: float,
     max_gap: float = LOWEST_OBSTACLE - 0.01,
+    sigma: float = 0.003,
 ) -> ConeFit:
-    """The standing cones among a frame's points on steep surfaces ``steep`` (N, 3), with
-    ``flat`` (M, 3) its points on horizontal ones (the floor at z = 0, the obstacles' tops).
+    """The standing cones among a frame's points on steep surfaces ``steep`` (N, 3).
 
     Blobs of ``steep`` (:class:`BlobGrid`) with ``min_points`` and more, no wider than a cone's
     base (plus a cell) and no higher than a cone, are fitted (:func:`fit_cone`): standing on the
-    highest horizontal surface within four cells around them below their lowest point (or the
-    floor) when their lowest point is within ``max_gap`` m of it, else on a base fitted too.
-    Those within ``max_rms`` of the cone's surface are cones."""
+    floor when their lowest point is within ``max_gap`` m of it, else on a base fitted too.
+    Those within ``max_rms`` of the cone's surface are cones (``sigma``: :func:`fit_cone`'s)."""
     empty = ConeFit(np.empty((0, 2)), np.empty(0, dtype=np.int64), np.empty(0), np.empty(0))
     if len(steep) == 0:
         return empty
@@ -454,18 +467,10 @@ def fit_cones(
     highest = np.full(len(counts), -np.inf)
     np.minimum.at(lowest, labels, steep[:, 2])
     np.maximum.at(highest, labels, steep[:, 2])
-    # The surface each blob stands on: the floor, or the highest flat point around it below it.
-    support = np.zeros(len(counts))
-    if len(flat):
-        around = BlobGrid.__new__(BlobGrid)
-        around.cell, around.origin = blobs.cell, blobs.origin
-        around.grid = ndimage.maximum_filter(blobs.grid, size=9, mode="constant")
-        lab = around.label_of(flat[:, :2])
-        ok = lab >= 0
-        ok[ok] = flat[ok, 2] <= lowest[lab[ok]] + 0.5 * max_gap
-        np.maximum.at(support, lab[ok], flat[ok, 2])
-    known = lowest - support <= max_gap  # the base seen: on the floor or on the flat surface around
-    candidates = np.flatnonzero((counts >= min_points) & (highest <= np.where(known, support, lowest) + shape.height + cell))
+    # A blob reaching down to the floor stands on it; any other's base is fitted (a cone seen
+    # above an obstacle's edge may stand on it or on the floor behind it).
+    known = lowest <= max_gap
+    candidates = np.flatnonzero((counts >= min_points) & (highest <= np.where(known, 0.0, lowest) + shape.height + cell))
     width = (shape.base_diameter + cell) * math.sqrt(2)
     order = np.argsort(labels, kind="stable")
     bounds = np.concatenate([[0], np.cumsum(counts)])
@@ -474,7 +479,7 @@ def fit_cones(
         blob = steep[order[bounds[lab] : bounds[lab + 1]]]
         if float(np.hypot(*np.ptp(blob[:, :2], axis=0))) > width:
             continue
-        centre, err, var = fit_cone(blob, float(support[lab]) if known[lab] else None, viewer_xy, shape)
+        centre, err, var = fit_cone(blob, 0.0 if known[lab] else None, viewer_xy, shape, sigma)
         if err <= max_rms and math.isfinite(var):
             centres.append(centre)
             npts.append(len(blob))
@@ -485,16 +490,22 @@ def fit_cones(
     return ConeFit(np.array(centres), np.array(npts, dtype=np.int64), np.array(rms), np.array(variance))
 
 
-def align_se2(source: np.ndarray, target: np.ndarray, weights: np.ndarray, centre_xy: np.ndarray) -> Se2Estimate:
+def align_se2(
+    source: np.ndarray, target: np.ndarray, weights: np.ndarray, centre_xy: np.ndarray, max_yaw_sd: float = math.inf
+) -> Se2Estimate:
     """The planar rigid motion about ``centre_xy`` taking ``source`` (N, 2) onto ``target`` (N, 2)
-    in the weighted least-squares sense (closed form); a translation only for one pair."""
+    in the weighted least-squares sense (closed form; ``weights`` (N,) inverse variances, 1/m^2).
+    A translation only where the pairs' spread fixes the yaw worse than ``max_yaw_sd`` rad (its
+    standard error is 1 / sqrt(sum of weight x squared distance from the weighted centroid):
+    one pair, or cones close together)."""
     src, dst = np.asarray(source, dtype=float), np.asarray(target, dtype=float)
     w = np.asarray(weights, dtype=float)
     centre = np.asarray(centre_xy, dtype=float)
     cs, cd = (w @ src) / w.sum(), (w @ dst) / w.sum()
+    a, b = src - cs, dst - cd
+    spread = float(w @ (a[:, 0] * a[:, 0] + a[:, 1] * a[:, 1]))
     angle = 0.0
-    if len(src) >= 2:
-        a, b = src - cs, dst - cd
+    if len(src) >= 2 and spread > 0 and 1.0 / math.sqrt(spread) <= max_yaw_sd:
         angle = math.atan2(float(w @ (a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])), float(w @ (a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1])))
     # p -> R (p - C) + C + d maps cs to cd: d = cd - C - R (cs - C).
     d = cd - rotate_about(cs[None], centre, angle)[0]
@@ -502,16 +513,35 @@ def align_se2(source: np.ndarray, target: np.ndarray, weights: np.ndarray, centr
 
 
 def align_consistent(
-    source: np.ndarray, target: np.ndarray, weights: np.ndarray, centre_xy: np.ndarray, tolerance: float
+    source: np.ndarray,
+    target: np.ndarray,
+    weights: np.ndarray,
+    centre_xy: np.ndarray,
+    tolerance: float,
+    max_yaw_sd: float = math.inf,
 ) -> Se2Estimate | None:
-    """:func:`align_se2` on the pairs that agree: the pair farthest (m) from the fit is dropped and
-    the rest refitted while it is farther than ``tolerance`` m (a cone matched to the wrong mapped
-    one, or a blob fitted as a cone that is none). None when fewer than two pairs agree."""
-    keep = np.arange(len(source))
+    """:func:`align_se2` on the pairs that agree (a cone matched to the wrong mapped one, a mapped
+    cone placed wrong, a blob fitted as a cone that is none do not). A rigid motion keeps the
+    distances between cones: the pair whose distances to the others differ most often by more
+    than ``tolerance`` m between the frame and the map (summed over the others, beyond the
+    tolerance) is dropped until none does; then, while
+    the pair farthest from the fit is farther than ``tolerance``, it is dropped and the rest
+    refitted. None when fewer than two pairs agree."""
+    src, dst = np.asarray(source, dtype=float), np.asarray(target, dtype=float)
+    ds = np.linalg.norm(src[:, None] - src[None], axis=2)
+    dd = np.linalg.norm(dst[:, None] - dst[None], axis=2)
+    excess = np.abs(ds - dd)
+    excess[excess <= tolerance] = 0.0  # how far each pair's distances disagree beyond the tolerance
+    keep = np.arange(len(src))
     while len(keep) >= 2:
-        est = align_se2(source[keep], target[keep], weights[keep], centre_xy)
-        moved = rotate_about(source[keep], np.asarray(centre_xy, dtype=float), est.dyaw) + (est.dx, est.dy)
-        miss = np.linalg.norm(moved - target[keep], axis=1)
+        sub = excess[np.ix_(keep, keep)].sum(axis=1)
+        if sub.max() == 0:
+            break
+        keep = np.delete(keep, int(sub.argmax()))
+    while len(keep) >= 2:
+        est = align_se2(src[keep], dst[keep], weights[keep], centre_xy, max_yaw_sd)
+        moved = rotate_about(src[keep], np.asarray(centre_xy, dtype=float), est.dyaw) + (est.dx, est.dy)
+        miss = np.linalg.norm(moved - dst[keep], axis=1)
         worst = int(miss.argmax())
         if miss[worst] <= tolerance:
             return est
@@ -674,7 +704,7 @@ class Registration:
         rel = pts[:, :2] - centre
         steep &= (pts[:, 2] > self.ground_tolerance) & (np.einsum("ij,ij->i", rel, rel) <= c.match_range * c.match_range)
         cell = c.cluster_cells * self.resolution
-        fit = fit_cones(pts[steep], pts[flat], centre, self.cone, cell, c.min_cone_points, c.max_cone_rms)
+        fit = fit_cones(pts[steep], centre, self.cone, cell, c.min_cone_points, c.max_cone_rms, sigma=c.cone_sigma)
         self.last_fit = fit
         self.last_estimate = None
         # The match distance grows with the drift possible since the last registered frame, up to
@@ -685,7 +715,11 @@ class Registration:
         ok = matched >= 0
         refused = False
         if int(ok.sum()) >= c.min_cones:
-            est = align_consistent(centres[ok], self.cones.centres[matched[ok]], fit.weights[ok], centre, self.dead_band)
+            tolerance = 3.0 * math.sqrt(2.0) * c.cone_sigma  # 3 sigma of a fit and of its mapped cone
+            # The yaw only where the cones fix it to a third of its dead band (else x, y alone).
+            est = align_consistent(
+                centres[ok], self.cones.centres[matched[ok]], fit.weights[ok], centre, tolerance, self.yaw_dead_band / 3.0
+            )
             self.last_estimate = est
             if est is not None and est.matches < c.min_cones:
                 est = None

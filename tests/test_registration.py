@@ -119,8 +119,7 @@ def test_fit_cones_finds_the_cones_and_not_a_wall():
     truth = np.array([[0.4, 1.0], [-0.4, 1.2], [0.5, 1.8]])
     parts = [cone_side(c, 0.0, viewer, rng)[0] for c in truth]
     wall = np.column_stack([np.full(300, 1.5), rng.uniform(0.0, 1.5, 300), rng.uniform(0.0, 0.3, 300)])
-    floor, _ = floor_patch((0.0, 1.0), 0.0, 2.0, rng)
-    fit = fit_cones(np.concatenate([*parts, wall]), floor, viewer, SHAPE, 0.025, 9, 0.005)
+    fit = fit_cones(np.concatenate([*parts, wall]), viewer, SHAPE, 0.025, 9, 0.005)
     assert len(fit.centres) == 3
     d = np.linalg.norm(fit.centres[:, None] - truth[None], axis=2).min(axis=1)
     assert np.all(d < 1e-3)
@@ -153,7 +152,7 @@ def _registration(**overrides) -> Registration:
 
 
 def test_registration_recovers_a_known_odometry_offset():
-    """The second frame seen from a pose the odometry has 4 cm and 1 degree wrong: the internal
+    """The second frame seen from a pose the odometry has 6.7 cm and 1.5 degrees wrong: the internal
     correction undoes it within 2 mm and 0.05 degrees, and the published one follows (past the dead band)."""
     rng = np.random.default_rng(4)
     reg = _registration()
@@ -162,10 +161,10 @@ def test_registration_recovers_a_known_odometry_offset():
     assert len(reg.cones) >= 8 and reg.correction.is_zero
     # The odometry says the trunk is 0.04 m east, 0.02 m north and 1 degree left of where it is:
     # its cloud is the true one moved by that (about the trunk the odometry gives).
-    drift = (0.04, 0.02, math.radians(1.0))
+    drift = (0.06, 0.03, math.radians(1.5))
     odom = np.array([drift[0], drift[1], 0.0])
     points, normals = corridor_frame(rng, offset=drift)
-    reg._since_xy = 1.0  # 1 m walked: the gate allows the drift of 1 m
+    reg._since_xy = 1.5  # 1.5 m walked: the gate allows the drift of 1.5 m
     reg.register(points, normals, odom)
     i = reg.internal
     assert (i.dx, i.dy) == pytest.approx((-drift[0], -drift[1]), abs=2e-3)
@@ -180,7 +179,7 @@ def test_a_correction_inside_the_dead_band_is_not_published_and_a_jump_is_refuse
     reg._since_xy = 0.2
     reg.register(*corridor_frame(rng, offset=(0.01, 0.0, 0.0)), np.array([0.01, 0.0, 0.0]))
     assert reg.internal.dx == pytest.approx(-0.01, abs=2e-3)
-    assert reg.correction.is_zero  # 1 cm < half a 5 cm cell
+    assert reg.correction.is_zero  # 1 cm < a 5 cm cell
     # 0.08 m more in one 0.2 m frame is far more than 0.05 m/m of drift: refused, the pose kept.
     reg._since_xy = 0.2
     before = reg.internal
