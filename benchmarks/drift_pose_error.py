@@ -18,6 +18,7 @@ registration's cost per frame (ms, wall). Tune only on train-* suites. Prints a 
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import sys
 import time
@@ -47,8 +48,10 @@ def yaw_error(a: float, b: float) -> float:
     return abs((a - b + math.pi) % (2 * math.pi) - math.pi)
 
 
-def one_lap(suite: str, index: int, method: str, noise: float, z_noise: float, seed: int) -> dict[str, Any]:
-    config = ExpertConfig.from_dict({"perception": {"registration": {"method": method}}})
+def one_lap(
+    suite: str, index: int, method: str, noise: float, z_noise: float, seed: int, overrides: dict[str, Any]
+) -> dict[str, Any]:
+    config = ExpertConfig.from_dict({"perception": {"registration": {**overrides, "method": method}}})
     env = gym.make(
         "AwesomeDog/Parkour-v0",
         track=f"suite:{suite}",
@@ -137,12 +140,21 @@ def main() -> int:
     p.add_argument("--odometry-z-noise", type=float, default=0.03, help="z drift, m per m travelled")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--methods", default=",".join(METHODS), help="registration methods, comma-separated")
+    p.add_argument(
+        "--registration", default="{}", metavar="JSON", help="RegistrationConfig overrides, e.g. '{\"dead_band_cells\": 0.5}'"
+    )
     p.add_argument("--json", default=None, help="write the rows as JSON (with provenance)")
     args = p.parse_args()
     try:
         courses = parse_courses(args.courses)
     except ValueError:
         print(f"--courses: expected indices like 0-2,5, got {args.courses!r}", file=sys.stderr)
+        return 2
+    try:
+        overrides = json.loads(args.registration)
+        ExpertConfig.from_dict({"perception": {"registration": overrides}})
+    except (ValueError, AttributeError) as exc:
+        print(f"--registration: {exc}", file=sys.stderr)
         return 2
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
     bad = [m for m in methods if m not in METHODS]
@@ -151,11 +163,12 @@ def main() -> int:
         return 2
     runs = [(i, m) for i in courses for m in methods]
     rows = [
-        one_lap(args.suite, i, m, args.odometry_noise, args.odometry_z_noise, args.seed)
+        one_lap(args.suite, i, m, args.odometry_noise, args.odometry_z_noise, args.seed, overrides)
         for i, m in tqdm(runs, desc="laps", file=sys.stderr)
     ]
     print(
-        f"suite {args.suite}, odometry drift {args.odometry_noise} m/m (x-y), {args.odometry_z_noise} m/m (z), seed {args.seed}"
+        f"suite {args.suite}, odometry drift {args.odometry_noise} m/m (x-y), {args.odometry_z_noise} m/m (z), "
+        f"seed {args.seed}, registration overrides {overrides}"
     )
     print(table(rows))
     if args.json:
@@ -167,6 +180,7 @@ def main() -> int:
                     "odometry_noise": args.odometry_noise,
                     "odometry_z_noise": args.odometry_z_noise,
                     "seed": args.seed,
+                    "registration": overrides,
                 },
                 "rows": rows,
             },
