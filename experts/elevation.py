@@ -20,7 +20,6 @@ World frame: x east, y north, z up, metres. Cells follow :class:`OccupancyGrid` 
 from __future__ import annotations
 
 import numpy as np
-from scipy import ndimage
 
 from awesomedog_gym.experts.occupancy_grid import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
 
@@ -73,6 +72,17 @@ def disk_footprint(radius: float, resolution: float) -> np.ndarray:
     return (offsets[:, None] ** 2 + offsets[None, :] ** 2) <= radius**2 + 1e-12
 
 
+def disk_minimum_at(values: np.ndarray, rows: np.ndarray, cols: np.ndarray, radius: float, resolution: float) -> np.ndarray:
+    """The minimum of ``values`` (2D, +inf = none) over the disk of ``radius`` m around each cell
+    (``rows[i]``, ``cols[i]``); beyond the array's edge counts as +inf. The same values as
+    ``ndimage.minimum_filter`` with :func:`disk_footprint` read at those cells, computed only there."""
+    fp = disk_footprint(radius, resolution)
+    k = fp.shape[0] // 2
+    dy, dx = np.nonzero(fp)
+    padded = np.pad(values, k, mode="constant", constant_values=np.inf)
+    return padded[rows[:, None] + dy[None, :], cols[:, None] + dx[None, :]].min(axis=1)
+
+
 def relative_obstacle_map(
     map2: OccupancyGrid,
     top: np.ndarray,
@@ -94,14 +104,11 @@ def relative_obstacle_map(
     occupied = occ2 == OCCUPIED
     surface = np.where(occupied, top, np.where(occ2 == FREE, np.float32(ground_z), np.nan)).astype(np.float32)
     no_height = occupied & np.isnan(surface)
-    lowest = ndimage.minimum_filter(
-        np.where(np.isnan(surface), np.inf, surface),
-        footprint=disk_footprint(ground_radius, map2.resolution),
-        mode="constant",
-        cval=np.inf,
-    )
+    rows, cols = np.nonzero(occupied)
+    lowest = disk_minimum_at(np.where(np.isnan(surface), np.inf, surface), rows, cols, ground_radius, map2.resolution)
+    too_high = np.zeros(occ2.shape, dtype=bool)
     with np.errstate(invalid="ignore"):
-        too_high = occupied & ((surface - lowest) > obstacle_rise)
+        too_high[rows, cols] = (surface[rows, cols] - lowest) > obstacle_rise
     out = np.full(occ2.shape, FREE, dtype=np.int8)
     out[occ2 == UNKNOWN] = UNKNOWN
     out[too_high | no_height] = OCCUPIED

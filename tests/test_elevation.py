@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from awesomedog_gym.course_gen import CLIMB_LIMIT, generate_course
-from awesomedog_gym.experts.elevation import ElevationMap, disk_footprint, relative_obstacle_map
+from awesomedog_gym.experts.elevation import ElevationMap, disk_footprint, disk_minimum_at, relative_obstacle_map
 from awesomedog_gym.experts.mapper import Mapper
 from awesomedog_gym.experts.occupancy_grid import FREE, OCCUPIED, UNKNOWN, OccupancyGrid
 from awesomedog_gym.experts.perception import PerceptionConfig
@@ -159,3 +159,15 @@ def test_cones_in_view_are_obstacles_under_the_relative_rule():
         hit += 1
         assert np.any(m1.grid[row - 1 : row + 2, col - 1 : col + 2] == OCCUPIED), f"cone at {x:.2f}, {y:.2f} missing"
     assert hit >= 4
+
+
+@pytest.mark.parametrize("radius", [0.05, 0.1, 0.15, 0.23])
+def test_disk_minimum_equals_the_footprint_filter(radius):
+    from scipy import ndimage
+
+    rng = np.random.default_rng(3)
+    values = rng.uniform(0.0, 0.2, (37, 53)).astype(np.float32)
+    values[rng.random(values.shape) < 0.3] = np.inf
+    expected = ndimage.minimum_filter(values, footprint=disk_footprint(radius, RES), mode="constant", cval=np.inf)
+    rows, cols = np.nonzero(rng.random(values.shape) < 0.5)
+    assert np.array_equal(disk_minimum_at(values, rows, cols, radius, RES), expected[rows, cols])
