@@ -132,6 +132,9 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         from awesomedog_gym.train.suite_cli import evaluate_suite_main
 
         return evaluate_suite_main(args)
+    from awesomedog_gym.train.suite_cli import check_no_suite_options
+
+    check_no_suite_options(args)
     if "track" not in env_keywords(args.env):
         raise UsageError(
             f"--env: {args.env} has no track; evaluate runs laps on the parkour envs "

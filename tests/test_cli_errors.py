@@ -21,6 +21,9 @@ ROWS = [
     (["drive", "--track", "no_such_track"], "no_such_track"),
     (["drive", "--seed", "-1"], "--seed"),
     (["drive", "--seed", "abc"], "whole number"),
+    # evaluate: suite-only options without --suite
+    (["evaluate", "--courses", "5"], "--courses goes with --suite"),
+    (["evaluate", "--workers", "2", "--ray"], "--workers, --ray go with --suite"),
     # render
     (["render", "--width", "-5"], "--width"),
     (["render", "--height", "0"], "--height"),

@@ -80,6 +80,25 @@ def add_suite_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--ray-address", default=None, metavar="ADDR", help="one Ray task per job on the Ray cluster at ADDR")
 
 
+#: The options that only a suite evaluation reads, with the value each has when not given.
+SUITE_ONLY_OPTIONS = {
+    "courses": ("--courses", None),
+    "course_index": ("--course-index", None),
+    "episodes_per_course": ("--episodes-per-course", 1),
+    "workers": ("--workers", None),
+    "resume": ("--resume", None),
+    "ray": ("--ray", False),
+    "ray_address": ("--ray-address", None),
+}
+
+
+def check_no_suite_options(args: argparse.Namespace) -> None:
+    """Without ``--suite``, refuse the options only a suite evaluation reads (they would be ignored)."""
+    given = [flag for name, (flag, unset) in SUITE_ONLY_OPTIONS.items() if getattr(args, name, unset) != unset]
+    if given:
+        raise UsageError(f"{', '.join(given)} {'goes' if len(given) == 1 else 'go'} with --suite (a suite evaluation)")
+
+
 def build_run(args: argparse.Namespace) -> Any:
     """The :class:`~awesomedog_gym.train.suite_eval.SuiteRun` the options describe (checked)."""
     from awesomedog_gym.train.policies import check_policy_spec, expert_config
