@@ -248,16 +248,21 @@ EXPERT_ROWS = [
     LapRow("expert, exact start", "awesomedog evaluate --policy expert --seed 0", ("expert-lap/expert_seed0.json",)),
     LapRow(
         "expert, start jitter 0.1 m, 10 deg",
-        f"awesomedog evaluate --policy expert --episodes 10 --seed S {JITTER}; {SEED_SETS}",
-        ("expert-lap/expert_jitter.json", "expert-lap/lap_seeds*_scr_def_s*.json"),
+        f"awesomedog evaluate --policy expert --episodes 20 --seed 100 {JITTER}",
+        ("expert-any-course/course_jitter.json",),
     ),
     LapRow(
         "expert, jitter + odometry drift 0.03 m/m",
-        f"awesomedog evaluate --policy expert --episodes 10 --seed 100 {JITTER} --odometry-noise 0.03",
-        ("expert-lap/expert_noise.json",),
+        f"awesomedog evaluate --policy expert --episodes 20 --seed 100 {JITTER} --odometry-noise 0.03",
+        ("expert-any-course/course_drift.json",),
     ),
     LapRow(
-        "expert + residual gait (AB seed 2), a faster expert, jitter",
+        "earlier expert (map 1 a 0.10 m band), jitter",
+        f"awesomedog evaluate --policy expert --episodes 10 --seed S {JITTER}; {SEED_SETS}; at commit 5010272",
+        ("expert-lap/expert_jitter.json", "expert-lap/lap_seeds*_scr_def_s*.json"),
+    ),
+    LapRow(
+        "earlier expert + residual gait (AB seed 2), a faster expert, jitter",
         f"awesomedog evaluate --policy expert --gait runs/AB2/model.zip --gait-fallback amplitude --episodes 10 --seed S {JITTER} "
         f"--expert-config '{FAST_EXPERT}'; {SEED_SETS}; the model: see docs/experiments/lap-target",
         ("lap-target/lap_seeds*_ABs2fb_fastnarrow35_brake.json",),
@@ -368,6 +373,7 @@ ANY_COURSE = "expert-any-course/expert_{rule}_{suite}.json"
 #: (label, the JSON of each suite (None: not measured), the --expert-config of the command)
 MAP1_RULE_ROWS = (
     ("new default: map 1 by height over the local ground", "relative", ""),
+    ("new default, odometry drift 0.03 m/m (x-y)", "relative_drift", " --odometry-noise 0.03"),
     ("original rule: map 1 the band z >= 0.15 m", "original", """ --expert-config '{"perception": {"map1_rule": "original"}}'"""),
 )
 
@@ -390,8 +396,10 @@ def map1_rules_table(root: Path) -> str:
                 continue
             paths += found
             lines.append(suite_row(found[0], f"`{suite}` | {label}"))
+    base = f"awesomedog evaluate --policy expert --suite test-medium --courses 100 --workers 2 --seed 0 {JITTER}"
     commands = [
-        f"- {label}: `awesomedog evaluate --policy expert --suite SUITE --courses 100 --workers 2 --seed 0 {JITTER}{config}`"
-        for label, _, config in MAP1_RULE_ROWS
+        f"`{base}` (and each suite); "
+        + "; ".join(f'add `{config.strip()}` for "{label}"' for label, _, config in MAP1_RULE_ROWS if config)
+        + "; the earlier default's JSONs: docs/experiments/suite-baseline"
     ]
     return "\n".join([*lines, "", *commands, "", provenance_note(paths)]) + "\n"
