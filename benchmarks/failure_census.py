@@ -112,7 +112,9 @@ def main() -> None:
         hit_states = ",".join(str(h["state"]) for h in lap["hits"]) or "-"
         fall = lap.get("fall")
         fall_text = f" fell near {fall['block']['name']} ({fall['block']['height']} m), ground {fall['ground']} m" if fall else ""
-        print(f"{args.suite}/{lap['course']}: finished {lap['finished']}, cones {lap['cones_hit']} (states {hit_states}){fall_text}")
+        print(
+            f"{args.suite}/{lap['course']}: finished {lap['finished']}, cones {lap['cones_hit']} (states {hit_states}){fall_text}"
+        )
     summary = {
         "laps": len(laps),
         "finished": sum(lap["finished"] for lap in laps),
