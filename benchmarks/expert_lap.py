@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import cProfile
 import io
+import os
 import pstats
 import time
 from typing import Any
@@ -26,17 +27,15 @@ import awesomedog_gym  # noqa: F401  (registers the envs)
 from awesomedog_gym.experts.expert_policy import ExpertPolicy
 from awesomedog_gym.metrics import run_episode
 
-try:  # run as a script (python benchmarks/expert_lap.py) or loaded by bench_table.py
-    from env_throughput import pin_one_core, unpin
-except ImportError:  # pragma: no cover
-    from benchmarks.env_throughput import pin_one_core, unpin
-
 TARGET_REAL_TIME = 20.0  # x: issue 24, item 5
 
 
 def lap(seed: int = 0, profile: cProfile.Profile | None = None) -> dict[str, Any]:
-    """One expert lap on one core: sim seconds, CPU seconds, real-time factor, the lap's result."""
-    cores = pin_one_core()
+    """One expert lap on one core (the first this process may use): sim seconds, CPU seconds,
+    real-time factor, the lap's result."""
+    cores = os.sched_getaffinity(0) if hasattr(os, "sched_setaffinity") else None
+    if cores is not None:
+        os.sched_setaffinity(0, {min(cores)})
     env = gym.make("AwesomeDog/Parkour-v0", **ExpertPolicy.env_kwargs())  # pinned first: the caster takes one thread
     expert = ExpertPolicy.for_env(env)
     try:
@@ -49,7 +48,8 @@ def lap(seed: int = 0, profile: cProfile.Profile | None = None) -> dict[str, Any
         cpu = time.process_time() - start
     finally:
         env.close()
-        unpin(cores)
+        if cores is not None:
+            os.sched_setaffinity(0, cores)
     return {"sim_time": result.sim_time, "cpu_time": cpu, "real_time_factor": result.sim_time / cpu, "finished": result.finished}
 
 
