@@ -24,7 +24,6 @@ provenance; ``training.json`` (throughput and, for imitation, every round's stat
 
 from __future__ import annotations
 
-import inspect
 import math
 import time
 from dataclasses import asdict
@@ -88,19 +87,9 @@ def load_parkour_config(algo: str, path: str | Path | None = None) -> dict[str, 
         cfg.setdefault("observation_keys", None)
         cfg.setdefault("eval", {"freq": 20_000, "episodes": 3, "env": {}})
         check_env_kwargs(PARKOUR_ENV_ID, cfg["eval"].get("env", {}), f"{source}: eval.env")
-        taken = set(inspect.signature(sb3.PPO).parameters) - {
-            "policy",
-            "env",
-            "seed",
-            "device",
-            "verbose",
-            "tensorboard_log",
-            "policy_kwargs",
-        }
-        unknown = sorted(set(cfg["hyperparams"]) - taken)
-        if unknown:
-            raise ValueError(f"{source}: hyperparams {', '.join(map(repr, unknown))} are not PPO parameters")
-        from awesomedog_gym.train.trainer import check_vec
+        from awesomedog_gym.train.trainer import check_hyperparams, check_vec
+
+        check_hyperparams(sb3.PPO, cfg["hyperparams"], source)
 
         check_vec(cfg["vec"], f"{source}: ")
     else:

@@ -44,6 +44,7 @@ the evaluation env keeps the full ``info``.
 
 from __future__ import annotations
 
+import inspect
 import os
 import time
 from dataclasses import asdict
@@ -112,7 +113,6 @@ def load_config(task: str, algo: str, path: str | Path | None = None) -> dict[st
 def check_config_keywords(cfg: dict[str, Any], algo: str, source: str) -> None:
     """Refuse, by name, an env keyword Walk-v0 does not take (``env``, ``eval_env``, ``final_eval.env``) or a
     hyperparameter the SB3 algorithm does not take, before any env is built."""
-    import inspect
 
     from awesomedog_gym import WALK_ENV_ID  # importing the package registers the envs
     from awesomedog_gym.env_keywords import check_env_kwargs
@@ -125,18 +125,20 @@ def check_config_keywords(cfg: dict[str, Any], algo: str, source: str) -> None:
         check_env_kwargs(WALK_ENV_ID, kwargs, f"{source}: {where}")
     import stable_baselines3 as sb3
 
-    taken = set(inspect.signature({"ppo": sb3.PPO, "sac": sb3.SAC}[algo]).parameters) - {
-        "policy",
-        "env",
-        "seed",
-        "device",
-        "verbose",
-        "tensorboard_log",
-        "policy_kwargs",
-    }
-    unknown = sorted(set(cfg["hyperparams"]) - taken)
+    check_hyperparams({"ppo": sb3.PPO, "sac": sb3.SAC}[algo], cfg["hyperparams"], source)
+
+
+#: The constructor parameters of an SB3 algorithm that the trainer sets itself (not hyperparameters).
+TRAINER_SET = frozenset({"policy", "env", "seed", "device", "verbose", "tensorboard_log", "policy_kwargs"})
+
+
+def check_hyperparams(algorithm: type, hyperparams: dict[str, Any], source: str) -> None:
+    """Refuse ``hyperparams`` keys that are not parameters of the SB3 ``algorithm`` class (or that the
+    trainer sets itself), naming ``source`` (the config) and the keys."""
+    taken = set(inspect.signature(algorithm).parameters) - TRAINER_SET
+    unknown = sorted(set(hyperparams) - taken)
     if unknown:
-        raise ValueError(f"{source}: hyperparams {', '.join(map(repr, unknown))} are not {algo.upper()} parameters")
+        raise ValueError(f"{source}: hyperparams {', '.join(map(repr, unknown))} are not {algorithm.__name__} parameters")
 
 
 def walk_metadata(task: str, algo: str, env_kwargs: dict[str, Any]) -> dict[str, Any]:
