@@ -86,8 +86,8 @@ MUTATIONS: tuple[Mutation, ...] = (
     Mutation(
         "cone_penalty_every_contact",
         "envs/parkour.py",
-        "return int(np.unique(new).size)",
-        "return int(np.unique(cone).size)",
+        "new = cone[~self._cone_hit[cone]]",
+        "new = cone",
         ENV_CONES,
         "an already-hit cone is penalised again on every contact step",
     ),
