@@ -88,7 +88,7 @@ def parse_agent(text: str, expert_overrides: dict[str, Any] | None = None) -> Ag
         except ValueError as exc:
             raise UsageError(f"agent {text!r}: {exc}") from None
         policy = "expert"
-        settings: dict[str, Any] = {"expert_config": overrides or "defaults"}
+        settings: dict[str, Any] = {"expert_config": overrides}  # {}: the defaults
         if "gait" in opts:
             read_metadata(opts["gait"])  # a missing file or a non-model is named here
             policy = f"expert:gait={opts['gait']}" + (f",fallback={opts['fallback']}" if "fallback" in opts else "")
@@ -187,7 +187,8 @@ def format_leaderboard(rows: list[dict[str, Any]], reference: str | None) -> str
         )
     lines.append("settings:")
     for r in rows:
-        lines.append(f"  {r['agent']}: " + ", ".join(f"{k}={v}" for k, v in r["settings"].items()))
+        shown = {k: (v if v or k != "expert_config" else "defaults") for k, v in r["settings"].items()}
+        lines.append(f"  {r['agent']}: " + ", ".join(f"{k}={v}" for k, v in shown.items()))
     return "\n".join(lines)
 
 
