@@ -384,6 +384,20 @@ class Track:
     def centerline_length(self) -> float:
         return float(np.sum(np.linalg.norm(np.diff(self.centerline, axis=0), axis=1)))
 
+    def centerline_poses(self, n: int, start: float = 0.3, stop: float | None = None) -> list[tuple[float, float, float]]:
+        """``n`` poses (x, y, yaw) m, rad evenly spaced along the centre line from ``start`` to ``stop`` m
+        of it (None: 0.8 m before its end), each facing along its segment (for views along the course)."""
+        cl = self.centerline
+        seg = np.diff(cl, axis=0)
+        length = np.linalg.norm(seg, axis=1)
+        cum = np.concatenate([[0.0], np.cumsum(length)])
+        poses = []
+        for s in np.linspace(start, stop if stop is not None else cum[-1] - 0.8, n):
+            i = min(int(np.searchsorted(cum, s, side="right")) - 1, len(seg) - 1)
+            xy = cl[i] + (s - cum[i]) / length[i] * seg[i]
+            poses.append((float(xy[0]), float(xy[1]), math.atan2(seg[i, 1], seg[i, 0])))
+        return poses
+
     @property
     def finish_point(self) -> np.ndarray:
         """Middle of the finish line, world (x, y)."""

@@ -35,25 +35,12 @@ from awesomedog_gym.world import build_world
 TRUNK_HEIGHT = 0.27
 
 
-def centerline_poses(track: Track, n: int) -> list[tuple[float, float, float]]:
-    cl = track.centerline
-    seg = np.diff(cl, axis=0)
-    length = np.linalg.norm(seg, axis=1)
-    cum = np.concatenate([[0.0], np.cumsum(length)])
-    poses = []
-    for s in np.linspace(0.3, cum[-1] - 0.8, n):
-        i = min(int(np.searchsorted(cum, s, side="right")) - 1, len(seg) - 1)
-        xy = cl[i] + (s - cum[i]) / length[i] * seg[i]
-        poses.append((float(xy[0]), float(xy[1]), math.atan2(seg[i, 1], seg[i, 0])))
-    return poses
-
-
 def render_frames(track: Track, width: int, height: int, n: int):
     model, ids = build_world(track)
     data = mujoco.MjData(model)
     cam = DepthCamera(model, width=width, height=height)
     frames = []
-    for x, y, yaw in centerline_poses(track, n):
+    for x, y, yaw in track.centerline_poses(n):
         data.qpos[:3] = [x, y, TRUNK_HEIGHT + float(track.ground_height(x, y))]
         data.qpos[3:7] = [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
         data.qpos[7:15] = DEFAULT_POSE

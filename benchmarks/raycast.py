@@ -45,20 +45,6 @@ from awesomedog_gym.world import build_world
 GENERATED = (("medium", 3), ("hard", 11))
 
 
-def centerline_poses(track: Track, n: int) -> list[tuple[float, float, float]]:
-    """``n`` (x, y, yaw) evenly spaced along the centre line, facing along it."""
-    cl = track.centerline
-    seg = np.diff(cl, axis=0)
-    length = np.linalg.norm(seg, axis=1)
-    cum = np.concatenate([[0.0], np.cumsum(length)])
-    poses = []
-    for s in np.linspace(0.3, cum[-1] - 0.8, n):
-        i = min(int(np.searchsorted(cum, s, side="right")) - 1, len(seg) - 1)
-        xy = cl[i] + (s - cum[i]) / length[i] * seg[i]
-        poses.append((float(xy[0]), float(xy[1]), math.atan2(seg[i, 1], seg[i, 0])))
-    return poses
-
-
 def place(model: mujoco.MjModel, data: mujoco.MjData, track: Track, x: float, y: float, yaw: float) -> None:
     data.qpos[:3] = [x, y, NOMINAL_HEIGHT + float(track.ground_height(x, y))]
     data.qpos[3:7] = [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
@@ -84,7 +70,7 @@ class Scene:
     def __init__(self, track: Track, n_frames: int, width: int, height: int) -> None:
         self.track = track
         self.model, ids = build_world(track)
-        poses = centerline_poses(track, n_frames)
+        poses = track.centerline_poses(n_frames)
         self.datas = []
         for x, y, yaw in poses:
             d = mujoco.MjData(self.model)

@@ -47,20 +47,6 @@ def body_pose(ids, data) -> tuple[np.ndarray, np.ndarray]:
     return data.xpos[ids.trunk_body].copy(), data.xmat[ids.trunk_body].reshape(3, 3).copy()
 
 
-def centerline_poses(track: Track, n: int, start: float = 0.3, stop: float | None = None):
-    """n poses (x, y, yaw) evenly spaced along the track's centre line, facing along it."""
-    cl = track.centerline
-    seg = np.diff(cl, axis=0)
-    length = np.linalg.norm(seg, axis=1)
-    cum = np.concatenate([[0.0], np.cumsum(length)])
-    out = []
-    for s in np.linspace(start, stop if stop is not None else cum[-1] - 0.8, n):
-        i = min(int(np.searchsorted(cum, s, side="right")) - 1, len(seg) - 1)
-        xy = cl[i] + (s - cum[i]) / length[i] * seg[i]
-        out.append((float(xy[0]), float(xy[1]), math.atan2(seg[i, 1], seg[i, 0])))
-    return out
-
-
 # ------------------------------------------------------------------------ course views
 VIEWS = {
     "start_corridor": [(0.0, -0.75, NORTH), (0.0, -0.55, NORTH)],
@@ -178,7 +164,7 @@ def test_one_voxel_map_gives_the_same_map1_as_an_unfiltered_map(course):
     cam = DepthCamera(model, width=80, height=60)
     filtered = Mapper(track)
     unfiltered = Mapper(track, filter_ground=False)
-    for x, y, yaw in centerline_poses(track, 8, start=5.0, stop=11.0):
+    for x, y, yaw in track.centerline_poses(8, start=5.0, stop=11.0):
         place(track, model, data, x, y, yaw)
         depth = cam.render(data)
         filtered.update(depth, cam.intrinsics, *body_pose(ids, data))
@@ -226,7 +212,7 @@ def test_numpy_and_octomap_backends_agree_along_the_course(course):
     track, model, ids, data = course
     cam = DepthCamera(model, width=160, height=120)
     mappers = {b: Mapper(track, backend=b) for b in ("numpy", "octomap")}
-    for x, y, yaw in centerline_poses(track, 20):
+    for x, y, yaw in track.centerline_poses(20):
         place(track, model, data, x, y, yaw)
         depth = cam.render(data)
         for m in mappers.values():
