@@ -74,8 +74,8 @@ class MapperConfig:
     mount: CameraMount = field(default_factory=CameraMount)
     sensor: SensorModel = field(default_factory=SensorModel)
     map1_rule: str = "original"
-    obstacle_rise: float = 0.14
-    ground_radius: float = 0.15
+    obstacle_rise: float = 0.14  # m; why: PerceptionConfig.obstacle_rise
+    ground_radius: float = 0.15  # m; why: PerceptionConfig.ground_radius
 
     def __post_init__(self) -> None:
         if int(self.update_every) != self.update_every or self.update_every < 1:

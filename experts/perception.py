@@ -47,12 +47,12 @@ class PerceptionConfig:
     above the lowest surface within ``ground_radius`` (:mod:`~awesomedog_gym.experts.elevation`), so
     a cone is an obstacle on any tier and no climbable tier is one. "original": the original's
     absolute band z in [``map1_min_z``, ``max_z``]."""
-    obstacle_rise: float = 0.14
-    """m: a cell rising more than this over its local ground is an obstacle. Midway between the
+    obstacle_rise: float = _MAPPER.obstacle_rise
+    """m: a cell rising more than this over its local ground is an obstacle (the mapper's 0.14). Midway between the
     highest rise the scripted gait climbs (``course_gen.CLIMB_LIMIT``, 0.10 m) and a cone's 0.187 m,
     leaving 4 cm either side for pose and depth error."""
-    ground_radius: float = 0.15
-    """m: how far around a cell its local ground is looked for. A cone's base radius (0.0725 m) plus
+    ground_radius: float = _MAPPER.ground_radius
+    """m: how far around a cell its local ground is looked for (the mapper's 0.15). A cone's base radius (0.0725 m) plus
     about two cells, so a cone's tip cell reaches the surface beside its foot; below the stairs' 0.2 m
     upper-tier inset (``course_gen.STAIR_UPPER_INSET``), so an upper tier's cells are measured
     against the lower tier, not the floor."""
