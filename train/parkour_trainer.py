@@ -133,21 +133,16 @@ def parkour_metadata(
 def _env_fn(env_kwargs: dict[str, Any], keys: list[str] | None, max_steps: int, seed: int, rank: int, monitor_dir: Path | None):
     def _init():
         import gymnasium as gym
-        from stable_baselines3.common.monitor import Monitor
 
         from awesomedog_gym import PARKOUR_ENV_ID
         from awesomedog_gym.train.info_filter import KeepInfoKeys
+        from awesomedog_gym.train.monitored import monitored
 
         env = gym.make(PARKOUR_ENV_ID, **env_kwargs, max_episode_steps=max_steps)
         if keys:
             env = gym.wrappers.FilterObservation(env, list(keys))
         env = KeepInfoKeys(env, PARKOUR_INFO_KEYS)
-        env = Monitor(
-            env, str(monitor_dir / f"{rank}") if monitor_dir is not None else None, info_keywords=("finished", "progress")
-        )
-        env.reset(seed=seed + rank)
-        env.action_space.seed(seed + rank)
-        return env
+        return monitored(env, seed, rank, monitor_dir, info_keywords=("finished", "progress"))
 
     return _init
 

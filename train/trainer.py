@@ -197,16 +197,13 @@ def training_env_kwargs(env_kwargs: dict[str, Any], rank: int, terrain_seed_per_
 def make_env_fn(env_kwargs: dict[str, Any], seed: int, rank: int, monitor_dir: Path | None):
     def _init():
         import gymnasium as gym
-        from stable_baselines3.common.monitor import Monitor
 
         from awesomedog_gym import WALK_ENV_ID  # importing the package registers the envs
         from awesomedog_gym.train.info_filter import KeepInfoKeys
+        from awesomedog_gym.train.monitored import monitored
 
         env = KeepInfoKeys(gym.make(WALK_ENV_ID, **env_kwargs))  # SB3 copies every info each step: keep what training reads
-        env = Monitor(env, str(monitor_dir / f"{rank}") if monitor_dir is not None else None)
-        env.reset(seed=seed + rank)
-        env.action_space.seed(seed + rank)
-        return env
+        return monitored(env, seed, rank, monitor_dir)
 
     return _init
 
