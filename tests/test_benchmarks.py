@@ -50,3 +50,31 @@ def test_a_lap_benchmark_runs_as_a_script_from_another_directory(tmp_path):
     )
     assert out.returncode == 0, out.stderr
     assert "| 100-100 | 48.0 / 0 / 1 |" in out.stdout
+
+
+def _load_script(name: str):
+    spec = importlib.util.spec_from_file_location(name, BENCHMARKS / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_approach_climb_table_tells_a_low_step_from_a_wall():
+    """climb_approach's harness: the trot climbs a 3 cm step, and no start gets over a 0.3 m wall."""
+    climb_run = _load_script("climb_approach").climb_run
+    low = climb_run(({}, (1.0, 0.0, 1.4), 2.0, 0.03, 0.0, 2))
+    wall = climb_run(({}, (1.0, 0.0, 1.4), 2.0, 0.3, 0.0, 1))
+    assert low["over"] == 2 and low["falls"] == 0
+    assert wall["over"] == 0
+
+
+def test_the_approach_climb_table_refuses_a_bad_command_in_one_line(tmp_path):
+    out = subprocess.run(
+        [sys.executable, str(BENCHMARKS / "climb_approach.py"), "--climb-command", "1.0:0"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert out.returncode == 2
+    assert "speed:turn:amplitude" in out.stderr and "Traceback" not in out.stderr
