@@ -146,3 +146,22 @@ def test_max_minutes_stops_an_imitation_run_and_still_saves(tmp_path):
     result = train_parkour("dagger", timesteps=100_000, out=tmp_path / "run", config=config, progress_bar=False, max_minutes=0.05)
     assert 0 < result["timesteps"] < 100_000
     assert read_metadata(tmp_path / "run" / "model.zip")["timesteps"] == result["timesteps"]
+
+
+def test_initial_action_centres_the_untrained_ppo_policy_on_the_configured_command():
+    import stable_baselines3 as sb3
+
+    from awesomedog_gym.train.parkour_trainer import check_initial_action, set_initial_action
+
+    env = gym.make("AwesomeDog/Parkour-v0", depth=False, observe_scan=True)
+    model = sb3.PPO("MultiInputPolicy", env, n_steps=32, batch_size=32, seed=0, device="cpu")
+    obs, _ = env.reset(seed=0)
+    before, _ = model.predict(obs, deterministic=True)
+    set_initial_action(model, [0.5, 0.0, 1.0], [0.3, 1.5, 0.15])
+    after, _ = model.predict(obs, deterministic=True)
+    assert np.abs(before - [0.5, 0.0, 1.0]).max() > 0.3  # SB3's own start: about (0, 0, 0.5 clipped)
+    assert np.abs(after - [0.5, 0.0, 1.0]).max() < 0.05
+    assert np.allclose(model.policy.log_std.exp().detach().numpy(), [0.3, 1.5, 0.15], atol=1e-6)
+    for bad in ({"mean": [0.5, 0.0]}, {"mean": [0.5, 0.0, 1.0], "std": [0.3, 0.0, 0.1]}, {"mean": [0, 0, "x"], "std": [1, 1, 1]}):
+        with pytest.raises(ValueError, match="initial_action"):
+            check_initial_action(bad, "cfg")

@@ -92,6 +92,9 @@ def load_parkour_config(algo: str, path: str | Path | None = None) -> dict[str, 
         check_hyperparams(sb3.PPO, cfg["hyperparams"], source)
 
         check_vec(cfg["vec"], f"{source}: ")
+        cfg.setdefault("initial_action", None)
+        if cfg["initial_action"] is not None:
+            check_initial_action(cfg["initial_action"], source)
     else:
         from awesomedog_gym.train.imitation import ImitationConfig
         from awesomedog_gym.train.policies import expert_config
@@ -128,6 +131,34 @@ def parkour_metadata(
         "dt": CONTROL_DT,
         "provenance": provenance(),
     }
+
+
+def check_initial_action(initial: Any, source: str) -> None:
+    """``initial_action`` = ``{"mean": [speed, turn, amplitude], "std": [..3 values > 0]}``, the command
+    the untrained policy's Gaussian is centred on and its spread; a ``ValueError`` names what is wrong."""
+    if not isinstance(initial, dict) or set(initial) != {"mean", "std"}:
+        raise ValueError(f"{source}: initial_action must be an object with 'mean' and 'std', got {initial!r}")
+    for key in ("mean", "std"):
+        v = initial[key]
+        if not (
+            isinstance(v, list)
+            and len(v) == 3
+            and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in v)
+        ):
+            raise ValueError(f"{source}: initial_action.{key} must be 3 finite numbers (speed, turn, amplitude), got {v!r}")
+    if min(initial["std"]) <= 0:
+        raise ValueError(f"{source}: initial_action.std must be > 0, got {initial['std']!r}")
+
+
+def set_initial_action(model: Any, mean: list[float], std: list[float]) -> None:
+    """Centre an SB3 Gaussian policy's untrained actions on ``mean`` with spread ``std`` (per action
+    dimension): the action net's bias becomes ``mean`` (its weights, initialised with gain 0.01,
+    stay), its log std ``log(std)``."""
+    import torch
+
+    with torch.no_grad():
+        model.policy.action_net.bias.copy_(torch.as_tensor(mean, dtype=torch.float32))
+        model.policy.log_std.copy_(torch.log(torch.as_tensor(std, dtype=torch.float32)))
 
 
 def _env_fn(env_kwargs: dict[str, Any], keys: list[str] | None, max_steps: int, seed: int, rank: int, monitor_dir: Path | None):
@@ -268,6 +299,8 @@ def _train_ppo(cfg, timesteps, seed, n_envs, out, vec, progress_bar, max_minutes
         policy_kwargs=dict(cfg["policy_kwargs"]),
         **hyperparams,
     )
+    if cfg.get("initial_action") is not None:
+        set_initial_action(model, cfg["initial_action"]["mean"], cfg["initial_action"]["std"])
     t0 = time.perf_counter()
     model.learn(total_timesteps=timesteps, callback=callbacks, progress_bar=False, tb_log_name="parkour")
     wall = time.perf_counter() - t0
