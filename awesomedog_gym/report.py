@@ -403,3 +403,53 @@ def map1_rules_table(root: Path) -> str:
         + "; the earlier default's JSONs: docs/experiments/suite-baseline"
     ]
     return "\n".join([*lines, "", *commands, "", provenance_note(paths)]) + "\n"
+
+
+LEADERBOARD = "leaderboard/leaderboard_{suite}.json"
+LEADERBOARD_SUITES = ("test-easy", "test-medium")
+
+
+def leaderboard_rows(path: Path, suite: str) -> list[str]:
+    """The rows of one ``awesomedog compare --suite ... --json`` file: per agent its laps, finished and
+    clean rates (Wilson 95% intervals), falls, mean lap of the finished laps, and that lap time over
+    the expert's on the courses both finished."""
+    agents = read_json(path).get("agents")
+    if not isinstance(agents, list) or not agents:
+        raise ReportError(f"{path} holds no agents")
+    rows = []
+    for a in agents:
+        try:
+            n = int(a["episodes"])
+            finished, clean = round(a["success_rate"] * n), round(a["clean_rate"] * n)
+        except (KeyError, TypeError, ValueError) as err:
+            raise ReportError(f"{path}: agent entry without episodes/success_rate/clean_rate ({err})") from err
+        lap = "-" if a.get("mean_lap_time") is None else f"{a['mean_lap_time']:.1f}"
+        ratio = a.get("lap_time_vs_expert")
+        vs = "-" if ratio is None else f"{ratio:.2f} ({a.get('both_finished', 0)} courses)"
+        rows.append(
+            f"| `{suite}` | {a['agent']} | {n} | {rate(finished, n)} | {rate(clean, n)} | {a.get('falls', 0)} | {lap} | {vs} |"
+        )
+    return rows
+
+
+@register_table("leaderboard")
+def leaderboard_table(root: Path) -> str:
+    """The leaderboard: the expert and the learned baselines on the same held-out test courses."""
+    lines = [
+        "| suite | agent | laps | finished | finished, no cone | falls | mean lap (s) | lap time / expert's |",
+        "|---|---|---:|---|---|---:|---:|---:|",
+    ]
+    paths = []
+    for suite in LEADERBOARD_SUITES:
+        pattern = LEADERBOARD.format(suite=suite)
+        if not (root / EXPERIMENTS / pattern).exists():
+            continue
+        paths += experiment_files(root, [pattern])
+        lines += leaderboard_rows(paths[-1], suite)
+    if not paths:
+        raise ReportError(f"no leaderboard JSON under {root / EXPERIMENTS / 'leaderboard'}")
+    command = (
+        "awesomedog compare --suite test-easy --courses 100 --workers 2 expert ppo-scan dagger-depth "
+        f"--json docs/experiments/{LEADERBOARD.format(suite='test-easy')}"
+    )
+    return "\n".join([*lines, "", f"`{command}` (and `--suite test-medium`)", "", provenance_note(paths)]) + "\n"

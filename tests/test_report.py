@@ -135,3 +135,39 @@ def test_docs_tables_are_the_generators_too():
     text = path.read_text()
     assert "difficulties" in blocks(text, str(path))
     assert stale_tables(text, ROOT, str(path)) == []
+
+
+def test_the_leaderboard_table_reads_compare_json_and_names_a_broken_one(tmp_path):
+    folder = tmp_path / "docs" / "experiments" / "leaderboard"
+    folder.mkdir(parents=True)
+    agents = [
+        {
+            "agent": "expert",
+            "episodes": 20,
+            "success_rate": 1.0,
+            "clean_rate": 0.9,
+            "falls": 0,
+            "mean_lap_time": 24.0,
+            "lap_time_vs_expert": 1.0,
+            "both_finished": 20,
+        },
+        {
+            "agent": "dagger-depth",
+            "episodes": 20,
+            "success_rate": 0.5,
+            "clean_rate": 0.25,
+            "falls": 3,
+            "mean_lap_time": 30.0,
+            "lap_time_vs_expert": 1.2,
+            "both_finished": 10,
+        },
+    ]
+    (folder / "leaderboard_test-easy.json").write_text(json.dumps({"suite": "test-easy", "agents": agents}))
+    table = report.render("leaderboard", tmp_path)
+    assert (
+        "| `test-easy` | dagger-depth | 20 | 10/20 = 50% (30-70%) | 5/20 = 25% (11-47%) | 3 | 30.0 | 1.20 (10 courses) |" in table
+    )
+    assert "test-medium" not in table.split("\n\n")[0]
+    (folder / "leaderboard_test-easy.json").write_text(json.dumps({"suite": "test-easy", "agents": [{"agent": "x"}]}))
+    with pytest.raises(ReportError, match="agent entry without"):
+        report.render("leaderboard", tmp_path)
