@@ -103,3 +103,37 @@ def test_the_leaderboard_runs_every_agent_on_the_same_courses_and_seeds(run_cli,
     assert board["meta"]["provenance"]["versions"]["mujoco"]
     assert png.stat().st_size > 10_000
     assert "lap vs expert" in stdout and "settings:" in stdout
+
+
+def test_a_model_is_shipped_with_its_leaderboard_results_inside(tmp_path):
+    from awesomedog_gym.train.loading import load_sb3_policy
+    from awesomedog_gym.train.metadata import read_metadata
+    from awesomedog_gym.train.shipped import ship
+
+    model = _untrained_student(tmp_path / "student.zip")
+    entry = {
+        "agent": "student",
+        "policy": str(model),
+        "episodes": 4,
+        "success_rate": 0.5,
+        "clean_rate": 0.25,
+        "mean_lap_time": 30.0,
+    }
+    board = tmp_path / "board.json"
+    board.write_text(
+        json.dumps({"suite": "test-easy", "courses": 4, "seed": 0, "agents": [{"agent": "expert", "policy": "expert"}, entry]})
+    )
+    shipped = ship(model, "tiny-student", [board], folder=tmp_path / "agents")
+    meta = read_metadata(shipped)
+    assert meta["shipped_as"] == "tiny-student" and meta["trained_by"] == "bc"
+    (evaluation,) = meta["evaluation"]
+    assert (evaluation["suite"], evaluation["courses"], evaluation["agent"]) == ("test-easy", 4, "student")
+    assert (evaluation["success_rate"], evaluation["clean_rate"], evaluation["mean_lap_time"]) == (0.5, 0.25, 30.0)
+    env = gym.make("AwesomeDog/Parkour-v0", depth=(32, 24), depth_every=1)
+    assert load_sb3_policy(str(shipped), env) is not None  # SB3 loads the shipped copy
+    other = tmp_path / "other.json"
+    other.write_text(json.dumps({"suite": "test-easy", "agents": [{"agent": "expert", "policy": "expert"}]}))
+    with pytest.raises(ValueError, match="has no agent run from"):
+        ship(model, "tiny-student", [other], folder=tmp_path / "agents")
+    with pytest.raises(ValueError, match="lower-case words"):
+        ship(model, "Tiny_Student", [board], folder=tmp_path / "agents")

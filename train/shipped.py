@@ -39,3 +39,63 @@ def describe_shipped() -> str:
     """The shipped agents' names for an error message (``none`` when nothing is shipped)."""
     names = list(shipped_agents())
     return ", ".join(names) if names else "none"
+
+
+def ship(model_path: str | Path, name: str, leaderboards: list[str | Path], folder: Path | None = None) -> Path:
+    """Copy the trained model ``model_path`` into the package as agent ``name`` with its leaderboard
+    results inside (the optimizer state stays: SB3's ``load`` insists on every saved member): the metadata gains
+    ``evaluation``, one entry per ``leaderboards`` JSON (``awesomedog compare --suite ... --json``) that
+    names the model as an agent (suite, courses, seed, and that agent's rates and lap times).
+    Returns the new file; a ``ValueError`` names a bad name, a missing model or a leaderboard
+    without the model."""
+    import json
+    import shutil
+    import tempfile
+    import zipfile
+
+    from awesomedog_gym.train.metadata import META_MEMBER, read_metadata, resolve_model_path, write_metadata
+
+    if not NAME_PATTERN.match(name):
+        raise ValueError(f"agent name {name!r} must be lower-case words joined by '-' (ppo-scan, dagger-depth)")
+    source = resolve_model_path(model_path)
+    meta = read_metadata(source) or {}
+    keys = (
+        "agent",
+        "episodes",
+        "success_rate",
+        "success_rate_ci95",
+        "clean_rate",
+        "fall_rate",
+        "mean_lap_time",
+        "lap_time_vs_expert",
+        "both_finished",
+    )
+    evaluation = []
+    for board in leaderboards:
+        data = json.loads(Path(board).read_text(encoding="utf-8"))
+        entry = next((a for a in data.get("agents", []) if Path(str(a.get("policy", ""))).resolve() == source.resolve()), None)
+        if entry is None:
+            raise ValueError(f"{board} has no agent run from {source}")
+        evaluation.append(
+            {
+                "suite": data.get("suite"),
+                "courses": data.get("courses"),
+                "seed": data.get("seed"),
+                **{k: entry.get(k) for k in keys},
+            }
+        )
+    target_dir = folder or agents_dir()
+    target = target_dir / f"{name}.zip"
+    with tempfile.TemporaryDirectory() as tmp:
+        staged = Path(tmp) / target.name
+        with zipfile.ZipFile(source) as src, zipfile.ZipFile(staged, "w", compression=zipfile.ZIP_DEFLATED) as dst:
+            for item in src.infolist():
+                if item.filename != META_MEMBER:
+                    dst.writestr(item, src.read(item.filename))
+        write_metadata(
+            staged,
+            {**{k: v for k, v in meta.items() if k not in ("format", "version")}, "shipped_as": name, "evaluation": evaluation},
+        )
+        target_dir.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(staged, target)
+    return target
