@@ -41,6 +41,10 @@ climb: 1.2 slope, 1.4 step). Actions outside the box are clipped; NaN/inf or a w
   1.6 m, lateral -1 to 1 m; trunk z - terrain z - nominal height), then 121 cone cells on the
   same grid (1.0 where a cone centre lies in the cell), then the centre line's (x, y) at 0.5, 1,
   2, 3 and 4 m beyond the dog's ``progress`` (the route the expert knows). From the true pose.
+- ``route`` (only with ``observe_route=True``): float32 ``(10,)``, the scan's last part alone: the
+  centre line's (x, y) at 0.5, 1, 2, 3 and 4 m beyond ``progress``, in the heading frame of the
+  *observed* pose (``pose``, odometry drift included): the route knowledge the expert has, for
+  students that see the world only through the camera.
 
 ## Rewards
 ``progress_weight * Δs`` (metres gained along the track's centre line) ``-
@@ -84,7 +88,7 @@ track is never rebuilt. ``dynamic_cones`` (free cones that can be knocked over),
 ``odometry_yaw_noise``, ``odometry_z_noise`` (off by default),
 ``reset_noise_scale`` (joint-angle noise at reset, rad), ``start_jitter`` ((metres, rad)
 uniform spawn jitter), ``frame_skip`` (physics steps per action), ``timestep``,
-``observe_scan`` (the ``scan`` observation), ``render_mode``, ``width``/``height``/``camera_name`` (rendering), ``*_weight``,
+``observe_scan`` (the ``scan`` observation), ``observe_route`` (the ``route`` observation), ``render_mode``, ``width``/``height``/``camera_name`` (rendering), ``*_weight``,
 ``fall_height``, ``gait`` (Parkour-v0 only; a gait whose ``height_scan_pattern`` is set gets
 ``RobotState.height_scan`` read from the track each step, :mod:`awesomedog_gym.height_scan`).
 
@@ -96,7 +100,8 @@ uniform spawn jitter), ``frame_skip`` (physics steps per action), ``timestep``,
   the gait clipped to 1.6: the walk is the same; only ``proprio``'s previous action reads 1.6
   where it read up to 2.0); a divergence in the first step of an episode is now reported (it
   went unseen). ``odometry_z_noise`` (height drift of the pose, off by default) added: with it
-  at 0 the observations and random draws are the same as before.
+  at 0 the observations and random draws are the same as before. ``observe_route`` (the ``route``
+  observation, off by default) added.
 """
 
 from __future__ import annotations
@@ -254,6 +259,7 @@ class ParkourEnv(DogEnv):
         start_course: int = 0,
         course_cache_size: int = COURSE_CACHE_SIZE,
         observe_scan: bool = False,
+        observe_route: bool = False,
     ) -> None:
         check_keywords(
             frame_skip=frame_skip,
@@ -291,6 +297,9 @@ class ParkourEnv(DogEnv):
         if not isinstance(observe_scan, bool):
             raise UsageError(f"observe_scan must be true or false, got {observe_scan!r}")
         self._scan = ParkourScan() if observe_scan else None
+        if not isinstance(observe_route, bool):
+            raise UsageError(f"observe_route must be true or false, got {observe_route!r}")
+        self._route = (self._scan or ParkourScan()) if observe_route else None
 
         self.course: CourseSpec | None = None
         self._load_course(self.courses.first())
@@ -305,6 +314,8 @@ class ParkourEnv(DogEnv):
             obs_spaces["depth"] = spaces.Box(0.0, self.camera.intrinsics.max_range, (h, w), np.float32)
         if self._scan is not None:
             obs_spaces["scan"] = spaces.Box(-np.inf, np.inf, (self._scan.size,), np.float32)
+        if self._route is not None:
+            obs_spaces["route"] = spaces.Box(-np.inf, np.inf, (2 * len(self._route.layout.route_ahead),), np.float32)
         self.observation_space = spaces.Dict(obs_spaces)
         self._proprio = np.zeros(STATE_DIM + self.action_space.shape[0], dtype=np.float32)
         self._depth_image: np.ndarray | None = None
@@ -347,8 +358,8 @@ class ParkourEnv(DogEnv):
                 self.camera.bind(self.model)
         pattern = getattr(self.gait, "height_scan_pattern", None)  # a gait that reads the terrain ahead
         self._scanner = HeightScanner(self.track.ground_height, pattern) if pattern is not None else None
-        if self._scan is not None:
-            self._scan.bind(self.track, world.progress)
+        for scan in {id(v): v for v in (self._scan, self._route) if v is not None}.values():
+            scan.bind(self.track, world.progress)
 
     # ------------------------------------------------------------ actions
     def _init_action(self, gait: Any) -> None:
@@ -508,6 +519,8 @@ class ParkourEnv(DogEnv):
             obs["depth"] = self._depth_image.copy()
         if self._scan is not None:
             obs["scan"] = self._scan.observe(self.data.qpos[0:3], self.reader.rotation(self.data), self._progress)
+        if self._route is not None:
+            obs["route"] = self._route.route_points(x + ox, y + oy, yaw, self._progress).ravel().astype(np.float32)
         return obs
 
     def _info(self, physics_error: bool, pose: np.ndarray | None = None) -> dict[str, Any]:

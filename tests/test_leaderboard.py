@@ -129,7 +129,7 @@ def test_a_model_is_shipped_with_its_leaderboard_results_inside(tmp_path):
     (evaluation,) = meta["evaluation"]
     assert (evaluation["suite"], evaluation["courses"], evaluation["agent"]) == ("test-easy", 4, "student")
     assert (evaluation["success_rate"], evaluation["clean_rate"], evaluation["mean_lap_time"]) == (0.5, 0.25, 30.0)
-    env = gym.make("AwesomeDog/Parkour-v0", depth=(32, 24), depth_every=1)
+    env = gym.make("AwesomeDog/Parkour-v0", **meta["observation_kwargs"])
     assert load_sb3_policy(str(shipped), env) is not None  # SB3 loads the shipped copy
     other = tmp_path / "other.json"
     other.write_text(json.dumps({"suite": "test-easy", "agents": [{"agent": "expert", "policy": "expert"}]}))

@@ -97,3 +97,28 @@ def test_the_env_observes_the_scan_only_when_asked():
 def test_observe_scan_must_be_a_bool():
     with pytest.raises(UsageError, match="observe_scan"):
         gym.make("AwesomeDog/Parkour-v0", depth=False, observe_scan="yes")
+
+
+def test_the_route_observation_is_the_scans_route_from_the_observed_pose():
+    both = gym.make("AwesomeDog/Parkour-v0", depth=False, observe_scan=True, observe_route=True)
+    obs, _ = both.reset(seed=0)
+    obs, *_ = both.step(np.array([0.5, 0.0, 1.0], dtype=np.float32))
+    assert both.observation_space["route"].shape == (10,) and both.observation_space.contains(obs)
+    np.testing.assert_allclose(obs["route"], obs["scan"][ScanLayout().slices()["route"]], atol=1e-5)
+    both.close()
+    drifting = gym.make("AwesomeDog/Parkour-v0", depth=False, observe_route=True, odometry_noise=0.5)
+    obs, _ = drifting.reset(seed=3)
+    for _ in range(100):
+        obs, *_ = drifting.step(np.array([1.0, 0.0, 1.0], dtype=np.float32))
+    assert "scan" not in obs
+    u = drifting.unwrapped
+    x, y, _, yaw = obs["pose"].astype(float)
+    expected = ParkourScan.route_points(u._route, x, y, yaw, u._progress).ravel()
+    np.testing.assert_allclose(obs["route"], expected, atol=1e-4)
+    tx, ty, _, tyaw = u.true_pose()
+    assert (
+        np.abs(ParkourScan.route_points(u._route, tx, ty, tyaw, u._progress).ravel() - obs["route"]).max() > 0.01
+    )  # drift shows
+    drifting.close()
+    with pytest.raises(UsageError, match="observe_route"):
+        gym.make("AwesomeDog/Parkour-v0", depth=False, observe_route=1)

@@ -52,7 +52,8 @@ def test_a_bc_run_writes_a_model_checkpoints_and_tensorboard(tiny_student):
     assert list((run / "tb").glob("*/events.out.tfevents.*"))
     meta = read_metadata(run / "model.zip")
     assert meta["trained_by"] == "bc" and meta["timesteps"] == 200
-    assert meta["observation_kwargs"] == {"depth": [32, 24], "depth_every": 1, "observe_scan": False}
+    assert meta["observation_kwargs"] == {"depth": [32, 24], "depth_every": 1, "observe_scan": False, "observe_route": True}
+    assert meta["observation_keys"] == ["proprio", "pose", "route", "depth"]
     assert meta["provenance"]["versions"]["stable-baselines3"]
     training = json.loads((run / "training.json").read_text())
     assert training["rounds"][1]["dataset"] == 200 and "provenance" in training["meta"]
@@ -81,7 +82,7 @@ def test_the_student_runs_where_sb3_and_the_cli_take_a_policy(tiny_student, run_
 def test_the_student_view_is_the_plain_envs_small_camera():
     """What the student learns from (a second camera beside the expert's) is what Parkour-v0 with
     ``depth=(32, 24), depth_every=1`` gives it at run time."""
-    view = StudentView(gym.make("AwesomeDog/Parkour-v0", **ExpertPolicy.env_kwargs()))
+    view = StudentView(gym.make("AwesomeDog/Parkour-v0", **ExpertPolicy.env_kwargs(), observe_route=True))
     plain = gym.make("AwesomeDog/Parkour-v0", **student_env_kwargs())
     assert view.observation_space == plain.observation_space
     (a, info), (b, _) = view.reset(seed=3), plain.reset(seed=3)
@@ -99,7 +100,7 @@ def test_dagger_on_short_parkour_episodes_learns_the_expert():
     """900 expert-labelled steps (DAgger, 3 rounds) on generated courses: on states the student reaches
     driving itself, its actions are well closer to the expert's than the untrained student's (0.49 -> 0.25
     with the default expert of 2026-12-16; the untrained student never gets below 0.3)."""
-    env = gym.make("AwesomeDog/Parkour-v0", track="generated", difficulty="easy", **ExpertPolicy.env_kwargs())
+    env = gym.make("AwesomeDog/Parkour-v0", track="generated", difficulty="easy", **ExpertPolicy.env_kwargs(), observe_route=True)
     teacher, view = ExpertPolicy.for_env(env), StudentView(env)
     kwargs = {"net_arch": {"pi": [256, 256], "vf": [64]}, "log_std_init": -1.0}
     student = make_student(view.observation_space, view.action_space, seed=0, policy_kwargs=kwargs)

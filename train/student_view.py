@@ -22,13 +22,18 @@ from awesomedog_gym.train.imitation import TEACHER_OBSERVATION
 #: The student's depth image (width, height) in pixels: 32 x 24 = 768 values, a quarter of the expert's
 #: 120 x 90 per side, coarse but enough to see a cone (0.145 m wide) as 1-2 pixels at 2 m.
 STUDENT_DEPTH_SIZE = (32, 24)
-#: What the depth student reads besides its depth image.
-STUDENT_KEYS = ("proprio", "pose")
+#: What the depth student reads besides its depth image: proprioception, the pose, and the route ahead
+#: (``observe_route``: the course's centre line 0.5-4 m on, the route knowledge the expert plans with;
+#: without it a student on a new course cannot tell which way the course turns beyond its camera).
+STUDENT_KEYS = ("proprio", "pose", "route")
 
 
-def student_env_kwargs(depth_size: tuple[int, int] = STUDENT_DEPTH_SIZE) -> dict[str, Any]:
-    """The Parkour-v0 keywords that give a student trained with this depth size its observation."""
-    return {"depth": tuple(int(v) for v in depth_size), "depth_every": 1}
+def student_env_kwargs(depth_size: tuple[int, int] = STUDENT_DEPTH_SIZE, keys: tuple[str, ...] = STUDENT_KEYS) -> dict[str, Any]:
+    """The Parkour-v0 keywords that give a student trained with this depth size and these keys its observation."""
+    kwargs: dict[str, Any] = {"depth": tuple(int(v) for v in depth_size), "depth_every": 1}
+    if "route" in keys:
+        kwargs["observe_route"] = True
+    return kwargs
 
 
 class StudentView(gym.Wrapper):
