@@ -137,3 +137,27 @@ def test_a_model_is_shipped_with_its_leaderboard_results_inside(tmp_path):
         ship(model, "tiny-student", [other], folder=tmp_path / "agents")
     with pytest.raises(ValueError, match="lower-case words"):
         ship(model, "Tiny_Student", [board], folder=tmp_path / "agents")
+
+
+def test_the_leaderboard_plot_takes_a_perfect_rate_whose_interval_rounds_below_it(tmp_path):
+    """A 100% success rate's Wilson upper end can come out a hair under 1.0; the error bar is clipped, not refused."""
+    from awesomedog_gym.train.leaderboard import plot_leaderboard
+
+    rows = [
+        {
+            "agent": "expert",
+            "success_rate": 1.0,
+            "success_rate_ci95": [0.963, 0.9999999999999999],
+            "fall_rate": 0.0,
+            "lap_time_vs_expert": 1.0,
+        },
+        {
+            "agent": "student",
+            "success_rate": 0.04,
+            "success_rate_ci95": [0.016, 0.098],
+            "fall_rate": 0.55,
+            "lap_time_vs_expert": 2.4,
+        },
+    ]
+    path = plot_leaderboard(rows, tmp_path / "board.png", "test")
+    assert path.stat().st_size > 10_000
