@@ -448,8 +448,8 @@ def leaderboard_table(root: Path) -> str:
         lines += leaderboard_rows(paths[-1], suite)
     if not paths:
         raise ReportError(f"no leaderboard JSON under {root / EXPERIMENTS / 'leaderboard'}")
-    command = (
-        "awesomedog compare --suite test-easy --courses 100 --workers 2 expert ppo-scan dagger-depth "
-        f"--json docs/experiments/{LEADERBOARD.format(suite='test-easy')}"
+    command = "awesomedog compare --suite test-easy --courses 100 --workers 2 expert ppo-scan dagger-depth dagger-depth-medium"
+    where = f"docs/experiments/{LEADERBOARD.format(suite='SUITE')}"
+    return (
+        "\n".join([*lines, "", f"`{command}` (and `--suite test-medium`; the JSONs: {where})", "", provenance_note(paths)]) + "\n"
     )
-    return "\n".join([*lines, "", f"`{command}` (and `--suite test-medium`)", "", provenance_note(paths)]) + "\n"

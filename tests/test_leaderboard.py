@@ -161,3 +161,20 @@ def test_the_leaderboard_plot_takes_a_perfect_rate_whose_interval_rounds_below_i
     ]
     path = plot_leaderboard(rows, tmp_path / "board.png", "test")
     assert path.stat().st_size > 10_000
+
+
+def test_every_shipped_agent_loads_by_name_and_drives_its_env():
+    from awesomedog_gym.metrics import run_episode
+    from awesomedog_gym.train.metadata import read_metadata
+    from awesomedog_gym.train.policies import make_env_and_policy
+    from awesomedog_gym.train.shipped import shipped_agents
+
+    agents = shipped_agents()
+    assert {"ppo-scan", "dagger-depth"} <= set(agents)
+    for name, path in agents.items():
+        meta = read_metadata(path)
+        assert meta["shipped_as"] == name and {e["suite"] for e in meta["evaluation"]} == {"test-easy", "test-medium"}
+        assert path.stat().st_size < 5_000_000
+        env, policy = make_env_and_policy(name, max_steps=5)
+        assert run_episode(env, policy, seed=0).steps == 5
+        env.close()

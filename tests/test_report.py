@@ -12,7 +12,7 @@ from awesomedog_gym.report import LapRow, ReportError, blocks, lap_table, rewrit
 
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
-HEADLINE = ("expert", "walk-tracking")
+HEADLINE = ("expert", "leaderboard")
 
 
 def test_the_readme_tables_are_what_the_generator_makes_from_the_jsons():
@@ -34,7 +34,7 @@ def test_an_edited_readme_table_is_named_and_rewritten(tmp_path):
     path.write_text(edited)
     cli = [sys.executable, str(ROOT / "benchmarks" / "report.py"), "--root", str(ROOT)]
     done = subprocess.run([*cli, "--check", str(path)], capture_output=True, text=True, timeout=120)
-    assert done.returncode == 1 and "table 'expert' differs" in done.stderr and "walk-tracking" not in done.stderr
+    assert done.returncode == 1 and "table 'expert' differs" in done.stderr and "map1-rules" not in done.stderr
     assert subprocess.run([*cli, "--write", str(path)], capture_output=True, text=True, timeout=120).returncode == 0
     assert path.read_text() == text
     assert subprocess.run([*cli, "--check", str(path)], capture_output=True, text=True, timeout=120).returncode == 0
