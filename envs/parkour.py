@@ -358,8 +358,10 @@ class ParkourEnv(DogEnv):
                 self.camera.bind(self.model)
         pattern = getattr(self.gait, "height_scan_pattern", None)  # a gait that reads the terrain ahead
         self._scanner = HeightScanner(self.track.ground_height, pattern) if pattern is not None else None
-        for scan in {id(v): v for v in (self._scan, self._route) if v is not None}.values():
-            scan.bind(self.track, world.progress)
+        if self._scan is not None:
+            self._scan.bind(self.track, world.progress)
+        if self._route is not None and self._route is not self._scan:  # with the scan on, the route is its own
+            self._route.bind(self.track, world.progress)
 
     # ------------------------------------------------------------ actions
     def _init_action(self, gait: Any) -> None:

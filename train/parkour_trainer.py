@@ -332,14 +332,14 @@ def _train_imitation(cfg, timesteps, seed, out, progress_bar, max_minutes) -> di
     expert_cfg = expert_config(cfg["expert_config"])
     keys = list(cfg["student"].get("keys", STUDENT_KEYS))
     depth_size = tuple(cfg["student"].get("depth_size", STUDENT_DEPTH_SIZE))
-    route = {"observe_route": True} if "route" in keys else {}  # the student's route ahead comes from the env
+    observation_kwargs = {**student_env_kwargs(depth_size, tuple(keys)), "observe_scan": False}
+    route = {k: observation_kwargs[k] for k in ("observe_route",) if k in observation_kwargs}  # the student's route ahead
     env = gym.make(PARKOUR_ENV_ID, **{**cfg["env"], **ExpertPolicy.env_kwargs(expert_cfg), **route})
     teacher = ExpertPolicy.for_env(env, config=expert_cfg)
     view = StudentView(env, tuple(keys), depth_size)
     student = make_student(view.observation_space, view.action_space, seed=seed, policy_kwargs=dict(cfg["policy_kwargs"]))
     logger = configure(str(out / "tb" / "parkour_1"), ["tensorboard"])
     student.set_logger(logger)
-    observation_kwargs = {**student_env_kwargs(depth_size, tuple(keys)), "observe_scan": False}
     meta = parkour_metadata(cfg["algo"], cfg, observation_kwargs, [*keys, "depth"])
     (out / "checkpoints").mkdir(exist_ok=True)
     bar = tqdm(

@@ -51,9 +51,8 @@ def ship(model_path: str | Path, name: str, leaderboards: list[str | Path], fold
     import json
     import shutil
     import tempfile
-    import zipfile
 
-    from awesomedog_gym.train.metadata import META_MEMBER, read_metadata, resolve_model_path, write_metadata
+    from awesomedog_gym.train.metadata import read_metadata, resolve_model_path, write_metadata
 
     if not NAME_PATTERN.match(name):
         raise ValueError(f"agent name {name!r} must be lower-case words joined by '-' (ppo-scan, dagger-depth)")
@@ -88,11 +87,8 @@ def ship(model_path: str | Path, name: str, leaderboards: list[str | Path], fold
     target = target_dir / f"{name}.zip"
     with tempfile.TemporaryDirectory() as tmp:
         staged = Path(tmp) / target.name
-        with zipfile.ZipFile(source) as src, zipfile.ZipFile(staged, "w", compression=zipfile.ZIP_DEFLATED) as dst:
-            for item in src.infolist():
-                if item.filename != META_MEMBER:
-                    dst.writestr(item, src.read(item.filename))
-        write_metadata(
+        shutil.copyfile(source, staged)
+        write_metadata(  # replaces the copy's metadata member
             staged,
             {**{k: v for k, v in meta.items() if k not in ("format", "version")}, "shipped_as": name, "evaluation": evaluation},
         )
