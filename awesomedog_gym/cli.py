@@ -371,14 +371,15 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--quiet", action="store_true", help="no progress bar")
     e.set_defaults(func=cmd_evaluate)
 
-    # evaluate --suite, train, compare: plumbing in awesomedog_gym.train (torch and SB3 load only when they run).
-    from awesomedog_gym.train.cli import add_compare_parser, add_train_parser
+    # evaluate --suite, train, compare, tune: plumbing in awesomedog_gym.train (torch and SB3 load only when they run).
+    from awesomedog_gym.train.cli import add_compare_parser, add_train_parser, add_tune_parser
     from awesomedog_gym.train.suite_cli import add_suite_arguments
 
     add_suite_arguments(e)
 
     add_train_parser(sub)
     add_compare_parser(sub)
+    add_tune_parser(sub)
     return p
 
 

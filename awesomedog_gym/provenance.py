@@ -7,7 +7,6 @@ so a table can be traced to the code and the physics it was measured with.
 from __future__ import annotations
 
 import datetime as _dt
-import json
 import os
 import platform
 import subprocess
@@ -15,6 +14,8 @@ import sys
 from importlib import metadata
 from pathlib import Path
 from typing import Any
+
+from awesomedog_gym.json_object import write_json_atomic
 
 #: The distributions whose versions decide the physics, the learning and the numbers.
 TRACKED_PACKAGES = ("awesomedog-gym", "mujoco", "gymnasium", "stable-baselines3", "torch", "numpy", "scipy")
@@ -84,9 +85,4 @@ def write_result_json(path: str | Path, payload: dict[str, Any], command: list[s
     meta = payload.get("meta", {})
     if not isinstance(meta, dict):
         raise ValueError(f"{path}: the result's 'meta' must be an object, got {type(meta).__name__}")
-    out = {**payload, "meta": {**meta, "provenance": provenance(command)}}
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(out, indent=2, default=float))
-    tmp.replace(path)
-    return path
+    return write_json_atomic(path, {**payload, "meta": {**meta, "provenance": provenance(command)}})

@@ -1,7 +1,7 @@
-"""The ``train`` and ``compare`` verbs of the ``awesomedog`` command line.
+"""The ``train``, ``compare`` and ``tune`` verbs of the ``awesomedog`` command line.
 
-``awesomedog_gym.cli.build_parser`` calls :func:`add_train_parser` and
-:func:`add_compare_parser`; the heavy imports (torch, stable-baselines3) happen only when
+``awesomedog_gym.cli.build_parser`` calls :func:`add_train_parser`,
+:func:`add_compare_parser` and :func:`add_tune_parser`; the heavy imports (torch, stable-baselines3) happen only when
 a verb runs.
 """
 
@@ -207,3 +207,43 @@ def add_compare_parser(subparsers) -> argparse.ArgumentParser:
     c.add_argument("--quiet", action="store_true")
     c.set_defaults(func=cmd_compare)
     return c
+
+
+def cmd_tune(args: argparse.Namespace) -> int:
+    from awesomedog_gym.train.settings_tuning import tune_main
+
+    return tune_main(args)
+
+
+def add_tune_parser(subparsers) -> argparse.ArgumentParser:
+    from awesomedog_gym.train.settings_tuning import DEFAULT_CANDIDATES
+
+    t = subparsers.add_parser(
+        "tune",
+        help="the expert settings for a gait: each candidate on training courses, the lowest clean-lap cost wins",
+        description="GAIT: 'scripted' or the path of a saved gait (awesomedog train gait/residual). Every candidate "
+        "(ExpertConfig overrides) drives it on the same train-* courses and seeds; a lap finished without a cone "
+        "costs its lap time, any other the 180 s lap limit; the lowest mean cost wins (awesomedog_gym.train.settings_tuning).",
+    )
+    t.add_argument("gait", metavar="GAIT")
+    t.add_argument(
+        "--gait-fallback",
+        default=None,
+        metavar="FIELD[+FIELD]",
+        help="a residual walks the scripted gait alone outside its training range of these command fields (e.g. amplitude)",
+    )
+    t.add_argument(
+        "--candidates",
+        default=str(DEFAULT_CANDIDATES),
+        metavar="FILE",
+        help="the candidate settings (default: the package's set)",
+    )
+    t.add_argument("--suite", default="train-medium", metavar="NAME[,NAME...]", help="train-* suites to tune on")
+    t.add_argument("--courses", type=COUNT, default=40, metavar="N", help="the first N courses of each suite")
+    t.add_argument("--seed", type=SEED, default=0)
+    t.add_argument("--workers", type=COUNT, default=None, metavar="N", help="worker processes (default: the usable cores)")
+    t.add_argument("--json", type=output_file, default=None, help="write every candidate's laps and the choice as JSON")
+    t.add_argument("--write-config", type=output_file, default=None, metavar="FILE", help="write the chosen overrides here")
+    t.add_argument("--quiet", action="store_true")
+    t.set_defaults(func=cmd_tune)
+    return t

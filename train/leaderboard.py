@@ -224,55 +224,63 @@ def plot_leaderboard(rows: list[dict[str, Any]], path: str | Path, title: str) -
     return _save_figure(fig, path)
 
 
-def leaderboard_main(args: argparse.Namespace) -> int:
-    """``awesomedog compare --suite ...`` (see the module docstring)."""
+@dataclass
+class AgentRuns:
+    """What :func:`run_agents` measured: one row per agent (:func:`agent_row`), the reference agent's name
+    (None: no expert among them) and how many courses of each suite every agent ran."""
+
+    rows: list[dict[str, Any]]
+    reference: str | None
+    courses: int
+
+
+def run_agents(
+    agents: list[Agent],
+    suites: tuple[str, ...],
+    courses: int | None,
+    seed: int,
+    env_id: str,
+    env_kwargs: dict[str, Any],
+    max_steps: int | None,
+    workers: int | None,
+    quiet: bool = False,
+    label: str = "awesomedog compare",
+) -> AgentRuns:
+    """Every agent on the same courses of ``suites`` with the same seeds, one pool of ``workers`` for all
+    (a progress bar on stderr unless ``quiet``); a model that does not fit the env is refused first."""
     from tqdm import tqdm
 
-    from awesomedog_gym.env_keywords import check_env_kwargs
-    from awesomedog_gym.provenance import write_result_json
     from awesomedog_gym.suites import CourseSpec
-    from awesomedog_gym.train.suite_cli import PARKOUR_ENV_IDS
     from awesomedog_gym.train.suite_eval import SuiteRun, run_local
 
-    suites = tuple(s.strip() for s in args.suite.split(",") if s.strip())
-    if not suites:
-        raise UsageError("--suite: no suite named (e.g. --suite test-easy)")
-    if args.env not in PARKOUR_ENV_IDS:
-        raise UsageError(f"--env {args.env}: the leaderboard runs laps on {' or '.join(PARKOUR_ENV_IDS)}")
-    if args.runs:
-        raise UsageError("--runs draws training curves: it goes without --suite")
-    env_kwargs = parse_json_object(args.env_kwargs, "--env-kwargs", UsageError) if args.env_kwargs else {}
-    check_env_kwargs(args.env, env_kwargs)
-    overrides = parse_json_object(args.expert_config, "--expert-config", UsageError) if args.expert_config else {}
-    agents = [parse_agent(a, overrides) for a in args.policies]
     runs = [
         SuiteRun(
             suites=suites,
-            courses=args.courses,
-            seed=args.seed,
+            courses=courses,
+            seed=seed,
             policy=a.policy,
-            env_id=args.env,
+            env_id=env_id,
             env_kwargs=env_kwargs,
             expert_config=a.expert_config,
-            max_steps=args.max_steps,
+            max_steps=max_steps,
         )
         for a in agents
     ]
     first = runs[0].jobs()[0]
     for a in agents:
-        check_agent_fits(a, args.env, env_kwargs, CourseSpec.from_dict(first.course).track())
+        check_agent_fits(a, env_id, env_kwargs, CourseSpec.from_dict(first.course).track())
     jobs, owner = [], []
     for k, run in enumerate(runs):
         for job in run.jobs():
             owner.append((k, job.index))
             jobs.append(replace(job, index=len(jobs)))
-    bar = tqdm(total=len(jobs), desc="laps", unit="ep", disable=args.quiet, file=sys.stderr, dynamic_ncols=True, leave=False)
+    bar = tqdm(total=len(jobs), desc="laps", unit="ep", disable=quiet, file=sys.stderr, dynamic_ncols=True, leave=False)
     try:
         records = run_local(
             jobs,
-            workers=args.workers,
+            workers=workers,
             on_record=lambda r: bar.update(1),
-            report=lambda m: bar.write(f"awesomedog compare: {m}", file=sys.stderr),
+            report=lambda m: bar.write(f"{label}: {m}", file=sys.stderr),
         )
     finally:
         bar.close()
@@ -285,8 +293,34 @@ def leaderboard_main(args: argparse.Namespace) -> int:
     )
     reference = per_agent[ref_k] if ref_k is not None else None
     rows = [agent_row(a, rs, reference) for a, rs in zip(agents, per_agent)]
-    ref_name = agents[ref_k].name if ref_k is not None else None
-    n_courses = len(runs[0].course_indices(suites[0]))
+    return AgentRuns(rows, agents[ref_k].name if ref_k is not None else None, len(runs[0].course_indices(suites[0])))
+
+
+def parse_suites(text: str) -> tuple[str, ...]:
+    """``"test-easy,test-medium"`` -> the suite names; a :class:`UsageError` when it names none."""
+    suites = tuple(s.strip() for s in text.split(",") if s.strip())
+    if not suites:
+        raise UsageError("--suite: no suite named (e.g. --suite test-easy)")
+    return suites
+
+
+def leaderboard_main(args: argparse.Namespace) -> int:
+    """``awesomedog compare --suite ...`` (see the module docstring)."""
+    from awesomedog_gym.env_keywords import check_env_kwargs
+    from awesomedog_gym.provenance import write_result_json
+    from awesomedog_gym.train.suite_cli import PARKOUR_ENV_IDS
+
+    suites = parse_suites(args.suite)
+    if args.env not in PARKOUR_ENV_IDS:
+        raise UsageError(f"--env {args.env}: the leaderboard runs laps on {' or '.join(PARKOUR_ENV_IDS)}")
+    if args.runs:
+        raise UsageError("--runs draws training curves: it goes without --suite")
+    env_kwargs = parse_json_object(args.env_kwargs, "--env-kwargs", UsageError) if args.env_kwargs else {}
+    check_env_kwargs(args.env, env_kwargs)
+    overrides = parse_json_object(args.expert_config, "--expert-config", UsageError) if args.expert_config else {}
+    agents = [parse_agent(a, overrides) for a in args.policies]
+    measured = run_agents(agents, suites, args.courses, args.seed, args.env, env_kwargs, args.max_steps, args.workers, args.quiet)
+    rows, ref_name, n_courses = measured.rows, measured.reference, measured.courses
     print(f"{args.env} on {', '.join(suites)}: {n_courses} courses each, seeds {args.seed} + course index, same for every agent")
     print(format_leaderboard(rows, ref_name))
     if args.json:

@@ -1,0 +1,87 @@
+"""Expert settings tuned for a gait (train/settings_tuning.py): the clean-lap cost, the choice, bad input."""
+
+import json
+
+import pytest
+
+from awesomedog_gym.errors import UsageError
+from awesomedog_gym.train.settings_tuning import (
+    DEFAULT_CANDIDATES,
+    LAP_LIMIT_S,
+    check_training_suites,
+    clean_lap_cost,
+    lap_cost,
+    load_candidates,
+    pick_best,
+)
+
+
+def _lap(finished=True, lap=40.0, cones=0, fell=False, error=None):
+    record = {"finished": finished, "lap_time": lap, "cones_hit": cones, "fell": fell}
+    if error:
+        record["error"] = error
+    return record
+
+
+def test_a_lap_that_is_not_finished_clean_costs_the_lap_limit():
+    assert lap_cost(_lap(lap=42.5)) == 42.5
+    assert lap_cost(_lap(cones=1)) == LAP_LIMIT_S == 180.0
+    assert lap_cost(_lap(finished=False, lap=12.0, fell=True)) == LAP_LIMIT_S
+    assert lap_cost(_lap(error="worker died")) == LAP_LIMIT_S
+    assert clean_lap_cost([_lap(lap=40.0), _lap(lap=50.0), _lap(finished=False)]) == pytest.approx((40 + 50 + 180) / 3)
+    with pytest.raises(ValueError):
+        clean_lap_cost([])
+
+
+def test_a_faster_setting_that_fails_more_laps_loses():
+    safe = {"clean_lap_cost": clean_lap_cost([_lap(lap=50.0)] * 10)}  # 50 s, every lap clean
+    fast = {"clean_lap_cost": clean_lap_cost([_lap(lap=40.0)] * 9 + [_lap(finished=False)])}  # 36 + 18 = 54 s
+    faster = {"clean_lap_cost": clean_lap_cost([_lap(lap=40.0)] * 10)}
+    assert pick_best([safe, fast]) == 0
+    assert pick_best([safe, fast, faster]) == 2
+    assert pick_best([safe, dict(safe)]) == 0  # a tie: the earlier candidate (the defaults come first)
+
+
+def test_the_shipped_candidates_start_with_the_defaults_and_are_valid_settings():
+    candidates = load_candidates(DEFAULT_CANDIDATES)
+    assert candidates[0].name == "defaults" and candidates[0].overrides == {}
+    assert len({c.name for c in candidates}) == len(candidates) >= 4
+
+
+def test_a_bad_candidate_file_is_named(tmp_path):
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"candidates": {"fast": {"control": {"controller": {"max_sped": 1.0}}}}}))
+    with pytest.raises(UsageError, match="candidate 'fast'.*max_sped"):
+        load_candidates(bad)
+    bad.write_text(json.dumps({"candidates": {}}))
+    with pytest.raises(UsageError, match="at least one"):
+        load_candidates(bad)
+    with pytest.raises(UsageError, match="no such file"):
+        load_candidates(tmp_path / "missing.json")
+
+
+def test_tuning_refuses_the_held_out_suites():
+    check_training_suites(("train-easy", "train-medium"))
+    with pytest.raises(UsageError, match="test-medium"):
+        check_training_suites(("train-medium", "test-medium"))
+
+
+def test_tune_picks_the_setting_with_the_cheaper_clean_laps_and_writes_it(run_cli, tmp_path):
+    crawl = {"control": {"controller": {"max_speed": 0.3}, "speed_limits": {"corner_speed": [0.2, 0.3]}}}
+    candidates = tmp_path / "candidates.json"
+    candidates.write_text(json.dumps({"candidates": {"crawl": crawl, "defaults": {}}}))
+    out, chosen = tmp_path / "tune.json", tmp_path / "chosen.json"
+    code, stdout, err = run_cli(
+        ["tune", "scripted", "--suite", "train-easy", "--courses", "1", "--workers", "2", "--candidates", candidates]
+        + ["--json", out, "--write-config", chosen, "--quiet"]
+    )
+    assert code == 0, err
+    result = json.loads(out.read_text())
+    crawl_row, default_row = result["candidates"]
+    assert crawl_row["records"][0]["seed"] == default_row["records"][0]["seed"]  # the same course and seed
+    assert crawl_row["records"][0]["finished"] and default_row["records"][0]["finished"]
+    assert crawl_row["clean_lap_cost"] > default_row["clean_lap_cost"]  # 0.3 m/s laps are slower
+    assert result["chosen"] == {"name": "defaults", "overrides": {}}
+    assert json.loads(chosen.read_text()) == {}
+    assert result["meta"]["provenance"]["versions"]["mujoco"]
+    assert "chosen: defaults" in stdout

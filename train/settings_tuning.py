@@ -1,0 +1,167 @@
+"""The expert settings tuned for a gait: ``awesomedog tune GAIT --suite train-medium --courses 40``.
+
+A gait is compared with the expert settings tuned *for it*: a residual gait once looked 10% faster
+than the scripted one only because it ran with a faster expert configuration (the scripted gait
+with that configuration was as fast). So every gait gets the same tuning budget: each candidate of
+one fixed set (:data:`DEFAULT_CANDIDATES`, ExpertConfig overrides) drives the gait on the same
+training courses with the same seeds (:func:`awesomedog_gym.train.leaderboard.run_agents`), and the
+candidate with the lowest **clean-lap cost** wins (:func:`clean_lap_cost`): the mean over the laps of
+the lap time of a lap finished without a cone, and the lap limit (:data:`LAP_LIMIT_S`) for any
+other lap. A failure thus costs what the benchmark's time limit costs, so safety and speed are one
+number in seconds and no weight between them is chosen by hand.
+
+Only ``train-*`` suites: the ``test-*`` suites are for reporting, never for tuning (a
+:class:`~awesomedog_gym.errors.UsageError`). ``--json FILE`` writes every candidate's leaderboard
+row (with its laps) and the choice; ``--write-config FILE`` the chosen overrides as a JSON object, for
+``awesomedog compare ... 'expert:gait=PATH,config=FILE'``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from awesomedog_gym.control import CONTROL_DT
+from awesomedog_gym.errors import UsageError
+
+#: The candidate sets shipped with the package (name -> overrides); ``--candidates FILE`` reads another.
+DEFAULT_CANDIDATES = Path(__file__).resolve().parent / "configs" / "expert_settings_candidates.json"
+
+#: s: the parkour envs' lap limit (their registered 9000 control steps of ``CONTROL_DT``), what a lap that
+#: does not finish clean costs.
+LAP_LIMIT_S = 9000 * CONTROL_DT
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One set of expert settings to try: ``name`` for the table, ``overrides`` ExpertConfig overrides."""
+
+    name: str
+    overrides: dict[str, Any]
+
+
+def load_candidates(path: str | Path = DEFAULT_CANDIDATES) -> list[Candidate]:
+    """The candidates of the JSON file at ``path``: ``{"candidates": {NAME: OVERRIDES, ...}}`` (a
+    ``"description"`` beside it is free text). Each is checked against ExpertConfig now, so a bad key
+    is named (with its candidate) before any lap runs."""
+    from awesomedog_gym.json_object import parse_json_object
+    from awesomedog_gym.train.policies import expert_config
+
+    p = Path(path)
+    if not p.is_file():
+        raise UsageError(f"--candidates {p}: no such file")
+    data = parse_json_object(p.read_text(encoding="utf-8"), f"--candidates {p}", UsageError)
+    raw = data.get("candidates")
+    if not isinstance(raw, dict) or not raw:
+        raise UsageError(f'--candidates {p}: expected {{"candidates": {{NAME: OVERRIDES, ...}}}} with at least one')
+    candidates = []
+    for name, overrides in raw.items():
+        if not isinstance(overrides, dict):
+            raise UsageError(f"--candidates {p}: candidate {name!r} is not a JSON object of ExpertConfig overrides")
+        try:
+            expert_config(overrides)
+        except ValueError as exc:
+            raise UsageError(f"--candidates {p}: candidate {name!r}: {exc}") from None
+        candidates.append(Candidate(str(name), overrides))
+    return candidates
+
+
+def lap_cost(record: dict[str, Any], limit_s: float = LAP_LIMIT_S) -> float:
+    """s: the lap time of a lap finished without a cone, else ``limit_s`` (a fall, a timeout, a cone, an error)."""
+    clean = record.get("finished") and not record.get("error") and record.get("cones_hit", 0) == 0
+    return float(record["lap_time"]) if clean else float(limit_s)
+
+
+def clean_lap_cost(records: list[dict[str, Any]], limit_s: float = LAP_LIMIT_S) -> float:
+    """s: the mean of :func:`lap_cost` over ``records`` (the tuning's objective, lower is better)."""
+    if not records:
+        raise ValueError("no laps to score")
+    return sum(lap_cost(r, limit_s) for r in records) / len(records)
+
+
+def pick_best(rows: list[dict[str, Any]]) -> int:
+    """The index of the row with the lowest ``clean_lap_cost``; a tie goes to the earlier candidate (the
+    file's order: the defaults first)."""
+    if not rows:
+        raise ValueError("no candidates to pick from")
+    return min(range(len(rows)), key=lambda k: (rows[k]["clean_lap_cost"], k))
+
+
+def gait_policy(gait: str, fallback: str | None) -> str:
+    """The policy spec of the expert driving ``gait`` (``scripted``: the package's gait, else a saved gait's
+    path), for :class:`~awesomedog_gym.train.leaderboard.Agent`."""
+    if gait == "scripted":
+        if fallback:
+            raise UsageError("--gait-fallback goes with a saved gait, not 'scripted'")
+        return "expert"
+    from awesomedog_gym.train.metadata import read_metadata
+
+    meta = read_metadata(gait)  # a missing file or a non-model is named here
+    if not meta or meta.get("task") not in ("gait", "residual"):
+        raise UsageError(f"gait {gait!r} is not a saved Walk-v0 gait (awesomedog train gait/residual)")
+    return f"expert:gait={gait}" + (f",fallback={fallback}" if fallback else "")
+
+
+def check_training_suites(suites: tuple[str, ...]) -> None:
+    """A :class:`UsageError` for a suite tuning may not look at (``test-*``: those report results)."""
+    held_out = [s for s in suites if not s.startswith("train-")]
+    if held_out:
+        raise UsageError(f"--suite {','.join(held_out)}: tune on train-* suites only (test-* suites report results)")
+
+
+def format_tuning(rows: list[dict[str, Any]], best: int) -> str:
+    """The candidates' table: clean-lap cost, success, clean laps, falls, mean lap; the chosen one marked."""
+    name_w = max(9, *(len(r["agent"]) for r in rows))
+    head = f"  {'candidate':<{name_w}} {'cost[s]':>8} {'finished':>9} {'clean':>6} {'falls':>6} {'lap[s]':>7}"
+    lines = [head, "-" * len(head)]
+    for k, r in enumerate(rows):
+        lap = f"{r['mean_lap_time']:.2f}" if r["mean_lap_time"] is not None else "-"
+        lines.append(
+            f"{'*' if k == best else ' '} {r['agent']:<{name_w}} {r['clean_lap_cost']:>8.2f} {100 * r['success_rate']:>8.1f}% "
+            f"{100 * r['clean_rate']:>5.1f}% {r['falls']:>6} {lap:>7}"
+        )
+    lines.append(f"* lowest clean-lap cost (a lap not finished clean costs {LAP_LIMIT_S:.0f} s)")
+    return "\n".join(lines)
+
+
+def tune_main(args: argparse.Namespace) -> int:
+    """``awesomedog tune`` (see the module docstring)."""
+    from awesomedog_gym.provenance import write_result_json
+    from awesomedog_gym.train.leaderboard import Agent, parse_suites, run_agents
+
+    suites = parse_suites(args.suite)
+    check_training_suites(suites)
+    policy = gait_policy(args.gait, args.gait_fallback)
+    candidates = load_candidates(args.candidates)
+    agents = [Agent(c.name, policy, c.overrides, {"gait": args.gait, "expert_config": c.overrides}) for c in candidates]
+    env_id = "AwesomeDog/Parkour-v0"
+    measured = run_agents(agents, suites, args.courses, args.seed, env_id, {}, None, args.workers, args.quiet, "awesomedog tune")
+    rows = [{**r, "clean_lap_cost": clean_lap_cost(r["records"])} for r in measured.rows]
+    best = pick_best(rows)
+    print(
+        f"the expert driving {args.gait} on {', '.join(suites)}: {measured.courses} courses each, "
+        f"seeds {args.seed} + course index, {len(candidates)} candidates"
+    )
+    print(format_tuning(rows, best))
+    chosen = candidates[best]
+    print(f"chosen: {chosen.name} {json.dumps(chosen.overrides)}")
+    if args.json:
+        payload = {
+            "gait": args.gait,
+            "gait_fallback": args.gait_fallback,
+            "suites": list(suites),
+            "courses": measured.courses,
+            "seed": args.seed,
+            "lap_limit_s": LAP_LIMIT_S,
+            "chosen": {"name": chosen.name, "overrides": chosen.overrides},
+            "candidates": rows,
+        }
+        print(f"wrote {write_result_json(args.json, payload)}")
+    if args.write_config:
+        from awesomedog_gym.json_object import write_json_atomic
+
+        print(f"wrote {write_json_atomic(args.write_config, chosen.overrides)}")
+    return 0
