@@ -80,3 +80,13 @@ def clip_command(command) -> np.ndarray:
     """(speed, turn, amplitude) clipped to the ranges above; NaN/inf -> the neutral values;
     a short command is padded with them."""
     return np.array(clip_command_values(command))
+
+
+def slew_command(command: np.ndarray, last: np.ndarray, max_step: tuple[float, float]) -> np.ndarray:
+    """``command`` ``(speed, turn, amplitude)`` with its speed and turn moved at most ``max_step``
+    (speed, turn: the most each may change in one control step) from ``last``'s; the amplitude as asked
+    (the gait changes step height at once: a climb's amplitude is a step, not a ramp)."""
+    out = np.array(command, dtype=np.float64)
+    for i, step in enumerate(max_step):
+        out[i] = min(max(out[i], last[i] - step), last[i] + step)
+    return out

@@ -17,6 +17,9 @@ gait command's limits (:mod:`awesomedog_gym.control`, which the gait clips to).
 speed in [-1, 1] (1 is about 1 m/s, negative walks backwards), turn positive =
 clockwise (about ±4 nominal, ±6 to turn on the spot), amplitude 1 nominal (raise it to
 climb: 1.2 slope, 1.4 step). Actions outside the box are clipped; NaN/inf or a wrong shape raise ``ValueError``.
+With ``command_slew=(speed per s, turn per s)`` the speed and turn the gait gets move at most that
+fast from the last command (the expert's own slew limit is (2, 15): the trot pitches over when its
+turn flips sign within a few steps at speed); off by default.
 
 ## Observation space
 ``Dict``:
@@ -88,7 +91,7 @@ track is never rebuilt. ``dynamic_cones`` (free cones that can be knocked over),
 ``odometry_yaw_noise``, ``odometry_z_noise`` (off by default),
 ``reset_noise_scale`` (joint-angle noise at reset, rad), ``start_jitter`` ((metres, rad)
 uniform spawn jitter), ``frame_skip`` (physics steps per action), ``timestep``,
-``observe_scan`` (the ``scan`` observation), ``observe_route`` (the ``route`` observation), ``render_mode``, ``width``/``height``/``camera_name`` (rendering), ``*_weight``,
+``observe_scan`` (the ``scan`` observation), ``observe_route`` (the ``route`` observation), ``command_slew``, ``render_mode``, ``width``/``height``/``camera_name`` (rendering), ``*_weight``,
 ``fall_height``, ``gait`` (Parkour-v0 only; a gait whose ``height_scan_pattern`` is set gets
 ``RobotState.height_scan`` read from the track each step, :mod:`awesomedog_gym.height_scan`).
 
@@ -101,7 +104,8 @@ uniform spawn jitter), ``frame_skip`` (physics steps per action), ``timestep``,
   where it read up to 2.0); a divergence in the first step of an episode is now reported (it
   went unseen). ``odometry_z_noise`` (height drift of the pose, off by default) added: with it
   at 0 the observations and random draws are the same as before. ``observe_route`` (the ``route``
-  observation, off by default) added.
+  observation, off by default) added. ``command_slew`` (a rate limit on the commanded speed and turn,
+  off by default) added.
 """
 
 from __future__ import annotations
@@ -115,7 +119,7 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
-from awesomedog_gym.control import COMMAND_HIGH, COMMAND_LOW, FRAME_SKIP, PHYSICS_TIMESTEP
+from awesomedog_gym.control import COMMAND_HIGH, COMMAND_LOW, FRAME_SKIP, PHYSICS_TIMESTEP, slew_command
 from awesomedog_gym.course_pool import CoursePool, LRUCache, course_key
 from awesomedog_gym.envs.base import DogEnv
 from awesomedog_gym.envs.parkour_scan import ParkourScan
@@ -260,6 +264,7 @@ class ParkourEnv(DogEnv):
         course_cache_size: int = COURSE_CACHE_SIZE,
         observe_scan: bool = False,
         observe_route: bool = False,
+        command_slew: tuple[float, float] | None = None,
     ) -> None:
         check_keywords(
             frame_skip=frame_skip,
@@ -291,6 +296,9 @@ class ParkourEnv(DogEnv):
         self.dynamic_cones = dynamic_cones
         self._init_action(gait)
         self._init_action_box()
+        self.command_slew = None if command_slew is None else check_pair("command_slew", command_slew, 0)
+        if self.command_slew is not None and min(self.command_slew) <= 0:
+            raise UsageError(f"command_slew must be (speed per s, turn per s), both > 0, or None; got {command_slew!r}")
         self.depth_every = int(depth_every)
         self.camera: DepthCamera | None = None
         self._depth_size = None if not depth else (DEFAULT_DEPTH_SIZE if depth is True else depth)
@@ -372,6 +380,14 @@ class ParkourEnv(DogEnv):
             gait = ScriptedGait()
         self.gait = gait
         self.action_space = spaces.Box(COMMAND_LOW, COMMAND_HIGH, dtype=np.float32)
+
+    def _validate(self, action: Any) -> np.ndarray:
+        """The action checked and clipped to the box, then, with ``command_slew``, its speed and turn
+        moved at most ``command_slew * dt`` from the last command the gait got (``proprio``'s previous action)."""
+        a = super()._validate(action)
+        if self.command_slew is None:
+            return a
+        return slew_command(a, self._prev_action, (self.command_slew[0] * self.dt, self.command_slew[1] * self.dt))
 
     def _control(self, action: np.ndarray) -> np.ndarray:
         return self.gait.targets(action, self._state)

@@ -338,3 +338,34 @@ def test_render_rgb_and_depth_and_pickle_before_render():
 def test_registered_lap_limit():
     env = gym.make("AwesomeDog/Parkour-v0", depth=False)
     assert env.spec.max_episode_steps * env.unwrapped.dt == pytest.approx(180.0)
+
+
+def test_command_slew_limits_how_fast_speed_and_turn_change_and_proprio_reads_what_the_gait_got():
+    import gymnasium as gym
+
+    from awesomedog_gym.control import CONTROL_DT
+
+    env = gym.make("AwesomeDog/Parkour-v0", depth=False, command_slew=(2.0, 15.0))
+    obs, _ = env.reset(seed=0)
+    sent = []
+    for action in ([1.0, 6.0, 1.4], [1.0, 6.0, 1.4], [1.0, -6.0, 1.0]):
+        obs, *_ = env.step(np.array(action, dtype=np.float32))
+        sent.append(obs["proprio"][-3:].astype(float))
+    dv, dturn = 2.0 * CONTROL_DT, 15.0 * CONTROL_DT
+    np.testing.assert_allclose(sent, [[dv, dturn, 1.4], [2 * dv, 2 * dturn, 1.4], [3 * dv, dturn, 1.0]], atol=1e-6)
+    env.close()
+    free = gym.make("AwesomeDog/Parkour-v0", depth=False)
+    free.reset(seed=0)
+    obs, *_ = free.step(np.array([1.0, 6.0, 1.4], dtype=np.float32))
+    np.testing.assert_allclose(obs["proprio"][-3:], [1.0, 6.0, 1.4])  # off by default: the action as sent
+    free.close()
+
+
+@pytest.mark.parametrize("bad", [(0.0, 15.0), (2.0,), "fast"])
+def test_a_meaningless_command_slew_is_named(bad):
+    import gymnasium as gym
+
+    from awesomedog_gym.errors import UsageError
+
+    with pytest.raises(UsageError, match="command_slew"):
+        gym.make("AwesomeDog/Parkour-v0", depth=False, command_slew=bad)

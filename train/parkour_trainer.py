@@ -17,7 +17,7 @@ What a run writes to ``out`` (as the gait training, :mod:`awesomedog_gym.train.t
 imitation's ``imitation/loss``, ``imitation/action_error``, ``imitation/beta``, ``imitation/dataset``,
 ``rollout/finished``, ``rollout/progress`` per round); ``checkpoints/parkour_<steps>_steps.zip``;
 ``model.zip``, whose metadata (:mod:`awesomedog_gym.train.metadata`) holds ``observation_kwargs`` (the
-env keywords of its observation: ``awesomedog evaluate --policy`` and ``compare`` build its env with
+env keywords of its observation and command interface, ``command_slew``: ``awesomedog evaluate --policy`` and ``compare`` build its env with
 them), ``observation_keys``, the training config, ``timesteps``, ``train_wall_s``, ``steps_per_s`` and
 provenance; ``training.json`` (throughput and, for imitation, every round's statistics).
 """
@@ -255,7 +255,7 @@ def _train_ppo(cfg, timesteps, seed, n_envs, out, vec, progress_bar, max_minutes
     vec = vec or cfg["vec"]
     keys = cfg.get("observation_keys")
     env_kwargs = dict(cfg["env"])
-    observation_kwargs = {k: env_kwargs[k] for k in ("depth", "depth_every", "observe_scan") if k in env_kwargs}
+    observation_kwargs = {k: env_kwargs[k] for k in ("depth", "depth_every", "observe_scan", "command_slew") if k in env_kwargs}
     meta = parkour_metadata("ppo", cfg, observation_kwargs, keys)
     (out / "monitor").mkdir(exist_ok=True)
     fns = [_env_fn(env_kwargs, keys, cfg["max_episode_steps"], seed, i, out / "monitor") for i in range(n_envs)]
