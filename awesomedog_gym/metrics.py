@@ -68,6 +68,18 @@ def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, flo
     return max(0.0, centre - half), min(1.0, centre + half)
 
 
+def mean_interval(values: list[float] | np.ndarray, z: float = 1.96) -> tuple[float, float] | None:
+    """The normal-approximation interval (lo, hi) of the mean of ``values`` (``z`` 1.96: 95%), from
+    their sample standard deviation; None for fewer than 2 values (no spread to measure). For lap
+    times: dozens of laps make their mean near normal whatever a single lap's spread."""
+    v = np.asarray(values, dtype=float)
+    if v.size < 2:
+        return None
+    half = z * float(v.std(ddof=1)) / float(np.sqrt(v.size))
+    mean = float(v.mean())
+    return mean - half, mean + half
+
+
 def summarise(results: list[EpisodeResult]) -> dict[str, Any]:
     """Success rate, mean lap time of finished laps, cones, falls, real-time factor."""
     if not results:

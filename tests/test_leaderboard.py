@@ -7,7 +7,7 @@ import pytest
 
 import awesomedog_gym  # noqa: F401  (registers the envs)
 from awesomedog_gym.errors import UsageError
-from awesomedog_gym.train.leaderboard import agent_row, parse_agent, relative_lap_time
+from awesomedog_gym.train.leaderboard import agent_row, paired_lap_difference, parse_agent, relative_lap_time
 
 
 def _record(index, finished, lap, fell=False, cones=0):
@@ -38,6 +38,18 @@ def test_lap_time_is_compared_on_the_courses_both_finished():
     assert relative_lap_time(agent, [_record(9, True, 5.0)]) == (None, 0)
 
 
+def test_the_paired_lap_difference_has_an_interval_that_excludes_zero_only_for_a_consistent_gain():
+    expert = [_record(i, True, 40.0 + 5 * i) for i in range(6)]  # courses of very different lengths
+    faster = [_record(i, True, 40.0 + 5 * i - 2.0 + (0.2 if i % 2 else -0.2)) for i in range(6)]
+    mean, (lo, hi) = paired_lap_difference(faster, expert)
+    assert mean == pytest.approx(-2.0) and lo < -2.0 < hi < 0.0  # 2 s faster on each course: significant
+    noisy = [_record(i, True, 40.0 + 5 * i + (3.0 if i % 2 else -3.0)) for i in range(6)]
+    mean, (lo, hi) = paired_lap_difference(noisy, expert)
+    assert mean == pytest.approx(0.0) and lo < 0.0 < hi
+    assert paired_lap_difference([_record(0, False, 9.0)], expert) is None
+    assert paired_lap_difference([_record(0, True, 41.0)], expert) == (pytest.approx(1.0), None)  # one course: no spread
+
+
 def test_an_agents_row_counts_success_clean_laps_and_falls():
     records = [_record(0, True, 11.0), _record(1, True, 12.0, cones=2), _record(2, False, 5.0, fell=True), _record(3, False, 9.0)]
     records.append({"job": 4, "course": _record(4, False, 0)["course"], "episode": 0, "seed": 4, "error": "boom", "attempts": 2})
@@ -46,7 +58,11 @@ def test_an_agents_row_counts_success_clean_laps_and_falls():
     assert row["success_rate"] == pytest.approx(2 / 5) and row["clean_rate"] == pytest.approx(1 / 5)
     assert row["fall_rate"] == pytest.approx(1 / 5)
     assert row["mean_lap_time"] == pytest.approx(11.5)
+    assert row["mean_lap_time_ci95"] == pytest.approx([11.5 - 1.96 * 0.5, 11.5 + 1.96 * 0.5])  # sd 0.71 / sqrt(2)
+    lo, hi = row["fall_rate_ci95"]
+    assert lo < 1 / 5 < hi
     assert row["lap_time_vs_expert"] == pytest.approx(1.0) and row["both_finished"] == 2
+    assert row["lap_time_diff_vs_expert"] == pytest.approx(0.0)
 
 
 def _untrained_student(path, depth=(32, 24)):

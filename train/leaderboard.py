@@ -18,8 +18,9 @@ Agents:
 
 ``--json FILE``: ``{"suite": ..., "suites": [...], "courses": N, "seed": S, "reference": NAME,
 "agents": [{"agent", "policy", "settings", "episodes", "success_rate", "success_rate_ci95",
-"clean_rate", "fall_rate", "falls", "errors", "mean_lap_time", "lap_time_vs_expert", "both_finished",
-"by_suite", "records"}, ...], "meta": {"provenance": ...}}`` (written atomically). ``--plot FILE``: a PNG.
+"clean_rate", "clean_rate_ci95", "fall_rate", "fall_rate_ci95", "falls", "errors", "mean_lap_time",
+"mean_lap_time_ci95", "lap_time_vs_expert", "lap_time_diff_vs_expert" (s, on the courses both finished),
+"lap_time_diff_vs_expert_ci95", "both_finished", "by_suite", "records"}, ...], "meta": {"provenance": ...}}`` (written atomically). ``--plot FILE``: a PNG.
 Bad input (an unknown agent, a model for another env or observation, an empty or unknown suite) is a
 :class:`~awesomedog_gym.errors.UsageError` before any lap runs.
 """
@@ -141,12 +142,30 @@ def relative_lap_time(records: list[dict[str, Any]], reference: list[dict[str, A
     return float(np.mean([done[k] for k in both]) / np.mean([ref[k] for k in both])), len(both)
 
 
+def paired_lap_difference(
+    records: list[dict[str, Any]], reference: list[dict[str, Any]]
+) -> tuple[float, list[float] | None] | None:
+    """s: the mean of (this lap time - the reference's) over the courses both finished, and its 95%
+    interval (:func:`~awesomedog_gym.metrics.mean_interval` of the per-course differences: the pairing
+    removes the spread between courses); None when no course was finished by both."""
+    from awesomedog_gym.metrics import mean_interval
+
+    done = {_course_key(r): r["lap_time"] for r in records if not r.get("error") and r.get("finished")}
+    ref = {_course_key(r): r["lap_time"] for r in reference if not r.get("error") and r.get("finished")}
+    diffs = [done[k] - ref[k] for k in sorted(set(done) & set(ref))]
+    if not diffs:
+        return None
+    ci = mean_interval(diffs)
+    return float(np.mean(diffs)), None if ci is None else list(ci)
+
+
 def agent_row(agent: Agent, records: list[dict[str, Any]], reference: list[dict[str, Any]] | None) -> dict[str, Any]:
     """One agent's entry of the JSON's ``agents`` (see the module docstring)."""
     from awesomedog_gym.train.suite_results import summarise_records
 
     s = summarise_records(records)
     ratio, both = relative_lap_time(records, reference) if reference is not None else (None, 0)
+    paired = paired_lap_difference(records, reference) if reference is not None else None
     n = s["episodes"]
     return {
         "agent": agent.name,
@@ -158,10 +177,14 @@ def agent_row(agent: Agent, records: list[dict[str, Any]], reference: list[dict[
         "clean_rate": s["clean_success_rate"],
         "clean_rate_ci95": s["clean_success_rate_ci95"],
         "fall_rate": s["falls"] / n if n else None,
+        "fall_rate_ci95": s["falls_ci95"],
         "falls": s["falls"],
         "errors": s["errors"],
         "mean_lap_time": s["mean_lap_time"],
+        "mean_lap_time_ci95": s["mean_lap_time_ci95"],
         "lap_time_vs_expert": ratio,
+        "lap_time_diff_vs_expert": None if paired is None else paired[0],
+        "lap_time_diff_vs_expert_ci95": None if paired is None else paired[1],
         "both_finished": both,
         "by_suite": s["by_suite"],
         "records": records,
@@ -173,7 +196,8 @@ def format_leaderboard(rows: list[dict[str, Any]], reference: str | None) -> str
     name_w = max(10, *(len(r["agent"]) for r in rows))
     head = (
         f"{'agent':<{name_w}} {'episodes':>8} {'success [95% CI]':>22} {'clean':>6} {'falls':>6} "
-        f"{'lap[s]':>7} {'lap vs ' + (reference or 'expert'):>{max(14, 7 + len(reference or 'expert'))}} {'both':>5}"
+        f"{'lap[s]':>7} {'lap vs ' + (reference or 'expert'):>{max(14, 7 + len(reference or 'expert'))}} {'both':>5} "
+        f"{'lap diff[s] [95% CI]':>22}"
     )
     lines = [head, "-" * len(head)]
     for r in rows:
@@ -181,9 +205,11 @@ def format_leaderboard(rows: list[dict[str, Any]], reference: str | None) -> str
         rate = f"{100 * r['success_rate']:.1f}% [{100 * lo:.1f}, {100 * hi:.1f}]"
         lap = f"{r['mean_lap_time']:.2f}" if r["mean_lap_time"] is not None else "-"
         rel = f"x{r['lap_time_vs_expert']:.3f}" if r["lap_time_vs_expert"] is not None else "-"
+        diff, diff_ci = r.get("lap_time_diff_vs_expert"), r.get("lap_time_diff_vs_expert_ci95")
+        gap = "-" if diff is None else f"{diff:+.2f}" + ("" if diff_ci is None else f" [{diff_ci[0]:+.2f}, {diff_ci[1]:+.2f}]")
         lines.append(
             f"{r['agent']:<{name_w}} {r['episodes']:>8} {rate:>22} {100 * r['clean_rate']:>5.1f}% {100 * r['fall_rate']:>5.1f}% "
-            f"{lap:>7} {rel:>{max(14, 7 + len(reference or 'expert'))}} {r['both_finished']:>5}"
+            f"{lap:>7} {rel:>{max(14, 7 + len(reference or 'expert'))}} {r['both_finished']:>5} {gap:>22}"
         )
     lines.append("settings:")
     for r in rows:

@@ -23,7 +23,7 @@ from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
-from awesomedog_gym.metrics import EpisodeResult, summarise, wilson_interval
+from awesomedog_gym.metrics import EpisodeResult, mean_interval, summarise, wilson_interval
 from awesomedog_gym.provenance import write_result_json
 
 #: Record fields that depend on the wall clock, not on the episode.
@@ -44,7 +44,8 @@ def group_name(record: dict[str, Any]) -> str:
 def summarise_records(records: list[dict[str, Any]]) -> dict[str, Any]:
     """:func:`awesomedog_gym.metrics.summarise` over the episodes that ran, with ``episodes``,
     ``success_rate`` and ``clean_success_rate`` over all records (an error: not finished), their
-    Wilson 95% intervals (``*_ci95``, :func:`~awesomedog_gym.metrics.wilson_interval`), ``errors``,
+    Wilson 95% intervals (``*_ci95``, :func:`~awesomedog_gym.metrics.wilson_interval`; ``falls_ci95`` of
+    the fall rate), ``mean_lap_time_ci95`` (:func:`~awesomedog_gym.metrics.mean_interval`), ``errors``,
     and the same per suite under ``by_suite``."""
     out = _summary(records)
     groups: dict[str, list[dict[str, Any]]] = {}
@@ -69,9 +70,17 @@ def _summary(records: list[dict[str, Any]]) -> dict[str, Any]:
         clean_success_rate=clean / n if n else None,
         clean_success_rate_ci95=list(wilson_interval(clean, n)) if n else None,
         falls=s.get("falls", 0),
+        falls_ci95=list(wilson_interval(s.get("falls", 0), n)) if n else None,
+        mean_lap_time_ci95=_lap_interval(ran),
     )
     s.setdefault("mean_lap_time", None)
     return s
+
+
+def _lap_interval(ran: list[EpisodeResult]) -> list[float] | None:
+    """The 95% interval of the mean lap time of the finished laps (None under 2 of them)."""
+    ci = mean_interval([r.lap_time for r in ran if r.finished])
+    return None if ci is None else list(ci)
 
 
 def failure(record: dict[str, Any]) -> str | None:
