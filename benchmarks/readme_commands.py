@@ -192,7 +192,7 @@ REWRITES: tuple[Rewrite, ...] = (
     Rewrite("courses", r"--courses \d+", "--courses 2", "two courses of each suite (still two workers)"),
     Rewrite(
         "lap_steps",
-        r"^(awesomedog (?:evaluate|compare) (?!.*--max-steps).*)$",
+        r"^(awesomedog (?:evaluate|compare|tune) (?!.*--max-steps).*)$",
         r"\1 --max-steps 100",
         "each episode capped at 100 control steps (2 s of sim time; a lap is about 50 s, a Walk-v0 episode 20 s)",
     ),

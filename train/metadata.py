@@ -36,12 +36,18 @@ class ModelFileError(ValueError):
 
 
 def resolve_model_path(path: str | Path) -> Path:
-    """The existing file for ``path`` (SB3 adds ``.zip`` when saving), or a clear error."""
+    """The existing file for ``path`` (SB3 adds ``.zip`` when saving), else the agent or gait shipped in
+    the package under that name (:mod:`awesomedog_gym.train.shipped`, e.g. ``residual-ab2``), or a clear error."""
+    from awesomedog_gym.train.shipped import shipped_agent_path
+
     p = Path(path)
     if p.is_file():
         return p
     if p.suffix != ".zip" and p.with_name(p.name + ".zip").is_file():
         return p.with_name(p.name + ".zip")
+    shipped = shipped_agent_path(str(path))
+    if shipped is not None:
+        return shipped
     raise ModelFileError(f"model file {p} does not exist")
 
 

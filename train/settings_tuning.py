@@ -138,7 +138,9 @@ def tune_main(args: argparse.Namespace) -> int:
     candidates = load_candidates(args.candidates)
     agents = [Agent(c.name, policy, c.overrides, {"gait": args.gait, "expert_config": c.overrides}) for c in candidates]
     env_id = "AwesomeDog/Parkour-v0"
-    measured = run_agents(agents, suites, args.courses, args.seed, env_id, {}, None, args.workers, args.quiet, "awesomedog tune")
+    measured = run_agents(
+        agents, suites, args.courses, args.seed, env_id, {}, args.max_steps, args.workers, args.quiet, "awesomedog tune"
+    )
     rows = [{**r, "clean_lap_cost": clean_lap_cost(r["records"])} for r in measured.rows]
     best = pick_best(rows)
     print(
@@ -155,6 +157,7 @@ def tune_main(args: argparse.Namespace) -> int:
             "suites": list(suites),
             "courses": measured.courses,
             "seed": args.seed,
+            "max_steps": args.max_steps,
             "lap_limit_s": LAP_LIMIT_S,
             "chosen": {"name": chosen.name, "overrides": chosen.overrides},
             "candidates": rows,

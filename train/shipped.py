@@ -1,7 +1,8 @@
 """Agents shipped in the package, by name: ``awesomedog_gym/data/agents/<name>.zip`` is agent ``<name>``.
 
 ``awesomedog compare NAME`` and ``--policy NAME`` take these names beside paths
-(:class:`awesomedog_gym.train.policies.PolicySpec`). Nothing is downloaded: a name that is not
+(:class:`awesomedog_gym.train.policies.PolicySpec`); a shipped gait's name goes where a gait's path
+does (``--gait residual-ab2``, ``expert:gait=residual-ab2``: :func:`awesomedog_gym.train.metadata.resolve_model_path`). Nothing is downloaded: a name that is not
 shipped is an error listing the names that are.
 """
 
@@ -41,6 +42,14 @@ def describe_shipped() -> str:
     return ", ".join(names) if names else "none"
 
 
+def _runs_model(policy: str, model: Path) -> bool:
+    """Whether the leaderboard policy ``policy`` runs the model file ``model``: as the agent itself, or as
+    the gait of ``expert:gait=PATH[,...]``."""
+    if policy.startswith("expert:gait="):
+        policy = policy[len("expert:gait=") :].split(",")[0]
+    return Path(policy).resolve() == model.resolve()
+
+
 def ship(model_path: str | Path, name: str, leaderboards: list[str | Path], folder: Path | None = None) -> Path:
     """Copy the trained model ``model_path`` into the package as agent ``name`` with its leaderboard
     results inside (the optimizer state stays: SB3's ``load`` insists on every saved member): the metadata gains
@@ -72,7 +81,7 @@ def ship(model_path: str | Path, name: str, leaderboards: list[str | Path], fold
     evaluation = []
     for board in leaderboards:
         data = json.loads(Path(board).read_text(encoding="utf-8"))
-        entry = next((a for a in data.get("agents", []) if Path(str(a.get("policy", ""))).resolve() == source.resolve()), None)
+        entry = next((a for a in data.get("agents", []) if _runs_model(str(a.get("policy", "")), source)), None)
         if entry is None:
             raise ValueError(f"{board} has no agent run from {source}")
         evaluation.append(
