@@ -453,3 +453,49 @@ def leaderboard_table(root: Path) -> str:
     return (
         "\n".join([*lines, "", f"`{command}` (and `--suite test-medium`; the JSONs: {where})", "", provenance_note(paths)]) + "\n"
     )
+
+
+GAITS = "gait-settings/gaits_test-medium.json"
+GAIT_TUNINGS = {"scripted gait": "gait-settings/tune_scripted.json", "residual-ab2": "gait-settings/tune_residual.json"}
+
+
+def _interval(value: float | None, ci: list[float] | None, signed: bool = False) -> str:
+    """``48.2 (47.1-49.3)``: a value and its 95% interval (``-`` without a value)."""
+    if value is None:
+        return "-"
+    fmt = "{:+.1f}" if signed else "{:.1f}"
+    return fmt.format(value) + ("" if ci is None else f" ({fmt.format(ci[0])} to {fmt.format(ci[1])})")
+
+
+@register_table("gaits")
+def gaits_table(root: Path) -> str:
+    """The scripted gait against the residual gait on the held-out medium courses, each driven by the
+    expert settings tuned for it on the training courses (``awesomedog tune``); the lap-time difference
+    is paired, course by course, against the first row."""
+    paths = experiment_files(root, [GAITS, *GAIT_TUNINGS.values()])
+    board = read_json(paths[0])
+    chosen = {}
+    for gait, pattern in GAIT_TUNINGS.items():
+        tune = read_json(root / EXPERIMENTS / pattern)
+        chosen[gait] = tune.get("chosen", {})
+    lines = [
+        "| gait | expert settings | laps | finished | falls | mean lap (s, 95%) | lap - first row's (s, 95%) |",
+        "|---|---|---:|---|---|---:|---|",
+    ]
+    for a in board.get("agents", []):
+        settings = a.get("settings", {})
+        gait = str(settings.get("gait", "scripted gait")).split(" (")[0]
+        config = settings.get("expert_config", {})
+        names = [f"`{c['name']}`, tuned for the {g}" for g, c in chosen.items() if c.get("overrides") == config]
+        label = names[0] if names else ("defaults" if not config else "custom")
+        n = int(a["episodes"])
+        diff = _interval(a.get("lap_time_diff_vs_expert"), a.get("lap_time_diff_vs_expert_ci95"), signed=True)
+        lines.append(
+            f"| {gait} | {label} | {n} | {rate(round(a['success_rate'] * n), n)} | {rate(a['falls'], n)} | "
+            f"{_interval(a.get('mean_lap_time'), a.get('mean_lap_time_ci95'))} | {diff} ({a.get('both_finished', 0)} courses) |"
+        )
+    command = (
+        "awesomedog tune GAIT --suite train-medium --courses 40 --workers 2 (GAIT: scripted, residual-ab2 --gait-fallback amplitude); "
+        "awesomedog compare --suite test-medium --courses 100 --workers 2 AGENT..."
+    )
+    return "\n".join([*lines, "", f"`{command}` (docs/experiments/gait-settings)", "", provenance_note(paths)]) + "\n"

@@ -186,11 +186,21 @@ def test_every_shipped_agent_loads_by_name_and_drives_its_env():
     from awesomedog_gym.train.shipped import shipped_agents
 
     agents = shipped_agents()
-    assert {"ppo-scan", "dagger-depth"} <= set(agents)
+    assert {"ppo-scan", "dagger-depth", "residual-ab2"} <= set(agents)
     for name, path in agents.items():
         meta = read_metadata(path)
-        assert meta["shipped_as"] == name and {e["suite"] for e in meta["evaluation"]} == {"test-easy", "test-medium"}
-        assert path.stat().st_size < 5_000_000
-        env, policy = make_env_and_policy(name, max_steps=5)
+        assert meta["shipped_as"] == name and path.stat().st_size < 5_000_000
+        if meta["task"] == "residual":  # a gait: the expert drives it, measured on test-medium
+            assert {e["suite"] for e in meta["evaluation"]} == {"test-medium"}
+            spec = f"expert:gait={name},fallback=amplitude"
+        else:
+            assert {e["suite"] for e in meta["evaluation"]} == {"test-easy", "test-medium"}
+            spec = name
+        env, policy = make_env_and_policy(spec, max_steps=5)
         assert run_episode(env, policy, seed=0).steps == 5
         env.close()
+
+
+def test_a_shipped_gait_is_refused_as_an_agent_with_one_line(run_cli):
+    code, _, err = run_cli(["compare", "--suite", "test-easy", "--courses", "1", "residual-ab2"])
+    assert code == 2 and len(err.strip().splitlines()) == 1 and "residual-ab2" in err

@@ -12,7 +12,7 @@ from awesomedog_gym.report import LapRow, ReportError, blocks, lap_table, rewrit
 
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
-HEADLINE = ("expert", "leaderboard")
+HEADLINE = ("expert", "leaderboard", "gaits")
 
 
 def test_the_readme_tables_are_what_the_generator_makes_from_the_jsons():

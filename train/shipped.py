@@ -45,9 +45,14 @@ def describe_shipped() -> str:
 def _runs_model(policy: str, model: Path) -> bool:
     """Whether the leaderboard policy ``policy`` runs the model file ``model``: as the agent itself, or as
     the gait of ``expert:gait=PATH[,...]``."""
+    from awesomedog_gym.train.metadata import ModelFileError, resolve_model_path
+
     if policy.startswith("expert:gait="):
         policy = policy[len("expert:gait=") :].split(",")[0]
-    return Path(policy).resolve() == model.resolve()
+    try:
+        return resolve_model_path(policy).resolve() == model.resolve()
+    except ModelFileError:
+        return False
 
 
 def ship(model_path: str | Path, name: str, leaderboards: list[str | Path], folder: Path | None = None) -> Path:
