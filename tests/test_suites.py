@@ -20,6 +20,36 @@ def test_train_and_test_seeds_are_disjoint():
     assert set(get_suite("train-medium").generator_seeds).isdisjoint(get_suite("test-medium").generator_seeds)
 
 
+def _rounded(value):
+    """Every float of a track's JSON rounded to 1e-9 (a nanometre, a nano-radian): the last bits of a
+    sine or cosine differ between CPUs (numpy and libm pick their kernels by the CPU's vector units),
+    a course does not."""
+    if isinstance(value, float):
+        return round(value, 9) + 0.0  # + 0.0: -0.0 and 0.0 hash alike
+    if isinstance(value, list):
+        return [_rounded(v) for v in value]
+    if isinstance(value, dict):
+        return {k: _rounded(v) for k, v in value.items()}
+    return value
+
+
+def course_hash(track) -> str:
+    """The first 16 hex digits of the SHA-256 of the track's JSON with its floats rounded to 1e-9."""
+    canonical = json.dumps(_rounded(json.loads(track.to_json())), sort_keys=True)
+    return hashlib.sha256(canonical.encode()).hexdigest()[:16]
+
+
+def test_a_course_hash_ignores_the_last_bits_of_a_float_but_not_a_millimetre():
+    from awesomedog_gym.track import Track
+
+    track = get_suite("test-easy").track(0)
+    data = json.loads(track.to_json())
+    data["spawn"]["x"] *= 1 + 1e-15
+    assert course_hash(Track.from_json(json.dumps(data))) == course_hash(track)
+    data["spawn"]["x"] += 0.001
+    assert course_hash(Track.from_json(json.dumps(data))) != course_hash(track)
+
+
 @pytest.mark.parametrize("name", ["test-easy", "test-medium", "test-hard"])
 def test_test_courses_are_frozen(name):
     """A generator change that moves a test course fails here: the benchmark must not drift silently.
@@ -27,7 +57,7 @@ def test_test_courses_are_frozen(name):
     pinned = json.loads(FROZEN.read_text())[name]
     suite = get_suite(name)
     assert len(suite) == len(pinned) == 200
-    got = [hashlib.sha256(suite.track(i).to_json().encode()).hexdigest()[:16] for i in range(len(suite))]
+    got = [course_hash(suite.track(i)) for i in range(len(suite))]
     changed = [i for i, (a, b) in enumerate(zip(got, pinned)) if a != b]
     assert not changed, f"{name}: courses {changed[:10]} changed"
 
