@@ -239,11 +239,6 @@ def lap_table(root: Path, rows: list[LapRow]) -> str:
 
 # ----------------------------------------------------------------------------- the README's tables
 JITTER = "--start-jitter 0.1 --start-jitter-deg 10"
-SEED_SETS = "S = 100, 300, ..., 2500"
-FAST_EXPERT = (
-    '{"corner_speed": [0.3, 1.0], "controller": {"max_speed": 1.0}, "narrow_speed": [0.35, 0.4], "climb_exit_brake": true}'
-)
-
 EXPERT_ROWS = [
     LapRow("expert, exact start", "awesomedog evaluate --policy expert --seed 0", ("expert-lap/expert_seed0.json",)),
     LapRow(
@@ -255,17 +250,6 @@ EXPERT_ROWS = [
         "expert, jitter + odometry drift 0.03 m/m",
         f"awesomedog evaluate --policy expert --episodes 20 --seed 100 {JITTER} --odometry-noise 0.03",
         ("expert-any-course/course_drift.json",),
-    ),
-    LapRow(
-        "earlier expert (map 1 a 0.10 m band), jitter",
-        f"awesomedog evaluate --policy expert --episodes 10 --seed S {JITTER}; {SEED_SETS}; at commit 5010272",
-        ("expert-lap/expert_jitter.json", "expert-lap/lap_seeds*_scr_def_s*.json"),
-    ),
-    LapRow(
-        "earlier expert + residual gait (AB seed 2), a faster expert, jitter",
-        f"awesomedog evaluate --policy expert --gait runs/AB2/model.zip --gait-fallback amplitude --episodes 10 --seed S {JITTER} "
-        f"--expert-config '{FAST_EXPERT}'; {SEED_SETS}; the model: see docs/experiments/lap-target",
-        ("lap-target/lap_seeds*_ABs2fb_fastnarrow35_brake.json",),
     ),
 ]
 
@@ -482,20 +466,33 @@ def gaits_table(root: Path) -> str:
         "| gait | expert settings | laps | finished | falls | mean lap (s, 95%) | lap - first row's (s, 95%) |",
         "|---|---|---:|---|---|---:|---|",
     ]
-    for a in board.get("agents", []):
+    for k, a in enumerate(board.get("agents", [])):
         settings = a.get("settings", {})
         gait = str(settings.get("gait", "scripted gait")).split(" (")[0]
         config = settings.get("expert_config", {})
-        names = [f"`{c['name']}`, tuned for the {g}" for g, c in chosen.items() if c.get("overrides") == config]
-        label = names[0] if names else ("defaults" if not config else "custom")
+        own = chosen.get(gait, {})
+        if own and own.get("overrides") == config:
+            label = f"`{own['name']}`, tuned for it"
+        else:
+            label = "defaults" if not config else "other"
         n = int(a["episodes"])
         diff = _interval(a.get("lap_time_diff_vs_expert"), a.get("lap_time_diff_vs_expert_ci95"), signed=True)
+        diff = "-" if k == 0 else f"{diff} ({a.get('both_finished', 0)} courses)"
         lines.append(
             f"| {gait} | {label} | {n} | {rate(round(a['success_rate'] * n), n)} | {rate(a['falls'], n)} | "
-            f"{_interval(a.get('mean_lap_time'), a.get('mean_lap_time_ci95'))} | {diff} ({a.get('both_finished', 0)} courses) |"
+            f"{_interval(a.get('mean_lap_time'), a.get('mean_lap_time_ci95'))} | {diff} |"
         )
-    command = (
-        "awesomedog tune GAIT --suite train-medium --courses 40 --workers 2 (GAIT: scripted, residual-ab2 --gait-fallback amplitude); "
-        "awesomedog compare --suite test-medium --courses 100 --workers 2 AGENT..."
+    where = "docs/experiments/gait-settings"
+    names = {gait: c.get("name") for gait, c in chosen.items()}
+    if len(set(names.values())) == 1:
+        picked = f"both chose `{next(iter(names.values()))}`"
+    else:
+        picked = ", ".join(f"the {gait} chose `{name}`" for gait, name in names.items())
+    commands = (
+        "`awesomedog tune scripted --suite train-medium --courses 40 --workers 2 --write-config scripted.json`, "
+        "`awesomedog tune residual-ab2 --gait-fallback amplitude --suite train-medium --courses 40 --workers 2 "
+        f"--write-config residual.json` ({picked}), then "
+        f"`awesomedog compare --suite test-medium --courses 100 --workers 2 expert:config={where}/scripted.config.json "
+        f"expert:gait=residual-ab2,fallback=amplitude,config={where}/residual.config.json` (the JSONs: {where})"
     )
-    return "\n".join([*lines, "", f"`{command}` (docs/experiments/gait-settings)", "", provenance_note(paths)]) + "\n"
+    return "\n".join([*lines, "", commands, "", provenance_note(paths)]) + "\n"

@@ -78,7 +78,7 @@ _FENCE = re.compile(
 _SPAN = re.compile(r"(?<!`)`(?!`)(?P<code>[^`]+?)`(?!`)")
 _MODEL = re.compile(r"\bruns/(?P<run>[\w.-]+)/model\.zip\b")
 #: Options whose value is a file or folder the command writes.
-OUTPUT_FLAGS = ("--out", "--json", "--png", "--plot", "--video", "--resume")
+OUTPUT_FLAGS = ("--out", "--json", "--png", "--plot", "--video", "--resume", "--write-config")
 _RUN_OUT = re.compile(r"--out[ =]runs/(?P<run>[\w.-]+)/?(?:\s|$)")
 
 
@@ -145,12 +145,6 @@ SKIP: dict[str, str] = {
 #: Budget rewrites, applied in this order to every shell command that is run.
 REWRITES: tuple[Rewrite, ...] = (
     Rewrite(
-        "seed_set",
-        r"--seed S\b(?P<rest>[^;]*);\s*S = (?P<first>\d+)\b.*$",
-        r"--seed \g<first>\g<rest>",
-        "a set of seeds written `--seed S ...; S = 100, 300, ...`: its first seed",
-    ),
-    Rewrite(
         "verb_placeholder",
         r"^awesomedog VERB --help$",
         "for verb in " + " ".join(_cli_verbs()) + '; do awesomedog "$verb" --help > /dev/null; done',
@@ -174,12 +168,6 @@ REWRITES: tuple[Rewrite, ...] = (
         r"--max-minutes \d+(\.\d+)?",
         "--timesteps 2048 --max-minutes 1",
         "a 30-minute run cut to one PPO update (2,048 env steps)",
-    ),
-    Rewrite(
-        "train_stop_at",
-        r"--timesteps \d+ --stop-at-steps \d+",
-        "--timesteps 4096 --stop-at-steps 2048",
-        "the learning-rate schedule over two updates, stopped after the first (what --stop-at-steps rebuilds)",
     ),
     Rewrite(
         "train_final_eval_once",

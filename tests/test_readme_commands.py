@@ -114,7 +114,7 @@ def test_a_stale_skip_entry_or_rewrite_and_a_model_nobody_trains_are_refused():
         rc.plan(rc.extract_commands(FIXTURE))
     message = str(err.value)
     assert "SKIP entry 'make test' is no command of README.md" in message
-    assert "rewrite 'map_seconds'" not in message and "rewrite 'train_stop_at' changes no command" in message
+    assert "rewrite 'map_seconds'" not in message and "rewrite 'report_root' changes no command" in message
     reads_first = "`awesomedog evaluate --gait runs/y/model.zip` then `awesomedog train residual --out runs/y`"
     assert "reads runs/y/model.zip, which no command before it trains" in "; ".join(
         rc.missing_models([rc.Step(c, argv=["bash", "-c", c.text]) for c in rc.extract_commands(reads_first)])
@@ -143,11 +143,16 @@ def test_every_rewritten_cli_command_is_accepted_by_the_cli_and_has_a_tiny_budge
         if args.verb == "train":
             assert args.timesteps is not None and args.timesteps <= 4096, run
         if args.verb in ("evaluate", "compare"):
-            assert args.max_steps is not None and args.max_steps <= 100 and args.episodes == 1, run
+            assert args.max_steps is not None and args.max_steps <= 100, run
+            assert args.episodes == 1 or (args.verb == "compare" and args.suite and args.courses <= 2), (
+                run
+            )  # --suite: a lap a course
         if args.verb == "evaluate" and args.suite:
             assert args.course_index is not None or (args.courses or 100) <= 2, run
         if args.verb == "map":
             assert 0 < args.seconds <= 5, run
+        if args.verb == "tune":
+            assert args.max_steps is not None and args.max_steps <= 100 and args.courses <= 2, run
     assert checked >= 15
 
 

@@ -25,8 +25,8 @@ def test_an_edited_readme_table_is_named_and_rewritten(tmp_path):
     text = README.read_text()
     a, b = blocks(text)["expert"]
     body = text[a:b]
-    assert "| 130 |" in body
-    edited = text[:a] + body.replace("| 130 |", "| 131 |", 1) + text[b:]
+    assert "| 20 |" in body
+    edited = text[:a] + body.replace("| 20 |", "| 21 |", 1) + text[b:]
     assert stale_tables(edited, ROOT) == ["expert"]
     fixed, changed = rewrite(edited, ROOT)
     assert changed == ["expert"] and fixed == text
