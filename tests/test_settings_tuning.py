@@ -70,10 +70,10 @@ def test_tune_picks_the_setting_with_the_cheaper_clean_laps_and_writes_it(run_cl
     crawl = {"control": {"controller": {"max_speed": 0.3}, "speed_limits": {"corner_speed": [0.2, 0.3]}}}
     candidates = tmp_path / "candidates.json"
     candidates.write_text(json.dumps({"candidates": {"crawl": crawl, "defaults": {}}}))
-    out, chosen = tmp_path / "tune.json", tmp_path / "chosen.json"
+    out, chosen, png = tmp_path / "tune.json", tmp_path / "chosen.json", tmp_path / "tune.png"
     code, stdout, err = run_cli(
         ["tune", "scripted", "--suite", "train-easy", "--courses", "1", "--workers", "2", "--candidates", candidates]
-        + ["--json", out, "--write-config", chosen, "--quiet"]
+        + ["--json", out, "--write-config", chosen, "--plot", png, "--quiet"]
     )
     assert code == 0, err
     result = json.loads(out.read_text())
@@ -85,3 +85,4 @@ def test_tune_picks_the_setting_with_the_cheaper_clean_laps_and_writes_it(run_cl
     assert json.loads(chosen.read_text()) == {}
     assert result["meta"]["provenance"]["versions"]["mujoco"]
     assert "chosen: defaults" in stdout
+    assert png.stat().st_size > 10_000

@@ -244,6 +244,7 @@ def add_tune_parser(subparsers) -> argparse.ArgumentParser:
     t.add_argument("--workers", type=COUNT, default=None, metavar="N", help="worker processes (default: the usable cores)")
     t.add_argument("--max-steps", type=COUNT, default=None, help="cap each lap at this many steps (a capped lap costs the limit)")
     t.add_argument("--json", type=output_file, default=None, help="write every candidate's laps and the choice as JSON")
+    t.add_argument("--plot", type=output_file, default=None, help="write a PNG of the candidates' costs and rates")
     t.add_argument("--write-config", type=output_file, default=None, metavar="FILE", help="write the chosen overrides here")
     t.add_argument("--quiet", action="store_true")
     t.set_defaults(func=cmd_tune)

@@ -12,7 +12,7 @@ number in seconds and no weight between them is chosen by hand.
 
 Only ``train-*`` suites: the ``test-*`` suites are for reporting, never for tuning (a
 :class:`~awesomedog_gym.errors.UsageError`). ``--json FILE`` writes every candidate's leaderboard
-row (with its laps) and the choice; ``--write-config FILE`` the chosen overrides as a JSON object, for
+row (with its laps) and the choice; ``--plot FILE`` a PNG of the candidates; ``--write-config FILE`` the chosen overrides as a JSON object, for
 ``awesomedog compare ... 'expert:gait=PATH,config=FILE'``.
 """
 
@@ -127,6 +127,37 @@ def format_tuning(rows: list[dict[str, Any]], best: int) -> str:
     return "\n".join(lines)
 
 
+def plot_tuning(rows: list[dict[str, Any]], best: int, path: str | Path, title: str) -> Path:
+    """Per candidate: the clean-lap cost (the chosen one darker), and the finished, clean and fall rates."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from awesomedog_gym.train.compare import _save_figure
+
+    x = np.arange(len(rows))
+    names = [r["agent"] for r in rows]
+    fig, axes = plt.subplots(1, 2, figsize=(12, 3.8))
+    colours = ["tab:blue" if k == best else "tab:gray" for k in range(len(rows))]
+    axes[0].bar(x, [r["clean_lap_cost"] for r in rows], color=colours)
+    axes[0].set_title(f"clean-lap cost (s; a lap not finished clean = {LAP_LIMIT_S:.0f} s)")
+    width = 0.27
+    for i, (key, label, colour) in enumerate(
+        (("success_rate", "finished", "tab:green"), ("clean_rate", "clean", "tab:olive"), ("fall_rate", "fell", "tab:red"))
+    ):
+        axes[1].bar(x + (i - 1) * width, [r[key] for r in rows], width, label=label, color=colour)
+    axes[1].set_ylim(0, 1.2)
+    axes[1].set_title("rates")
+    axes[1].legend(fontsize=8, ncol=3, loc="upper center")
+    for ax in axes:
+        ax.set_xticks(x, names, rotation=20, ha="right", fontsize=8)
+        ax.grid(axis="y", alpha=0.3)
+    fig.suptitle(title, fontsize=10)
+    return _save_figure(fig, path)
+
+
 def tune_main(args: argparse.Namespace) -> int:
     """``awesomedog tune`` (see the module docstring)."""
     from awesomedog_gym.provenance import write_result_json
@@ -163,6 +194,9 @@ def tune_main(args: argparse.Namespace) -> int:
             "candidates": rows,
         }
         print(f"wrote {write_result_json(args.json, payload)}")
+    if args.plot:
+        title = f"the expert driving {args.gait} on {', '.join(suites)}, {measured.courses} courses"
+        print(f"wrote {plot_tuning(rows, best, args.plot, title)}")
     if args.write_config:
         from awesomedog_gym.json_object import write_json_atomic
 
