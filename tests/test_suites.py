@@ -21,9 +21,10 @@ def test_train_and_test_seeds_are_disjoint():
 
 
 def _rounded(value):
-    """Every float of a track's JSON rounded to 1e-9 (a nanometre, a nano-radian): the last bits of a
-    sine or cosine differ between CPUs (numpy and libm pick their kernels by the CPU's vector units),
-    a course does not."""
+    """Every float of a track's JSON rounded to 1e-9 (a nanometre, a nano-radian): the full-precision
+    hashes pinned on one machine differed on another for 80-93 of each suite's 200 courses with the
+    same code and package versions (math kernels may differ by CPU in their last bits); a course that
+    moves by a millimetre still changes its hash."""
     if isinstance(value, float):
         return round(value, 9) + 0.0  # + 0.0: -0.0 and 0.0 hash alike
     if isinstance(value, list):
