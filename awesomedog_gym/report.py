@@ -458,10 +458,7 @@ def gaits_table(root: Path) -> str:
     is paired, course by course, against the first row."""
     paths = experiment_files(root, [GAITS, *GAIT_TUNINGS.values()])
     board = read_json(paths[0])
-    chosen = {}
-    for gait, pattern in GAIT_TUNINGS.items():
-        tune = read_json(root / EXPERIMENTS / pattern)
-        chosen[gait] = tune.get("chosen", {})
+    chosen = {gait: read_json(path).get("chosen", {}) for gait, path in zip(GAIT_TUNINGS, paths[1:])}
     lines = [
         "| gait | expert settings | laps | finished | falls | mean lap (s, 95%) | lap - first row's (s, 95%) |",
         "|---|---|---:|---|---|---:|---|",

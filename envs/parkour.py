@@ -160,10 +160,11 @@ def check_keywords(
     cone_hit_weight: Any,
     fall_weight: Any,
     fall_height: Any,
+    command_slew: Any = None,
 ) -> None:
     """Refuse meaningless keywords with one :class:`~awesomedog_gym.errors.UsageError` naming the keyword:
     counts and depth-image sizes are whole numbers >= 1, noise scales, jitters, weights and the fall height
-    finite and >= 0 (``timestep`` is checked by the world, ``track`` by the track loader, the render view by
+    finite and >= 0, ``command_slew`` None or two rates > 0 (``timestep`` is checked by the world, ``track`` by the track loader, the render view by
     :func:`~awesomedog_gym.rendering.check_view`)."""
     for name, value in (("frame_skip", frame_skip), ("depth_every", depth_every)):
         check_number(name, value, 1, integer=True)
@@ -182,6 +183,8 @@ def check_keywords(
     ):
         check_number(name, value, 0)
     check_pair("start_jitter", start_jitter, 0)
+    if command_slew is not None and min(check_pair("command_slew", command_slew, 0)) <= 0:
+        raise UsageError(f"command_slew must be (speed per s, turn per s), both > 0, or None; got {command_slew!r}")
 
 
 @dataclass(frozen=True)
@@ -279,6 +282,7 @@ class ParkourEnv(DogEnv):
             cone_hit_weight=cone_hit_weight,
             fall_weight=fall_weight,
             fall_height=fall_height,
+            command_slew=command_slew,
         )
         self.courses = CoursePool.from_keywords(track, difficulty, num_courses, start_course)
         self._course_cache: LRUCache[Hashable, _CourseWorld] = LRUCache(course_cache_size)
@@ -296,9 +300,7 @@ class ParkourEnv(DogEnv):
         self.dynamic_cones = dynamic_cones
         self._init_action(gait)
         self._init_action_box()
-        self.command_slew = None if command_slew is None else check_pair("command_slew", command_slew, 0)
-        if self.command_slew is not None and min(self.command_slew) <= 0:
-            raise UsageError(f"command_slew must be (speed per s, turn per s), both > 0, or None; got {command_slew!r}")
+        self.command_slew = None if command_slew is None else check_pair("command_slew", command_slew)
         self.depth_every = int(depth_every)
         self.camera: DepthCamera | None = None
         self._depth_size = None if not depth else (DEFAULT_DEPTH_SIZE if depth is True else depth)

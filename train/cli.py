@@ -216,14 +216,15 @@ def cmd_tune(args: argparse.Namespace) -> int:
 
 
 def add_tune_parser(subparsers) -> argparse.ArgumentParser:
-    from awesomedog_gym.train.settings_tuning import DEFAULT_CANDIDATES
+    from awesomedog_gym.train.settings_tuning import DEFAULT_CANDIDATES, LAP_LIMIT_S
 
     t = subparsers.add_parser(
         "tune",
         help="the expert settings for a gait: each candidate on training courses, the lowest clean-lap cost wins",
         description="GAIT: 'scripted' or the path of a saved gait (awesomedog train gait/residual). Every candidate "
         "(ExpertConfig overrides) drives it on the same train-* courses and seeds; a lap finished without a cone "
-        "costs its lap time, any other the 180 s lap limit; the lowest mean cost wins (awesomedog_gym.train.settings_tuning).",
+        f"costs its lap time, any other the {LAP_LIMIT_S:.0f} s lap limit; the lowest mean cost wins "
+        "(awesomedog_gym.train.settings_tuning).",
     )
     t.add_argument("gait", metavar="GAIT")
     t.add_argument(

@@ -132,14 +132,19 @@ def _course_key(record: dict[str, Any]) -> tuple[Any, ...]:
     return (c.get("suite"), c.get("index"), record.get("episode", 0))
 
 
-def relative_lap_time(records: list[dict[str, Any]], reference: list[dict[str, Any]]) -> tuple[float | None, int]:
-    """Mean lap time of ``records`` over the mean of ``reference``'s, on the courses both finished; and how many."""
+def laps_both_finished(records: list[dict[str, Any]], reference: list[dict[str, Any]]) -> list[tuple[float, float]]:
+    """(lap time of ``records``, of ``reference``) s, for each course both finished, in course order."""
     done = {_course_key(r): r["lap_time"] for r in records if not r.get("error") and r.get("finished")}
     ref = {_course_key(r): r["lap_time"] for r in reference if not r.get("error") and r.get("finished")}
-    both = sorted(set(done) & set(ref))
+    return [(done[k], ref[k]) for k in sorted(set(done) & set(ref))]
+
+
+def relative_lap_time(records: list[dict[str, Any]], reference: list[dict[str, Any]]) -> tuple[float | None, int]:
+    """Mean lap time of ``records`` over the mean of ``reference``'s, on the courses both finished; and how many."""
+    both = laps_both_finished(records, reference)
     if not both:
         return None, 0
-    return float(np.mean([done[k] for k in both]) / np.mean([ref[k] for k in both])), len(both)
+    return float(np.mean([lap for lap, _ in both]) / np.mean([ref for _, ref in both])), len(both)
 
 
 def paired_lap_difference(
@@ -150,9 +155,7 @@ def paired_lap_difference(
     removes the spread between courses); None when no course was finished by both."""
     from awesomedog_gym.metrics import mean_interval
 
-    done = {_course_key(r): r["lap_time"] for r in records if not r.get("error") and r.get("finished")}
-    ref = {_course_key(r): r["lap_time"] for r in reference if not r.get("error") and r.get("finished")}
-    diffs = [done[k] - ref[k] for k in sorted(set(done) & set(ref))]
+    diffs = [lap - ref for lap, ref in laps_both_finished(records, reference)]
     if not diffs:
         return None
     ci = mean_interval(diffs)

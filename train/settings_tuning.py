@@ -24,15 +24,16 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from awesomedog_gym import LAP_LIMIT_STEPS
 from awesomedog_gym.control import CONTROL_DT
 from awesomedog_gym.errors import UsageError
 
 #: The candidate sets shipped with the package (name -> overrides); ``--candidates FILE`` reads another.
 DEFAULT_CANDIDATES = Path(__file__).resolve().parent / "configs" / "expert_settings_candidates.json"
 
-#: s: the parkour envs' lap limit (their registered 9000 control steps of ``CONTROL_DT``), what a lap that
-#: does not finish clean costs.
-LAP_LIMIT_S = 9000 * CONTROL_DT
+#: s: the parkour envs' lap limit (their registered ``LAP_LIMIT_STEPS`` control steps of ``CONTROL_DT``), what
+#: a lap that does not finish clean costs.
+LAP_LIMIT_S = LAP_LIMIT_STEPS * CONTROL_DT
 
 
 @dataclass(frozen=True)
