@@ -29,7 +29,7 @@ def _tiny_config(tmp_path, algo, **changes):
     cfg = {k: v for k, v in load_parkour_config(algo).items() if k not in ("source", "task", "algo")}
     for key, value in changes.items():
         if isinstance(value, dict):
-            cfg[key] = {**cfg.get(key, {}), **value}
+            cfg[key] = {**(cfg.get(key) or {}), **value}
         else:
             cfg[key] = value
     path = tmp_path / f"{algo}.json"
@@ -166,3 +166,61 @@ def test_initial_action_centres_the_untrained_ppo_policy_on_the_configured_comma
     for bad in ({"mean": [0.5, 0.0]}, {"mean": [0.5, 0.0, 1.0], "std": [0.3, 0.0, 0.1]}, {"mean": [0, 0, "x"], "std": [1, 1, 1]}):
         with pytest.raises(ValueError, match="initial_action"):
             check_initial_action(bad, "cfg")
+
+
+def test_the_critic_warmup_moves_only_the_value_function_until_its_steps():
+    """PPO updates with the actor frozen change the value net and leave the actions (net, head, log std)
+    bit for bit; once past ``critic_warmup_steps`` the next update moves the actor."""
+    import stable_baselines3 as sb3
+    import torch
+
+    from awesomedog_gym.train.parkour_trainer import _critic_warmup, actor_parameters
+
+    model = sb3.PPO("MlpPolicy", gym.make("Pendulum-v1"), n_steps=64, batch_size=32, n_epochs=2, seed=0, device="cpu")
+    actor = [p.detach().clone() for p in actor_parameters(model.policy)]
+    critic = [p.detach().clone() for p in model.policy.mlp_extractor.value_net.parameters()]
+    model.learn(128, callback=_critic_warmup()(10**6))
+    assert all(torch.equal(a, p) for a, p in zip(actor, actor_parameters(model.policy)))
+    assert not all(torch.equal(c, p) for c, p in zip(critic, model.policy.mlp_extractor.value_net.parameters()))
+    model.learn(128, callback=_critic_warmup()(64), reset_num_timesteps=True)
+    assert not all(torch.equal(a, p) for a, p in zip(actor, actor_parameters(model.policy)))
+    assert all(p.requires_grad for p in actor_parameters(model.policy))
+
+
+def test_a_warm_start_clones_the_expert_into_the_ppo_policy_before_ppo(tmp_path):
+    """``warm_start``: expert-labelled steps fitted into PPO's own policy (same observation keys), saved as
+    ``warm_start.zip``; its actions are closer to the expert's than the untrained policy's."""
+    config = _tiny_config(
+        tmp_path,
+        "ppo",
+        hyperparams={"n_steps": 32, "batch_size": 32, "n_epochs": 1},
+        max_episode_steps=150,
+        eval={"freq": 10**6},
+        initial_action=None,
+        warm_start={"timesteps": 600, "imitation": {"steps_per_round": 300, "epochs": 20, "batch_size": 64}},
+        critic_warmup_steps=32,
+    )
+    result = train_parkour("ppo", timesteps=32, n_envs=1, out=tmp_path / "run", config=config, progress_bar=False)
+    warm = result["warm_start"]
+    assert warm["timesteps"] == 600 and len(warm["rounds"]) == 2
+    assert warm["rounds"][1]["action_error"] < warm["rounds"][0]["action_error"] / 1.5, warm["rounds"]
+    meta = read_metadata(tmp_path / "run" / "warm_start.zip")
+    assert meta["trained_by"] == "dagger" and meta["observation_keys"] == ["proprio", "scan"]
+    assert read_metadata(tmp_path / "run" / "model.zip")["warm_start"]["timesteps"] == 600
+    assert list((tmp_path / "run" / "tb" / "warm_start").glob("events.out.tfevents.*"))
+
+
+@pytest.mark.parametrize(
+    "changes, message",
+    [
+        ({"warm_start": {"timesteps": 0}}, "warm_start.timesteps"),
+        ({"warm_start": {"timesteps": 10, "epochs": 3}}, "warm_start 'epochs' unknown"),
+        ({"warm_start": {"timesteps": 10, "imitation": {"beta": 2}}}, "imitation beta"),
+        ({"warm_start": {"timesteps": 10}, "initial_action": {"mean": [0.5, 0, 1], "std": [0.3, 1, 0.1]}}, "keep one"),
+        ({"critic_warmup_steps": -1}, "critic_warmup_steps"),
+    ],
+)
+def test_a_bad_warm_start_is_named(tmp_path, changes, message):
+    changes = {"initial_action": None, **changes}
+    with pytest.raises(ValueError, match=message):
+        load_parkour_config("ppo", _tiny_config(tmp_path, "ppo", **changes))

@@ -95,6 +95,15 @@ def load_parkour_config(algo: str, path: str | Path | None = None) -> dict[str, 
         cfg.setdefault("initial_action", None)
         if cfg["initial_action"] is not None:
             check_initial_action(cfg["initial_action"], source)
+        cfg.setdefault("warm_start", None)
+        if cfg["warm_start"] is not None:
+            if cfg["initial_action"] is not None:
+                raise ValueError(f"{source}: initial_action and warm_start both set the untrained policy; keep one")
+            check_warm_start(cfg["warm_start"], source)
+        cfg.setdefault("critic_warmup_steps", 0)
+        n = cfg["critic_warmup_steps"]
+        if isinstance(n, bool) or not isinstance(n, int) or n < 0:
+            raise ValueError(f"{source}: critic_warmup_steps must be a whole number >= 0, got {n!r}")
     else:
         from awesomedog_gym.train.imitation import ImitationConfig
         from awesomedog_gym.train.policies import expert_config
@@ -148,6 +157,74 @@ def check_initial_action(initial: Any, source: str) -> None:
             raise ValueError(f"{source}: initial_action.{key} must be 3 finite numbers (speed, turn, amplitude), got {v!r}")
     if min(initial["std"]) <= 0:
         raise ValueError(f"{source}: initial_action.std must be > 0, got {initial['std']!r}")
+
+
+def check_warm_start(warm: Any, source: str) -> None:
+    """``warm_start`` = ``{"timesteps": N, "imitation": {...}, "expert_config": {...}}`` (the last two
+    optional): N expert-labelled steps of imitation (:class:`~awesomedog_gym.train.imitation.ImitationConfig`)
+    into the PPO policy before PPO starts; a ``ValueError`` names what is wrong."""
+    from awesomedog_gym.train.imitation import ImitationConfig
+    from awesomedog_gym.train.policies import expert_config
+
+    if not isinstance(warm, dict):
+        raise ValueError(f"{source}: warm_start must be an object, got {warm!r}")
+    unknown = sorted(set(warm) - {"timesteps", "imitation", "expert_config"})
+    if unknown:
+        raise ValueError(
+            f"{source}: warm_start {', '.join(map(repr, unknown))} unknown (it takes timesteps, imitation, expert_config)"
+        )
+    n = warm.get("timesteps")
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise ValueError(f"{source}: warm_start.timesteps must be a whole number >= 1, got {n!r}")
+    for key in ("imitation", "expert_config"):
+        if not isinstance(warm.get(key, {}), dict):
+            raise ValueError(f"{source}: warm_start.{key} must be an object")
+    ImitationConfig.from_dict(warm.get("imitation", {}), f"{source}: warm_start.imitation")
+    expert_config(warm.get("expert_config", {}))
+
+
+def actor_parameters(policy: Any) -> list[Any]:
+    """The parameters of an SB3 actor-critic policy that move its actions: the actor's layers, the
+    action head, the log std, and the features extractor the actor reads (shared or its own)."""
+    extractor = policy.features_extractor if policy.share_features_extractor else policy.pi_features_extractor
+    return [
+        *policy.mlp_extractor.policy_net.parameters(),
+        *policy.action_net.parameters(),
+        policy.log_std,
+        *extractor.parameters(),
+    ]
+
+
+def _critic_warmup():
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class CriticWarmup(BaseCallback):
+        """PPO's updates train the value function alone until ``steps`` env steps were collected: the
+        actor (:func:`actor_parameters`) is frozen, so a policy warm-started by imitation is not moved
+        by advantages from a critic that has not yet learned its returns. Unfrozen at the end of the
+        first rollout past ``steps``, so the update after it is the first to move the actor."""
+
+        def __init__(self, steps: int) -> None:
+            super().__init__()
+            self.steps = steps
+            self.frozen = False
+
+        def _freeze(self, frozen: bool) -> None:
+            for p in actor_parameters(self.model.policy):
+                p.requires_grad_(not frozen)
+            self.frozen = frozen
+
+        def _on_training_start(self) -> None:
+            self._freeze(True)
+
+        def _on_step(self) -> bool:
+            return True
+
+        def _on_rollout_end(self) -> None:
+            if self.frozen and self.num_timesteps >= self.steps:
+                self._freeze(False)
+
+    return CriticWarmup
 
 
 def set_initial_action(model: Any, mean: list[float], std: list[float]) -> None:
@@ -281,8 +358,6 @@ def _train_ppo(cfg, timesteps, seed, n_envs, out, vec, progress_bar, max_minutes
             name_prefix="parkour",
         ),
     ]
-    if max_minutes is not None:
-        callbacks.append(WallClockLimit(max_minutes))
     if progress_bar:
         callbacks.append(TqdmProgress(timesteps))
     hyperparams = dict(cfg["hyperparams"])
@@ -302,16 +377,105 @@ def _train_ppo(cfg, timesteps, seed, n_envs, out, vec, progress_bar, max_minutes
     if cfg.get("initial_action") is not None:
         set_initial_action(model, cfg["initial_action"]["mean"], cfg["initial_action"]["std"])
     t0 = time.perf_counter()
+    warm: dict[str, Any] | None = None
+    if cfg.get("warm_start") is not None:
+        warm = _warm_start(model, cfg, env_kwargs, meta, seed, out, progress_bar, max_minutes)
+    if max_minutes is not None:  # the warm start's minutes count against the run's
+        callbacks.append(WallClockLimit(max(max_minutes - (warm["wall_s"] if warm else 0.0) / 60.0, 1e-3)))
+    if cfg["critic_warmup_steps"] > 0:
+        callbacks.append(_critic_warmup()(cfg["critic_warmup_steps"]))
     model.learn(total_timesteps=timesteps, callback=callbacks, progress_bar=False, tb_log_name="parkour")
     wall = time.perf_counter() - t0
     model_path = out / "model.zip"
     model.save(model_path)
     steps = int(model.num_timesteps)
     meta.update(timesteps=steps, train_wall_s=wall, steps_per_s=steps / wall if wall > 0 else None)
+    if warm is not None:
+        meta["warm_start"] = {k: warm[k] for k in ("timesteps", "wall_s", "model_path")}
     write_metadata(model_path, meta)
     vec_env.close()
     eval_env.close()
-    return {"model": model, "model_path": str(model_path), "timesteps": steps, "wall_s": wall, "steps_per_s": meta["steps_per_s"]}
+    result = {
+        "model": model,
+        "model_path": str(model_path),
+        "timesteps": steps,
+        "wall_s": wall,
+        "steps_per_s": meta["steps_per_s"],
+    }
+    if warm is not None:
+        result["warm_start"] = warm
+    return result
+
+
+def _warm_start(model, cfg, env_kwargs, meta, seed, out, progress_bar, max_minutes) -> dict[str, Any]:
+    """Imitation of the expert into ``model``'s own policy before PPO (``cfg["warm_start"]``): the expert
+    drives and labels a Parkour-v0 of the run's courses with its own camera, the policy reads the
+    PPO observation (the same keys, :class:`~awesomedog_gym.train.student_view.StudentView` without a
+    camera of its own). Writes ``warm_start.zip`` (the policy as PPO receives it, loadable and
+    evaluable as any parkour model) and ``tb/warm_start/``; returns its statistics."""
+    import sys
+
+    import gymnasium as gym
+    from stable_baselines3.common.logger import configure
+    from tqdm import tqdm
+
+    from awesomedog_gym import PARKOUR_ENV_ID
+    from awesomedog_gym.experts.expert_policy import ExpertPolicy
+    from awesomedog_gym.train.imitation import ImitationConfig, run_imitation
+    from awesomedog_gym.train.metadata import write_metadata
+    from awesomedog_gym.train.policies import expert_config
+    from awesomedog_gym.train.student_view import StudentView
+
+    warm = cfg["warm_start"]
+    icfg = ImitationConfig.from_dict({"max_episode_steps": cfg["max_episode_steps"], **warm.get("imitation", {})})
+    expert_cfg = expert_config(warm.get("expert_config", {}))
+    env = gym.make(PARKOUR_ENV_ID, **{**env_kwargs, **ExpertPolicy.env_kwargs(expert_cfg)})
+    view = StudentView(env, tuple(model.observation_space.spaces), depth_size=None)
+    if view.observation_space != model.observation_space:
+        env.close()
+        raise ValueError(
+            f"{cfg['source']}: warm_start needs a PPO observation the expert's env also gives without its camera "
+            f"(keys {sorted(model.observation_space.spaces)}); drop 'depth' from observation_keys"
+        )
+    teacher = ExpertPolicy.for_env(env, config=expert_cfg)
+    logger = configure(str(out / "tb" / "warm_start"), ["tensorboard"])
+    bar = tqdm(
+        total=warm["timesteps"],
+        unit="step",
+        desc="warm start (expert labels)",
+        file=sys.stderr,
+        dynamic_ncols=True,
+        disable=not progress_bar,
+    )
+    collected = [0]
+
+    def on_round(stats) -> None:
+        collected[0] += stats.steps
+        for key in ("loss", "action_error", "beta", "dataset"):
+            logger.record(f"imitation/{key}", float(getattr(stats, key)))
+        if stats.episodes:
+            logger.record("rollout/finished", stats.finished / stats.episodes)
+        logger.dump(collected[0])
+        bar.set_postfix(loss=f"{stats.loss:.3f}", err=f"{stats.action_error:.3f}", refresh=False)
+
+    t0 = time.perf_counter()
+    try:
+        history = run_imitation(
+            model, view, teacher, icfg, warm["timesteps"], seed, max_minutes, on_round, on_step=lambda: bar.update(1)
+        )
+    finally:
+        bar.close()
+        env.close()
+        logger.close()
+    wall = time.perf_counter() - t0
+    steps = sum(h.steps for h in history)
+    path = out / "warm_start.zip"
+    model.save(path)
+    write_metadata(
+        path, {**meta, "trained_by": "dagger" if icfg.beta_decay < 1 else "bc", "timesteps": steps, "train_wall_s": wall}
+    )
+    rounds = [{k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in asdict(h).items()} for h in history]
+    return {"timesteps": steps, "wall_s": wall, "model_path": str(path), "rounds": rounds}
 
 
 def _train_imitation(cfg, timesteps, seed, out, progress_bar, max_minutes) -> dict[str, Any]:

@@ -7,6 +7,9 @@ resolution, cast every step). The expert's own observation goes to ``info["teach
 (:mod:`awesomedog_gym.train.imitation`). A Parkour-v0 made with ``depth=depth_size, depth_every=1``
 gives the student the same observation (the same camera, resolution and rate: tested), so the trained
 student runs on the plain env (:func:`student_env_kwargs`), without this wrapper or the expert.
+
+With ``depth_size=None`` the student gets no camera of its own, only ``keys`` (e.g. ``proprio`` and the
+privileged ``scan``: the warm start of ``ppo-scan``, :mod:`awesomedog_gym.train.parkour_trainer`).
 """
 
 from __future__ import annotations
@@ -39,24 +42,29 @@ def student_env_kwargs(depth_size: tuple[int, int] = STUDENT_DEPTH_SIZE, keys: t
 class StudentView(gym.Wrapper):
     """The student's observation of a Parkour-v0 built for the expert (see the module docstring)."""
 
-    def __init__(self, env: gym.Env, keys: tuple[str, ...] = STUDENT_KEYS, depth_size: tuple[int, int] = STUDENT_DEPTH_SIZE):
+    def __init__(
+        self, env: gym.Env, keys: tuple[str, ...] = STUDENT_KEYS, depth_size: tuple[int, int] | None = STUDENT_DEPTH_SIZE
+    ):
         super().__init__(env)
         unknown = sorted(set(keys) - set(env.observation_space.spaces) - {"depth"})
         if unknown:
             raise ValueError(f"student keys {unknown} are not in the env's observation {sorted(env.observation_space.spaces)}")
         self.keys = tuple(k for k in keys if k != "depth")
-        w, h = int(depth_size[0]), int(depth_size[1])
-        self.camera = DepthCamera(env.unwrapped.model, "depth_camera", w, h)
         spaces = {k: env.observation_space.spaces[k] for k in self.keys}
-        spaces["depth"] = gym.spaces.Box(0.0, self.camera.intrinsics.max_range, (h, w), np.float32)
+        self.camera: DepthCamera | None = None
+        if depth_size is not None:
+            w, h = int(depth_size[0]), int(depth_size[1])
+            self.camera = DepthCamera(env.unwrapped.model, "depth_camera", w, h)
+            spaces["depth"] = gym.spaces.Box(0.0, self.camera.intrinsics.max_range, (h, w), np.float32)
         self.observation_space = gym.spaces.Dict(spaces)
 
     def _student(self, obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-        model = self.env.unwrapped.model
-        if self.camera.model is not model:  # the env changed course at reset
-            self.camera.bind(model)
         out = {k: obs[k] for k in self.keys}
-        out["depth"] = self.camera.render(self.env.unwrapped.data)
+        if self.camera is not None:
+            model = self.env.unwrapped.model
+            if self.camera.model is not model:  # the env changed course at reset
+                self.camera.bind(model)
+            out["depth"] = self.camera.render(self.env.unwrapped.data)
         return out
 
     def reset(self, **kwargs: Any):
