@@ -4,7 +4,8 @@ Rows: the bare Parkour-v0 on generated easy courses without a camera, with the p
 (``observe_scan``), with the expert's camera; the expert alone (its camera and stack, what labels
 BC/DAgger data); then each packaged config (``ppo`` = ppo-scan, ``bc`` = bc-depth, ``dagger`` =
 dagger-depth) trained for ``--steps`` env steps by :func:`awesomedog_gym.train.parkour_trainer.train_parkour`
-(PPO: its config's envs and rollouts, evaluation off; imitation: rounds of ``--steps / 2``, the fit
+(PPO: its config's envs and rollouts, evaluation off, a warm start of ``--steps`` expert-labelled
+steps first where the config has one, its own row; imitation: rounds of ``--steps / 2``, the fit
 included). Torch on one thread. Prints a markdown table.
 
     .venv/bin/python benchmarks/parkour_train_throughput.py [--steps 4096] [--only ppo,bc,dagger]
@@ -60,13 +61,20 @@ def trained(algo: str, steps: int, folder: Path) -> dict:
     cfg = {k: v for k, v in load_parkour_config(algo).items() if k not in ("source", "task", "algo")}
     if algo == "ppo":
         cfg["eval"] = {**cfg["eval"], "freq": 10**9}
+        if cfg.get("warm_start"):
+            imitation = {**cfg["warm_start"].get("imitation", {}), "steps_per_round": max(1, steps // 2)}
+            cfg["warm_start"] = {**cfg["warm_start"], "timesteps": steps, "imitation": imitation}
     else:
         cfg["imitation"] = {**cfg["imitation"], "steps_per_round": max(1, steps // 2)}
     path = folder / f"{algo}.json"
     path.write_text(json.dumps(cfg))
     result = train_parkour(algo, timesteps=steps, out=folder / algo, config=path, progress_bar=False)
     n_envs = cfg.get("n_envs", 1) if algo == "ppo" else 1
-    return {"steps_per_s": result["steps_per_s"], "timesteps": result["timesteps"], "n_envs": n_envs}
+    row = {"steps_per_s": result["steps_per_s"], "timesteps": result["timesteps"], "n_envs": n_envs}
+    if "warm_start" in result:
+        row["warm_start_steps_per_s"] = result["warm_start"]["timesteps"] / result["warm_start"]["wall_s"]
+        row["warm_start_steps"] = result["warm_start"]["timesteps"]
+    return row
 
 
 def main() -> None:
@@ -89,6 +97,13 @@ def main() -> None:
         for algo in [a for a in args.only.split(",") if a]:
             r = trained(algo, args.steps, Path(tmp))
             name = {"ppo": "ppo-scan", "bc": "bc-depth", "dagger": "dagger-depth"}[algo]
+            if "warm_start_steps" in r:
+                rows.append(
+                    (
+                        f"train {name}: warm start ({r['warm_start_steps']} expert-labelled steps)",
+                        f"{r['warm_start_steps_per_s']:.0f}",
+                    )
+                )
             rows.append((f"train {name} ({r['timesteps']} steps, {r['n_envs']} env(s))", f"{r['steps_per_s']:.0f}"))
     print(f"machine: {machine()}; torch threads 1\n")
     print("| what | env steps/s |\n|---|---:|")

@@ -206,7 +206,8 @@ def test_a_warm_start_clones_the_expert_into_the_ppo_policy_before_ppo(tmp_path)
     assert warm["rounds"][1]["action_error"] < warm["rounds"][0]["action_error"] / 1.5, warm["rounds"]
     meta = read_metadata(tmp_path / "run" / "warm_start.zip")
     assert meta["trained_by"] == "dagger" and meta["observation_keys"] == ["proprio", "scan"]
-    assert read_metadata(tmp_path / "run" / "model.zip")["warm_start"]["timesteps"] == 600
+    meta = read_metadata(tmp_path / "run" / "model.zip")
+    assert meta["warm_start"]["timesteps"] == 600 and meta["train_wall_s"] > warm["wall_s"]
     assert list((tmp_path / "run" / "tb" / "warm_start").glob("events.out.tfevents.*"))
 
 

@@ -376,20 +376,21 @@ def _train_ppo(cfg, timesteps, seed, n_envs, out, vec, progress_bar, max_minutes
     )
     if cfg.get("initial_action") is not None:
         set_initial_action(model, cfg["initial_action"]["mean"], cfg["initial_action"]["std"])
-    t0 = time.perf_counter()
     warm: dict[str, Any] | None = None
     if cfg.get("warm_start") is not None:
         warm = _warm_start(model, cfg, env_kwargs, meta, seed, out, progress_bar, max_minutes)
+    t0 = time.perf_counter()
     if max_minutes is not None:  # the warm start's minutes count against the run's
         callbacks.append(WallClockLimit(max(max_minutes - (warm["wall_s"] if warm else 0.0) / 60.0, 1e-3)))
     if cfg["critic_warmup_steps"] > 0:
         callbacks.append(_critic_warmup()(cfg["critic_warmup_steps"]))
     model.learn(total_timesteps=timesteps, callback=callbacks, progress_bar=False, tb_log_name="parkour")
-    wall = time.perf_counter() - t0
+    ppo_wall = time.perf_counter() - t0
+    wall = ppo_wall + (warm["wall_s"] if warm else 0.0)  # the run's budget: the warm start and PPO
     model_path = out / "model.zip"
     model.save(model_path)
     steps = int(model.num_timesteps)
-    meta.update(timesteps=steps, train_wall_s=wall, steps_per_s=steps / wall if wall > 0 else None)
+    meta.update(timesteps=steps, train_wall_s=wall, steps_per_s=steps / ppo_wall if ppo_wall > 0 else None)
     if warm is not None:
         meta["warm_start"] = {k: warm[k] for k in ("timesteps", "wall_s", "model_path")}
     write_metadata(model_path, meta)
