@@ -125,6 +125,8 @@ def test_ppo_trains_with_the_scan_and_reads_only_its_keys(tmp_path):
         max_episode_steps=40,
         checkpoint_freq=32,
         eval={"freq": 10**6},
+        warm_start=None,
+        critic_warmup_steps=0,
     )
     result = train_parkour("ppo", timesteps=64, n_envs=1, out=tmp_path / "run", config=config, progress_bar=False)
     run = tmp_path / "run"
