@@ -389,7 +389,7 @@ def map1_rules_table(root: Path) -> str:
     return "\n".join([*lines, "", *commands, "", provenance_note(paths)]) + "\n"
 
 
-LEADERBOARD = "leaderboard/leaderboard_{suite}.json"
+LEADERBOARD = "ppo-scan-warm/leaderboard_{suite}.json"
 LEADERBOARD_SUITES = ("test-easy", "test-medium")
 
 
@@ -431,8 +431,10 @@ def leaderboard_table(root: Path) -> str:
         paths += experiment_files(root, [pattern])
         lines += leaderboard_rows(paths[-1], suite)
     if not paths:
-        raise ReportError(f"no leaderboard JSON under {root / EXPERIMENTS / 'leaderboard'}")
-    command = "awesomedog compare --suite test-easy --courses 100 --workers 2 expert ppo-scan dagger-depth dagger-depth-medium"
+        raise ReportError(f"no leaderboard JSON under {root / EXPERIMENTS / Path(LEADERBOARD).parent}")
+    command = (
+        "awesomedog compare --suite test-easy --courses 100 --workers 2 expert ppo-scan bc-depth dagger-depth dagger-depth-medium"
+    )
     where = f"docs/experiments/{LEADERBOARD.format(suite='SUITE')}"
     return (
         "\n".join([*lines, "", f"`{command}` (and `--suite test-medium`; the JSONs: {where})", "", provenance_note(paths)]) + "\n"

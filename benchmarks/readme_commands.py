@@ -135,8 +135,8 @@ SKIP: dict[str, str] = {
     'pip install -c constraints.txt torch==2.13.0 && pip install -c constraints.txt -e ".[train,octomap,video,dev]"': "installs into the environment this check runs in (minutes, the network); `make setup` installs the same "
     "packages from constraints.txt and is how this environment was made",
     "pip install .": "installs into the environment this check runs in (see the line above); `make setup` covers it",
-    "awesomedog compare --suite test-easy --courses 100 --workers 2 expert ppo-scan dagger-depth dagger-depth-medium": "the "
-    "leaderboard: 400 laps, about 10 minutes on 2 cores; tests/test_leaderboard.py runs the same verb with --suite on 2 "
+    "awesomedog compare --suite test-easy --courses 100 --workers 2 expert ppo-scan bc-depth dagger-depth dagger-depth-medium": "the "
+    "leaderboard: 500 laps, about 12 minutes on 2 cores; tests/test_leaderboard.py runs the same verb with --suite on 2 "
     "courses, and the shipped agents load there",
     "make lock": "upgrades the pins: installs the newest allowed releases in a scratch venv (minutes, the network) and "
     "rewrites constraints.txt; tests/test_pins.py checks the pins it writes",
