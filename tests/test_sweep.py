@@ -34,3 +34,12 @@ def test_a_sweep_runs_each_seed_as_the_single_run_would(ray_cluster, tmp_path):
     assert [t["seed"] for t in stored["trials"]] == [0, 1] and "provenance" in stored["meta"]
     table = format_sweep(rows)
     assert "action_error" in table and table.count("model.zip") == 2
+    # one Tune experiment, its state under out/tune (Tune's own records: one trial per seed)
+    assert list((tmp_path / "sweep" / "tune").glob("experiment_state-*.json"))
+    assert len([p for p in (tmp_path / "sweep" / "tune").iterdir() if p.is_dir()]) == 2
+
+
+def test_a_failed_trial_is_a_row_naming_its_error(ray_cluster, tmp_path):
+    rows = run_sweep("parkour", "bc", [3], tmp_path / "sweep", {"timesteps": 10, "config": str(tmp_path / "none.json")}, quiet=True)
+    assert rows[0]["seed"] == 3 and "does not exist" in rows[0]["error"], rows
+    assert "failed" in format_sweep(rows)

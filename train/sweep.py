@@ -1,20 +1,17 @@
-"""Several seeds of one training run on Ray (``awesomedog train TASK --seeds 0,1,2 [--ray-address ADDR]``).
+"""Several seeds of one training run as a Ray Tune experiment (``awesomedog train TASK --seeds 0,1,2 [--ray-address ADDR]``).
 
-Each trial is a Ray task (1 CPU) that runs the same trainer as a single run
+Each trial (1 CPU) runs the same trainer as a single run
 (:func:`awesomedog_gym.train.parkour_trainer.train_parkour` for ``parkour``,
 :func:`awesomedog_gym.train.trainer.train` for the gaits) with its own seed into ``out/seed<S>``;
-the driver gathers one row per trial into one table and ``out/sweep.json`` (with provenance).
-Local Ray by default (one trial per usable core at a time), a cluster at ``--ray-address``; a Ray
-already initialised in the process is used as it is. The nodes need this package installed.
-
-Ray *Tune* would add schedulers and search spaces, but ``ray[tune]`` needs pandas and pyarrow,
-which the project does not install: a seed sweep needs neither, so trials are plain Ray tasks
-(the same engine the suite evaluator uses, :func:`awesomedog_gym.train.suite_eval.run_ray`).
+the seeds are Tune's grid (``tune.grid_search``), Tune's own records of the experiment go to
+``out/tune/``, and the driver gathers one row per trial into one table and ``out/sweep.json`` (with
+provenance). Local Ray by default (one trial per usable core at a time), a cluster at
+``--ray-address``; a Ray already initialised in the process is used as it is. The nodes need this
+package installed (``pip install 'awesomedog-gym[distributed]'``: Ray with Tune).
 """
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -77,6 +74,14 @@ def run_trial(task: str, algo: str, seed: int, out: str, train_kwargs: dict[str,
     return {"seed": seed, **trial_summary(task, result, out_dir)}
 
 
+def _tune_trial(config: dict[str, Any]) -> None:
+    """Tune's trainable: :func:`run_trial` with the trial's seed; its row is the trial's one report."""
+    from ray import tune
+
+    row = run_trial(config["task"], config["algo"], config["seed"], config["out"].format(seed=config["seed"]), config["train"])
+    tune.report({k: v for k, v in row.items() if v is not None})
+
+
 def run_sweep(
     task: str,
     algo: str,
@@ -86,41 +91,61 @@ def run_sweep(
     address: str | None = None,
     quiet: bool = False,
 ) -> list[dict[str, Any]]:
-    """Every seed as a Ray task (see the module docstring); rows sorted by seed, also in ``out/sweep.json``."""
+    """Every seed as a trial of one Tune experiment (see the module docstring); rows sorted by seed,
+    also in ``out/sweep.json``; a trial that failed is a row with its ``error``."""
     try:
         import ray
+        from ray import tune
     except ImportError:
-        raise UsageError("--seeds runs its trials on Ray: pip install 'awesomedog-gym[distributed]'") from None
-    from tqdm import tqdm
+        raise UsageError("--seeds runs its trials on Ray Tune: pip install 'awesomedog-gym[distributed]'") from None
 
     from awesomedog_gym.provenance import write_result_json
 
-    out = Path(out)
+    out = Path(out).resolve()  # trials run in their own working directories
+    kwargs = {k: (str(Path(v).resolve()) if k == "config" and v is not None else v) for k, v in train_kwargs.items()}
     started = not ray.is_initialized()
     if started:
         try:
-            ray.init(address=address, include_dashboard=False, log_to_driver=False, logging_level="ERROR")
+            ray.init(
+                address=address,
+                include_dashboard=False,
+                log_to_driver=False,
+                logging_level="ERROR",
+                runtime_env={"env_vars": dict(THREAD_ENV)},
+            )
         except Exception as exc:  # Ray raises several kinds for an address it cannot reach
             raise UsageError(f"--ray-address {address}: cannot start or reach Ray ({type(exc).__name__}: {exc})") from None
-    task_fn = ray.remote(run_trial).options(num_cpus=1, runtime_env={"env_vars": dict(THREAD_ENV)})
-    rows: list[dict[str, Any]] = []
+    space = {"task": task, "algo": algo, "seed": tune.grid_search(list(seeds)), "out": str(out / "seed{seed}"), "train": kwargs}
+    tuner = tune.Tuner(
+        tune.with_resources(_tune_trial, {"cpu": 1}),
+        param_space=space,
+        run_config=tune.RunConfig(name="tune", storage_path=str(out), verbose=0 if quiet else 1),
+    )
     try:
-        pending = {task_fn.remote(task, algo, s, str(out / f"seed{s}"), train_kwargs): s for s in seeds}
-        bar = tqdm(total=len(seeds), desc="trials", unit="run", disable=quiet, file=sys.stderr)
-        while pending:
-            done, _ = ray.wait(list(pending), num_returns=1)
-            for ref in done:
-                seed = pending.pop(ref)
-                try:
-                    rows.append(ray.get(ref))
-                except Exception as exc:  # the trial's own error, re-raised by Ray
-                    cause = getattr(exc, "cause", None) or exc
-                    rows.append({"seed": seed, "error": f"{type(cause).__name__}: {cause}"})
-                bar.update(1)
-        bar.close()
+        results = tuner.fit()
     finally:
         if started:
             ray.shutdown()
+    rows: list[dict[str, Any]] = []
+    for result in results:
+        seed = result.config["seed"]
+        if result.error is not None:
+            cause = getattr(result.error, "cause", None) or result.error
+            rows.append({"seed": seed, "error": f"{type(cause).__name__}: {cause}"})
+            continue
+        keys = (
+            "seed",
+            "out",
+            "model",
+            "timesteps",
+            "wall_s",
+            "steps_per_s",
+            "loss",
+            "action_error",
+            "eval_return",
+            "speed_error_ratio",
+        )
+        rows.append({k: result.metrics[k] for k in keys if k in result.metrics})
     rows.sort(key=lambda r: r["seed"])
     write_result_json(out / "sweep.json", {"task": task, "algo": algo, "seeds": seeds, "train": train_kwargs, "trials": rows})
     return rows
