@@ -40,6 +40,8 @@ def test_a_sweep_runs_each_seed_as_the_single_run_would(ray_cluster, tmp_path):
 
 
 def test_a_failed_trial_is_a_row_naming_its_error(ray_cluster, tmp_path):
-    rows = run_sweep("parkour", "bc", [3], tmp_path / "sweep", {"timesteps": 10, "config": str(tmp_path / "none.json")}, quiet=True)
+    rows = run_sweep(
+        "parkour", "bc", [3], tmp_path / "sweep", {"timesteps": 10, "config": str(tmp_path / "none.json")}, quiet=True
+    )
     assert rows[0]["seed"] == 3 and "does not exist" in rows[0]["error"], rows
     assert "failed" in format_sweep(rows)
