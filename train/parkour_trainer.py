@@ -408,6 +408,25 @@ def _train_ppo(cfg, timesteps, seed, n_envs, out, vec, progress_bar, max_minutes
     return result
 
 
+def _rounds_json(history: list[Any]) -> list[dict[str, Any]]:
+    """Imitation rounds as JSON objects (a NaN, e.g. the action error of a round that drove no step, as null)."""
+    return [{k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in asdict(h).items()} for h in history]
+
+
+def _log_imitation_round(logger: Any, bar: Any, stats: Any, step: int) -> None:
+    """One imitation round (:class:`~awesomedog_gym.train.imitation.RoundStats`) in TensorBoard at env
+    step ``step`` (``imitation/loss``, ``action_error``, ``beta``, ``dataset``; ``rollout/finished``
+    and ``rollout/progress`` of its episodes) and in the progress bar's postfix."""
+    for key in ("loss", "action_error", "beta", "dataset"):
+        logger.record(f"imitation/{key}", float(getattr(stats, key)))
+    if stats.episodes:
+        logger.record("rollout/finished", stats.finished / stats.episodes)
+        if stats.mean_progress is not None:
+            logger.record("rollout/progress", stats.mean_progress)
+    logger.dump(step)
+    bar.set_postfix(loss=f"{stats.loss:.3f}", err=f"{stats.action_error:.3f}", refresh=False)
+
+
 def _warm_start(model, cfg, env_kwargs, meta, seed, out, progress_bar, max_minutes) -> dict[str, Any]:
     """Imitation of the expert into ``model``'s own policy before PPO (``cfg["warm_start"]``): the expert
     drives and labels a Parkour-v0 of the run's courses with its own camera, the policy reads the
@@ -452,12 +471,7 @@ def _warm_start(model, cfg, env_kwargs, meta, seed, out, progress_bar, max_minut
 
     def on_round(stats) -> None:
         collected[0] += stats.steps
-        for key in ("loss", "action_error", "beta", "dataset"):
-            logger.record(f"imitation/{key}", float(getattr(stats, key)))
-        if stats.episodes:
-            logger.record("rollout/finished", stats.finished / stats.episodes)
-        logger.dump(collected[0])
-        bar.set_postfix(loss=f"{stats.loss:.3f}", err=f"{stats.action_error:.3f}", refresh=False)
+        _log_imitation_round(logger, bar, stats, collected[0])
 
     t0 = time.perf_counter()
     try:
@@ -475,7 +489,7 @@ def _warm_start(model, cfg, env_kwargs, meta, seed, out, progress_bar, max_minut
     write_metadata(
         path, {**meta, "trained_by": "dagger" if icfg.beta_decay < 1 else "bc", "timesteps": steps, "train_wall_s": wall}
     )
-    rounds = [{k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in asdict(h).items()} for h in history]
+    rounds = _rounds_json(history)
     return {"timesteps": steps, "wall_s": wall, "model_path": str(path), "rounds": rounds}
 
 
@@ -515,14 +529,7 @@ def _train_imitation(cfg, timesteps, seed, out, progress_bar, max_minutes) -> di
 
     def on_round(stats) -> None:
         collected[0] += stats.steps
-        for key in ("loss", "action_error", "beta", "dataset"):
-            logger.record(f"imitation/{key}", float(getattr(stats, key)))
-        if stats.episodes:
-            logger.record("rollout/finished", stats.finished / stats.episodes)
-            if stats.mean_progress is not None:
-                logger.record("rollout/progress", stats.mean_progress)
-        logger.dump(collected[0])
-        bar.set_postfix(loss=f"{stats.loss:.3f}", err=f"{stats.action_error:.3f}", refresh=False)
+        _log_imitation_round(logger, bar, stats, collected[0])
         if collected[0] - last_checkpoint[0] >= cfg["checkpoint_freq"]:
             path = out / "checkpoints" / f"parkour_{collected[0]}_steps.zip"
             student.save(path)
@@ -544,7 +551,7 @@ def _train_imitation(cfg, timesteps, seed, out, progress_bar, max_minutes) -> di
     meta.update(timesteps=steps, train_wall_s=wall, steps_per_s=steps / wall if wall > 0 else None, rounds=len(history))
     write_metadata(model_path, meta)
     logger.close()
-    rounds = [{k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in asdict(h).items()} for h in history]
+    rounds = _rounds_json(history)
     return {
         "model": student,
         "model_path": str(model_path),
