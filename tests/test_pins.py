@@ -98,8 +98,10 @@ def declared_requirements() -> list[Requirement]:
 def test_every_pin_is_a_declared_dependency_within_its_range():
     pins = read_pins()
     declared: dict[str, SpecifierSet] = {}
+    extras: dict[str, set[str]] = {}  # the extras pyproject asks of a dependency (ray[tune])
     for req in declared_requirements():
         declared[canonicalize_name(req.name)] = declared.get(canonicalize_name(req.name), SpecifierSet()) & req.specifier
+        extras.setdefault(canonicalize_name(req.name), set()).update(req.extras)
     for name, version in pins.items():
         if name in declared:
             assert declared[name].contains(version, prereleases=True), (
@@ -118,7 +120,8 @@ def test_every_pin_is_a_declared_dependency_within_its_range():
         for line in md.requires(dist) or []:
             req = Requirement(line)
             if req.marker is not None and "extra" in str(req.marker):
-                continue
+                if not any(req.marker.evaluate({"extra": e}) for e in extras.get(dist, ())):
+                    continue  # an extra of the dependency that pyproject does not ask for
             at_pin = dist not in pins or base_version(installed) == pins[dist]
             required_by.setdefault(canonicalize_name(req.name), []).append((dist, req.specifier if at_pin else SpecifierSet()))
     for name, version in pins.items():
