@@ -186,7 +186,7 @@ def test_every_shipped_agent_loads_by_name_and_drives_its_env():
     from awesomedog_gym.train.shipped import shipped_agents
 
     agents = shipped_agents()
-    assert {"ppo-scan", "dagger-depth", "residual-ab2"} <= set(agents)
+    assert {"ppo-scan", "bc-depth", "dagger-depth", "residual-ab2"} <= set(agents) and list(agents) == sorted(agents)
     for name, path in agents.items():
         meta = read_metadata(path)
         assert meta["shipped_as"] == name and path.stat().st_size < 5_000_000

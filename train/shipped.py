@@ -26,7 +26,7 @@ def shipped_agents() -> dict[str, Path]:
     folder = agents_dir()
     if not folder.is_dir():
         return {}
-    return {p.stem: p for p in sorted(folder.glob("*.zip")) if NAME_PATTERN.match(p.stem)}
+    return {p.stem: p for p in sorted(folder.glob("*.zip"), key=lambda p: p.stem) if NAME_PATTERN.match(p.stem)}
 
 
 def shipped_agent_path(name: str) -> Path | None:
