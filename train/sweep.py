@@ -12,6 +12,7 @@ package installed (``pip install 'awesomedog-gym[distributed]'``: Ray with Tune)
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Any
 
@@ -75,11 +76,14 @@ def run_trial(task: str, algo: str, seed: int, out: str, train_kwargs: dict[str,
 
 
 def _tune_trial(config: dict[str, Any]) -> None:
-    """Tune's trainable: :func:`run_trial` with the trial's seed; its row is the trial's one report."""
+    """Tune's trainable: :func:`run_trial` with the trial's seed into ``out/seed<S>``; its row is the trial's one report."""
     from ray import tune
 
-    row = run_trial(config["task"], config["algo"], config["seed"], config["out"].format(seed=config["seed"]), config["train"])
-    tune.report({k: v for k, v in row.items() if v is not None})
+    os.environ.update(THREAD_ENV)  # Tune sets no env vars per trial: the trial does, whoever started Ray
+    seed = config["seed"]
+    tune.report(
+        {"row": run_trial(config["task"], config["algo"], seed, str(Path(config["out"]) / f"seed{seed}"), config["train"])}
+    )
 
 
 def run_sweep(
@@ -106,16 +110,10 @@ def run_sweep(
     started = not ray.is_initialized()
     if started:
         try:
-            ray.init(
-                address=address,
-                include_dashboard=False,
-                log_to_driver=False,
-                logging_level="ERROR",
-                runtime_env={"env_vars": dict(THREAD_ENV)},
-            )
+            ray.init(address=address, include_dashboard=False, log_to_driver=False, logging_level="ERROR")
         except Exception as exc:  # Ray raises several kinds for an address it cannot reach
             raise UsageError(f"--ray-address {address}: cannot start or reach Ray ({type(exc).__name__}: {exc})") from None
-    space = {"task": task, "algo": algo, "seed": tune.grid_search(list(seeds)), "out": str(out / "seed{seed}"), "train": kwargs}
+    space = {"task": task, "algo": algo, "seed": tune.grid_search(list(seeds)), "out": str(out), "train": kwargs}
     tuner = tune.Tuner(
         tune.with_resources(_tune_trial, {"cpu": 1}),
         param_space=space,
@@ -133,19 +131,7 @@ def run_sweep(
             cause = getattr(result.error, "cause", None) or result.error
             rows.append({"seed": seed, "error": f"{type(cause).__name__}: {cause}"})
             continue
-        keys = (
-            "seed",
-            "out",
-            "model",
-            "timesteps",
-            "wall_s",
-            "steps_per_s",
-            "loss",
-            "action_error",
-            "eval_return",
-            "speed_error_ratio",
-        )
-        rows.append({k: result.metrics[k] for k in keys if k in result.metrics})
+        rows.append(result.metrics["row"])
     rows.sort(key=lambda r: r["seed"])
     write_result_json(out / "sweep.json", {"task": task, "algo": algo, "seeds": seeds, "train": train_kwargs, "trials": rows})
     return rows
