@@ -73,10 +73,10 @@ def load_parkour_config(algo: str, path: str | Path | None = None) -> dict[str, 
     cfg.setdefault("max_episode_steps", DEFAULT_MAX_EPISODE_STEPS)
     cfg.setdefault("timesteps", 100_000)
     cfg.setdefault("checkpoint_freq", 50_000)
+    from awesomedog_gym.train.trainer import check_whole_number
+
     for key in ("timesteps", "max_episode_steps", "checkpoint_freq"):
-        n = cfg[key]
-        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-            raise ValueError(f"{source}: {key} must be a whole number >= 1, got {n!r}")
+        check_whole_number(cfg[key], key, source)
     check_env_kwargs(PARKOUR_ENV_ID, cfg["env"], f"{source}: env")
     if algo == "ppo":
         import stable_baselines3 as sb3
@@ -101,9 +101,7 @@ def load_parkour_config(algo: str, path: str | Path | None = None) -> dict[str, 
                 raise ValueError(f"{source}: initial_action and warm_start both set the untrained policy; keep one")
             check_warm_start(cfg["warm_start"], source)
         cfg.setdefault("critic_warmup_steps", 0)
-        n = cfg["critic_warmup_steps"]
-        if isinstance(n, bool) or not isinstance(n, int) or n < 0:
-            raise ValueError(f"{source}: critic_warmup_steps must be a whole number >= 0, got {n!r}")
+        check_whole_number(cfg["critic_warmup_steps"], "critic_warmup_steps", source, minimum=0)
     else:
         from awesomedog_gym.train.imitation import ImitationConfig
         from awesomedog_gym.train.policies import expert_config
@@ -165,6 +163,7 @@ def check_warm_start(warm: Any, source: str) -> None:
     into the PPO policy before PPO starts; a ``ValueError`` names what is wrong."""
     from awesomedog_gym.train.imitation import ImitationConfig
     from awesomedog_gym.train.policies import expert_config
+    from awesomedog_gym.train.trainer import check_whole_number
 
     if not isinstance(warm, dict):
         raise ValueError(f"{source}: warm_start must be an object, got {warm!r}")
@@ -173,9 +172,7 @@ def check_warm_start(warm: Any, source: str) -> None:
         raise ValueError(
             f"{source}: warm_start {', '.join(map(repr, unknown))} unknown (it takes timesteps, imitation, expert_config)"
         )
-    n = warm.get("timesteps")
-    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-        raise ValueError(f"{source}: warm_start.timesteps must be a whole number >= 1, got {n!r}")
+    check_whole_number(warm.get("timesteps"), "warm_start.timesteps", source)
     for key in ("imitation", "expert_config"):
         if not isinstance(warm.get(key, {}), dict):
             raise ValueError(f"{source}: warm_start.{key} must be an object")

@@ -97,9 +97,7 @@ def load_config(task: str, algo: str, path: str | Path | None = None) -> dict[st
     cfg.setdefault("n_envs", DEFAULT_N_ENVS)
     cfg.setdefault("timesteps", DEFAULT_TIMESTEPS)
     for key in ("n_envs", "timesteps"):
-        n = cfg[key]
-        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-            raise ValueError(f"{source}: {key} must be a whole number >= 1, got {n!r}")
+        check_whole_number(cfg[key], key, source)
     cfg.setdefault("vec", "dummy")
     check_vec(cfg["vec"], f"{source}: ")
     for key in ("normalize_reward", "terrain_seed_per_env"):
@@ -357,6 +355,12 @@ def learning_rate_schedule(value: Any, source: str = "config"):
 
 
 VEC_KINDS = ("dummy", "subproc", "chunked")
+
+
+def check_whole_number(value: Any, name: str, source: str, minimum: int = 1) -> None:
+    """A config count: a whole number (not a bool) >= ``minimum``; a ``ValueError`` names ``source`` and ``name``."""
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise ValueError(f"{source}: {name} must be a whole number >= {minimum}, got {value!r}")
 
 
 def check_vec(vec: Any, where: str = "") -> None:
