@@ -6,11 +6,17 @@ Importing the package registers the Gymnasium environments:
 - ``AwesomeDog/Parkour-v0``: action = gait command (speed, turn, amplitude);
 - ``AwesomeDog/ParkourJoint-v0``: action = 8 joint-target offsets in [-1, 1];
 - ``AwesomeDog/Walk-v0``: command tracking on random terrain, for learning gaits.
+
+It also sets numpy's and scipy's OpenBLAS to one thread unless ``OPENBLAS_NUM_THREADS`` is set
+(:mod:`awesomedog_gym.blas_threads`: its idle threads spin on the cores the package's own
+threads need).
 """
 
 from __future__ import annotations
 
 from gymnasium.envs.registration import register, registry
+
+from awesomedog_gym.blas_threads import limit_openblas_threads
 
 __version__ = "0.1.0"
 
@@ -36,3 +42,5 @@ _ENVS = {
 for _env_id, (_entry_point, _vector_entry_point, _limit) in _ENVS.items():
     if _env_id not in registry:
         register(id=_env_id, entry_point=_entry_point, vector_entry_point=_vector_entry_point, max_episode_steps=_limit)
+
+limit_openblas_threads()
