@@ -9,7 +9,8 @@ it saves over a ``SyncVectorEnv`` of the same N:
 - the physics: each env's step (control, ``mj_step``, the task's bookkeeping) runs on one of
   ``num_threads`` threads (default: the usable cores, at most N); MuJoCo's bindings release the
   GIL inside ``mj_step``, so one env's physics runs while another env's Python does;
-- the gait: from :data:`BATCH_GAIT_MIN_ENVS` envs on, Parkour-v0's scripted gaits run as one
+- the gait: from :data:`BATCH_GAIT_MIN_ENVS` envs per thread on (:func:`batch_gait_default`),
+  Parkour-v0's scripted gaits run as one
   :class:`~awesomedog_gym.gait_batch.ScriptedGaitBatch` over the N envs (before the threads start);
 - the wrappers and the batching: no ``TimeLimit``/``OrderEnforcing``/``PassiveEnvChecker``
   layers per env, the observations stacked once per key, the infos merged by key.
@@ -36,10 +37,22 @@ from gymnasium.vector.utils import batch_space
 
 from awesomedog_gym.envs.base import DogEnv
 
-#: From this many envs on, Parkour-v0's gaits run as one ScriptedGaitBatch by default: its numpy
-#: passes cost about 230 us whatever the count, N scalar gaits about 30 us each, so the batch breaks
-#: even at 8 (measured 2026-12-16 on this 2-core VM: 31 vs 33 us per env at N=8, 17 vs 32 at N=16).
+#: Envs per thread from which Parkour-v0's gaits run as one ScriptedGaitBatch by default. Its numpy
+#: passes cost about 230 us whatever the count, N scalar gaits about 30 us each, so on one thread the
+#: batch breaks even at 8 (measured 2026-12-16 on this 2-core VM: 31 vs 33 us per env at N=8, 17 vs
+#: 32 at N=16). With several threads the batch runs alone before them, while scalar gaits run on the
+#: threads beside the other envs' physics, so there it pays only beyond 8 envs per thread (measured
+#: 2026-12-22, 2 threads, x a SyncVectorEnv: N=8 batch 1.46-1.57x, scalar 1.67-1.72x; N=16
+#: 1.74-1.77x against 1.79-1.81x; N=32 2.00x against 1.82x).
 BATCH_GAIT_MIN_ENVS = 8
+
+
+def batch_gait_default(num_envs: int, num_threads: int) -> bool:
+    """Whether ``num_envs`` envs on ``num_threads`` threads batch their scripted gaits by default
+    (:data:`BATCH_GAIT_MIN_ENVS`: from 8 envs on one thread, beyond 8 per thread on several)."""
+    if num_threads <= 1:
+        return num_envs >= BATCH_GAIT_MIN_ENVS
+    return num_envs > BATCH_GAIT_MIN_ENVS * num_threads
 
 
 def usable_cores() -> int:
@@ -51,9 +64,10 @@ def usable_cores() -> int:
 
 
 class _ThreadPool:
-    """Runs ``fn(i)`` for the indices of a step on threads, in chunks (``indices[k::n_threads]`` on
-    thread ``k``): the calling thread does the first chunk, one worker thread each further chunk
-    (started once, woken per step). ``fn`` must touch env ``i`` only; MuJoCo releases the GIL in
+    """Runs ``fn(i)`` for the indices of a step on threads: the calling thread and ``n_threads - 1``
+    worker threads (started once, woken per step) each take the next index when free, so an env
+    whose step costs more (contacts, a reset) does not hold the others back. ``fn`` must touch env
+    ``i`` only (which thread runs it then does not change its result); MuJoCo releases the GIL in
     ``mj_step``, so one thread's physics runs while another runs Python."""
 
     def __init__(self, n_threads: int) -> None:
@@ -85,13 +99,13 @@ class _ThreadPool:
 
     def map(self, fn: Callable[[int], None], indices: Sequence[int]) -> None:
         """``fn(i)`` for every ``i`` of ``indices``, on the threads; the first error raised here."""
-        chunks = [indices[k :: self.n_threads] for k in range(self.n_threads)]
-        busy = [k for k in range(1, self.n_threads) if chunks[k]]
+        shared = iter(indices)  # each thread takes the next index when it is free (next() holds the GIL)
+        busy = list(range(1, min(self.n_threads, len(indices))))
         for k in busy:
-            self._jobs[k - 1] = (fn, chunks[k])
+            self._jobs[k - 1] = (fn, shared)
             self._go[k - 1].release()
         try:
-            self._run(fn, chunks[0])
+            self._run(fn, shared)
         finally:
             for _ in busy:
                 self._done.acquire()
@@ -124,7 +138,7 @@ class DogVectorEnv(VectorEnv):
     ``num_threads``: threads the envs step on (default the usable cores, capped at ``num_envs``);
     ``autoreset_mode``: ``AutoresetMode.NEXT_STEP`` (default) or ``SAME_STEP``; ``batch_gait``:
     Parkour-v0's gaits as one :class:`~awesomedog_gym.gait_batch.ScriptedGaitBatch` (default: from
-    :data:`BATCH_GAIT_MIN_ENVS` envs on; the same targets either way).
+    :func:`batch_gait_default`; the same targets either way).
     """
 
     def __init__(
@@ -156,7 +170,7 @@ class DogVectorEnv(VectorEnv):
         if isinstance(n_threads, bool) or not isinstance(n_threads, int) or n_threads < 1:
             raise ValueError(f"num_threads must be a whole number >= 1, got {num_threads!r}")
         self._pool = _ThreadPool(n_threads)
-        self._controls = self._control_fn(num_envs >= BATCH_GAIT_MIN_ENVS if batch_gait is None else bool(batch_gait))
+        self._controls = self._control_fn(batch_gait_default(num_envs, n_threads) if batch_gait is None else bool(batch_gait))
         self._elapsed = np.zeros(num_envs, dtype=np.int64)
         self._autoreset_envs = np.zeros(num_envs, dtype=bool)
         self._obs: list[Any] = [None] * num_envs

@@ -8,7 +8,7 @@ import pytest
 from gymnasium.vector import AutoresetMode
 
 import awesomedog_gym  # noqa: F401
-from awesomedog_gym.envs.vector import DogVectorEnv
+from awesomedog_gym.envs.vector import DogVectorEnv, batch_gait_default
 
 # Short episodes (the time limit) and random actions, so that falls, truncations and resets happen.
 CASES = {
@@ -126,6 +126,16 @@ def test_threads_and_the_batched_gait_give_the_same_steps():
     finally:
         for e in envs:
             e.close()
+
+
+def test_the_gaits_batch_by_default_on_one_thread_from_8_envs_and_beyond_8_per_thread_on_more():
+    assert [batch_gait_default(n, 1) for n in (7, 8, 16)] == [False, True, True]
+    assert [batch_gait_default(n, 2) for n in (8, 16, 17, 32)] == [False, False, True, True]
+    env = gym.make_vec("AwesomeDog/Parkour-v0", num_envs=8, num_threads=2, depth=False)
+    try:
+        assert env._gait_batch is None  # the scalar gaits run on the threads
+    finally:
+        env.close()
 
 
 def test_depth_images_on_threads_are_a_sync_vector_envs():
