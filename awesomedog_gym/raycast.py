@@ -14,10 +14,11 @@ each call only the geoms that a ray of it *can* hit, so the loop is a few geoms 
   (its ``geom_aabb`` around its pose) lies outside that cone, widened by the sphere's angular
   radius and a 1e-6 rad margin, cannot be hit by any ray of the tile and is left out of the
   tile's call. Planes are always kept.
-- **Threads**: tiles are split over a small persistent thread pool (MuJoCo's bindings release the
-  GIL); each thread has its own model copy and ``MjData`` (``mj_multiRay`` allocates on the
-  ``MjData`` stack, so a shared one is not thread-safe). Work is assigned statically, so the
-  result does not depend on scheduling.
+- **Threads**: tiles are split over the calling thread and a small persistent thread pool
+  (MuJoCo's bindings release the GIL), each taking the next run of tiles when free; each thread
+  has its own model copy and ``MjData`` (``mj_multiRay`` allocates on the ``MjData`` stack, so a
+  shared one is not thread-safe). A run's rays get the same result whichever thread casts them, so
+  the image does not depend on scheduling.
 
 Exactness: every geom a tile keeps is tested by ``mj_multiRay`` itself with the same arrays
 (type, size, AABB, bounding radius, mesh, world pose copied from the simulation's ``MjData``),
@@ -31,7 +32,7 @@ from __future__ import annotations
 
 import copy
 import os
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor, wait
 from dataclasses import dataclass
 
 import mujoco
@@ -288,12 +289,14 @@ class TiledRayCaster:
         if self.threads > 1:  # no run longer than a quarter of a thread's share of the rays
             longest = max(1, -(-len(order) // (4 * self.threads)))
             work = [(j, a0, min(a0 + longest, b), g) for j, a, b, g in work for a0 in range(a, b, longest)]
-        # Static interleaved split (balances sky and floor tiles): thread k takes work k, k + n, ...
+        # Each thread takes the next run when free (a run with cones costs many sky runs); thread k
+        # loads its runs' geoms into its own slots, so who casts a run does not change its result.
         n_runs = min(self.threads, len(work))
+        shared = iter(work)  # next() holds the GIL: no run is taken twice
 
         def run(k: int) -> None:
             slots = self._slots[k]
-            for j, a, b, geoms in work[k::n_runs]:
+            for j, a, b, geoms in shared:
                 pnt, vec_t, d_out, g_out = tiled[j]
                 if len(geoms) == 0:
                     d_out[a:b] = -1.0
@@ -319,13 +322,18 @@ class TiledRayCaster:
                 g_view[hit] = geoms[g_view[hit]]  # slot -> simulation geom id
 
         if n_runs <= 1:
-            for k in range(n_runs):
-                run(k)
+            run(0)
         else:
             if self._pool is None or self._pool_pid != os.getpid():  # none yet, or inherited by a fork
-                self._pool = ThreadPoolExecutor(self.threads, thread_name_prefix="raycast")
+                self._pool = ThreadPoolExecutor(self.threads - 1, thread_name_prefix="raycast")
                 self._pool_pid = os.getpid()
-            list(self._pool.map(run, range(n_runs)))
+            helpers = [self._pool.submit(run, k) for k in range(1, n_runs)]
+            try:
+                run(0)  # the calling thread casts too
+            finally:
+                wait(helpers)
+            for h in helpers:
+                h.result()  # a helper's error, raised here
         for (_, _, _, _, dist, geomid), (_, _, d_out, g_out) in zip(jobs, tiled):
             dist[order] = d_out
             geomid[order] = g_out
