@@ -28,6 +28,7 @@ from __future__ import annotations
 import os
 import threading
 from collections.abc import Callable, Sequence
+from operator import itemgetter
 from typing import Any
 
 import gymnasium as gym
@@ -291,29 +292,38 @@ class DogVectorEnv(VectorEnv):
     def _merge_infos(self, env_infos: list[dict[str, Any]]) -> dict[str, Any]:
         """The vector info of one info dict per env, as ``VectorEnv._add_info`` over them in order builds
         it (a ``key`` array and its ``_key`` mask per key, nested dicts merged alike), by key rather than
-        by env where every env has the same keys with values of one type and shape."""
-        first = env_infos[0]
-        if any(info.keys() != first.keys() for info in env_infos):
+        by env where every env has the same keys with values of one type and shape (the values read
+        key by key through one ``itemgetter`` per env and transposed with ``zip``)."""
+        keys = env_infos[0].keys()
+        if "final_obs" in keys or any(info.keys() != keys for info in env_infos):
             return self._add_info_all(env_infos)
+        names = tuple(keys)
+        if not names:
+            return {}
+        getter = itemgetter(*names)
+        rows = [getter(info) for info in env_infos] if len(names) > 1 else [(info[names[0]],) for info in env_infos]
+        ones = np.ones(self.num_envs, dtype=bool)
         merged: dict[str, Any] = {}
-        for key, value in first.items():
-            values = [info[key] for info in env_infos]
-            kind = type(value)
-            if key == "final_obs" or any(type(v) is not kind for v in values):
-                return self._add_info_all(env_infos)
+        for key, values in zip(names, zip(*rows)):
+            kind = type(values[0])
+            for v in values:  # a loop: cheaper than any() over a generator for a few envs
+                if type(v) is not kind:
+                    return self._add_info_all(env_infos)
             if kind is dict:
-                array = self._merge_infos(values)
+                array = self._merge_infos(list(values))
             elif kind in (int, float, bool) or issubclass(kind, np.number):
                 array = np.array(values, dtype=kind)
             elif kind is np.ndarray:
-                if any(v.shape != value.shape or v.dtype != value.dtype for v in values):
-                    return self._add_info_all(env_infos)
+                shape, dtype = values[0].shape, values[0].dtype
+                for v in values:
+                    if v.shape != shape or v.dtype != dtype:
+                        return self._add_info_all(env_infos)
                 array = np.stack(values)
             else:
-                array = np.full(self.num_envs, fill_value=None, dtype=object)
+                array = np.empty(self.num_envs, dtype=object)
                 for i, v in enumerate(values):
                     array[i] = v
-            merged[key], merged[f"_{key}"] = array, np.ones(self.num_envs, dtype=bool)
+            merged[key], merged[f"_{key}"] = array, ones.copy()
         return merged
 
     def _add_info_all(self, env_infos: list[dict[str, Any]]) -> dict[str, Any]:

@@ -138,6 +138,29 @@ def test_the_gaits_batch_by_default_on_one_thread_from_8_envs_and_beyond_8_per_t
         env.close()
 
 
+def test_info_merge_by_key_is_gymnasiums_merge_by_env():
+    """The by-key merge gives what VectorEnv._add_info env by env gives, and falls back to it where
+    the envs' infos differ in keys, types or dtypes."""
+    env = gym.make_vec("AwesomeDog/ParkourJoint-v0", num_envs=3, num_threads=1, depth=False)
+    try:
+        same = [
+            {"t": 0.5 * i, "ok": i > 0, "n": i, "v": np.arange(3.0) + i, "c": {"s": "x", "i": i}, "o": None, "e": {}}
+            for i in range(3)
+        ]
+        cases = {
+            "same keys and types": same,
+            "a key missing": [same[0], {k: v for k, v in same[1].items() if k != "n"}, same[2]],
+            "an int among floats": [same[0], {**same[1], "t": 1}, same[2]],
+            "a float32 array among float64 ones": [same[0], {**same[1], "v": np.zeros(3, dtype=np.float32)}, same[2]],
+            "one key": [{"t": float(i)} for i in range(3)],
+            "no keys": [{} for _ in range(3)],
+        }
+        for name, infos in cases.items():
+            _assert_same(env._merge_infos(infos), env._add_info_all(infos), name)
+    finally:
+        env.close()
+
+
 def test_depth_images_on_threads_are_a_sync_vector_envs():
     """Each env casts its depth image on its thread (its own camera and model): the same images."""
     kw = dict(depth=(16, 12), depth_every=2, start_jitter=(0.2, 0.3))
