@@ -7,8 +7,8 @@ turned by the camera's rotation each frame, point clouds turned into the world),
 nothing to share, and the spinning thread takes the other core from the threads that do the
 work: MuJoCo's ray casts (:mod:`awesomedog_gym.raycast`), the native vector env's physics, the
 other suite worker. Measured 2026-12-22 on the 2-core VM: Parkour-v0 with its 320x240 depth camera
-29-36 -> 48-61 steps/s, the default 320x240 cast 2.40x -> 3.08x today's single ``mj_multiRay``
-(``benchmarks/raycast.py``; docs/experiments/throughput). The results are the same bit for bit:
+33 -> 48 steps/s (``benchmarks/blas_threads.py``), the default 320x240 cast 2.38x -> 3.03x a single
+``mj_multiRay`` (``benchmarks/raycast.py``; docs/experiments/blas-threads). The results are the same bit for bit:
 a product's entries do not depend on how many threads computed them (tests/test_blas_threads.py).
 
 :func:`limit_openblas_threads` runs once when ``awesomedog_gym`` is imported. It leaves the

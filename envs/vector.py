@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import os
 import threading
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from operator import itemgetter
 from typing import Any
 
@@ -75,7 +75,7 @@ class _ThreadPool:
         self.n_threads = max(1, int(n_threads))
         self._go = [threading.Semaphore(0) for _ in range(self.n_threads - 1)]
         self._done = threading.Semaphore(0)
-        self._jobs: list[tuple[Callable[[int], None], Sequence[int]]] = [(lambda i: None, ())] * (self.n_threads - 1)
+        self._jobs: list[tuple[Callable[[int], None], Iterable[int]]] = [(lambda i: None, ())] * (self.n_threads - 1)
         self._closed = False
         self._errors: list[BaseException] = []
         self._threads = [threading.Thread(target=self._serve, args=(k,), daemon=True) for k in range(self.n_threads - 1)]
@@ -83,7 +83,7 @@ class _ThreadPool:
             t.start()
 
     @staticmethod
-    def _run(fn: Callable[[int], None], indices: Sequence[int]) -> None:
+    def _run(fn: Callable[[int], None], indices: Iterable[int]) -> None:
         for i in indices:
             fn(i)
 

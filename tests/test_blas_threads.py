@@ -1,6 +1,7 @@
 """Importing the package sets numpy's OpenBLAS to one thread (unless the user chose), and the
 results it computes are those of a multi-threaded OpenBLAS, bit for bit."""
 
+import json
 import os
 import subprocess
 import sys
@@ -29,8 +30,6 @@ def _openblas_after_import(env_value: str | None) -> list:
     if env_value is not None:
         env["OPENBLAS_NUM_THREADS"] = env_value
     out = subprocess.run([sys.executable, "-c", _REPORT], env=env, capture_output=True, text=True, check=True)
-    import json
-
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
