@@ -187,12 +187,22 @@ class StuckRecoveryConfig:
     min_progress: float = 0.05
     """m the dog must move within ``stuck_time``: a map cell, above the pose's jitter while standing."""
     forward_speed: float = 0.05
-    """m/s: commands faster than this count as driving (slower ones, turning on the spot, do not)."""
+    """m/s: commands faster than this count as driving (slower ones only when they turn on the spot)."""
+    spin_turn: float = 3.0
+    """Turn commands of at least this magnitude at a speed of ``forward_speed`` or less count as
+    turning on the spot: half the gait's full turn (6), a yaw rate of 0.6 rad/s asked for."""
+    min_rotation: float = 0.2
+    """rad of heading change that counts as progress, as ``min_progress`` m does: turning on the spot at
+    ``spin_turn`` or more the trot turns 0.6 rad/s or faster (on flat ground, 1.2 rad in 2 s at turn 3,
+    1.8 rad at 6), so a dog that turned less than a sixth of that in ``stuck_time`` is held (the trunk or a leg against a cone); well above the
+    heading's sway of a few hundredths of a radian while the trot steps in place."""
 
 
 class StuckRecovery:
-    """Backs the dog up for ``backup_time`` s when forward commands moved it under ``min_progress`` m
-    in ``stuck_time`` s (a leg caught on a cone). Steps count control ticks of ``control_dt`` s."""
+    """Backs the dog up for ``backup_time`` s when it is held: commands that drive it (faster than
+    ``forward_speed``) or turn it on the spot (``spin_turn`` or more) have for ``stuck_time`` s
+    moved it under ``min_progress`` m and turned it under ``min_rotation`` rad (a leg caught on a
+    cone, the trunk against one). Steps count control ticks of ``control_dt`` s; ``yaw`` in rad."""
 
     def __init__(self, config: StuckRecoveryConfig, control_dt: float) -> None:
         self.config = config
@@ -200,24 +210,31 @@ class StuckRecovery:
         self.reset()
 
     def reset(self) -> None:
-        self._anchor = (0.0, 0.0, 0)  # where and at which step the dog last made progress
+        self._anchor: tuple[float, float, float | None, int] = (0.0, 0.0, None, 0)  # pose and step of the last progress
         self._backup_left = 0
 
-    def check(self, x: float, y: float, command: Command, step: int) -> tuple[Command, bool]:
-        """The command for control step ``step`` at (x, y) and whether a backup began on it."""
+    def check(self, x: float, y: float, command: Command, step: int, yaw: float | None = None) -> tuple[Command, bool]:
+        """The command for control step ``step`` at (x, y) heading ``yaw`` (None: no turning test:
+        only driving counts) and whether a backup began on it."""
         c = self.config
         if self._backup_left > 0:
             self._backup_left -= 1
             return Command(c.backup_speed, 0.0, command.amplitude), False
-        if command.speed <= c.forward_speed or c.stuck_time <= 0:
-            self._anchor = (x, y, step)
+        driving = command.speed > c.forward_speed
+        spinning = yaw is not None and abs(command.turn) >= c.spin_turn
+        if c.stuck_time <= 0 or not (driving or spinning):
+            self._anchor = (x, y, yaw, step)
             return command, False
-        ax, ay, k = self._anchor
-        if math.hypot(x - ax, y - ay) > c.min_progress:
-            self._anchor = (x, y, step)
+        ax, ay, ayaw, k = self._anchor
+        if ayaw is None and yaw is not None:  # the first heading seen: turning is measured from it
+            ayaw = yaw
+            self._anchor = (ax, ay, yaw, k)
+        turned = yaw is not None and abs(math.remainder(yaw - ayaw, math.tau)) > c.min_rotation
+        if turned or math.hypot(x - ax, y - ay) > c.min_progress:
+            self._anchor = (x, y, yaw, step)
         elif (step - k) * self.control_dt >= c.stuck_time:
             self._backup_left = int(c.backup_time / self.control_dt)
-            self._anchor = (x, y, step + self._backup_left)
+            self._anchor = (x, y, yaw, step + self._backup_left)
             return command, True
         return command, False
 
@@ -305,7 +322,7 @@ class Control:
                 command = Command(command.speed, turn, command.amplitude)
         backed_up = False
         if out.mode is Mode.DEFAULT:
-            command, backed_up = self.stuck.check(x, y, command, step)
+            command, backed_up = self.stuck.check(x, y, command, step, yaw)
         command = self.slew.apply(command, self.last_mode)
         self.last_mode = out.mode
         return ControlStep(command, target, backed_up)

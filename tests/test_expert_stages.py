@@ -228,6 +228,22 @@ def test_stuck_recovery_backs_up_after_stuck_time_without_progress():
     assert not any(off.check(0.0, 0.0, forward, k)[1] for k in range(300))
 
 
+def test_stuck_recovery_backs_up_when_turning_on_the_spot_does_not_turn():
+    config = StuckRecoveryConfig()
+    spin, creep = Command(0.0, 6.0, 1.0), Command(0.2, 5.9, 1.0)  # a held dog's commands take turns (train-hard 34)
+    held = StuckRecovery(config, DT)
+    began = [held.check(0.0, 0.0, spin if k % 2 else creep, k, yaw=2.6 + 0.02 * (-1) ** k)[1] for k in range(101)]
+    assert began.index(True) == 100 and sum(began) == 1  # 2.0 s without 0.2 rad of turning nor 5 cm of travel
+    assert held.check(0.0, 0.0, spin, 101, yaw=2.6)[0] == Command(-0.5, 0.0, 1.0)  # then backs up
+    turning = StuckRecovery(config, DT)
+    yaws = [math.remainder(3.0 + 0.012 * k, math.tau) for k in range(300)]  # 0.6 rad/s through the +-pi seam
+    assert not any(turning.check(0.0, 0.0, spin, k, yaw=yaws[k])[1] for k in range(300))
+    gentle = StuckRecovery(config, DT)  # turns under spin_turn on the spot do not count (the set-yaw law's last degrees)
+    assert not any(gentle.check(0.0, 0.0, Command(0.0, 2.0, 1.0), k, yaw=0.0)[1] for k in range(300))
+    no_yaw = StuckRecovery(config, DT)  # without a heading only driving counts, as before
+    assert not any(no_yaw.check(0.0, 0.0, spin, k)[1] for k in range(300))
+
+
 def test_control_turns_on_the_spot_stops_without_target_and_steers_climbs():
     unslewed = ControlConfig(slew=SlewConfig(rates=None))
     control = Control(unslewed, DT, 2.0)
