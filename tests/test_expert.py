@@ -25,7 +25,7 @@ def course_lap():
 
 def test_expert_finishes_the_course_touching_at_most_one_cone(course_lap):
     """The exact-start lap finishes; with map 1 by height over the local ground it brushes one cone
-    of the narrow diagonal (the 20 jittered laps of docs/experiments/expert-any-course: 16 clean)."""
+    of the narrow diagonal (the 20 jittered laps of docs/experiments/held-turn: 16 clean)."""
     result, expert = course_lap
     assert result.finished and not result.fell
     assert result.cones_hit <= 1
