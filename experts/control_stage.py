@@ -194,8 +194,9 @@ class StuckRecoveryConfig:
     min_rotation: float = 0.2
     """rad of heading change that counts as progress, as ``min_progress`` m does: turning on the spot at
     ``spin_turn`` or more the trot turns 0.6 rad/s or faster (on flat ground, 1.2 rad in 2 s at turn 3,
-    1.8 rad at 6), so a dog that turned less than a sixth of that in ``stuck_time`` is held (the trunk or a leg against a cone); well above the
-    heading's sway of a few hundredths of a radian while the trot steps in place."""
+    1.8 rad at 6), so a dog that turned less than a sixth of that in ``stuck_time`` is held (the trunk
+    or a leg against a cone); well above the heading's sway of a few hundredths of a radian while the
+    trot steps in place."""
 
 
 class StuckRecovery:
