@@ -17,7 +17,7 @@ import numpy as np
 from awesomedog_gym.control import Command
 from awesomedog_gym.experts.controller import Controller, ControllerConfig
 from awesomedog_gym.experts.costmap import Costmap, passes_near_obstacle
-from awesomedog_gym.experts.state_machine import FsmOutput, Mode, State
+from awesomedog_gym.experts.state_machine import FsmOutput, Mode, State, wrap_angle
 from awesomedog_gym.experts.trajectory import select_waypoint
 from awesomedog_gym.experts.typed_config import FROM_PLAIN
 
@@ -230,7 +230,7 @@ class StuckRecovery:
         if ayaw is None and yaw is not None:  # the first heading seen: turning is measured from it
             ayaw = yaw
             self._anchor = (ax, ay, yaw, k)
-        turned = yaw is not None and abs(math.remainder(yaw - ayaw, math.tau)) > c.min_rotation
+        turned = yaw is not None and abs(wrap_angle(yaw - ayaw)) > c.min_rotation
         if turned or math.hypot(x - ax, y - ay) > c.min_progress:
             self._anchor = (x, y, yaw, step)
         elif (step - k) * self.control_dt >= c.stuck_time:
