@@ -28,7 +28,9 @@ feet lift, advance to the next touchdown point (half a stance stride ahead) and 
 Outer loops on the measured state: an integral speed loop on the body-frame forward
 velocity (the open-loop stride already tracks within a few %; a proportional term made the
 trot fall at 0.75-1 m/s), a yaw-rate PI on the gyro (its integral holds the heading at turn
-0), and attitude handling from the gravity direction (the foot pattern is turned back
+0); both integrals learn a flat-ground bias, so while climbing (by the climb fraction, amplitude
+1 -> 1.4) they stop learning and leak as at a standstill (docs/experiments/climb-integrals); and
+attitude handling from the gravity direction (the foot pattern is turned back
 towards the vertical by half the trunk's fast pitch and 0.35 of its slow part; roll: 0.5
 and 0.25).
 Turning, with no hip abduction, is a stride differential left vs right, overdriven x2
@@ -151,7 +153,9 @@ class ScriptedGaitConfig:
     ki_speed: float = 0.5
     speed_i_clamp: float = 0.5  # m/s
     max_accel: float = 1.0  # rate limit of the commanded body speed, m/s^2
-    # yaw loop (PI on the gyro yaw rate; the integral holds the heading)
+    # yaw loop (PI on the gyro yaw rate; the integral holds the heading). Both loops' integrals are
+    # for the walk's steady bias (stride slip): at the climb fraction k they learn (1 - k) as fast and
+    # leak by 5 % x k a step, the standstill's leak, since an obstacle's resistance is no bias
     kp_yaw: float = 1.0
     ki_yaw: float = 5.0
     yaw_i_clamp: float = 1.0  # rad/s
@@ -279,8 +283,12 @@ class ScriptedGait:
         if commanded:
             ev = v_des - self.v_meas
             ew = w_des - self.w_meas
-            self.speed_i = _clamp(self.speed_i + c.ki_speed * ev * dt, -c.speed_i_clamp, c.speed_i_clamp)
-            self.yaw_i = _clamp(self.yaw_i + c.ki_yaw * ew * dt, -c.yaw_i_clamp, c.yaw_i_clamp)
+            # climbing (k): the errors are the obstacle's resistance, not a bias to learn, and the
+            # flat-ground bias learnt before does not hold on it: integrate less, leak as at a standstill
+            hold = 1.0 - k
+            leak = 1.0 - 0.05 * k
+            self.speed_i = _clamp(self.speed_i + hold * c.ki_speed * ev * dt, -c.speed_i_clamp, c.speed_i_clamp) * leak
+            self.yaw_i = _clamp(self.yaw_i + hold * c.ki_yaw * ew * dt, -c.yaw_i_clamp, c.yaw_i_clamp) * leak
             v_cmd = v_des + c.kp_speed * ev + self.speed_i
             back = min(max(-v_des, 0.0) / 0.3, 1.0)  # 0 forwards .. 1 backwards at 0.3 m/s or more
             w_max = c.max_yaw_cmd + back * (c.max_yaw_cmd_back - c.max_yaw_cmd)

@@ -122,8 +122,10 @@ class ScriptedGaitBatch:
         commanded = (np.abs(raw[:, 0]) > 0.02) | (np.abs(raw[:, 1]) > 0.05)
         ev = v_des - v_meas
         ew = w_des - w_meas
-        speed_i_on = _clamp(s["speed_i"] + c.ki_speed * ev * dt, -c.speed_i_clamp, c.speed_i_clamp)
-        yaw_i_on = _clamp(s["yaw_i"] + c.ki_yaw * ew * dt, -c.yaw_i_clamp, c.yaw_i_clamp)
+        hold = 1.0 - k  # climbing: integrate less and leak as at a standstill (ScriptedGait.targets)
+        leak = 1.0 - 0.05 * k
+        speed_i_on = _clamp(s["speed_i"] + hold * c.ki_speed * ev * dt, -c.speed_i_clamp, c.speed_i_clamp) * leak
+        yaw_i_on = _clamp(s["yaw_i"] + hold * c.ki_yaw * ew * dt, -c.yaw_i_clamp, c.yaw_i_clamp) * leak
         v_cmd_on = v_des + c.kp_speed * ev + speed_i_on
         back = np.minimum(np.maximum(-v_des, 0.0) / 0.3, 1.0)
         w_max = c.max_yaw_cmd + back * (c.max_yaw_cmd_back - c.max_yaw_cmd)

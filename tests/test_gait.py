@@ -85,6 +85,22 @@ def test_desired_speed_applies_the_climb_scaling():
     assert gait.desired_speed([np.nan, 0.0, 1.0]) == 0.0 and gait.desired_speed([-3.0, 0.0, 1.0]) == -1.0
 
 
+def test_climbing_lets_the_loop_integrals_go():
+    """The speed and yaw-rate integrals learn a flat-ground bias; at amplitude 1.4 (climbing) they
+    stop learning and leak away, as at a standstill: a blocked climb's errors are the obstacle's."""
+    blocked = _state()  # standing still whatever is asked: both errors stay the full command
+    walk, climb = ScriptedGait(), ScriptedGait()
+    for gait, amplitude in ((walk, 1.0), (climb, 1.4)):
+        for _ in range(50):  # 1 s of walking: the integrals learn the bias
+            gait.targets(np.array([1.0, 2.0, 1.0]), blocked)
+        learnt = (gait.speed_i, gait.yaw_i)
+        for _ in range(100):
+            gait.targets(np.array([1.0, 2.0, amplitude]), blocked)
+    assert learnt[0] > 0.2 and learnt[1] < -0.5
+    assert walk.speed_i == walk.cfg.speed_i_clamp and walk.yaw_i == -walk.cfg.yaw_i_clamp  # still learning
+    assert abs(climb.speed_i) < 0.05 * learnt[0] and abs(climb.yaw_i) < 0.05 * abs(learnt[1])  # let go
+
+
 def test_deterministic(flat):
     a = simulate(flat, ScriptedGait(), (0.7, 1.0, 1.0), 2.0)
     b = simulate(flat, ScriptedGait(), (0.7, 1.0, 1.0), 2.0)
