@@ -97,9 +97,11 @@ def parse_steady(text: str) -> tuple[tuple[float, float], ...]:
 
 
 def steady_commands(
-    predict: Predict, env_kwargs: dict, commands: tuple[tuple[float, float], ...] = STEADY
+    predict: Predict, env_kwargs: dict, commands: tuple[tuple[float, float], ...] = STEADY, amplitude: float = 1.0
 ) -> list[tuple[float, ...]]:
-    """(speed, turn, mean error, bias, std of v_x, yaw rate asked, mean yaw rate) for each (speed, turn) of ``commands``."""
+    """(speed, turn, mean error, bias, std of v_x, yaw rate asked, mean yaw rate) for each (speed, turn) of
+    ``commands`` at ``amplitude`` (1 walking; 1.2 and 1.4 the expert's slope and climb amplitudes, at
+    which the scripted gait aims for x0.75 and x0.5 the speed: the error is against the speed asked)."""
     out = []
     for speed, turn in commands:
         env = gym.make(
@@ -107,7 +109,7 @@ def steady_commands(
             **env_kwargs,
             speed_range=(speed, speed),
             turn_range=(turn, turn),
-            amplitude_range=(1.0, 1.0),
+            amplitude_range=(amplitude, amplitude),
             p_zero_speed=0.0,
             p_zero_turn=0.0,
             command_interval=100.0,
@@ -145,17 +147,20 @@ def main() -> None:
     ap.add_argument("--episodes", type=int, default=6)
     ap.add_argument("--steady", default=None, help='steady commands instead of the default set, e.g. "0.2,-4 0.35,-6"')
     ap.add_argument("--steady-only", action="store_true", help="leave out the random commands")
+    ap.add_argument("--amplitude", type=float, default=1.0, help="the steady commands' amplitude (1 to 1.6)")
     args = ap.parse_args()
     steady = parse_steady(args.steady) if args.steady is not None else STEADY
+    if not (np.isfinite(args.amplitude) and 1.0 <= args.amplitude <= 1.6):
+        ap.error(f"--amplitude must be within 1 and 1.6, got {args.amplitude}")
     predict, env_kwargs = _policy(args.model)
     name = args.model or "scripted gait"
     if not args.steady_only:
         random_table(predict, env_kwargs, name, args.terrain, args.episodes)
     print(
-        f"\n## {name}\n\n| steady command (speed, turn), 10 s on flat | mean error (m/s) | bias (m/s) | std of v_x (m/s) "
+        f"\n## {name}, amplitude {args.amplitude:g}\n\n| steady command (speed, turn), 10 s on flat | mean error (m/s) | bias (m/s) | std of v_x (m/s) "
         "| yaw rate asked (rad/s) | achieved (mean) |\n|---|---:|---:|---:|---:|---:|"
     )
-    for speed, turn, err, bias, std, asked, got in steady_commands(predict, env_kwargs, steady):
+    for speed, turn, err, bias, std, asked, got in steady_commands(predict, env_kwargs, steady, args.amplitude):
         print(f"| {speed:+g}, {turn:+g} | {err:.3f} | {bias:+.3f} | {std:.3f} | {asked:+.2f} | {got:+.3f} |")
 
 
