@@ -244,12 +244,12 @@ EXPERT_ROWS = [
     LapRow(
         "expert, start jitter 0.1 m, 10 deg",
         f"awesomedog evaluate --policy expert --episodes 20 --seed 100 {JITTER}",
-        ("held-turn/course_jitter.json",),
+        ("climb-integrals/course_jitter.json",),
     ),
     LapRow(
         "expert, jitter + odometry drift 0.03 m/m",
         f"awesomedog evaluate --policy expert --episodes 20 --seed 100 {JITTER} --odometry-noise 0.03",
-        ("held-turn/course_drift.json",),
+        ("climb-integrals/course_drift.json",),
     ),
 ]
 
@@ -353,7 +353,7 @@ def suite_baseline_table(root: Path) -> str:
     return "\n".join([*lines, "", f"`{command}` (and the same with {others})", "", provenance_note(paths)]) + "\n"
 
 
-ANY_COURSE = "held-turn/expert_{rule}_{suite}.json"
+ANY_COURSE = "climb-integrals/expert_{rule}_{suite}.json"
 #: (label, the JSON of each suite (None: not measured), the --expert-config of the command)
 MAP1_RULE_ROWS = (
     ("new default: map 1 by height over the local ground", "relative", ""),
