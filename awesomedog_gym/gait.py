@@ -61,6 +61,9 @@ LEG_X = np.array([HIP_X, HIP_X, -HIP_X, -HIP_X])
 LEG_Y = np.array([HIP_Y, -HIP_Y, HIP_Y, -HIP_Y])
 _LEG_X = tuple(LEG_X.tolist())  # the same as Python floats, for the per-leg loop
 _LEG_Y = tuple(LEG_Y.tolist())
+#: Fraction of the speed and yaw integrals let go per control step at a standstill (a zero command:
+#: down to about a third in 0.4 s), and, scaled by the climb fraction, while climbing (docs/experiments/climb-integrals).
+INTEGRAL_LEAK = 0.05
 _EYE3 = np.eye(3)
 _EYE3.flags.writeable = False
 LEG_LENGTH = THIGH_LENGTH + SHANK_LENGTH
@@ -155,7 +158,7 @@ class ScriptedGaitConfig:
     max_accel: float = 1.0  # rate limit of the commanded body speed, m/s^2
     # yaw loop (PI on the gyro yaw rate; the integral holds the heading). Both loops' integrals are
     # for the walk's steady bias (stride slip): at the climb fraction k they learn (1 - k) as fast and
-    # leak by 5 % x k a step, the standstill's leak, since an obstacle's resistance is no bias
+    # leak by INTEGRAL_LEAK x k a step (the standstill's leak), since an obstacle's resistance is no bias
     kp_yaw: float = 1.0
     ki_yaw: float = 5.0
     yaw_i_clamp: float = 1.0  # rad/s
@@ -286,7 +289,7 @@ class ScriptedGait:
             # climbing (k): the errors are the obstacle's resistance, not a bias to learn, and the
             # flat-ground bias learnt before does not hold on it: integrate less, leak as at a standstill
             hold = 1.0 - k
-            leak = 1.0 - 0.05 * k
+            leak = 1.0 - INTEGRAL_LEAK * k
             self.speed_i = _clamp(self.speed_i + hold * c.ki_speed * ev * dt, -c.speed_i_clamp, c.speed_i_clamp) * leak
             self.yaw_i = _clamp(self.yaw_i + hold * c.ki_yaw * ew * dt, -c.yaw_i_clamp, c.yaw_i_clamp) * leak
             v_cmd = v_des + c.kp_speed * ev + self.speed_i
@@ -294,8 +297,8 @@ class ScriptedGait:
             w_max = c.max_yaw_cmd + back * (c.max_yaw_cmd_back - c.max_yaw_cmd)
             w_cmd = _clamp(w_des + c.kp_yaw * ew + self.yaw_i, -w_max, w_max)
         else:
-            self.speed_i *= 0.95
-            self.yaw_i *= 0.95
+            self.speed_i *= 1.0 - INTEGRAL_LEAK
+            self.yaw_i *= 1.0 - INTEGRAL_LEAK
             v_cmd = w_cmd = 0.0
         dv = c.max_accel * dt
         self.v_cmd = _clamp(v_cmd, self.v_cmd - dv, self.v_cmd + dv)

@@ -23,6 +23,7 @@ from awesomedog_gym.gait import (
     _SHANK2,
     _THIGH2,
     HIP_RANGE,
+    INTEGRAL_LEAK,
     KNEE_RANGE,
     LEG_LENGTH,
     LEG_X,
@@ -123,15 +124,15 @@ class ScriptedGaitBatch:
         ev = v_des - v_meas
         ew = w_des - w_meas
         hold = 1.0 - k  # climbing: integrate less and leak as at a standstill (ScriptedGait.targets)
-        leak = 1.0 - 0.05 * k
+        leak = 1.0 - INTEGRAL_LEAK * k
         speed_i_on = _clamp(s["speed_i"] + hold * c.ki_speed * ev * dt, -c.speed_i_clamp, c.speed_i_clamp) * leak
         yaw_i_on = _clamp(s["yaw_i"] + hold * c.ki_yaw * ew * dt, -c.yaw_i_clamp, c.yaw_i_clamp) * leak
         v_cmd_on = v_des + c.kp_speed * ev + speed_i_on
         back = np.minimum(np.maximum(-v_des, 0.0) / 0.3, 1.0)
         w_max = c.max_yaw_cmd + back * (c.max_yaw_cmd_back - c.max_yaw_cmd)
         w_cmd_on = _clamp(w_des + c.kp_yaw * ew + yaw_i_on, -w_max, w_max)
-        s["speed_i"][:] = np.where(commanded, speed_i_on, s["speed_i"] * 0.95)
-        s["yaw_i"][:] = np.where(commanded, yaw_i_on, s["yaw_i"] * 0.95)
+        s["speed_i"][:] = np.where(commanded, speed_i_on, s["speed_i"] * (1.0 - INTEGRAL_LEAK))
+        s["yaw_i"][:] = np.where(commanded, yaw_i_on, s["yaw_i"] * (1.0 - INTEGRAL_LEAK))
         v_cmd = np.where(commanded, v_cmd_on, 0.0)
         w_cmd = np.where(commanded, w_cmd_on, 0.0)
         dv = c.max_accel * dt
