@@ -126,7 +126,7 @@ def spawn(
     DogPhysics(model, data).spawn(x, y, yaw, ground, height=height)
 
 
-def _euler(rot: np.ndarray) -> tuple[float, float, float]:
+def euler_of_rotation(rot: np.ndarray) -> tuple[float, float, float]:
     """(roll, pitch nose-down positive, yaw) of a body->world rotation matrix."""
     yaw = math.atan2(rot[1, 0], rot[0, 0])
     pitch = -math.asin(max(-1.0, min(1.0, rot[2, 0])))  # body x pointing down -> positive
@@ -179,7 +179,7 @@ def simulate(
         nonlocal yaw_prev, yaw_unwrapped
         g = ground_at(data.qpos[0], data.qpos[1])
         state = reader.read(data, g, scanner)
-        roll, pitch, yaw = _euler(reader.rotation(data))
+        roll, pitch, yaw = euler_of_rotation(reader.rotation(data))
         yaw_unwrapped = yaw if yaw_prev is None else yaw_unwrapped + (yaw - yaw_prev + math.pi) % (2 * math.pi) - math.pi
         yaw_prev = yaw
         times.append(data.time - t0)

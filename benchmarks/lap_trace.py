@@ -25,19 +25,11 @@ JITTER = (0.1, math.radians(10.0))  # m, rad: the suites' reporting jitter, as f
 COLUMNS = ("t", "state", "x", "y", "z", "yaw", "pitch", "roll", "speed", "turn", "amp", "yaw_i", "speed_i", "ground", "cones")
 
 
-def euler_deg(quat_wxyz: np.ndarray) -> tuple[float, float, float]:
-    """(yaw, pitch, roll) in degrees of a trunk quaternion (w, x, y, z); pitch positive nose down."""
-    w, x, y, z = (float(v) for v in quat_wxyz)
-    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
-    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    return math.degrees(yaw), math.degrees(pitch), math.degrees(roll)
-
-
 def trace_lap(
     suite: str, index: int, seed: int, every: float, odometry_noise: float = 0.0
 ) -> tuple[dict[str, Any], list[dict[str, float]]]:
     """The lap's record and its trace rows (see the module docstring)."""
+    from awesomedog_gym.gait_sim import euler_of_rotation
     from awesomedog_gym.suites import CourseSpec
     from awesomedog_gym.train.suite_eval import EvalJob, episode_seed, run_job
 
@@ -54,7 +46,7 @@ def trace_lap(
                 return
             next_t[0] = t + every
             q = inner.data.qpos
-            yaw, pitch, roll = euler_deg(q[3:7])
+            roll, pitch, yaw = (math.degrees(a) for a in euler_of_rotation(inner.reader.rotation(inner.data)))
             cmd = np.asarray(action, dtype=float).ravel()
             gait = getattr(inner, "gait", None)
             rows.append(
