@@ -14,15 +14,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 from multiprocessing import Pool
 from typing import Any
 
 import numpy as np
 
 from awesomedog_gym.provenance import write_result_json
-
-JITTER = (0.1, math.radians(10.0))  # m, rad: the suites' reporting jitter
 
 
 def _nearest_block(track: Any, x: float, y: float) -> dict[str, Any] | None:
@@ -39,8 +36,7 @@ def _nearest_block(track: Any, x: float, y: float) -> dict[str, Any] | None:
 
 def census_job(args: tuple[str, int, dict[str, Any], int, float]) -> dict[str, Any]:
     """One lap of course ``index`` of ``suite``: its record and the events (state, x, y) of cone hits and a fall."""
-    from awesomedog_gym.suites import CourseSpec
-    from awesomedog_gym.train.suite_eval import EvalJob, episode_seed, run_job
+    from awesomedog_gym.train.suite_eval import report_lap_job, run_job
 
     suite, index, config, seed, odometry_noise = args
     hits: list[dict[str, Any]] = []
@@ -60,17 +56,7 @@ def census_job(args: tuple[str, int, dict[str, Any], int, float]) -> dict[str, A
 
         return on_step
 
-    kwargs: dict[str, Any] = {"start_jitter": list(JITTER)}
-    if odometry_noise:
-        kwargs["odometry_noise"] = odometry_noise
-    job = EvalJob(
-        0,
-        CourseSpec(suite=suite, index=index).to_dict(),
-        0,
-        episode_seed(seed, index, 0),
-        env_kwargs=kwargs,
-        expert_config=config,
-    )
+    job = report_lap_job(suite, index, seed, odometry_noise, config)
     record = run_job(job, observe)
     out = {k: record[k] for k in ("finished", "cones_hit", "fell", "sim_time", "progress")}
     out.update(course=index, hits=hits)

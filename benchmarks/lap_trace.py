@@ -21,7 +21,6 @@ from typing import Any
 
 import numpy as np
 
-JITTER = (0.1, math.radians(10.0))  # m, rad: the suites' reporting jitter, as failure_census.py
 COLUMNS = ("t", "state", "x", "y", "z", "yaw", "pitch", "roll", "speed", "turn", "amp", "yaw_i", "speed_i", "ground", "cones")
 
 
@@ -30,8 +29,7 @@ def trace_lap(
 ) -> tuple[dict[str, Any], list[dict[str, float]]]:
     """The lap's record and its trace rows (see the module docstring)."""
     from awesomedog_gym.gait_sim import euler_of_rotation
-    from awesomedog_gym.suites import CourseSpec
-    from awesomedog_gym.train.suite_eval import EvalJob, episode_seed, run_job
+    from awesomedog_gym.train.suite_eval import report_lap_job, run_job
 
     rows: list[dict[str, float]] = []
 
@@ -71,10 +69,7 @@ def trace_lap(
 
         return on_step
 
-    kwargs: dict[str, Any] = {"start_jitter": list(JITTER)}
-    if odometry_noise:
-        kwargs["odometry_noise"] = odometry_noise
-    job = EvalJob(0, CourseSpec(suite=suite, index=index).to_dict(), 0, episode_seed(seed, index, 0), env_kwargs=kwargs)
+    job = report_lap_job(suite, index, seed, odometry_noise)
     record = run_job(job, observe)
     return record, rows
 

@@ -8,12 +8,22 @@ env build; the pools cost their worker start-up.
 from __future__ import annotations
 
 import json
+import math
 
 import pytest
 
 from awesomedog_gym.metrics import wilson_interval
 from awesomedog_gym.train import suite_eval
-from awesomedog_gym.train.suite_eval import EPISODE_SEED_STRIDE, FaultInjection, SuiteRun, run_job, run_local, run_ray
+from awesomedog_gym.train.suite_eval import (
+    EPISODE_SEED_STRIDE,
+    REPORT_JITTER,
+    FaultInjection,
+    SuiteRun,
+    report_lap_job,
+    run_job,
+    run_local,
+    run_ray,
+)
 from awesomedog_gym.train.suite_results import ResultFile, load_for_resume, summarise_records, without_wall_clock
 
 STEPS = 60
@@ -305,3 +315,19 @@ def test_cli_bad_input_is_one_line_exit_2(argv, message, tmp_path, run_cli):
     assert code == 2 and len(lines) == 1 and lines[0].startswith("awesomedog evaluate: ") and "Traceback" not in err, err
     assert message in lines[0]
     assert out == ""
+
+
+def test_a_report_lap_job_is_the_suite_runs_replay_of_that_course():
+    """The job that failure_census.py and lap_trace.py replay is the one `evaluate --suite S
+    --course-index I --seed K --start-jitter 0.1 --start-jitter-deg 10` runs."""
+    job = report_lap_job("train-medium", 7, seed=3, odometry_noise=0.03, expert_config={"control": {}})
+    replay = SuiteRun(
+        ("train-medium",),
+        course_index=7,
+        seed=3,
+        env_kwargs={"start_jitter": [0.1, math.radians(10.0)], "odometry_noise": 0.03},
+        expert_config={"control": {}},
+    ).jobs()[0]
+    assert job == replay and job.seed == 10 and job.course["index"] == 7
+    assert REPORT_JITTER == (0.1, math.radians(10.0))
+    assert "odometry_noise" not in report_lap_job("train-medium", 7).env_kwargs  # exact odometry by default

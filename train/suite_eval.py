@@ -27,6 +27,7 @@ the parallelism is the workers.
 from __future__ import annotations
 
 import contextlib
+import math
 import multiprocessing as mp
 import os
 import signal
@@ -124,6 +125,10 @@ def episode_seed(seed: int, course_index: int, episode: int) -> int:
     return int(seed) + int(course_index) + int(episode) * EPISODE_SEED_STRIDE
 
 
+#: (m, rad): the start jitter the README's suite tables are measured under (0.1 m, 10 deg).
+REPORT_JITTER = (0.1, math.radians(10.0))
+
+
 @dataclass(frozen=True)
 class SuiteRun:
     """What a suite evaluation runs; its :meth:`to_dict` goes into the result JSON's meta, and a
@@ -213,6 +218,20 @@ class SuiteRun:
 
 
 # ----------------------------------------------------------------------------- one job
+def report_lap_job(
+    suite: str, index: int, seed: int = 0, odometry_noise: float = 0.0, expert_config: dict[str, Any] | None = None
+) -> EvalJob:
+    """The expert's lap of course ``index`` of ``suite`` as the README's suite tables run it: the job
+    of ``awesomedog evaluate --suite SUITE --course-index INDEX --seed SEED`` at start jitter
+    :data:`REPORT_JITTER`, for replaying one of their laps with an observer
+    (``benchmarks/failure_census.py``, ``benchmarks/lap_trace.py``)."""
+    kwargs: dict[str, Any] = {"start_jitter": list(REPORT_JITTER)}
+    if odometry_noise:
+        kwargs["odometry_noise"] = odometry_noise
+    run = SuiteRun((suite,), course_index=index, seed=seed, env_kwargs=kwargs, expert_config=dict(expert_config or {}))
+    return run.jobs()[0]
+
+
 def error_record(job: EvalJob, message: str, attempts: int) -> dict[str, Any]:
     """The record of a job that failed ``attempts`` times: its identity and the last failure's message."""
     return {
