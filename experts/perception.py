@@ -122,25 +122,33 @@ class Perception:
         ``body_rotation`` (3, 3) trunk -> world, both the odometry's: the registration corrects them
         first (:meth:`corrected_pose` gives the corrected pose after)."""
         depth = np.asarray(depth)
-        position, rotation = self._register(depth, body_position, body_rotation)
-        points, origin = depth_to_world(depth, self.intrinsics, position, rotation, self.mount)
+        position, rotation, seen = self._register(depth, body_position, body_rotation)
+        if seen is None:
+            points, origin = depth_to_world(depth, self.intrinsics, position, rotation, self.mount)
+        else:  # the registration saw the frame from this very pose: the same cloud
+            points, origin = seen
         self.mapper.insert_points(points, origin)
         self.last_points = points
         self.last_pose = np.array([*position, np.arctan2(rotation[1, 0], rotation[0, 0])])
 
-    def _register(self, depth: np.ndarray, position: np.ndarray, rotation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The trunk pose (position, rotation) to insert the frame at: the odometry's, corrected."""
+    def _register(
+        self, depth: np.ndarray, position: np.ndarray, rotation: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray] | None]:
+        """The trunk pose (position, rotation) to insert the frame at (the odometry's, corrected),
+        and the frame's cloud and sensor origin (world, m) where the registration saw it from that
+        same pose (None where it saw it from another, or did not run)."""
         if not self.registration.enabled:
-            return position, rotation
-        seen, _ = depth_to_world(
-            depth, self.intrinsics, *self.registration.corrected_body(position, rotation, internal=True), self.mount
-        )
+            return position, rotation, None
+        seen_position, seen_rotation = self.registration.corrected_body(position, rotation, internal=True)
+        seen, origin = depth_to_world(depth, self.intrinsics, seen_position, seen_rotation, self.mount)
         valid = valid_depth_mask(depth, self.intrinsics)
         grid = np.full((*depth.shape, 3), np.nan)
         grid[valid] = seen
         normals = image_normals(grid, depth, self.intrinsics.fx)[valid]
         self.registration.register(seen, normals, position)
-        return self.registration.corrected_body(position, rotation)
+        position, rotation = self.registration.corrected_body(position, rotation)
+        same = np.array_equal(position, seen_position) and np.array_equal(rotation, seen_rotation)
+        return position, rotation, (seen, origin) if same else None
 
     def corrected_pose(self, x: float, y: float, z: float, yaw: float) -> tuple[float, float, float, float]:
         """The odometry's pose (m, rad) in the map's frame: with the registration's correction."""
