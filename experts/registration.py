@@ -372,13 +372,24 @@ def cone_radius(
     direction ``angle`` (rad, world frame) from its axis: the world builds it as a ``sides``-gon
     with a vertex along +x (:func:`awesomedog_gym.world.build_spec`); None: the vertices' radius."""
     rb, rt = shape.base_diameter / 2, shape.top_diameter / 2
-    h = np.clip(np.asarray(height_above_base, dtype=float), 0.0, shape.height)
+    # np.minimum(np.maximum()) is np.clip's value, without its wrapper's cost on small arrays.
+    h = np.minimum(np.maximum(np.asarray(height_above_base, dtype=float), 0.0), shape.height)
     radius = rb - (rb - rt) * h / shape.height
     if angle is None:
         return radius
+    return polygon_radius(radius * apothem_ratio(sides), angle, sides)
+
+
+def apothem_ratio(sides: int = CONE_SIDES) -> float:
+    """A regular ``sides``-gon's apothem over its vertices' radius."""
+    return math.cos(2 * math.pi / sides / 2)
+
+
+def polygon_radius(apothem: np.ndarray, angle: np.ndarray, sides: int = CONE_SIDES) -> np.ndarray:
+    """The distance (m) from a regular ``sides``-gon's centre to its side in the direction ``angle``
+    (rad, world frame; a vertex along +x), from its ``apothem`` (m)."""
     sector = 2 * math.pi / sides
-    off = np.mod(np.asarray(angle, dtype=float), sector) - sector / 2
-    return radius * math.cos(sector / 2) / np.cos(off)
+    return apothem / np.cos(np.mod(np.asarray(angle, dtype=float), sector) - sector / 2)
 
 
 def fit_cone(
@@ -406,10 +417,14 @@ def fit_cone(
     away = mean - np.asarray(viewer_xy, dtype=float)
     centre = mean + away / max(float(np.linalg.norm(away)), 1e-9) * float(cone_radius(shape, pts[:, 2] - base).mean())
 
+    # On a known base each point's apothem (the radius at its height) is the same in every iteration.
+    fixed_apothem = None if free else cone_radius(shape, pts[:, 2] - base) * apothem_ratio()
+
     def residual(centre: np.ndarray, base: float) -> tuple[np.ndarray, np.ndarray]:
         rel = xy - centre
         dist = np.maximum(np.sqrt(rel[:, 0] * rel[:, 0] + rel[:, 1] * rel[:, 1]), 1e-9)
-        res = dist - cone_radius(shape, pts[:, 2] - base, np.arctan2(rel[:, 1], rel[:, 0]))
+        apothem = fixed_apothem if fixed_apothem is not None else cone_radius(shape, pts[:, 2] - base) * apothem_ratio()
+        res = dist - polygon_radius(apothem, np.arctan2(rel[:, 1], rel[:, 0]))
         jac = np.empty((len(xy), 3 if free else 2))
         jac[:, 0] = -rel[:, 0] / dist
         jac[:, 1] = -rel[:, 1] / dist
