@@ -36,6 +36,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from awesomedog_gym.clipping import clip
 from awesomedog_gym.envs.base import DogEnv
 
 #: Envs per thread from which Parkour-v0's gaits run as one ScriptedGaitBatch by default. Its numpy
@@ -247,7 +248,7 @@ class DogVectorEnv(VectorEnv):
             else:
                 stepping.append(i)
         if stepping:
-            validated = [self.envs[i]._validate(actions[i]) for i in stepping]  # every action checked before any env steps
+            validated = self._validate(actions, stepping)  # every action checked before any env steps
             results: list[Any] = [None] * self.num_envs
             if self._gait_batch is not None:  # the batched gait reads every state at once, before the threads start
                 for i, ctrl in zip(stepping, self._controls(stepping, validated)):
@@ -272,6 +273,17 @@ class DogVectorEnv(VectorEnv):
                 self._elapsed[i] += 1
                 truncations[i] = self.max_episode_steps is not None and self._elapsed[i] >= self.max_episode_steps
         return rewards, terminations, truncations, infos
+
+    def _validate(self, actions: np.ndarray, stepping: list[int]) -> list[np.ndarray]:
+        """The rows of ``actions`` for the envs ``stepping``, as float64 clipped to the action box: the
+        values of each env's own check (``DogEnv._validate``), computed for all rows at once; a row
+        with a NaN/inf gets that env's own error."""
+        first = self.envs[0]
+        a = actions[stepping].astype(np.float64)
+        if not np.isfinite(a).all():
+            for i in stepping:
+                self.envs[i]._validate(actions[i])  # raises, naming the values
+        return list(clip(a, first._act_low, first._act_high))
 
     def step(self, actions: Any):
         rewards, terminations, truncations, env_infos = self.step_envs(actions)

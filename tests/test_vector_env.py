@@ -144,7 +144,19 @@ def test_info_merge_by_key_is_gymnasiums_merge_by_env():
     env = gym.make_vec("AwesomeDog/ParkourJoint-v0", num_envs=3, num_threads=1, depth=False)
     try:
         same = [
-            {"t": 0.5 * i, "ok": i > 0, "n": i, "v": np.arange(3.0) + i, "c": {"s": "x", "i": i}, "o": None, "e": {}}
+            {
+                "t": 0.5 * i,
+                "ok": i > 0,
+                "n": i,
+                "v": np.arange(3.0) + i,
+                "c": {"s": "x", "i": i},
+                "o": None,
+                "e": {},
+                "t2": -1.5 * i,  # Python scalars of one type merge as one array: a second float, int, bool
+                "n2": 7 - i,
+                "ok2": i == 1,
+                "f32": np.float32(i),
+            }
             for i in range(3)
         ]
         cases = {
