@@ -78,3 +78,28 @@ def test_the_approach_climb_table_refuses_a_bad_command_in_one_line(tmp_path):
     )
     assert out.returncode == 2
     assert "speed:turn:amplitude" in out.stderr and "Traceback" not in out.stderr
+
+
+def test_the_lap_stage_clock_takes_the_inner_stages_out_and_restores_the_methods():
+    """expert_lap's stage table: an outer stage's time excludes the inner stage it calls; after the
+    block every timed method is the original again."""
+    import time
+
+    lap = _load_script("expert_lap")
+    clock = lap.StageClock()
+
+    def busy(seconds: float) -> None:
+        end = time.process_time() + seconds
+        while time.process_time() < end:
+            pass
+
+    inner = clock.wrap("inner", lambda: busy(0.05))
+    outer = clock.wrap("outer", lambda: (busy(0.02), inner()))
+    outer()
+    assert clock.calls == {"inner": 1, "outer": 1}
+    assert clock.seconds["inner"] >= 0.05 and 0.02 <= clock.seconds["outer"] < 0.04
+    before = [owner.__dict__[attr] if isinstance(owner, type) else getattr(owner, attr) for _, owner, attr in lap.STAGES]
+    with lap.timed_stages(lap.StageClock()):
+        assert lap.DogPhysics.__dict__["step"] is not before[0]
+    after = [owner.__dict__[attr] if isinstance(owner, type) else getattr(owner, attr) for _, owner, attr in lap.STAGES]
+    assert all(a is b for a, b in zip(after, before))
