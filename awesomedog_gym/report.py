@@ -364,8 +364,8 @@ MAP1_RULE_ROWS = (
 
 @register_table("map1-rules")
 def map1_rules_table(root: Path) -> str:
-    """The expert on the test suites under each map-1 rule, and the earlier default (a 0.10 m band,
-    the suite-baseline JSONs), one lap per course, start jitter 0.1 m / 10 deg."""
+    """The expert on the test suites under each map-1 rule, one lap per course, start jitter 0.1 m /
+    10 deg (the earlier default, a 0.10 m band, is named in the commands: the suite-baseline JSONs)."""
     lines = [
         "| suite | expert | laps | finished | finished, no cone | falls | errors | mean lap (s) |",
         "|---|---|---:|---|---|---:|---:|---:|",
@@ -373,7 +373,6 @@ def map1_rules_table(root: Path) -> str:
     paths: list[Path] = []
     for suite in SUITE_BASELINE_SUITES:
         rows = [(label, ANY_COURSE.format(rule=rule, suite=suite)) for label, rule, _ in MAP1_RULE_ROWS]
-        rows.append(("earlier default: the band z >= 0.10 m", SUITE_BASELINE.format(suite=suite)))
         for label, pattern in rows:
             found = experiment_files(root, [pattern]) if (root / EXPERIMENTS / pattern).exists() else []
             if not found:
@@ -384,7 +383,7 @@ def map1_rules_table(root: Path) -> str:
     commands = [
         f"`{base}` (and each suite); "
         + "; ".join(f'add `{config.strip()}` for "{label}"' for label, _, config in MAP1_RULE_ROWS if config)
-        + "; the earlier default's JSONs: docs/experiments/suite-baseline"
+        + "; the earlier default (the band z >= 0.10 m) on the same suites: docs/experiments/suite-baseline"
     ]
     return "\n".join([*lines, "", *commands, "", provenance_note(paths)]) + "\n"
 
@@ -495,3 +494,69 @@ def gaits_table(root: Path) -> str:
         f"expert:gait=residual-ab2,fallback=amplitude,config={where}/residual.config.json` (the JSONs: {where})"
     )
     return "\n".join([*lines, "", commands, "", provenance_note(paths)]) + "\n"
+
+
+BENCH = "throughput/bench.json"
+#: A bench figure measured at several vector sizes: "<what>, N=<n>, <unit text>".
+_BENCH_SIZES = re.compile(r"^(?P<head>.*), N=(?P<n>\d+), (?P<tail>.*)$")
+
+
+def _bench_value(value: Any, unit: str) -> str:
+    """A bench figure with its unit: ``20.4 ms``, ``1,483 steps/s``; blank for a bare ratio."""
+    if not isinstance(value, (int, float)) or unit == "x":
+        return ""
+    return f"{value:,.0f} {unit}" if abs(value) >= 100 else f"{value:.1f} {unit}"
+
+
+def _bench_cells(r: dict[str, Any]) -> tuple[str, str, str, str, str, str]:
+    """(figure, value, anchor, ratio, target, met) of one bench row."""
+    unit = r["unit"]
+    anchor = r["anchor"] if unit == "x" else f"{r['anchor']} ({_bench_value(r['anchor_value'], unit)})"
+    ratio = "-" if r.get("ratio") is None else f"{r['ratio']:.2f}x"
+    met = {True: "yes", False: "no"}.get(r.get("meets"), "-")
+    return r["figure"], _bench_value(r["value"], unit), anchor, ratio, str(r["target"]), met
+
+
+def _bench_line(item: str, rows: list[dict[str, Any]]) -> str:
+    """One table line for an item's rows: one figure at several vector sizes (``..., N=8, ...``) as
+    ``N = 8 / 16`` with its values joined by ' / '; different figures joined by '; '."""
+    cells = [_bench_cells(r) for r in rows]
+    sizes = [_BENCH_SIZES.match(c[0]) for c in cells]
+    if len(rows) > 1 and all(sizes) and len({(m["head"], m["tail"]) for m in sizes}) == 1:
+        figure = f"{sizes[0]['head']}, N = {' / '.join(m['n'] for m in sizes)}, {sizes[0]['tail']}"
+        anchor = re.sub(r",? ?N=\d+", "", rows[0]["anchor"])
+        if rows[0]["unit"] != "x":
+            anchor += f" ({' / '.join(_bench_value(r['anchor_value'], r['unit']) for r in rows)})"
+        joined = [figure, " / ".join(c[1] for c in cells), anchor, " / ".join(c[3] for c in cells), cells[0][4]]
+        joined.append(" / ".join(c[5] for c in cells))
+    else:
+        joined = ["; ".join(c[k] for c in cells if c[k]) for k in range(6)]
+    return "| " + " | ".join([item, *joined]) + " |"
+
+
+@register_table("bench")
+def bench_table(root: Path) -> str:
+    """Issue 24's speed figures from the last ``make bench`` (``benchmarks/bench_table.py``): each
+    against its anchor, measured in that one run; one line per item and figure (the vector envs: one per env)."""
+    paths = experiment_files(root, [BENCH])
+    data = read_json(paths[0])
+    rows = data.get("rows")
+    if not isinstance(rows, list) or not rows or not all(isinstance(r, dict) for r in rows):
+        raise ReportError(f"{paths[0]} holds no rows")
+    groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    for r in rows:
+        m = _BENCH_SIZES.match(str(r.get("figure", "")))
+        groups.setdefault((str(r.get("item")), m["head"] if m else ""), []).append(r)
+    lines = ["| item | figure | value | anchor | ratio | target | met |", "|---|---|---:|---|---:|---|---|"]
+    for (item, _), members in groups.items():
+        try:
+            lines.append(_bench_line(item, members))
+        except (KeyError, TypeError) as err:
+            raise ReportError(f"{paths[0]}: a row without item/figure/value/unit/anchor/target ({err})") from err
+    load = data.get("load_average_1min")
+    if isinstance(load, dict) and all(isinstance(load.get(k), (int, float)) for k in ("before", "after")):
+        when = f"load average {load['before']:.1f} before, {load['after']:.1f} after; "
+    else:
+        when = ""
+    command = f"`make bench` ({when}the rows' notes and earlier runs: docs/experiments/throughput)"
+    return "\n".join([*lines, "", command, "", provenance_note(paths)]) + "\n"

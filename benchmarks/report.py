@@ -1,7 +1,7 @@
-"""Regenerate the README's result tables from the result JSONs under docs/experiments/.
+"""Regenerate the generated tables of the README, docs/agents.md and docs/courses.md from the result JSONs under docs/experiments/.
 
     .venv/bin/python benchmarks/report.py            # print every registered table
-    .venv/bin/python benchmarks/report.py --check    # exit 1 naming each README table that differs
+    .venv/bin/python benchmarks/report.py --check    # exit 1 naming each table that differs
     .venv/bin/python benchmarks/report.py --write    # rewrite them in place
 
 A table sits in the markdown between ``<!-- table:NAME -->`` and ``<!-- /table:NAME -->``;
@@ -17,17 +17,25 @@ from pathlib import Path
 
 from awesomedog_gym.report import TABLES, ReportError, default_root, render, rewrite, stale_tables
 
+#: The markdown files holding generated tables, relative to the checkout.
+DEFAULT_FILES = ("README.md", "docs/agents.md", "docs/courses.md")
+
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     mode = ap.add_mutually_exclusive_group()
     mode.add_argument("--check", action="store_true", help="exit 1 if a generated table in the files differs from the JSONs")
     mode.add_argument("--write", action="store_true", help="rewrite the generated tables in the files in place")
-    ap.add_argument("files", nargs="*", type=Path, help="markdown files holding tables (default: the checkout's README.md)")
+    ap.add_argument(
+        "files",
+        nargs="*",
+        type=Path,
+        help="markdown files holding tables (default: the checkout's README.md, docs/agents.md and docs/courses.md)",
+    )
     ap.add_argument("--root", type=Path, default=None, help="the checkout holding docs/experiments (default: this package's)")
     args = ap.parse_args(argv)
     root = args.root or default_root()
-    files = args.files or [root / "README.md"]
+    files = args.files or [root / name for name in DEFAULT_FILES]
     try:
         if not (args.check or args.write):
             for name in TABLES:

@@ -12,13 +12,19 @@ from awesomedog_gym.report import LapRow, ReportError, blocks, lap_table, rewrit
 
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
-HEADLINE = ("expert", "leaderboard", "gaits")
+HEADLINE = ("expert", "leaderboard", "map1-rules", "bench")
 
 
 def test_the_readme_tables_are_what_the_generator_makes_from_the_jsons():
     text = README.read_text()
     assert set(HEADLINE) <= set(blocks(text, "README.md"))
     assert stale_tables(text, ROOT, "README.md") == []
+
+
+def test_the_agents_page_tables_are_the_generators_too():
+    text = (ROOT / "docs" / "agents.md").read_text()
+    assert "gaits" in blocks(text, "docs/agents.md")
+    assert stale_tables(text, ROOT, "docs/agents.md") == []
 
 
 def test_an_edited_readme_table_is_named_and_rewritten(tmp_path):
@@ -171,3 +177,52 @@ def test_the_leaderboard_table_reads_compare_json_and_names_a_broken_one(tmp_pat
     (folder / "leaderboard_test-easy.json").write_text(json.dumps({"suite": "test-easy", "agents": [{"agent": "x"}]}))
     with pytest.raises(ReportError, match="agent entry without"):
         report.render("leaderboard", tmp_path)
+
+
+def test_the_bench_table_joins_a_figures_vector_sizes_and_names_a_broken_file(tmp_path):
+    folder = tmp_path / "docs" / "experiments" / Path(report.BENCH).parent
+    folder.mkdir(parents=True)
+
+    def row(item, figure, value, unit, anchor, anchor_value, ratio, target, meets):
+        keys = ("item", "figure", "value", "unit", "anchor", "anchor_value", "ratio", "target", "meets")
+        return dict(zip(keys, (item, figure, value, unit, anchor, anchor_value, ratio, target, meets)))
+
+    rows = [
+        row("1", "depth cast, ms per frame", 20.4, "ms", "one mj_multiRay", 66.0, 3.24, ">= 3.0x", True),
+        row(
+            "3",
+            "Walk-v0 native vector env, N=8, env steps/s",
+            2020.0,
+            "steps/s",
+            "SyncVectorEnv, N=8",
+            1467.0,
+            1.36,
+            ">= 1.7x",
+            False,
+        ),
+        row(
+            "3",
+            "Walk-v0 native vector env, N=16, env steps/s",
+            1851.0,
+            "steps/s",
+            "SyncVectorEnv, N=16",
+            1429.0,
+            1.72,
+            ">= 1.7x",
+            True,
+        ),
+        row("5", "expert lap, sim s per CPU s", 3.3, "x", "real time", 1.0, 3.28, ">= 20x", False),
+    ]
+    (folder / "bench.json").write_text(json.dumps({"rows": rows, "load_average_1min": {"before": 0.6, "after": 1.1}}))
+    table = report.render("bench", tmp_path)
+    assert "| 1 | depth cast, ms per frame | 20.4 ms | one mj_multiRay (66.0 ms) | 3.24x | >= 3.0x | yes |" in table
+    walk = (
+        "| 3 | Walk-v0 native vector env, N = 8 / 16, env steps/s | 2,020 steps/s / 1,851 steps/s "
+        "| SyncVectorEnv (1,467 steps/s / 1,429 steps/s) | 1.36x / 1.72x | >= 1.7x | no / yes |"
+    )
+    assert walk in table
+    assert "| 5 | expert lap, sim s per CPU s |  | real time | 3.28x | >= 20x | no |" in table
+    assert "load average 0.6 before, 1.1 after" in table
+    (folder / "bench.json").write_text(json.dumps({"rows": [{"item": "1", "figure": "x"}]}))
+    with pytest.raises(ReportError, match="bench.json: a row without"):
+        report.render("bench", tmp_path)
