@@ -133,6 +133,8 @@ def run_json_adapter(path: Path, quick: bool) -> list[dict[str, Any]]:
 
 
 ROW_KEYS = ("item", "figure", "value", "unit", "anchor", "anchor_value", "ratio", "target", "meets", "note")
+#: Keys a row may add and the JSON keeps: ``stages`` (expert_lap.py: the lap's CPU seconds by stage).
+EXTRA_KEYS = ("stages",)
 
 
 def _missing(item: str, what: str, why: str) -> dict[str, Any]:
@@ -194,6 +196,7 @@ def collect(module_name: str, item: str, what: str, quick: bool, directory: Path
     out = []
     for row in rows:
         full = {key: row.get(key) for key in ROW_KEYS}
+        full.update({key: value for key, value in row.items() if key in EXTRA_KEYS})
         full["item"] = str(full["item"] or item)
         full["source"] = f"benchmarks/{module_name}.py"
         out.append(full)

@@ -131,8 +131,11 @@ def lap(seed: int = 0, profile: cProfile.Profile | None = None, clock: StageCloc
 
 
 def measure(quick: bool = False) -> list[dict[str, Any]]:
-    """Issue 24, item 5: the expert lap's real-time factor on one core (a row for bench_table.py)."""
-    r = lap()
+    """Issue 24, item 5: the expert lap's real-time factor on one core, and its CPU seconds by stage
+    (``stages``: :data:`STAGES` and the episode loop's rest), a row for bench_table.py."""
+    clock = StageClock()
+    r = lap(clock=clock)
+    stages = {**clock.seconds, "episode loop (rest)": r["cpu_time"] - sum(clock.seconds.values())}
     return [
         {
             "item": "5",
@@ -145,13 +148,13 @@ def measure(quick: bool = False) -> list[dict[str, Any]]:
             "target": f">= {TARGET_REAL_TIME:.0f}x",
             "meets": r["real_time_factor"] >= TARGET_REAL_TIME,
             "note": f"original course, seed 0, one core, {r['sim_time']:.1f} s simulated in {r['cpu_time']:.1f} CPU s",
+            "stages": stages,
         }
     ]
 
 
 def stage_table(clock: StageClock, cpu_time: float, sim_time: float) -> str:
-    """Markdown rows: each stage's CPU seconds, share of the lap, calls and ms per call, and what the
-    lap's real-time factor would be without it."""
+    """Markdown rows: each stage's CPU seconds, share of the lap, calls and ms per call."""
     rows = ["| stage | CPU s | share | calls | ms per call |", "|---|---:|---:|---:|---:|"]
     named = dict(clock.seconds)
     named["episode loop (rest)"] = cpu_time - sum(clock.seconds.values())

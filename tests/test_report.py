@@ -213,6 +213,7 @@ def test_the_bench_table_joins_a_figures_vector_sizes_and_names_a_broken_file(tm
         ),
         row("5", "expert lap, sim s per CPU s", 3.3, "x", "real time", 1.0, 3.28, ">= 20x", False),
     ]
+    rows[-1]["stages"] = {"env: physics": 1.0, "expert: registration": 3.0, "expert: planning": 1.0}
     (folder / "bench.json").write_text(json.dumps({"rows": rows, "load_average_1min": {"before": 0.6, "after": 1.1}}))
     table = report.render("bench", tmp_path)
     assert "| 1 | depth cast, ms per frame | 20.4 ms | one mj_multiRay (66.0 ms) | 3.24x | >= 3.0x | yes |" in table
@@ -223,6 +224,7 @@ def test_the_bench_table_joins_a_figures_vector_sizes_and_names_a_broken_file(tm
     assert walk in table
     assert "| 5 | expert lap, sim s per CPU s |  | real time | 3.28x | >= 20x | no |" in table
     assert "load average 0.6 before, 1.1 after" in table
+    assert "by stage (CPU time; `python benchmarks/expert_lap.py --stages`): expert: registration 60%, env: physics 20%," in table
     (folder / "bench.json").write_text(json.dumps({"rows": [{"item": "1", "figure": "x"}]}))
     with pytest.raises(ReportError, match="bench.json: a row without"):
         report.render("bench", tmp_path)
