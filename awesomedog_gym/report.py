@@ -559,18 +559,17 @@ def bench_table(root: Path) -> str:
     else:
         when = ""
     command = f"`make bench` ({when}the rows' notes and earlier runs: docs/experiments/throughput)"
-    profile = _lap_profile(rows)
-    return "\n".join([*lines, "", command, *profile, "", provenance_note(paths)]) + "\n"
+    return "\n".join([*lines, "", command + _lap_profile(rows), "", provenance_note(paths)]) + "\n"
 
 
-def _lap_profile(rows: list[dict[str, Any]]) -> list[str]:
-    """The lap row's CPU time by stage (``stages``: name -> s, from ``expert_lap.py``) as one line of
-    shares, largest first; nothing where the row has none."""
+def _lap_profile(rows: list[dict[str, Any]]) -> str:
+    """The lap row's CPU time by stage (``stages``: name -> s, from ``expert_lap.py``) as a sentence of
+    shares, largest first; empty where the row has none."""
     stages = next((r.get("stages") for r in rows if isinstance(r.get("stages"), dict)), None)
     if not stages or not all(isinstance(v, (int, float)) for v in stages.values()):
-        return []
+        return ""
     total = sum(stages.values())
     if total <= 0:
-        return []
+        return ""
     parts = [f"{name} {100 * sec / total:.0f}%" for name, sec in sorted(stages.items(), key=lambda kv: -kv[1])]
-    return ["", f"Item 5's lap by stage (CPU time; `python benchmarks/expert_lap.py --stages`): {', '.join(parts)}."]
+    return f". Item 5's lap by stage (CPU time; `python benchmarks/expert_lap.py --stages`): {', '.join(parts)}."
