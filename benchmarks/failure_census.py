@@ -14,10 +14,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from multiprocessing import Pool
 from typing import Any
 
 import numpy as np
+from tqdm import tqdm
 
 from awesomedog_gym.provenance import write_result_json
 
@@ -90,8 +92,8 @@ def main() -> None:
     args = p.parse_args()
     config = json.loads(args.expert_config)
     jobs = [(args.suite, i, config, args.seed, args.odometry_noise) for i in parse_courses(args.courses)]
-    with Pool(args.workers) as pool:
-        laps = pool.map(census_job, jobs, chunksize=1)
+    with Pool(args.workers) as pool:  # a bar on stderr: a census of 40 hard courses takes minutes
+        laps = list(tqdm(pool.imap(census_job, jobs, chunksize=1), total=len(jobs), desc="laps", unit="lap", file=sys.stderr))
     for lap in laps:
         if lap["finished"] and lap["cones_hit"] == 0:
             continue
