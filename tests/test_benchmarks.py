@@ -55,6 +55,7 @@ def test_a_lap_benchmark_runs_as_a_script_from_another_directory(tmp_path):
 def _load_script(name: str):
     spec = importlib.util.spec_from_file_location(name, BENCHMARKS / f"{name}.py")
     module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module  # as an import does: dataclasses look their module up there
     spec.loader.exec_module(module)
     return module
 
@@ -103,3 +104,24 @@ def test_the_lap_stage_clock_takes_the_inner_stages_out_and_restores_the_methods
         assert lap.DogPhysics.__dict__["step"] is not before[0]
     after = [owner.__dict__[attr] if isinstance(owner, type) else getattr(owner, attr) for _, owner, attr in lap.STAGES]
     assert all(a is b for a, b in zip(after, before))
+
+
+def test_climb_outcomes_passes_the_obstacles_before_a_fall_and_not_those_after():
+    """train-hard course 20's census lap fell at its third obstacle: the two before it are passed, the
+    one after is not reached; a finished lap passes them all."""
+    from awesomedog_gym.suites import CourseSpec
+
+    climbs = _load_script("climb_outcomes")
+    track = CourseSpec(suite="train-hard", index=20).track()
+    obstacles = climbs.obstacles(track)
+    assert [o.tag for o in obstacles] == sorted((o.tag for o in obstacles), key=lambda t: int(t[2:]))
+    assert all(o.start < o.end for o in obstacles) and all(0.0 < o.rise <= 0.2 for o in obstacles)
+    fall = {"block": {"name": f"{obstacles[2].tag}_step"}}
+    lap = {"finished": False, "fell": True, "progress": obstacles[2].start + 0.1, "fall": fall}
+    assert [out for _, out in climbs.outcomes(lap, track)] == ["passed", "passed", "fell at"] + ["not reached"] * (
+        len(obstacles) - 3
+    )
+    finished = {"finished": True, "fell": False, "progress": 30.0}
+    assert {out for _, out in climbs.outcomes(finished, track)} == {"passed"}
+    stopped = {"finished": False, "fell": False, "progress": obstacles[1].start - 0.2}
+    assert [out for _, out in climbs.outcomes(stopped, track)][:3] == ["passed", "stopped at", "not reached"]
