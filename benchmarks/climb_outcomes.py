@@ -25,7 +25,7 @@ from typing import Any
 from awesomedog_gym.metrics import wilson_interval
 from awesomedog_gym.progress import CenterlineProgress
 from awesomedog_gym.provenance import write_result_json
-from awesomedog_gym.suites import CourseSpec
+from awesomedog_gym.suites import CourseSpec, SuiteError
 from awesomedog_gym.track import Track
 
 #: An obstacle's blocks and ramps are named ``ob<i>_<part>`` by the generator (course_gen._blocks).
@@ -134,8 +134,13 @@ def main(argv: list[str] | None = None) -> int:
             print(f"climb_outcomes: {path} is not a failure_census.py JSON ({type(exc).__name__}: {exc})", file=sys.stderr)
             return 2
         for lap in laps:
-            track = CourseSpec(suite=suite, index=int(lap["course"])).track()
-            for ob, outcome in outcomes(lap, track):
+            try:
+                track = CourseSpec(suite=suite, index=int(lap["course"])).track()
+                lap_outcomes = outcomes(lap, track)
+            except (SuiteError, KeyError, TypeError, ValueError) as exc:
+                print(f"climb_outcomes: {path}: lap {lap.get('course', '?')!r}: {type(exc).__name__}: {exc}", file=sys.stderr)
+                return 2
+            for ob, outcome in lap_outcomes:
                 rows.append({"census": path.name, "suite": suite, "course": lap["course"], **asdict(ob), "outcome": outcome})
     text = table(rows)
     print(text)
