@@ -220,7 +220,9 @@ class ExpertPolicy:
             if self.planning.plan.found:
                 tel.plans.append(self.planning.plan.path.copy())
         path = self.planning.path
-        decided = self.behaviour.step(x, y, yaw, path, self.planning.route.distance_to_final_goal(x, y), self.perception)
+        fsm = self.behaviour.fsm
+        to_goal = self.planning.end_distance(x, y, fsm.state is State.FOLLOW_PATH, fsm.goal_radius)
+        decided = self.behaviour.step(x, y, yaw, path, to_goal, self.perception)
         out = decided.fsm
         tel.unclassified += int(decided.unclassified)
         tel.detections.extend((x, y, cond.name) for _, cond, _ in out.transitions if cond.name.startswith("OBSTACLE"))

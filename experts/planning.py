@@ -2,13 +2,16 @@
 
 The expert knows the course's route (its centre line, the mission a navigation benchmark gives),
 never its cones: :class:`RouteGoal` puts the planner's goal ``lookahead`` m ahead of the dog along
-the route, and past the finish line at the end. :class:`Planning` replans on map 1 cropped around
-dog and goal, retrying once with a smaller lethal radius when there is no path.
+the route, and past the finish line at the end; a dog that gets to that final goal without
+crossing the line (round the outside of the last corridor) is sent back through it before the
+state machine may end the lap. :class:`Planning` replans on map 1 cropped around dog and goal,
+retrying once with a smaller lethal radius when there is no path.
 World frame: x east, y north, metres.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -36,23 +39,59 @@ class RouteConfig:
 
 
 class RouteGoal:
-    """The route of one course (centre line, then the final goal) and the dog's progress along it."""
+    """The route of one course (centre line, then the final goal) and the dog's progress along it.
+
+    It also follows whether the dog crossed the finish line (:meth:`follow`, every control step): a
+    dog that reaches the final goal without having crossed it (it came round the outside of the
+    last corridor's cones) is sent back to the route ``lookahead`` m before the line
+    (:meth:`approach_finish`), from where the carrot takes it through the line again.
+    """
 
     def __init__(self, config: RouteConfig, track: Track) -> None:
         self.config = config
+        self.finish = track.finish
         self.final_goal = track.finish_point + config.goal_offset * np.asarray(track.finish.direction)
         self.points = np.vstack([track.centerline, self.final_goal])  # (N, 2) world m
         self.progress = CenterlineProgress(self.points)
+        self.approach_point = self._point_at(self.progress.project(np.asarray(track.finish_point)) - config.lookahead)
         self.s: float | None = None  # m along the route of the dog's last projection (None: not yet)
+        self.reset()
 
     def reset(self) -> None:
         self.s = None
+        self.crossed = False  # whether the dog's pose crossed the finish line this lap
+        self.approaching = False  # on the way back to the approach point (see approach_finish)
+        self._last_xy: tuple[float, float] | None = None
+
+    def follow(self, x: float, y: float, arrived_radius: float) -> None:
+        """Note the dog's pose (x, y) (world m) of this control step: whether it crossed the finish
+        line since the last one, and whether it reached the approach point (within
+        ``arrived_radius`` m), which ends an approach."""
+        if self._last_xy is not None and self.finish.crossed(self._last_xy, (x, y)):
+            self.crossed = True
+        self._last_xy = (x, y)
+        if self.approaching and math.hypot(x - self.approach_point[0], y - self.approach_point[1]) <= arrived_radius:
+            self.approaching = False
+
+    def approach_finish(self) -> None:
+        """Send the dog back to the approach point, ``lookahead`` m before the finish line along the
+        route (it reached the final goal without crossing the line): the carrot is that point until
+        the dog is there (:meth:`follow`)."""
+        self.approaching = True
 
     def goal(self, x: float, y: float) -> np.ndarray:
-        """The carrot ``lookahead`` m ahead of the dog's projection on the route (updates it)."""
+        """The carrot ``lookahead`` m ahead of the dog's projection on the route (updates it), or
+        the approach point while an approach lasts."""
         route = self.progress
         self.s = route.project(np.array([x, y]), self.s)
-        s_goal = min(self.s + self.config.lookahead, route.length)
+        if self.approaching:
+            return self.approach_point.copy()
+        return self._point_at(self.s + self.config.lookahead)
+
+    def _point_at(self, s: float) -> np.ndarray:
+        """The route's point (2,) at arc length ``s`` m (clamped to it; the final goal at its end)."""
+        route = self.progress
+        s_goal = min(max(s, 0.0), route.length)
         if s_goal >= route.length - 1e-9:
             return self.final_goal.copy()
         k = int(np.searchsorted(route.s0, s_goal, side="right") - 1)
@@ -142,6 +181,18 @@ class Planning:
     def path(self) -> np.ndarray | None:
         """The current plan's path (N, 2) world m, or None when there is none."""
         return self.plan.path if (self.plan is not None and self.plan.found) else None
+
+    def end_distance(self, x: float, y: float, following_path: bool, goal_radius: float) -> float:
+        """The distance (m) from the dog at (x, y) to the final goal, as the state machine's END test
+        (within ``goal_radius`` m, while ``following_path``) is to read it: infinite while the dog is
+        sent back to cross the finish line, which it reached the final goal without crossing
+        (:class:`RouteGoal`). Called once per control step (it follows the crossings)."""
+        route = self.route
+        route.follow(x, y, goal_radius)
+        distance = route.distance_to_final_goal(x, y)
+        if following_path and distance <= goal_radius and not route.crossed:
+            route.approach_finish()
+        return math.inf if route.approaching else distance
 
     def replan(self, map1: OccupancyGrid, x: float, y: float) -> bool:
         """Plan from (x, y) to the route carrot; with no path, retry once with the lethal radius

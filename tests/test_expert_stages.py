@@ -94,6 +94,33 @@ def test_route_goal_is_a_carrot_ahead_then_the_goal_past_the_finish():
     assert route.distance_to_final_goal(0.0, 6.0) == pytest.approx(2.8)
 
 
+def test_end_waits_for_the_finish_line_a_dog_at_the_goal_from_outside_goes_back_through_it():
+    """The final goal (0, 8.8) reached along the route, across the line at y = 8: END may come. Reached
+    from the side (round the last corridor's cones): the END test reads infinity and the carrot is the
+    route 4 m before the line until the dog is there; then through the line, END may come."""
+    planning = Planning(PlanningConfig(), corridor_track())
+    for y in (7.5, 7.9, 8.1, 8.6):
+        to_goal = planning.end_distance(0.0, y, True, 0.3)
+    assert planning.route.crossed and to_goal == pytest.approx(0.2)
+
+    planning = Planning(PlanningConfig(), corridor_track())
+    route = planning.route
+    for x in (2.0, 1.0, 0.1):
+        to_goal = planning.end_distance(x, 8.8, True, 0.3)
+    assert to_goal == math.inf and route.approaching and not route.crossed
+    np.testing.assert_allclose(route.goal(0.1, 8.8), (0.0, 4.0))
+    assert planning.end_distance(0.05, 4.1, True, 0.3) == pytest.approx(math.hypot(0.05, 4.7))  # there: approach over
+    assert not route.approaching
+    for y in (6.0, 7.9, 8.1):
+        planning.end_distance(0.0, y, True, 0.3)
+    assert route.crossed and planning.end_distance(0.0, 8.7, True, 0.3) == pytest.approx(0.1)
+
+    planning = Planning(PlanningConfig(), corridor_track())  # not following the path (a climb): as before
+    assert planning.end_distance(0.1, 8.8, False, 0.3) == pytest.approx(0.1) and not planning.route.approaching
+    planning.reset()
+    assert not planning.route.crossed and planning.route._last_xy is None
+
+
 def test_replan_finds_a_path_and_replans_at_its_rate():
     planning = Planning(PlanningConfig(), corridor_track())
     assert planning.due(3) and planning.path is None  # no plan yet: any step plans
