@@ -353,7 +353,9 @@ def suite_baseline_table(root: Path) -> str:
     return "\n".join([*lines, "", f"`{command}` (and the same with {others})", "", provenance_note(paths)]) + "\n"
 
 
-ANY_COURSE = "climb-integrals/expert_{rule}_{suite}.json"
+#: The expert's suite JSONs, newest study first: a suite re-measured by a later study (only those a
+#: change could move) is read from it, the others from the study before.
+ANY_COURSE = ("finish-line/expert_{rule}_{suite}.json", "climb-integrals/expert_{rule}_{suite}.json")
 #: (label, the JSON of each suite (None: not measured), the --expert-config of the command)
 MAP1_RULE_ROWS = (
     ("new default: map 1 by height over the local ground", "relative", ""),
@@ -372,13 +374,13 @@ def map1_rules_table(root: Path) -> str:
     ]
     paths: list[Path] = []
     for suite in SUITE_BASELINE_SUITES:
-        rows = [(label, ANY_COURSE.format(rule=rule, suite=suite)) for label, rule, _ in MAP1_RULE_ROWS]
-        for label, pattern in rows:
-            found = experiment_files(root, [pattern]) if (root / EXPERIMENTS / pattern).exists() else []
+        for label, rule, _ in MAP1_RULE_ROWS:
+            found = [pattern.format(rule=rule, suite=suite) for pattern in ANY_COURSE]
+            found = [pattern for pattern in found if (root / EXPERIMENTS / pattern).exists()][:1]
             if not found:
                 continue
-            paths += found
-            lines.append(suite_row(found[0], f"`{suite}` | {label}"))
+            paths += experiment_files(root, found)
+            lines.append(suite_row(paths[-1], f"`{suite}` | {label}"))
     base = f"awesomedog evaluate --policy expert --suite test-medium --courses 100 --workers 2 --seed 0 {JITTER}"
     commands = [
         f"`{base}` (and each suite); "
@@ -388,7 +390,7 @@ def map1_rules_table(root: Path) -> str:
     return "\n".join([*lines, "", *commands, "", provenance_note(paths)]) + "\n"
 
 
-LEADERBOARD = "ppo-scan-warm/leaderboard_{suite}.json"
+LEADERBOARD = "finish-line/leaderboard_{suite}.json"
 LEADERBOARD_SUITES = ("test-easy", "test-medium")
 
 
