@@ -87,6 +87,13 @@ class StageClock:
 
         return timed
 
+    def split(self, cpu_time: float) -> dict[str, float]:
+        """CPU seconds by stage, in :data:`STAGES` order, and "episode loop (rest)": the lap's
+        ``cpu_time`` outside every stage (the rows add up to it)."""
+        named = {name: self.seconds[name] for name, _, _ in STAGES if name in self.seconds}
+        named["episode loop (rest)"] = cpu_time - sum(self.seconds.values())
+        return named
+
 
 @contextmanager
 def timed_stages(clock: StageClock) -> Iterator[None]:
@@ -135,7 +142,7 @@ def measure(quick: bool = False) -> list[dict[str, Any]]:
     (``stages``: :data:`STAGES` and the episode loop's rest), a row for bench_table.py."""
     clock = StageClock()
     r = lap(clock=clock)
-    stages = {**clock.seconds, "episode loop (rest)": r["cpu_time"] - sum(clock.seconds.values())}
+    stages = clock.split(r["cpu_time"])
     return [
         {
             "item": "5",
@@ -156,12 +163,8 @@ def measure(quick: bool = False) -> list[dict[str, Any]]:
 def stage_table(clock: StageClock, cpu_time: float, sim_time: float) -> str:
     """Markdown rows: each stage's CPU seconds, share of the lap, calls and ms per call."""
     rows = ["| stage | CPU s | share | calls | ms per call |", "|---|---:|---:|---:|---:|"]
-    named = dict(clock.seconds)
-    named["episode loop (rest)"] = cpu_time - sum(clock.seconds.values())
-    for name, _, _ in (*STAGES, ("episode loop (rest)", None, "")):
-        if name not in named:
-            continue
-        sec, calls = named[name], clock.calls.get(name, 1)
+    for name, sec in clock.split(cpu_time).items():
+        calls = clock.calls.get(name, 1)
         rows.append(f"| {name} | {sec:.2f} | {sec / cpu_time:.0%} | {calls} | {sec / calls * 1e3:.2f} |")
     rows.append(f"| **lap** ({sim_time:.1f} s simulated) | **{cpu_time:.2f}** | 100% | | |")
     return "\n".join(rows)

@@ -99,6 +99,8 @@ def test_the_lap_stage_clock_takes_the_inner_stages_out_and_restores_the_methods
     outer()
     assert clock.calls == {"inner": 1, "outer": 1}
     assert clock.seconds["inner"] >= 0.05 and 0.02 <= clock.seconds["outer"] < 0.04
+    split = clock.split(1.0)  # names not in STAGES are kept in the total only: the rest is what they leave
+    assert split == {"episode loop (rest)": pytest.approx(1.0 - clock.seconds["inner"] - clock.seconds["outer"])}
     before = [owner.__dict__[attr] if isinstance(owner, type) else getattr(owner, attr) for _, owner, attr in lap.STAGES]
     with lap.timed_stages(lap.StageClock()):
         assert lap.DogPhysics.__dict__["step"] is not before[0]
