@@ -415,10 +415,11 @@ def fit_cone(
     slope = (shape.base_diameter - shape.top_diameter) / 2 / shape.height
     mean = xy.mean(axis=0)
     away = mean - np.asarray(viewer_xy, dtype=float)
-    centre = mean + away / max(float(np.linalg.norm(away)), 1e-9) * float(cone_radius(shape, pts[:, 2] - base).mean())
+    start_radius = cone_radius(shape, pts[:, 2] - base)  # m, each point's, at the starting base
+    centre = mean + away / max(float(np.linalg.norm(away)), 1e-9) * float(start_radius.mean())
 
     # On a known base each point's apothem (the radius at its height) is the same in every iteration.
-    fixed_apothem = None if free else cone_radius(shape, pts[:, 2] - base) * apothem_ratio()
+    fixed_apothem = None if free else start_radius * apothem_ratio()
 
     def residual(centre: np.ndarray, base: float) -> tuple[np.ndarray, np.ndarray]:
         rel = xy - centre
