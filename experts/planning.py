@@ -54,11 +54,10 @@ class RouteGoal:
         self.points = np.vstack([track.centerline, self.final_goal])  # (N, 2) world m
         self.progress = CenterlineProgress(self.points)
         self.approach_point = self._point_at(self.progress.project(np.asarray(track.finish_point)) - config.lookahead)
-        self.s: float | None = None  # m along the route of the dog's last projection (None: not yet)
         self.reset()
 
     def reset(self) -> None:
-        self.s = None
+        self.s: float | None = None  # m along the route of the dog's last projection (None: not yet)
         self.crossed = False  # whether the dog's pose crossed the finish line this lap
         self.approaching = False  # on the way back to the approach point (see approach_finish)
         self._last_xy: tuple[float, float] | None = None
