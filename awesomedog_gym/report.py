@@ -375,11 +375,11 @@ def map1_rules_table(root: Path) -> str:
     paths: list[Path] = []
     for suite in SUITE_BASELINE_SUITES:
         for label, rule, _ in MAP1_RULE_ROWS:
-            found = [pattern.format(rule=rule, suite=suite) for pattern in ANY_COURSE]
-            found = [pattern for pattern in found if (root / EXPERIMENTS / pattern).exists()][:1]
-            if not found:
+            candidates = (pattern.format(rule=rule, suite=suite) for pattern in ANY_COURSE)
+            newest = next((name for name in candidates if (root / EXPERIMENTS / name).exists()), None)
+            if newest is None:
                 continue
-            paths += experiment_files(root, found)
+            paths += experiment_files(root, [newest])
             lines.append(suite_row(paths[-1], f"`{suite}` | {label}"))
     base = f"awesomedog evaluate --policy expert --suite test-medium --courses 100 --workers 2 --seed 0 {JITTER}"
     commands = [
