@@ -6,7 +6,7 @@ obstacle is *passed* when the lap's progress went beyond its far end, *fell at* 
 happened near it (the census names the nearest block), *stopped at* when the lap ended on or before
 it without a fall (a time-out), and *not reached* after a failure earlier on the route. Prints a
 markdown table by kind (step, stair, hump) and rise (a step's height, a stair's larger tier rise, a
-hump's peak), each with passed / tried and its Wilson 95% interval.
+hump's peak), each with passed / tried and, from 10 tried, its Wilson 95% interval (``report.rate``).
 
     python benchmarks/climb_outcomes.py census_a.json [census_b.json ...] [--json out.json]
 """
@@ -22,9 +22,9 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-from awesomedog_gym.metrics import wilson_interval
 from awesomedog_gym.progress import CenterlineProgress
 from awesomedog_gym.provenance import write_result_json
+from awesomedog_gym.report import rate
 from awesomedog_gym.suites import CourseSpec, SuiteError
 from awesomedog_gym.track import Track
 
@@ -100,7 +100,7 @@ def outcomes(lap: dict[str, Any], track: Track) -> list[tuple[Obstacle, str]]:
 
 def rise_bin(rise: float) -> str:
     lo, hi = next((lo, hi) for lo, hi in zip(RISE_BINS, RISE_BINS[1:]) if lo <= rise < hi)
-    return f"{lo:.2f}-{min(hi, 1.0):.2f}" if hi < 1.0 else f">= {lo:.2f}"
+    return f"{lo:.2f}-{hi:.2f}" if hi < 1.0 else f">= {lo:.2f}"
 
 
 def table(rows: list[dict[str, Any]]) -> str:
@@ -111,12 +111,8 @@ def table(rows: list[dict[str, Any]]) -> str:
     lines = ["| kind | rise (m) | passed / tried | falls | stops | not reached |", "|---|---|---|---:|---:|---:|"]
     for (kind, rise), c in sorted(counts.items()):
         tried = c["passed"] + c["fell at"] + c["stopped at"]
-        if tried:
-            lo, hi = wilson_interval(c["passed"], tried)
-            rate = f"{c['passed']}/{tried} = {100 * c['passed'] / tried:.0f}% ({100 * lo:.0f}-{100 * hi:.0f}%)"
-        else:
-            rate = "0/0"
-        lines.append(f"| {kind} | {rise} | {rate} | {c['fell at']} | {c['stopped at']} | {c['not reached']} |")
+        passed = rate(c["passed"], tried)
+        lines.append(f"| {kind} | {rise} | {passed} | {c['fell at']} | {c['stopped at']} | {c['not reached']} |")
     return "\n".join(lines)
 
 
