@@ -286,8 +286,16 @@ class Controller:
         return self.fixed_commands[mode]
 
     def set_yaw_command(self, yaw: float, target_yaw: float) -> Command:
-        """SET_YAW: turn on the spot, CW or CCW by the sign of the yaw error (target - yaw)."""
-        return self.fixed_commands[turn_mode(wrap_angle(target_yaw - yaw))]
+        """SET_YAW: turn on the spot towards ``target_yaw`` (rad). The original law turns at its fixed
+        rate (turn 6), CW or CCW by the sign of the yaw error (target - yaw); the tuned law turns by
+        ``turn_gain`` per rad of it, clamped at ``max_turn``, as its heading law does: a small error
+        is turned out slowly, where a jolt of turn 6 leaves the trot spinning on past it."""
+        error = wrap_angle(target_yaw - yaw)
+        if self.law == "tuned":
+            stop = self.fixed_commands[Mode.STOP]
+            turn = min(max(-self.turn_gain * error, -self.max_turn), self.max_turn)
+            return Command(stop.speed, turn, stop.amplitude)
+        return self.fixed_commands[turn_mode(error)]
 
 
 __getattr__ = module_getattr(__name__, {"FIXED_COMMANDS": "ORIGINAL_FIXED_COMMANDS"}, globals())

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from awesomedog_gym.control import Command
-from awesomedog_gym.experts.controller import ORIGINAL_CONTROLLER, ORIGINAL_FIXED_COMMANDS, Controller
+from awesomedog_gym.experts.controller import ORIGINAL_CONTROLLER, ORIGINAL_FIXED_COMMANDS, Controller, ControllerConfig
 from awesomedog_gym.experts.state_machine import Mode, State
 from awesomedog_gym.experts.trajectory import Waypoint, select_waypoint
 
@@ -91,6 +91,19 @@ def test_set_yaw_command_by_error_sign():
     assert ctl.set_yaw_command(0.0, 1.0).turn == -6.0  # target counter-clockwise
     assert ctl.set_yaw_command(0.0, -1.0).turn == 6.0
     assert ctl.set_yaw_command(3.0, -3.0).turn == -6.0  # short way across +-pi
+
+
+def test_tuned_set_yaw_turns_a_small_error_out_slowly():
+    """The tuned law turns on the spot in proportion to the yaw error (turn_gain per rad) up to
+    max_turn; the original turns at 6 whatever the error."""
+    tuned = Controller(ControllerConfig())
+    small = tuned.set_yaw_command(0.0, 0.1)  # 0.1 rad counter-clockwise
+    assert small.turn == pytest.approx(-tuned.turn_gain * 0.1) and -6.0 < small.turn < 0.0
+    assert (small.speed, small.amplitude) == (0.0, 1.0)
+    assert tuned.set_yaw_command(0.0, -0.1).turn == pytest.approx(tuned.turn_gain * 0.1)
+    assert tuned.set_yaw_command(0.0, 1.0).turn == -6.0  # saturated beyond 0.5 rad
+    assert tuned.set_yaw_command(3.0, -3.0).turn < 0.0  # the short way across +-pi
+    assert Controller(ORIGINAL_CONTROLLER).set_yaw_command(0.0, 0.1).turn == -6.0
 
 
 def test_gains_are_parameters():
