@@ -23,7 +23,7 @@ command is padded with those values. A zero command (|speed| <= 0.02, |turn| <= 
 brings the dog to a standstill with all feet down.
 
 :class:`ScriptedGait` is a trot in Cartesian foot space (diagonal pairs FL+RR / FR+RL half a
-period apart, period 0.4 s, duty 0.6): stance feet sweep backwards at the body speed, swing
+period apart, period 0.4 s, duty 0.6, the trunk at :data:`TROT_HEIGHT`, 0.195 m): stance feet sweep backwards at the body speed, swing
 feet lift, advance to the next touchdown point (half a stance stride ahead) and come down.
 Outer loops on the measured state: an integral speed loop on the body-frame forward
 velocity (the open-loop stride already tracks within a few %; a proportional term made the
@@ -54,7 +54,7 @@ import numpy as np
 from awesomedog_gym.clipping import clamp_scalar as _clamp
 from awesomedog_gym.clipping import clip
 from awesomedog_gym.control import AMPLITUDE_RANGE, CONTROL_DT, SPEED_RANGE, TURN_RANGE, clip_command, clip_command_values  # noqa: F401  (re-exported)
-from awesomedog_gym.robot import FOOT_RADIUS, HIP_X, HIP_Y, NOMINAL_HEIGHT, SHANK_LENGTH, THIGH_LENGTH, RobotState, leg_ik
+from awesomedog_gym.robot import FOOT_RADIUS, HIP_X, HIP_Y, SHANK_LENGTH, THIGH_LENGTH, RobotState, leg_ik
 
 # Leg geometry in LEGS order (FL, FR, RL, RR).
 LEG_X = np.array([HIP_X, HIP_X, -HIP_X, -HIP_X])
@@ -67,6 +67,16 @@ INTEGRAL_LEAK = 0.05
 _EYE3 = np.eye(3)
 _EYE3.flags.writeable = False
 LEG_LENGTH = THIGH_LENGTH + SHANK_LENGTH
+#: The farthest a leg target reaches, hip to foot centre, as a fraction of LEG_LENGTH (the knee kept off its stop).
+REACH_FRACTION = 0.98
+#: The highest rise (step, or stair tier over the tier below) the scripted gait climbs (generalisation.md), m.
+CLIMB_LIMIT = 0.10
+#: The trot's trunk height, m (trunk centre over the ground under the stance feet): the highest at which
+#: a hind stance foot still holds the lower ground while the trunk has risen by CLIMB_LIMIT onto a step,
+#: REACH_FRACTION x LEG_LENGTH + FOOT_RADIUS - CLIMB_LIMIT = 0.2754 + 0.02 - 0.10 = 0.195 m. At the
+#: standing pose's NOMINAL_HEIGHT (0.25 m) a leg has 0.045 m of reach left and the climbs of 0.08-0.10 m
+#: failed half the time (docs/experiments/trot-height).
+TROT_HEIGHT = round(REACH_FRACTION * LEG_LENGTH + FOOT_RADIUS - CLIMB_LIMIT, 3)
 HIP_RANGE = 1.6  # joint and ctrl ranges of robot.xml
 KNEE_RANGE = (-2.7, -0.1)
 
@@ -139,7 +149,7 @@ class ScriptedGaitConfig:
     # trot timing and posture
     period: float = 0.4  # trot cycle, s
     duty: float = 0.6  # stance fraction of the cycle (0.5 = no double support)
-    height: float = NOMINAL_HEIGHT  # trunk centre over the feet, m
+    height: float = TROT_HEIGHT  # trunk centre over the feet, m
     step_height: float = 0.045  # swing apex at amplitude 1, m (scaled down below amplitude 1)
     climb_step_height: float = 0.11  # swing apex at amplitude 1.4, m (linear from amplitude 1, extrapolated to 1.6)
     max_foot_x: float = 0.14  # |foot x| limit relative to the hip, m
@@ -371,7 +381,7 @@ class ScriptedGait:
         contact = state.foot_contact.tolist() if type(state.foot_contact) is np.ndarray else list(state.foot_contact)
         search_step = c.search_rate * dt
         search_max = c.search_max * k
-        r_max2 = (0.98 * LEG_LENGTH) ** 2
+        r_max2 = (REACH_FRACTION * LEG_LENGTH) ** 2
         found_list, search = self.found, self.search
         out_x, out_z = [0.0] * 4, [0.0] * 4
         for leg in range(4):

@@ -28,6 +28,7 @@ from awesomedog_gym.gait import (
     LEG_LENGTH,
     LEG_X,
     LEG_Y,
+    REACH_FRACTION,
     ScriptedGaitConfig,
 )
 from awesomedog_gym.robot import FOOT_RADIUS, HIP_Y, SHANK_LENGTH, THIGH_LENGTH, RobotState
@@ -198,7 +199,7 @@ class ScriptedGaitBatch:
         search[:] = np.where(searching, np.minimum(search + c.search_rate * dt, search_max), np.where(stance, search, 0.0))
         out_x = P[:, 0, :] - LEG_X[None, :]
         z = P[:, 2, :] - search
-        r_max2 = (0.98 * LEG_LENGTH) ** 2
+        r_max2 = (REACH_FRACTION * LEG_LENGTH) ** 2
         out_z = np.maximum(z, -np.sqrt(np.maximum(r_max2 - out_x * out_x, 1e-6)))
         return _joints_from_feet(out_x, out_z)
 

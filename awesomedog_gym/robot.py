@@ -30,7 +30,8 @@ HIP_X = 0.175  # fore-aft offset of the hips from the trunk centre, m
 HIP_Y = 0.165  # lateral offset of the leg planes, m
 SPAWN_HEIGHT = 0.285  # trunk centre height at spawn, m (course.md)
 
-# Standing pose: feet under the hips at a trunk height of NOMINAL_HEIGHT.
+# Standing pose (the spawn's and the joint actions' zero): feet under the hips at a trunk height of
+# NOMINAL_HEIGHT. The scripted trot holds its trunk lower, at gait.TROT_HEIGHT, to climb.
 NOMINAL_HEIGHT = 0.25
 
 

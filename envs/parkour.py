@@ -105,7 +105,9 @@ uniform spawn jitter), ``frame_skip`` (physics steps per action), ``timestep``,
   went unseen). ``odometry_z_noise`` (height drift of the pose, off by default) added: with it
   at 0 the observations and random draws are the same as before. ``observe_route`` (the ``route``
   observation, off by default) added. ``command_slew`` (a rate limit on the commanded speed and turn,
-  off by default) added.
+  off by default) added. The scripted gait trots with its trunk at ``gait.TROT_HEIGHT`` (0.195 m,
+  the standing pose's 0.25 m before): the same commands climb the 0.08-0.10 m steps far more often,
+  and every lap differs from those measured before (docs/experiments/trot-height).
 """
 
 from __future__ import annotations

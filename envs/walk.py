@@ -127,6 +127,11 @@ scan. Off by default.
 ``start_yaw_jitter`` (0.3 rad), ``reset_noise_scale`` (0.02 rad), ``domain_randomization``,
 ``frame_skip`` (10), ``timestep`` (0.002), the reward weights and sigmas above,
 ``foot_clearance_height``, ``fall_height``, ``render_mode``, ``width``/``height``/``camera_name`` (rendering).
+
+## Version History
+- v0: the residual mode's base, the scripted gait, trots with its trunk at ``gait.TROT_HEIGHT``
+  (0.195 m; the standing pose's 0.25 m before, docs/experiments/trot-height). A saved residual
+  keeps the base gait it was trained on (its metadata's ``base_gait``).
 """
 
 from __future__ import annotations

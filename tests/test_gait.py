@@ -15,6 +15,7 @@ import pytest
 
 from awesomedog_gym.gait import (
     AMPLITUDE_RANGE,
+    TROT_HEIGHT,
     Gait,
     ScriptedGait,
     ScriptedGaitConfig,
@@ -22,7 +23,7 @@ from awesomedog_gym.gait import (
     clip_command,
 )
 from awesomedog_gym.gait_sim import flat_track, line_follower, simulate
-from awesomedog_gym.robot import DEFAULT_POSE, RobotReader, RobotState
+from awesomedog_gym.robot import DEFAULT_POSE, FOOT_RADIUS, NOMINAL_HEIGHT, RobotReader, RobotState, leg_ik
 from awesomedog_gym.track import Track
 from awesomedog_gym.world import build_world
 
@@ -69,9 +70,11 @@ def test_interface_and_command_clipping():
             q = gait.targets(np.array(cmd), _state())
             assert q.shape == (8,) and np.all(np.isfinite(q))
             assert np.all(np.abs(q[0::2]) <= 1.6) and np.all((q[1::2] >= -2.7) & (q[1::2] <= -0.1))
-    # a zero command right after reset holds the standing pose
+    # a zero command right after reset holds the feet under the hips at the trot's height (not the spawn's pose)
     gait.reset()
-    np.testing.assert_allclose(gait.targets(np.zeros(3), _state()), DEFAULT_POSE, atol=1e-6)
+    hip, knee = leg_ik(0.0, -(TROT_HEIGHT - FOOT_RADIUS))
+    np.testing.assert_allclose(gait.targets(np.zeros(3), _state()), [float(hip), float(knee)] * 4, atol=1e-6)
+    assert TROT_HEIGHT < NOMINAL_HEIGHT
     with pytest.raises(TypeError):
         ScriptedGait(no_such_parameter=1.0)
     assert ScriptedGait(ScriptedGaitConfig(period=0.5), duty=0.55).cfg.period == 0.5
