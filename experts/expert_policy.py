@@ -87,8 +87,12 @@ class ExpertPolicy:
         self.joint_action_scale = joint_action_scale
         if action_kind == "joint" and gait is None:
             from awesomedog_gym.gait import ScriptedGait
+            from awesomedog_gym.robot import NOMINAL_HEIGHT
 
-            gait = ScriptedGait()
+            # ParkourJoint-v0's actions are offsets of at most action_scale (0.6 rad) from the standing
+            # pose; the trot's own height (TROT_HEIGHT) bends the knees past that, so here it trots
+            # at the standing height, whose targets the box holds.
+            gait = ScriptedGait(height=NOMINAL_HEIGHT)
         if action_kind == "joint" and getattr(gait, "height_scan_pattern", None) is not None:
             raise ValueError(
                 "this gait reads a height scan of the terrain, which ParkourJoint-v0's observation does not "
