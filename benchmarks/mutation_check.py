@@ -206,6 +206,22 @@ MUTATIONS: tuple[Mutation, ...] = (
         ("tests/test_walk.py::test_rgb_render_switches_models",),
         "the renderer is not rebuilt when Walk-v0 swaps its terrain model",
     ),
+    Mutation(
+        "set_yaw_fixed_turn",
+        "experts/controller.py",
+        'if self.law == "tuned":\n            stop = self.fixed_commands[Mode.STOP]',
+        "if False:\n            stop = self.fixed_commands[Mode.STOP]",
+        ("tests/test_controller.py::test_tuned_set_yaw_turns_a_small_error_out_slowly",),
+        "the tuned law's SET_YAW turns a small yaw error out at the fixed turn 6 (it spins on past the heading)",
+    ),
+    Mutation(
+        "trot_at_the_standing_height",
+        "awesomedog_gym/gait.py",
+        "    height: float = TROT_HEIGHT  # trunk centre over the feet, m",
+        "    height: float = 0.25  # trunk centre over the feet, m",
+        ("tests/test_gait.py::test_interface_and_command_clipping",),
+        "the scripted trot holds its trunk at the standing pose's 0.25 m, where a leg has no reach left for a step",
+    ),
 )
 
 
