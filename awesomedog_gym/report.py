@@ -244,12 +244,12 @@ EXPERT_ROWS = [
     LapRow(
         "expert, start jitter 0.1 m, 10 deg",
         f"awesomedog evaluate --policy expert --episodes 20 --seed 100 {JITTER}",
-        ("climb-integrals/course_jitter.json",),
+        ("trot-height/course_jitter.json",),
     ),
     LapRow(
         "expert, jitter + odometry drift 0.03 m/m",
         f"awesomedog evaluate --policy expert --episodes 20 --seed 100 {JITTER} --odometry-noise 0.03",
-        ("climb-integrals/course_drift.json",),
+        ("trot-height/course_drift.json",),
     ),
 ]
 
@@ -355,7 +355,11 @@ def suite_baseline_table(root: Path) -> str:
 
 #: The expert's suite JSONs, newest study first: a suite re-measured by a later study (only those a
 #: change could move) is read from it, the others from the study before.
-ANY_COURSE = ("finish-line/expert_{rule}_{suite}.json", "climb-integrals/expert_{rule}_{suite}.json")
+ANY_COURSE = (
+    "trot-height/expert_{rule}_{suite}.json",
+    "finish-line/expert_{rule}_{suite}.json",
+    "climb-integrals/expert_{rule}_{suite}.json",
+)
 #: (label, the JSON of each suite (None: not measured), the --expert-config of the command)
 MAP1_RULE_ROWS = (
     ("new default: map 1 by height over the local ground", "relative", ""),
@@ -390,7 +394,8 @@ def map1_rules_table(root: Path) -> str:
     return "\n".join([*lines, "", *commands, "", provenance_note(paths)]) + "\n"
 
 
-LEADERBOARD = "finish-line/leaderboard_{suite}.json"
+#: The leaderboard's JSONs, newest study first: each suite is read from the newest study that ran it.
+LEADERBOARD = ("trot-height/leaderboard_{suite}.json", "finish-line/leaderboard_{suite}.json")
 LEADERBOARD_SUITES = ("test-easy", "test-medium")
 
 
@@ -424,19 +429,21 @@ def leaderboard_table(root: Path) -> str:
         "| suite | agent | laps | finished | finished, no cone | falls | mean lap (s) | lap time / expert's |",
         "|---|---|---:|---|---|---:|---:|---:|",
     ]
-    paths = []
+    paths, names = [], []
     for suite in LEADERBOARD_SUITES:
-        pattern = LEADERBOARD.format(suite=suite)
-        if not (root / EXPERIMENTS / pattern).exists():
+        candidates = (pattern.format(suite=suite) for pattern in LEADERBOARD)
+        newest = next((name for name in candidates if (root / EXPERIMENTS / name).exists()), None)
+        if newest is None:
             continue
-        paths += experiment_files(root, [pattern])
+        paths += experiment_files(root, [newest])
+        names.append(f"docs/experiments/{newest}")
         lines += leaderboard_rows(paths[-1], suite)
     if not paths:
-        raise ReportError(f"no leaderboard JSON under {root / EXPERIMENTS / Path(LEADERBOARD).parent}")
+        raise ReportError(f"no leaderboard JSON under {root / EXPERIMENTS} ({', '.join(LEADERBOARD)})")
     command = (
         "awesomedog compare --suite test-easy --courses 100 --workers 2 expert ppo-scan bc-depth dagger-depth dagger-depth-medium"
     )
-    where = f"docs/experiments/{LEADERBOARD.format(suite='SUITE')}"
+    where = ", ".join(names)
     return (
         "\n".join([*lines, "", f"`{command}` (and `--suite test-medium`; the JSONs: {where})", "", provenance_note(paths)]) + "\n"
     )

@@ -144,7 +144,7 @@ def test_docs_tables_are_the_generators_too():
 
 
 def test_the_leaderboard_table_reads_compare_json_and_names_a_broken_one(tmp_path):
-    folder = tmp_path / "docs" / "experiments" / Path(report.LEADERBOARD).parent
+    folder = tmp_path / "docs" / "experiments" / Path(report.LEADERBOARD[0]).parent
     folder.mkdir(parents=True)
     agents = [
         {
