@@ -23,8 +23,9 @@ command is padded with those values. A zero command (|speed| <= 0.02, |turn| <= 
 brings the dog to a standstill with all feet down.
 
 :class:`ScriptedGait` is a trot in Cartesian foot space (diagonal pairs FL+RR / FR+RL half a
-period apart, period 0.4 s, duty 0.6, the trunk at :data:`TROT_HEIGHT`, 0.195 m): stance feet sweep backwards at the body speed, swing
-feet lift, advance to the next touchdown point (half a stance stride ahead) and come down.
+period apart, period 0.4 s, duty 0.6, the trunk at :data:`TROT_HEIGHT`, 0.195 m): stance feet
+sweep backwards at the body speed, swing feet lift, advance to the next touchdown point (half a
+stance stride ahead) and come down.
 Outer loops on the measured state: an integral speed loop on the body-frame forward
 velocity (the open-loop stride already tracks within a few %; a proportional term made the
 trot fall at 0.75-1 m/s), a yaw-rate PI on the gyro (its integral holds the heading at turn
@@ -74,8 +75,8 @@ CLIMB_LIMIT = 0.10
 #: The trot's trunk height, m (trunk centre over the ground under the stance feet): the highest at which
 #: a hind stance foot still holds the lower ground while the trunk has risen by CLIMB_LIMIT onto a step,
 #: REACH_FRACTION x LEG_LENGTH + FOOT_RADIUS - CLIMB_LIMIT = 0.2754 + 0.02 - 0.10 = 0.195 m. At the
-#: standing pose's NOMINAL_HEIGHT (0.25 m) a leg has 0.045 m of reach left and the climbs of 0.08-0.10 m
-#: failed half the time (docs/experiments/trot-height).
+#: standing pose's NOMINAL_HEIGHT (0.25 m) a leg has 0.045 m of reach left, and the expert's laps passed
+#: 47% of the 0.09-0.10 m steps (90% at this height: docs/experiments/trot-height).
 TROT_HEIGHT = round(REACH_FRACTION * LEG_LENGTH + FOOT_RADIUS - CLIMB_LIMIT, 3)
 HIP_RANGE = 1.6  # joint and ctrl ranges of robot.xml
 KNEE_RANGE = (-2.7, -0.1)
