@@ -36,7 +36,6 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from awesomedog_gym.gait import CLIMB_LIMIT  # the highest rise the scripted gait climbs, m (re-exported)
 from awesomedog_gym.track import Bounds, Box, ConeShape, FinishLine, Pose2D, Ramp, Track, route_clearance
 
 #: Cone spacing along each wall, m (course.md: 0.375 m along each edge).
@@ -45,6 +44,8 @@ CONE_SPACING = 0.375
 DOG_HALF_WIDTH = 0.19
 #: The dog's length nose to tail (body 0.50 m), m: a straight part must hold it settled between obstacles.
 DOG_LENGTH = 0.5
+#: The highest rise (step, or stair tier over the tier below) the scripted gait climbs (generalisation.md), m.
+CLIMB_LIMIT = 0.10
 #: The steepest ramp (locomotion.md: 10 degrees worked, 15 failed), degrees.
 SLOPE_LIMIT_DEG = 12.0
 #: How far a block reaches past each corridor edge, so that the edge cones stand on it (course: 0.23-0.25 m), m.

@@ -55,6 +55,7 @@ import numpy as np
 from awesomedog_gym.clipping import clamp_scalar as _clamp
 from awesomedog_gym.clipping import clip
 from awesomedog_gym.control import AMPLITUDE_RANGE, CONTROL_DT, SPEED_RANGE, TURN_RANGE, clip_command, clip_command_values  # noqa: F401  (re-exported)
+from awesomedog_gym.course_gen import CLIMB_LIMIT  # the highest rise the gait climbs, m
 from awesomedog_gym.robot import FOOT_RADIUS, HIP_X, HIP_Y, SHANK_LENGTH, THIGH_LENGTH, RobotState, leg_ik
 
 # Leg geometry in LEGS order (FL, FR, RL, RR).
@@ -70,8 +71,6 @@ _EYE3.flags.writeable = False
 LEG_LENGTH = THIGH_LENGTH + SHANK_LENGTH
 #: The farthest a leg target reaches, hip to foot centre, as a fraction of LEG_LENGTH (the knee kept off its stop).
 REACH_FRACTION = 0.98
-#: The highest rise (step, or stair tier over the tier below) the scripted gait climbs (generalisation.md), m.
-CLIMB_LIMIT = 0.10
 #: The trot's trunk height, m (trunk centre over the ground under the stance feet): the highest at which
 #: a hind stance foot still holds the lower ground while the trunk has risen by CLIMB_LIMIT onto a step,
 #: REACH_FRACTION x LEG_LENGTH + FOOT_RADIUS - CLIMB_LIMIT = 0.2754 + 0.02 - 0.10 = 0.195 m. At the

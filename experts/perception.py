@@ -49,7 +49,7 @@ class PerceptionConfig:
     absolute band z in [``map1_min_z``, ``max_z``]."""
     obstacle_rise: float = _MAPPER.obstacle_rise
     """m: a cell rising more than this over its local ground is an obstacle (the mapper's 0.14). Midway between the
-    highest rise the scripted gait climbs (``gait.CLIMB_LIMIT``, 0.10 m) and a cone's 0.187 m,
+    highest rise the scripted gait climbs (``course_gen.CLIMB_LIMIT``, 0.10 m) and a cone's 0.187 m,
     leaving 4 cm either side for pose and depth error."""
     ground_radius: float = _MAPPER.ground_radius
     """m: how far around a cell its local ground is looked for (the mapper's 0.15). A cone's base radius (0.0725 m) plus
