@@ -258,9 +258,14 @@ class Controller:
                 magnitude = max(magnitude, float(self.hard_turn))
         return Command(speed, -direction * magnitude, self.amplitude)
 
+    def _tuned_turn(self, theta: float) -> float:
+        """The tuned law's turn for a heading error ``theta`` (rad, counter-clockwise positive):
+        ``turn_gain`` per rad, clamped at ``max_turn`` (positive turn = clockwise)."""
+        return min(max(-self.turn_gain * theta, -self.max_turn), self.max_turn)
+
     def _track_tuned(self, cos_t: float, cross: float, dist: float) -> Command:
         theta = math.atan2(cross, cos_t)  # from the heading to the target, counter-clockwise positive
-        turn = float(np.clip(-self.turn_gain * theta, -self.max_turn, self.max_turn))
+        turn = self._tuned_turn(theta)
         gain = (cos_t - self.slow_cos) / (1.0 - self.slow_cos)
         speed = self.max_speed * min(max(gain, 0.0), 1.0) * min(1.0, self.speed_for(dist) / max(self.max_speed, 1e-9))
         if cos_t > 0.5:
@@ -293,8 +298,7 @@ class Controller:
         error = wrap_angle(target_yaw - yaw)
         if self.law == "tuned":
             stop = self.fixed_commands[Mode.STOP]
-            turn = min(max(-self.turn_gain * error, -self.max_turn), self.max_turn)
-            return Command(stop.speed, turn, stop.amplitude)
+            return Command(stop.speed, self._tuned_turn(error), stop.amplitude)
         return self.fixed_commands[turn_mode(error)]
 
 
