@@ -353,6 +353,13 @@ def suite_baseline_table(root: Path) -> str:
     return "\n".join([*lines, "", f"`{command}` (and the same with {others})", "", provenance_note(paths)]) + "\n"
 
 
+def newest_study(root: Path, patterns: tuple[str, ...], **fields: str) -> str | None:
+    """The first of ``patterns`` (paths under docs/experiments, newest study first), filled in with
+    ``fields``, whose file exists; None if none does."""
+    candidates = (pattern.format(**fields) for pattern in patterns)
+    return next((name for name in candidates if (root / EXPERIMENTS / name).exists()), None)
+
+
 #: The expert's suite JSONs, newest study first: a suite re-measured by a later study (only those a
 #: change could move) is read from it, the others from the study before.
 ANY_COURSE = (
@@ -379,8 +386,7 @@ def map1_rules_table(root: Path) -> str:
     paths: list[Path] = []
     for suite in SUITE_BASELINE_SUITES:
         for label, rule, _ in MAP1_RULE_ROWS:
-            candidates = (pattern.format(rule=rule, suite=suite) for pattern in ANY_COURSE)
-            newest = next((name for name in candidates if (root / EXPERIMENTS / name).exists()), None)
+            newest = newest_study(root, ANY_COURSE, rule=rule, suite=suite)
             if newest is None:
                 continue
             paths += experiment_files(root, [newest])
@@ -431,8 +437,7 @@ def leaderboard_table(root: Path) -> str:
     ]
     paths, names = [], []
     for suite in LEADERBOARD_SUITES:
-        candidates = (pattern.format(suite=suite) for pattern in LEADERBOARD)
-        newest = next((name for name in candidates if (root / EXPERIMENTS / name).exists()), None)
+        newest = newest_study(root, LEADERBOARD, suite=suite)
         if newest is None:
             continue
         paths += experiment_files(root, [newest])
