@@ -392,6 +392,107 @@ def polygon_radius(apothem: np.ndarray, angle: np.ndarray, sides: int = CONE_SID
     return apothem / np.cos(np.mod(np.asarray(angle, dtype=float), sector) - sector / 2)
 
 
+def fit_cones_batch(
+    points: np.ndarray,
+    starts: np.ndarray,
+    base_z: np.ndarray,
+    viewer_xy: np.ndarray,
+    shape: ConeShape,
+    sigma: float = 0.003,
+    iterations: int = 10,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Centres (K, 2) m, rms (K,) m and the centres' variances (K,) m^2 (the trace of their
+    covariance) of K cones ``shape`` at once, each fitted to its own points: cone k's are
+    ``points[starts[k]:starts[k + 1]]`` (``points`` (N, 3) in blob order, ``starts`` (K,) the
+    first index of each), standing at ``base_z[k]`` m (NaN: unknown, fitted too, started at its
+    lowest point), all seen from ``viewer_xy`` (2,).
+
+    Gauss-Newton on the distances from the axis minus the (polygonal, :func:`cone_radius`) radius
+    at each point's height and bearing, started behind the points (the side seen faces the
+    viewer); every cone steps until its step is under a micrometre (then it is held) or
+    ``iterations`` have run, one vectorised pass over all points per iteration. The variance is
+    the residual's (at least ``sigma`` m, the mesh's deviation from a round cone) through the
+    fit's information, so a narrow arc or a free base counts for less. A cone whose normal
+    equations are singular gets rms and variance inf."""
+    pts = np.asarray(points, dtype=float).reshape(-1, 3)
+    starts = np.asarray(starts, dtype=np.int64).reshape(-1)
+    k = len(starts)
+    if k == 0:
+        return np.empty((0, 2)), np.empty(0), np.empty(0)
+    counts = np.diff(np.append(starts, len(pts)))
+    blob = np.repeat(np.arange(k), counts)  # each point's cone
+    xy, z = pts[:, :2], pts[:, 2]
+    base = np.asarray(base_z, dtype=float).reshape(-1).copy()
+    free = np.isnan(base)
+    lowest = np.minimum.reduceat(z, starts)
+    base[free] = lowest[free]
+    free_pt = free[blob]
+    slope = (shape.base_diameter - shape.top_diameter) / 2 / shape.height
+    ratio = apothem_ratio()
+
+    def sums(values: np.ndarray) -> np.ndarray:
+        return np.add.reduceat(values, starts)
+
+    mean = np.column_stack([sums(xy[:, 0]), sums(xy[:, 1])]) / counts[:, None]
+    away = mean - np.asarray(viewer_xy, dtype=float)
+    start_radius = cone_radius(shape, z - base[blob])  # m, each point's, at the starting base
+    away_norm = np.maximum(np.hypot(away[:, 0], away[:, 1]), 1e-9)
+    centre = mean + away / away_norm[:, None] * (sums(start_radius) / counts)[:, None]
+
+    def residual(centre: np.ndarray, base: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Each point's residual (m) and its derivatives along the centre's x and y."""
+        rel = xy - centre[blob]
+        dist = np.maximum(np.sqrt(rel[:, 0] * rel[:, 0] + rel[:, 1] * rel[:, 1]), 1e-9)
+        apothem = cone_radius(shape, z - base[blob]) * ratio
+        res = dist - polygon_radius(apothem, np.arctan2(rel[:, 1], rel[:, 0]))
+        return res, -rel[:, 0] / dist, -rel[:, 1] / dist
+
+    def normal_equations(res: np.ndarray, jx: np.ndarray, jy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Per cone the information J^T J (K, 3, 3) and J^T r (K, 3); a known base's third
+        row and column are the identity's (its step is 0)."""
+        jb = np.where(free_pt, -slope, 0.0)
+        info = np.empty((k, 3, 3))
+        info[:, 0, 0] = sums(jx * jx)
+        info[:, 0, 1] = info[:, 1, 0] = sums(jx * jy)
+        info[:, 1, 1] = sums(jy * jy)
+        info[:, 0, 2] = info[:, 2, 0] = sums(jx * jb)
+        info[:, 1, 2] = info[:, 2, 1] = sums(jy * jb)
+        info[:, 2, 2] = np.where(free, sums(jb * jb), 1.0)
+        grad = np.column_stack([sums(jx * res), sums(jy * res), sums(jb * res)])
+        return info, grad
+
+    active = np.ones(k, dtype=bool)
+    singular = np.zeros(k, dtype=bool)
+    for _ in range(iterations):
+        res, jx, jy = residual(centre, base)
+        info, grad = normal_equations(res, jx, jy)
+        det = np.linalg.det(info)
+        singular |= active & ~(np.abs(det) > 0)
+        active &= ~singular
+        if not active.any():
+            break
+        step = np.zeros((k, 3))
+        step[active] = -np.linalg.solve(info[active], grad[active][:, :, None])[:, :, 0]
+        centre = centre + step[:, :2]
+        base = base + step[:, 2]
+        active &= np.abs(step).max(axis=1) >= 1e-6
+        if not active.any():
+            break
+    res, jx, jy = residual(centre, base)
+    rms = np.sqrt(sums(res * res) / counts)
+    info, _ = normal_equations(res, jx, jy)
+    det = np.linalg.det(info)
+    singular |= ~(np.abs(det) > 0)
+    sigma2 = np.maximum(rms, sigma) ** 2
+    variance = np.full(k, np.inf)
+    ok = ~singular
+    if ok.any():
+        cov = np.linalg.inv(info[ok])
+        variance[ok] = (cov[:, 0, 0] + cov[:, 1, 1]) * sigma2[ok]
+    rms[singular] = np.inf
+    return centre, rms, variance
+
+
 def fit_cone(
     points: np.ndarray,
     base_z: float | None,
@@ -402,59 +503,12 @@ def fit_cone(
 ) -> tuple[np.ndarray, float, float]:
     """Centre (2,) m, rms (m) and the centre's variance (m^2, the trace of its covariance) of the
     cone ``shape`` whose side holds ``points`` (N, 3), standing at ``base_z`` m (None: unknown,
-    fitted too, started at the lowest point), seen from ``viewer_xy`` (2,).
-
-    Gauss-Newton on the distances from the axis minus the (polygonal, :func:`cone_radius`) radius
-    at each point's height and bearing, started behind the points (the side seen faces the
-    viewer). The variance is the residual's (at least 1 mm, the mesh's deviation from a round
-    cone) through the fit's information, so a narrow arc or a free base counts for less."""
-    pts = np.asarray(points, dtype=float)
-    xy = pts[:, :2]
-    free = base_z is None
-    base = float(pts[:, 2].min()) if free else float(base_z)
-    slope = (shape.base_diameter - shape.top_diameter) / 2 / shape.height
-    mean = xy.mean(axis=0)
-    away = mean - np.asarray(viewer_xy, dtype=float)
-    start_radius = cone_radius(shape, pts[:, 2] - base)  # m, each point's, at the starting base
-    centre = mean + away / max(float(np.linalg.norm(away)), 1e-9) * float(start_radius.mean())
-
-    # On a known base each point's apothem (the radius at its height) is the same in every iteration.
-    fixed_apothem = None if free else start_radius * apothem_ratio()
-
-    def residual(centre: np.ndarray, base: float) -> tuple[np.ndarray, np.ndarray]:
-        rel = xy - centre
-        dist = np.maximum(np.sqrt(rel[:, 0] * rel[:, 0] + rel[:, 1] * rel[:, 1]), 1e-9)
-        apothem = fixed_apothem if fixed_apothem is not None else cone_radius(shape, pts[:, 2] - base) * apothem_ratio()
-        res = dist - polygon_radius(apothem, np.arctan2(rel[:, 1], rel[:, 0]))
-        jac = np.empty((len(xy), 3 if free else 2))
-        jac[:, 0] = -rel[:, 0] / dist
-        jac[:, 1] = -rel[:, 1] / dist
-        if free:
-            jac[:, 2] = -slope
-        return res, jac
-
-    info = np.eye(3 if free else 2)
-    for _ in range(iterations):
-        res, jac = residual(centre, base)
-        info = jac.T @ jac
-        try:
-            step = -np.linalg.solve(info, jac.T @ res)
-        except np.linalg.LinAlgError:
-            return centre, math.inf, math.inf
-        centre = centre + step[:2]
-        if free:
-            base += float(step[2])
-        if float(np.abs(step).max()) < 1e-6:
-            break
-    res, jac = residual(centre, base)
-    rms = float(np.sqrt(np.mean(res * res)))
-    sigma2 = max(rms, sigma) ** 2
-    try:
-        cov = np.linalg.inv(jac.T @ jac) * sigma2
-        variance = float(cov[0, 0] + cov[1, 1])
-    except np.linalg.LinAlgError:
-        variance = math.inf
-    return centre, rms, variance
+    fitted too, started at the lowest point), seen from ``viewer_xy`` (2,): :func:`fit_cones_batch`
+    for one cone."""
+    centres, rms, variance = fit_cones_batch(
+        points, np.zeros(1, dtype=np.int64), np.array([np.nan if base_z is None else base_z]), viewer_xy, shape, sigma, iterations
+    )
+    return centres[0], float(rms[0]), float(variance[0])
 
 
 def fit_cones(
@@ -470,9 +524,9 @@ def fit_cones(
     """The standing cones among a frame's points on steep surfaces ``steep`` (N, 3).
 
     Blobs of ``steep`` (:class:`BlobGrid`) with ``min_points`` and more, no wider than a cone's
-    base (plus a cell) and no higher than a cone, are fitted (:func:`fit_cone`): standing on the
+    base (plus a cell) and no higher than a cone, are fitted together (:func:`fit_cones_batch`): standing on the
     floor when their lowest point is within ``max_gap`` m of it, else on a base fitted too.
-    Those within ``max_rms`` of the cone's surface are cones (``sigma``: :func:`fit_cone`'s)."""
+    Those within ``max_rms`` of the cone's surface are cones (``sigma``: :func:`fit_cones_batch`'s)."""
     empty = ConeFit(np.empty((0, 2)), np.empty(0, dtype=np.int64), np.empty(0), np.empty(0))
     if len(steep) == 0:
         return empty
@@ -489,21 +543,24 @@ def fit_cones(
     candidates = np.flatnonzero((counts >= min_points) & (highest <= np.where(known, 0.0, lowest) + shape.height + cell))
     width = (shape.base_diameter + cell) * math.sqrt(2)
     order = np.argsort(labels, kind="stable")
+    sorted_pts = steep[order]
     bounds = np.concatenate([[0], np.cumsum(counts)])
-    centres, npts, rms, variance = [], [], [], []
-    for lab in candidates:  # one per blob (a few per frame), each fit vectorised over its points
-        blob = steep[order[bounds[lab] : bounds[lab + 1]]]
-        if float(np.hypot(*np.ptp(blob[:, :2], axis=0))) > width:
-            continue
-        centre, err, var = fit_cone(blob, 0.0 if known[lab] else None, viewer_xy, shape, sigma)
-        if err <= max_rms and math.isfinite(var):
-            centres.append(centre)
-            npts.append(len(blob))
-            rms.append(err)
-            variance.append(var)
-    if not centres:
+    span_x = np.maximum.reduceat(sorted_pts[:, 0], bounds[:-1]) - np.minimum.reduceat(sorted_pts[:, 0], bounds[:-1])
+    span_y = np.maximum.reduceat(sorted_pts[:, 1], bounds[:-1]) - np.minimum.reduceat(sorted_pts[:, 1], bounds[:-1])
+    candidates = candidates[np.hypot(span_x[candidates], span_y[candidates]) <= width]
+    if len(candidates) == 0:
         return empty
-    return ConeFit(np.array(centres), np.array(npts, dtype=np.int64), np.array(rms), np.array(variance))
+    # The candidates' points, blob after blob, and where each blob starts among them.
+    chosen = np.zeros(len(counts), dtype=bool)
+    chosen[candidates] = True
+    take = chosen[labels[order]]
+    starts = np.concatenate([[0], np.cumsum(counts[candidates])[:-1]])
+    base_z = np.where(known[candidates], 0.0, np.nan)
+    centres, rms, variance = fit_cones_batch(sorted_pts[take], starts, base_z, viewer_xy, shape, sigma)
+    good = (rms <= max_rms) & np.isfinite(variance)
+    if not good.any():
+        return empty
+    return ConeFit(centres[good], counts[candidates][good].astype(np.int64), rms[good], variance[good])
 
 
 def align_se2(

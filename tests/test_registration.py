@@ -15,6 +15,7 @@ from awesomedog_gym.experts.registration import (
     apply_se2,
     fit_cone,
     fit_cones,
+    fit_cones_batch,
     fit_floor_height,
     image_normals,
 )
@@ -111,6 +112,24 @@ def test_a_cone_seen_from_one_side_is_centred_to_a_millimetre(base_z):
     # The base unknown (fitted too): coarser, and the fit says so.
     free, _, free_variance = fit_cone(points, None, viewer, SHAPE)
     assert np.linalg.norm(free - centre) < 5e-3 and free_variance > variance
+
+
+def test_cones_fitted_together_are_each_fitted_as_alone():
+    """The batched fit keeps each cone's sums to its own points: three cones (one on a fitted
+    base, one of a few points that needs more iterations) come out as fitted one at a time."""
+    rng = np.random.default_rng(4)
+    viewer = np.array([0.2, -0.3])
+    parts = [cone_side((0.5, 1.0), 0.0, viewer, rng, n=50)[0], cone_side((-0.6, 1.5), 0.04, viewer, rng, n=30)[0]]
+    parts.append(cone_side((1.2, 0.9), 0.0, viewer, rng, n=9)[0])
+    bases = [0.0, None, 0.0]
+    starts = np.cumsum([0] + [len(p) for p in parts[:-1]])
+    centres, rms, variance = fit_cones_batch(
+        np.concatenate(parts), starts, np.array([np.nan if b is None else b for b in bases]), viewer, SHAPE
+    )
+    for part, base, centre, err, var in zip(parts, bases, centres, rms, variance):
+        alone = fit_cone(part, base, viewer, SHAPE)
+        assert np.allclose(centre, alone[0], atol=1e-12) and err == pytest.approx(alone[1], abs=1e-12)
+        assert var == pytest.approx(alone[2], rel=1e-9) and 0 < var < 1e-4
 
 
 def test_fit_cones_finds_the_cones_and_not_a_wall():
