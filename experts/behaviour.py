@@ -21,6 +21,7 @@ from awesomedog_gym.experts.detection import (
     original_obstacle_ahead,
 )
 from awesomedog_gym.experts.occupancy_grid import OCCUPIED, OccupancyGrid
+from awesomedog_gym.experts.path_arc import arc_lengths
 from awesomedog_gym.experts.state_machine import FsmInputs, FsmOutput, State, StateMachine, StateMachineConfig
 
 if TYPE_CHECKING:
@@ -70,8 +71,7 @@ def path_ahead(path: np.ndarray, offset: float) -> np.ndarray:
     """The path (N, 2) without its first ``offset`` metres."""
     if offset <= 0 or len(path) < 2:
         return path
-    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
-    return path[arc >= offset]
+    return path[arc_lengths(path) >= offset]
 
 
 @dataclass
@@ -149,7 +149,7 @@ def climb_over(
     s = np.arange(-config.rear_reach, config.clear_ahead + 1e-9, map2.resolution)
     pts = np.array([x, y]) + s[:, None] * h
     if path is not None and len(path):
-        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
+        arc = arc_lengths(path)
         pts = np.vstack([pts, path[arc <= config.clear_ahead]])
     return bool(np.all(map2.value_at(pts[:, 0], pts[:, 1]) != OCCUPIED))
 

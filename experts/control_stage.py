@@ -17,6 +17,7 @@ import numpy as np
 from awesomedog_gym.control import Command
 from awesomedog_gym.experts.controller import Controller, ControllerConfig
 from awesomedog_gym.experts.costmap import Costmap, passes_near_obstacle
+from awesomedog_gym.experts.path_arc import arc_lengths
 from awesomedog_gym.experts.state_machine import FsmOutput, Mode, State, wrap_angle
 from awesomedog_gym.experts.trajectory import select_waypoint
 from awesomedog_gym.experts.typed_config import FROM_PLAIN
@@ -94,8 +95,9 @@ class SpeedLimitConfig:
 def path_window(path: np.ndarray, x: float, y: float, lookahead: float) -> np.ndarray:
     """The path (N, 2) from its point nearest (x, y) over the next ``lookahead`` m."""
     rel = path - (x, y)
-    seg = path[int(np.argmin(np.einsum("ij,ij->i", rel, rel))) :]
-    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(seg, axis=0), axis=1))])
+    start = int(np.argmin(np.einsum("ij,ij->i", rel, rel)))
+    seg = path[start:]
+    arc = arc_lengths(path, start)
     return seg[arc <= lookahead]
 
 

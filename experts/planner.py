@@ -391,6 +391,7 @@ def plan_path(
         body = smooth_path(np.vstack([first[None], body]), trav, costmap, max_shortcut=max_shortcut)[1:]
     poly = np.vstack([np.asarray(head), body])
     path = resample(poly, spacing)
+    path.setflags(write=False)  # read by every control step until the next plan (path_arc keeps its lengths)
     return PlanResult(True, path, float(dist[s_idx]), "; ".join(notes), start_adjusted, raw)
 
 

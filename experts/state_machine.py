@@ -41,6 +41,7 @@ from typing import Literal
 import numpy as np
 
 from awesomedog_gym.experts.detection import ObstacleKind
+from awesomedog_gym.experts.path_arc import arc_lengths
 from awesomedog_gym.renamed import renamed_value, warn_renamed
 
 DETECTIONS = ("original", "classify")
@@ -146,7 +147,7 @@ def path_heading(path: np.ndarray | None, lookahead: float = 0.5) -> float | Non
     if path is None or len(path) < 2:
         return None
     p = np.asarray(path, dtype=float)
-    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
+    arc = arc_lengths(p)
     k = int(min(np.searchsorted(arc, lookahead), len(p) - 1))
     d = p[k] - p[0]
     if not np.any(d):

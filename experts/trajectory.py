@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from awesomedog_gym.experts.path_arc import arc_lengths
 from awesomedog_gym.experts.state_machine import State
 
 REACHED_RADIUS = 0.2
@@ -67,7 +68,7 @@ def select_waypoint(
     rel = p - pos
     dist = np.hypot(rel[:, 0], rel[:, 1])
     k0 = int(np.argmin(dist))
-    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
+    arc = arc_lengths(p)
     later = (np.arange(len(p)) >= k0) & (arc - arc[k0] <= 2.0 * max_ahead + 1e-9)
     ok_dir = np.ones(len(p), dtype=bool)
     if heading_xy is not None:
