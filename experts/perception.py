@@ -141,10 +141,11 @@ class Perception:
             return position, rotation, None
         seen_position, seen_rotation = self.registration.corrected_body(position, rotation, internal=True)
         seen, origin = depth_to_world(depth, self.intrinsics, seen_position, seen_rotation, self.mount)
-        valid = valid_depth_mask(depth, self.intrinsics)
-        grid = np.full((*depth.shape, 3), np.nan)
-        grid[valid] = seen
-        normals = image_normals(grid, depth, self.intrinsics.fx)[valid]
+        # The cloud back on its pixels (rows of an (H * W, 3) grid: integer indexing is faster than a mask's).
+        pixels = np.flatnonzero(valid_depth_mask(depth, self.intrinsics))
+        grid = np.full((depth.size, 3), np.nan)
+        grid[pixels] = seen
+        normals = image_normals(grid.reshape(*depth.shape, 3), depth, self.intrinsics.fx).reshape(-1, 3)[pixels]
         self.registration.register(seen, normals, position)
         position, rotation = self.registration.corrected_body(position, rotation)
         same = np.array_equal(position, seen_position) and np.array_equal(rotation, seen_rotation)

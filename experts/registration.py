@@ -270,7 +270,7 @@ def image_normals(points_grid: np.ndarray, depth: np.ndarray, focal: float) -> n
         length = np.sqrt(np.einsum("ijk,ijk->ij", n, n))
         ok &= length > 0
         n /= np.where(ok, length, 1.0)[..., None]
-    n[~ok] = np.nan
+    np.copyto(n, np.nan, where=~ok[..., None])
     out[1:-1, 1:-1] = n
     return out
 
@@ -447,48 +447,51 @@ def fit_cones_batch(
         res = dist - polygon_radius(apothem, np.arctan2(rel[:, 1], rel[:, 0]))
         return res, -rel[:, 0] / dist, -rel[:, 1] / dist
 
-    def normal_equations(res: np.ndarray, jx: np.ndarray, jy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Per cone the information J^T J (K, 3, 3) and J^T r (K, 3); a known base's third
-        row and column are the identity's (its step is 0)."""
-        jb = np.where(free_pt, -slope, 0.0)
-        info = np.empty((k, 3, 3))
-        info[:, 0, 0] = sums(jx * jx)
-        info[:, 0, 1] = info[:, 1, 0] = sums(jx * jy)
-        info[:, 1, 1] = sums(jy * jy)
-        info[:, 0, 2] = info[:, 2, 0] = sums(jx * jb)
-        info[:, 1, 2] = info[:, 2, 1] = sums(jy * jb)
-        info[:, 2, 2] = np.where(free, sums(jb * jb), 1.0)
-        grad = np.column_stack([sums(jx * res), sums(jy * res), sums(jb * res)])
-        return info, grad
+    jb = np.where(free_pt, -slope, 0.0)  # the residual's derivative along a free base (0: known)
+
+    def normal_equations(res: np.ndarray, jx: np.ndarray, jy: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Per cone (K,) the information J^T J's entries xx, xy, xb, yy, yb, bb (a known base's
+        bb is 1, its xb and yb 0: its step is 0) and J^T r's x, y, b."""
+        terms = np.column_stack([jx * jx, jx * jy, jx * jb, jy * jy, jy * jb, jb * jb, jx * res, jy * res, jb * res])
+        xx, xy, xb, yy, yb, bb, gx, gy, gb = np.add.reduceat(terms, starts, axis=0).T
+        return xx, xy, xb, yy, yb, np.where(free, bb, 1.0), gx, gy, gb
+
+    def inverse(
+        xx: np.ndarray, xy: np.ndarray, xb: np.ndarray, yy: np.ndarray, yb: np.ndarray, bb: np.ndarray
+    ) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
+        """The symmetric 3x3 information's determinant and adjugate entries (the inverse times the
+        determinant): closed form, one vectorised pass over the cones."""
+        axx, axy, axb = yy * bb - yb * yb, xb * yb - xy * bb, xy * yb - xb * yy
+        ayy, ayb, abb = xx * bb - xb * xb, xy * xb - xx * yb, xx * yy - xy * xy
+        return xx * axx + xy * axy + xb * axb, (axx, axy, axb, ayy, ayb, abb)
 
     active = np.ones(k, dtype=bool)
     singular = np.zeros(k, dtype=bool)
     for _ in range(iterations):
         res, jx, jy = residual(centre, base)
-        info, grad = normal_equations(res, jx, jy)
-        det = np.linalg.det(info)
+        *info, gx, gy, gb = normal_equations(res, jx, jy)
+        det, (axx, axy, axb, ayy, ayb, abb) = inverse(*info)
         singular |= active & ~(np.abs(det) > 0)
         active &= ~singular
         if not active.any():
             break
-        step = np.zeros((k, 3))
-        step[active] = -np.linalg.solve(info[active], grad[active][:, :, None])[:, :, 0]
+        scale = np.where(active, -1.0 / np.where(active, det, 1.0), 0.0)  # held cones do not move
+        step = np.column_stack(
+            [axx * gx + axy * gy + axb * gb, axy * gx + ayy * gy + ayb * gb, axb * gx + ayb * gy + abb * gb]
+        ) * scale[:, None]
         centre = centre + step[:, :2]
         base = base + step[:, 2]
         active &= np.abs(step).max(axis=1) >= 1e-6
         if not active.any():
             break
     res, jx, jy = residual(centre, base)
-    rms = np.sqrt(sums(res * res) / counts)
-    info, _ = normal_equations(res, jx, jy)
-    det = np.linalg.det(info)
+    rms = np.sqrt(np.add.reduceat(res * res, starts) / counts)
+    *info, _, _, _ = normal_equations(res, jx, jy)
+    det, (axx, _, _, ayy, _, _) = inverse(*info)
     singular |= ~(np.abs(det) > 0)
     sigma2 = np.maximum(rms, sigma) ** 2
-    variance = np.full(k, np.inf)
-    ok = ~singular
-    if ok.any():
-        cov = np.linalg.inv(info[ok])
-        variance[ok] = (cov[:, 0, 0] + cov[:, 1, 1]) * sigma2[ok]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        variance = np.where(singular, np.inf, (axx + ayy) / det * sigma2)
     rms[singular] = np.inf
     return centre, rms, variance
 
