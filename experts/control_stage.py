@@ -101,6 +101,19 @@ def path_window(path: np.ndarray, x: float, y: float, lookahead: float) -> np.nd
     return seg[arc <= lookahead]
 
 
+def heading_spread(headings: np.ndarray) -> float:
+    """rad: the range (max - min) of a sequence of headings (rad) once unwrapped, as
+    ``np.ptp(np.unwrap(headings))`` computes it, with the same operations (this runs on every
+    control step, where ``np.unwrap``'s generality costs more than its arithmetic)."""
+    dd = headings[1:] - headings[:-1]
+    ddmod = np.mod(dd + math.pi, 2 * math.pi) - math.pi
+    np.copyto(ddmod, math.pi, where=(ddmod == -math.pi) & (dd > 0))
+    correction = ddmod - dd
+    np.copyto(correction, 0.0, where=np.abs(dd) < math.pi)
+    unwrapped = np.concatenate([headings[:1], headings[1:] + np.cumsum(correction)])
+    return float(unwrapped.max() - unwrapped.min())
+
+
 def corner_speed_limit(config: SpeedLimitConfig, path: np.ndarray, x: float, y: float) -> float:
     """m/s: the bend limit from the path's heading change over the next ``lookahead`` m (1.0, the
     gait's top speed, with under 3 path points to measure a bend on)."""
@@ -108,8 +121,7 @@ def corner_speed_limit(config: SpeedLimitConfig, path: np.ndarray, x: float, y: 
     if len(seg) < 3:
         return 1.0
     d = np.diff(seg, axis=0)
-    headings = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
-    bend = float(np.ptp(headings))
+    bend = heading_spread(np.arctan2(d[:, 1], d[:, 0]))
     lo, hi = config.corner_speed
     return float(hi - (hi - lo) * min(1.0, bend / config.corner_full_bend))
 
@@ -168,8 +180,8 @@ class Slew:
         ds, dt = (r * self.control_dt for r in self.config.rates)
         last = self.last
         brake = -math.inf if self.config.climb_exit_brake and previous_mode in CLIMB_MODES else -ds
-        speed = last.speed + float(np.clip(command.speed - last.speed, brake, ds))
-        turn = last.turn + float(np.clip(command.turn - last.turn, -dt, dt))
+        speed = last.speed + float(min(max(command.speed - last.speed, brake), ds))
+        turn = last.turn + float(min(max(command.turn - last.turn, -dt), dt))
         self.last = Command(speed, turn, command.amplitude)
         return self.last
 

@@ -244,7 +244,7 @@ class Controller:
         vn = float(np.hypot(v[0], v[1]))
         if vn == 0.0:
             return Command(speed, 0.0, self.amplitude)
-        cos_t = float(np.clip((v @ d) / (vn * dist), -1.0, 1.0))
+        cos_t = min(max(float(v @ d) / (vn * dist), -1.0), 1.0)
         cross = float(v[0] * d[1] - v[1] * d[0])
         if self.law == "tuned":
             return self._track_tuned(cos_t, cross, dist)

@@ -204,7 +204,7 @@ class ExpertPolicy:
             raise ValueError("the expert needs observation['depth']: make the env with depth=True or depth=(width, height)")
         pose = np.asarray(observation["pose"], dtype=float)
         proprio = np.asarray(observation["proprio"], dtype=float)
-        if not (np.all(np.isfinite(pose)) and np.all(np.isfinite(proprio))):
+        if not (np.isfinite(pose).all() and np.isfinite(proprio).all()):
             raise ValueError("observation has non-finite pose or proprio")
         x, y, z, yaw = pose
         gravity = proprio[SLICES["gravity"]]
