@@ -75,8 +75,7 @@ def select_waypoint(
         h = np.asarray(heading_xy, dtype=float).reshape(2)
         hn = float(np.hypot(h[0], h[1]))
         if hn > 1e-9:
-            with np.errstate(invalid="ignore", divide="ignore"):
-                cos = (rel @ h) / (hn * np.where(dist > 0, dist, 1.0))
+            cos = (rel @ h) / (hn * np.where(dist > 0, dist, 1.0))  # hn > 0, zero distances replaced
             ok_dir = cos >= behind_cos
     cand = np.nonzero(later & ok_dir & (dist >= min_ahead) & (dist <= max_ahead))[0]
     if cand.size:
