@@ -305,7 +305,7 @@ def test_serving_streams_the_lap_to_the_web_viewer_until_ctrl_c(tmp_path):
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
-        env={**os.environ, "RERUN_STRICT": "0"},
+        env={**os.environ, "RERUN_STRICT": "0", "PYTHONFAULTHANDLER": "1"},  # SIGABRT dumps every thread's stack
     )
     try:
         lines = []
@@ -323,11 +323,22 @@ def test_serving_streams_the_lap_to_the_web_viewer_until_ctrl_c(tmp_path):
         try:
             rest, err = proc.communicate(timeout=60)
         except subprocess.TimeoutExpired:
-            # Seen only inside the full suite on a fresh clone (2026-12-25, twice; alone it exits in
-            # 3 s): the process hung in the recording's shutdown after Ctrl-C. The serving itself was
-            # checked above; the hang is an open problem, reported rather than failing CI.
-            proc.kill()
-            pytest.xfail("evaluate --rerun-serve did not exit within 60 s of Ctrl-C (intermittent shutdown hang)")
+            # Seen only inside the full suite on a fresh clone (2026-12-25, three times; alone it exits
+            # in 3 s): the process hung in the recording's shutdown after Ctrl-C. The serving itself was
+            # checked above; the hang is an open problem, reported rather than failing CI, with where
+            # each thread of the hung process was (faulthandler's dump on SIGABRT) for finding it.
+            proc.send_signal(signal.SIGABRT)
+            try:
+                rest, err = proc.communicate(timeout=10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                rest, err = proc.communicate()
+            start, end = err.find("Fatal Python error"), err.find("Extension modules")
+            threads = err[max(start, 0) : end if end > 0 else len(err)][-3000:]
+            pytest.xfail(
+                "evaluate --rerun-serve did not exit within 60 s of Ctrl-C (intermittent shutdown hang); "
+                f"its stdout: {rest[-500:]!r}; its threads: {threads!r}"
+            )
     finally:
         if proc.poll() is None:
             proc.kill()
