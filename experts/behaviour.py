@@ -71,7 +71,7 @@ def path_ahead(path: np.ndarray, offset: float) -> np.ndarray:
     """The path (N, 2) without its first ``offset`` metres."""
     if offset <= 0 or len(path) < 2:
         return path
-    return path[arc_lengths(path) >= offset]
+    return path[int(np.searchsorted(arc_lengths(path), offset)) :]  # the first point at least ``offset`` m along (arc grows)
 
 
 @dataclass
