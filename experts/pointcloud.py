@@ -175,7 +175,7 @@ def body_rotation_from_yaw_gravity(yaw: float, gravity_body: np.ndarray) -> np.n
     g = np.asarray(gravity_body, dtype=float)
     if g.shape != (3,):
         raise ValueError(f"gravity_body must have shape (3,), got {g.shape}")
-    if not (np.all(np.isfinite(g)) and math.isfinite(float(yaw))):
+    if not (np.isfinite(g).all() and math.isfinite(float(yaw))):
         raise ValueError(f"yaw and gravity_body must be finite, got yaw={yaw}, gravity={g.tolist()}")
     norm = float(np.linalg.norm(g))
     if norm < 1e-6:

@@ -423,7 +423,8 @@ class StateMachine:
         for _ in range(self.max_chain):
             travelled = self.distance_in_state(inp)
             conds = self.conditions(inp, travelled)
-            tr_cond = next((c for c in Condition if c in conds and (self.state, c) in self.transitions), None)
+            # The first condition (in Condition's order) with a transition from here; none true on most ticks.
+            tr_cond = next((c for c in Condition if c in conds and (self.state, c) in self.transitions), None) if conds else None
             if tr_cond is None:
                 break
             before = self.state
