@@ -454,8 +454,10 @@ def leaderboard_table(root: Path) -> str:
     )
 
 
-GAITS = "gait-settings/gaits_test-medium.json"
-GAIT_TUNINGS = {"scripted gait": "gait-settings/tune_scripted.json", "residual-ab2": "gait-settings/tune_residual.json"}
+#: The gaits comparison's studies, newest first: each holds the compare JSON and both gaits' tunings.
+GAIT_STUDIES = ("gait-settings-lower-trot", "gait-settings")
+GAITS = "gaits_test-medium.json"
+GAIT_TUNINGS = {"scripted gait": "tune_scripted.json", "residual-ab2": "tune_residual.json"}
 
 
 def _interval(value: float | None, ci: list[float] | None, signed: bool = False) -> str:
@@ -471,7 +473,11 @@ def gaits_table(root: Path) -> str:
     """The scripted gait against the residual gait on the held-out medium courses, each driven by the
     expert settings tuned for it on the training courses (``awesomedog tune``); the lap-time difference
     is paired, course by course, against the first row."""
-    paths = experiment_files(root, [GAITS, *GAIT_TUNINGS.values()])
+    study = newest_study(root, tuple(f"{name}/{GAITS}" for name in GAIT_STUDIES))
+    if study is None:
+        raise ReportError(f"no gaits comparison under {root / EXPERIMENTS} ({', '.join(GAIT_STUDIES)})")
+    folder = study.split("/")[0]
+    paths = experiment_files(root, [study, *(f"{folder}/{name}" for name in GAIT_TUNINGS.values())])
     board = read_json(paths[0])
     chosen = {gait: read_json(path).get("chosen", {}) for gait, path in zip(GAIT_TUNINGS, paths[1:])}
     lines = [
@@ -494,7 +500,7 @@ def gaits_table(root: Path) -> str:
             f"| {gait} | {label} | {n} | {rate(round(a['success_rate'] * n), n)} | {rate(a['falls'], n)} | "
             f"{_interval(a.get('mean_lap_time'), a.get('mean_lap_time_ci95'))} | {diff} |"
         )
-    where = "docs/experiments/gait-settings"
+    where = f"docs/experiments/{folder}"
     names = {gait: c.get("name") for gait, c in chosen.items()}
     if len(set(names.values())) == 1:
         picked = f"both chose `{next(iter(names.values()))}`"
