@@ -25,23 +25,19 @@ def _measure(path: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _kept(path: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The segment lengths and the arc from the first point of ``path``: kept for a read-only path."""
+    """The segment lengths (N - 1,) and the arc from the first point (N,) of ``path`` (N, 2), m:
+    kept for a read-only path (any view of the same memory, shape and strides)."""
     global _last
     if path.flags.writeable:
         return _measure(path)
-    if _last is not None and (_last[0] is path or _last[1] == _key(path)):
-        return _last[2], _last[3]
+    last = _last  # one read: another thread may replace the entry meanwhile
+    if last is not None and (last[0] is path or last[1] == _key(path)):
+        return last[2], last[3]
     lengths, arc = _measure(path)
     lengths.setflags(write=False)
     arc.setflags(write=False)
     _last = (path, _key(path), lengths, arc)
     return lengths, arc
-
-
-def segment_lengths(path: np.ndarray) -> np.ndarray:
-    """(N - 1,) m: the length of each of the polyline's segments ``path[k] -> path[k + 1]``
-    (``path`` (N, 2) m). Kept for a read-only ``path`` (any view of the same memory and shape)."""
-    return _kept(path)[0]
 
 
 def arc_lengths(path: np.ndarray, start: int = 0) -> np.ndarray:
