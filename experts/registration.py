@@ -476,9 +476,10 @@ def fit_cones_batch(
         if not active.any():
             break
         scale = np.where(active, -1.0 / np.where(active, det, 1.0), 0.0)  # held cones do not move
-        step = np.column_stack(
-            [axx * gx + axy * gy + axb * gb, axy * gx + ayy * gy + ayb * gb, axb * gx + ayb * gy + abb * gb]
-        ) * scale[:, None]
+        step = (
+            np.column_stack([axx * gx + axy * gy + axb * gb, axy * gx + ayy * gy + ayb * gb, axb * gx + ayb * gy + abb * gb])
+            * scale[:, None]
+        )
         centre = centre + step[:, :2]
         base = base + step[:, 2]
         active &= np.abs(step).max(axis=1) >= 1e-6
