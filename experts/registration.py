@@ -413,7 +413,8 @@ def fit_cones_batch(
     ``iterations`` have run, one vectorised pass over all points per iteration. The variance is
     the residual's (at least ``sigma`` m, the mesh's deviation from a round cone) through the
     fit's information, so a narrow arc or a free base counts for less. A cone whose normal
-    equations are singular gets rms and variance inf."""
+    equations are singular, or whose information is not positive definite at the end (its points
+    fix no centre), gets rms and variance inf."""
     pts = np.asarray(points, dtype=float).reshape(-1, 3)
     starts = np.asarray(starts, dtype=np.int64).reshape(-1)
     k = len(starts)
@@ -465,35 +466,41 @@ def fit_cones_batch(
         ayy, ayb, abb = xx * bb - xb * xb, xy * xb - xx * yb, xx * yy - xy * xy
         return xx * axx + xy * axy + xb * axb, (axx, axy, axb, ayy, ayb, abb)
 
-    active = np.ones(k, dtype=bool)
-    singular = np.zeros(k, dtype=bool)
-    for _ in range(iterations):
+    # A blob that is no cone may leave its normal equations near singular: its steps and variance
+    # overflow to inf or NaN (no warning), and its rms or variance rejects it.
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+        active = np.ones(k, dtype=bool)
+        singular = np.zeros(k, dtype=bool)
+        for _ in range(iterations):
+            res, jx, jy = residual(centre, base)
+            *info, gx, gy, gb = normal_equations(res, jx, jy)
+            det, (axx, axy, axb, ayy, ayb, abb) = inverse(*info)
+            singular |= active & ~(np.abs(det) > 0)
+            active &= ~singular
+            if not active.any():
+                break
+            scale = np.where(active, -1.0 / np.where(active, det, 1.0), 0.0)  # held cones do not move
+            step = (
+                np.column_stack([axx * gx + axy * gy + axb * gb, axy * gx + ayy * gy + ayb * gb, axb * gx + ayb * gy + abb * gb])
+                * scale[:, None]
+            )
+            centre = centre + step[:, :2]
+            base = base + step[:, 2]
+            active &= np.abs(step).max(axis=1) >= 1e-6
+            if not active.any():
+                break
         res, jx, jy = residual(centre, base)
-        *info, gx, gy, gb = normal_equations(res, jx, jy)
-        det, (axx, axy, axb, ayy, ayb, abb) = inverse(*info)
-        singular |= active & ~(np.abs(det) > 0)
-        active &= ~singular
-        if not active.any():
-            break
-        scale = np.where(active, -1.0 / np.where(active, det, 1.0), 0.0)  # held cones do not move
-        step = (
-            np.column_stack([axx * gx + axy * gy + axb * gb, axy * gx + ayy * gy + ayb * gb, axb * gx + ayb * gy + abb * gb])
-            * scale[:, None]
-        )
-        centre = centre + step[:, :2]
-        base = base + step[:, 2]
-        active &= np.abs(step).max(axis=1) >= 1e-6
-        if not active.any():
-            break
-    res, jx, jy = residual(centre, base)
-    rms = np.sqrt(np.add.reduceat(res * res, starts) / counts)
-    *info, _, _, _ = normal_equations(res, jx, jy)
-    det, (axx, _, _, ayy, _, _) = inverse(*info)
-    singular |= ~(np.abs(det) > 0)
-    sigma2 = np.maximum(rms, sigma) ** 2
-    with np.errstate(divide="ignore", invalid="ignore"):
-        variance = np.where(singular, np.inf, (axx + ayy) / det * sigma2)
-    rms[singular] = np.inf
+        rms = np.sqrt(np.add.reduceat(res * res, starts) / counts)
+        xx, xy, xb, yy, yb, bb, _, _, _ = normal_equations(res, jx, jy)
+        det, (axx, _, _, ayy, _, _) = inverse(xx, xy, xb, yy, yb, bb)
+        # The information must be positive definite (Sylvester: its leading minors > 0), else the
+        # points fix no centre: a rank-deficient one can come out of rounding with any sign.
+        singular |= ~((xx > 0) & (xx * yy - xy * xy > 0) & (det > 0))
+        sigma2 = np.maximum(rms, sigma) ** 2
+        variance = (axx + ayy) / det * sigma2
+        singular |= ~(variance > 0)  # rounding can pass the minors on a near-singular one
+        variance[singular] = np.inf
+        rms[singular] = np.inf
     return centre, rms, variance
 
 

@@ -239,3 +239,22 @@ def test_registration_config_round_trips_and_refuses_unknown_keys_naming_the_sta
         ExpertConfig.from_dict({"perception": {"registration": {"method": "icp2"}}})
     with pytest.raises(ValueError, match="max_drift_rate must be a finite number >= 0"):
         RegistrationConfig(max_drift_rate=-1.0)
+
+
+@pytest.mark.parametrize("base_z", [0.0, None])
+@pytest.mark.parametrize("copies", [1, 5])
+def test_a_blob_that_fixes_no_centre_is_rejected_without_warnings(base_z, copies):
+    """Points that fix no centre (one point repeated; one vertical line, a pole's edge) leave the
+    information rank-deficient, and rounding can give it any sign: the fit is refused (rms and
+    variance inf, never a negative variance, which would weigh as a certain cone) and no overflow
+    warning reaches the user."""
+    import warnings
+
+    line = np.column_stack([np.full(20, 0.5), np.full(20, 1.2), np.linspace(0.01, 0.3, 20)])
+    points = np.repeat(line[:1], copies, axis=0) if copies > 1 else line
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        _, rms, variance = fit_cone(points, base_z, np.zeros(2), SHAPE)
+    assert not math.isfinite(variance) or variance > 0
+    if copies > 1:
+        assert not math.isfinite(rms) and not math.isfinite(variance)
