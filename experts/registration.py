@@ -440,11 +440,19 @@ def fit_cones_batch(
     away_norm = np.maximum(np.hypot(away[:, 0], away[:, 1]), 1e-9)
     centre = mean + away / away_norm[:, None] * (sums(start_radius) / counts)[:, None]
 
+    # On a known base each point's apothem (the radius at its height) is the same in every
+    # iteration: only the free bases' points are measured again.
+    fixed_apothem = start_radius * ratio
+    any_free = bool(free.any())
+
     def residual(centre: np.ndarray, base: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Each point's residual (m) and its derivatives along the centre's x and y."""
         rel = xy - centre[blob]
         dist = np.maximum(np.sqrt(rel[:, 0] * rel[:, 0] + rel[:, 1] * rel[:, 1]), 1e-9)
-        apothem = cone_radius(shape, z - base[blob]) * ratio
+        apothem = fixed_apothem
+        if any_free:
+            apothem = fixed_apothem.copy()
+            apothem[free_pt] = cone_radius(shape, z[free_pt] - base[blob[free_pt]]) * ratio
         res = dist - polygon_radius(apothem, np.arctan2(rel[:, 1], rel[:, 0]))
         return res, -rel[:, 0] / dist, -rel[:, 1] / dist
 
