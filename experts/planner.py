@@ -37,6 +37,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from awesomedog_gym.experts.costmap import Costmap
+from awesomedog_gym.experts.path_arc import arc_lengths
 
 COST_NEUTRAL = 50
 COST_FACTOR = 0.8
@@ -246,7 +247,7 @@ def smooth_path(
         return pts.copy()
     pts = pts[turning_points(pts)]
     n = len(pts)
-    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+    arc = arc_lengths(pts)
     keep = [0]
     i = 0
     while i < n - 1:
@@ -277,7 +278,7 @@ def resample(path: np.ndarray, spacing: float) -> np.ndarray:
     path = path[keep]
     if len(path) < 2:
         return path.copy()
-    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
+    arc = arc_lengths(path)
     n = max(2, int(np.ceil(arc[-1] / spacing - 1e-9)) + 1)
     s = np.linspace(0.0, arc[-1], n)
     return np.column_stack([np.interp(s, arc, path[:, 0]), np.interp(s, arc, path[:, 1])])
