@@ -498,7 +498,7 @@ def fit_cones_batch(
             if not active.any():
                 break
         res, jx, jy = residual(centre, base)
-        rms = np.sqrt(np.add.reduceat(res * res, starts) / counts)
+        rms = np.sqrt(sums(res * res) / counts)
         xx, xy, xb, yy, yb, bb, _, _, _ = normal_equations(res, jx, jy)
         det, (axx, _, _, ayy, _, _) = inverse(xx, xy, xb, yy, yb, bb)
         # The information must be positive definite (Sylvester: its leading minors > 0), else the
