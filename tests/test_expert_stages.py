@@ -19,6 +19,7 @@ from awesomedog_gym.experts.control_stage import (
     StuckRecovery,
     StuckRecoveryConfig,
     corner_speed_limit,
+    heading_spread,
     narrow_ahead,
     speed_limit,
 )
@@ -288,3 +289,16 @@ def test_control_turns_on_the_spot_stops_without_target_and_steers_climbs():
     assert straight.step(climb, 0, 0, 0.0, np.zeros(2), left, None, 0).command == Command(1.0, 0.0, 1.4)
     follow = control.step(FsmOutput(State.FOLLOW_PATH, Mode.DEFAULT), 0, 0, NORTH, np.zeros(2), left, None, 3)
     assert 0.2 <= follow.command.speed <= 0.7 and abs(follow.command.turn) < 1.0  # on the path: the law's speed
+
+
+def test_heading_spread_is_the_range_of_the_unwrapped_headings():
+    """The bend limit's lean unwrap gives np.ptp(np.unwrap(...)) exactly, wraps and exact +-pi steps included."""
+    rng = np.random.default_rng(5)
+    for n in (2, 3, 5, 30):
+        for _ in range(500):
+            h = rng.uniform(-math.pi, math.pi, n)
+            if rng.random() < 0.3:
+                h[rng.integers(n)] = math.pi
+            assert heading_spread(h) == float(np.ptp(np.unwrap(h)))
+    # A bend through the +-pi cut is a small spread, not a near full turn.
+    assert heading_spread(np.array([3.0, -3.0])) == pytest.approx(2 * math.pi - 6.0)
