@@ -9,6 +9,7 @@ import pytest
 from conftest import flat_track
 
 import awesomedog_gym  # noqa: F401
+from awesomedog_gym.experts.controller import ControllerConfig
 from awesomedog_gym.experts.expert_policy import ExpertConfig, ExpertPolicy
 from awesomedog_gym.experts.state_machine import State
 from awesomedog_gym.metrics import run_episode
@@ -67,9 +68,12 @@ def test_expert_maps_show_the_course(course_lap):
     assert np.mean(expert.map1.value_at(xs.ravel(), ys.ravel()) == 100) < 0.05
 
 
-def _ring_track():
+def _ring_track(radius: float = 1.2):
+    """A ring of 60 cones around the spawn, ``radius`` m: wide enough that the INITIAL stretch (0.3 m)
+    and its run-out (the slew from the top speed, then the trot's lag: about 0.4 m) leave the trunk's
+    nose (0.3 m ahead of its centre) clear of the cones."""
     angles = np.linspace(0, 2 * math.pi, 60, endpoint=False)
-    cones = np.column_stack([1.0 * np.cos(angles), 1.0 * np.sin(angles), np.zeros(60)])
+    cones = np.column_stack([radius * np.cos(angles), radius * np.sin(angles), np.zeros(60)])
     return flat_track(cones=cones)
 
 
@@ -79,16 +83,20 @@ def test_no_path_is_reported_and_the_dog_stops():
     env = gym.make("AwesomeDog/Parkour-v0", track=_ring_track(), **ExpertPolicy.env_kwargs(config))
     expert = ExpertPolicy.for_env(env, config=config)
     obs, _ = env.reset(seed=0)
-    commands = []
+    commands, positions = [], []
     for _ in range(100):
         action, _ = expert.predict(obs)
         obs, _, terminated, _, info = env.step(action)
         commands.append(action)
+        positions.append(info["true_pose"][:2])
     assert expert.no_path and expert.info["no_path"]
     assert not expert.plan.found and expert.plan.reason
     assert np.all(np.asarray(commands[-20:])[:, 0] == 0.0)  # it does not drive blind
-    # It walked the original's INITIAL stretch (0.3 m, with run-out) and then held still inside the ring.
-    assert np.hypot(*(info["true_pose"][:2])) < 0.75 and info["cones_hit"] == 0
+    # It walked the original's INITIAL stretch (0.3 m, with run-out) and then held still inside the ring:
+    # its last 20 steps (0.4 s) within 3 cm (the trot's sway in place), its nose short of the cones.
+    last = np.asarray(positions[-20:])
+    assert np.ptp(last, axis=0).max() < 0.03
+    assert np.hypot(*last[-1]) < 1.2 - 0.3 and info["cones_hit"] == 0
 
 
 def test_expert_drives_parkour_joint_with_the_scripted_gait():
@@ -139,7 +147,7 @@ def test_config_overrides_merge_controller_and_reject_unknown_fields():
     assert cfg.control.speed_limits.corner_speed == (0.3, 1.0)
     law, base_law = cfg.control.controller, base.control.controller
     assert law.max_speed == 1.0 and law.turn_gain == base_law.turn_gain
-    assert base_law.max_speed == 0.7  # the defaults are untouched
+    assert base_law == ControllerConfig()  # the defaults are untouched
     with pytest.raises(ValueError, match="no_such_knob"):
         base.with_overrides({"no_such_knob": 1})
     with pytest.raises(ValueError, match="controller"):

@@ -262,5 +262,7 @@ def test_the_expert_uses_the_stages_one_default_of_each_value():
         k: v for k, v in default.items() if not k.startswith("_")
     }
     assert expert.fsm.config == StateMachineConfig()
-    assert expert.controller.max_speed == 0.7 and expert.fsm.upstair_distance == 2.0  # the expert's values
+    assert (
+        expert.controller.max_speed == ControllerConfig().max_speed and expert.fsm.upstair_distance == 2.0
+    )  # the expert's values
     assert math.isclose(expert.config.control.speed_limits.corner_full_bend, math.pi / 3)

@@ -192,7 +192,7 @@ def bend_path(angle: float, corner_at: float = 0.5) -> np.ndarray:
 
 
 def test_corner_speed_limit_follows_the_bend_ahead():
-    config = SpeedLimitConfig()  # (0.2, 0.7), full limit at 60 degrees over the next 1 m
+    config = SpeedLimitConfig(corner_speed=(0.2, 0.7))  # full limit at 60 degrees over the next 1 m
     assert corner_speed_limit(config, bend_path(0.0), 0.0, 0.0) == pytest.approx(0.7)
     assert corner_speed_limit(config, bend_path(math.pi / 2), 0.0, 0.0) == pytest.approx(0.2)
     assert corner_speed_limit(config, bend_path(math.pi / 6), 0.0, 0.0) == pytest.approx(0.45)
@@ -288,7 +288,10 @@ def test_control_turns_on_the_spot_stops_without_target_and_steers_climbs():
     straight = Control(ControlConfig(slew=SlewConfig(rates=None), climb_steering=ClimbSteeringConfig(enabled=False)), DT, 2.0)
     assert straight.step(climb, 0, 0, 0.0, np.zeros(2), left, None, 0).command == Command(1.0, 0.0, 1.4)
     follow = control.step(FsmOutput(State.FOLLOW_PATH, Mode.DEFAULT), 0, 0, NORTH, np.zeros(2), left, None, 3)
-    assert 0.2 <= follow.command.speed <= 0.7 and abs(follow.command.turn) < 1.0  # on the path: the law's speed
+    law = unslewed.controller
+    assert (
+        law.min_speed <= follow.command.speed <= law.max_speed and abs(follow.command.turn) < 1.0
+    )  # on the path: the law's speed
 
 
 def test_heading_spread_is_the_range_of_the_unwrapped_headings():
