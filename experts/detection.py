@@ -113,10 +113,17 @@ def height_profile(
         return s_centres, z_max
     ab = b - a  # (S, 2)
     l2 = np.einsum("ij,ij->i", ab, ab)
-    rel = pts[:, None, :2] - a[None, :, :]  # (N, S, 2)
-    t_raw = np.einsum("nsk,sk->ns", rel, ab) / l2[None, :]
+    # Each point against each segment, (N, S), x and y apart (a trailing axis of 2 makes numpy slow).
+    rel_x = pts[:, 0:1] - a[None, :, 0]
+    rel_y = pts[:, 1:2] - a[None, :, 1]
+    t_raw = rel_x * ab[:, 0]
+    t_raw += rel_y * ab[:, 1]
+    t_raw /= l2
     t = np.clip(t_raw, 0.0, 1.0)
-    d2 = np.sum((rel - t[..., None] * ab[None]) ** 2, axis=2)
+    rel_x -= t * ab[:, 0]  # the offset from the segment's nearest point
+    rel_y -= t * ab[:, 1]
+    d2 = rel_x * rel_x
+    d2 += rel_y * rel_y
     k = np.argmin(d2, axis=1)
     rows = np.arange(len(pts))
     tk, tr = t[rows, k], t_raw[rows, k]

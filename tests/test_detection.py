@@ -115,6 +115,42 @@ def test_height_profile_follows_a_bent_path_and_ignores_points_behind():
     assert np.isnan(z[0]) and np.nansum(z) == pytest.approx(0.08)
 
 
+def _height_profile_by_point(pts, path, halfwidth, ds, length):
+    """The profile's definition, point by point, on the path cut one segment past ``length`` m of
+    arc: the nearest segment (the first of equals), its arc, the lateral distance; points before the
+    start, past the cut path's end or off the corridor are dropped."""
+    seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
+    arc = np.concatenate([[0.0], np.cumsum(seg)])
+    path = path[: np.searchsorted(arc, length) + 2]
+    nb = int(np.ceil(length / ds - 1e-9))
+    z = np.full(nb, -np.inf)
+    for p in pts:
+        best = None
+        for i in range(len(path) - 1):
+            a, ab = path[i], path[i + 1] - path[i]
+            t_raw = float((p[:2] - a) @ ab / (ab @ ab))
+            t = min(max(t_raw, 0.0), 1.0)
+            d = float(np.linalg.norm(p[:2] - a - t * ab))
+            if best is None or d < best[0]:
+                best = (d, i, t, t_raw)
+        d, i, t, t_raw = best
+        s = arc[i] + t * seg[i]
+        if d > halfwidth or (i == 0 and t_raw < 0) or (i == len(path) - 2 and t_raw > 1) or s >= nb * ds:
+            continue
+        k = min(int(s / ds), nb - 1)
+        z[k] = max(z[k], p[2])
+    return np.where(np.isfinite(z), z, np.nan)
+
+
+def test_height_profile_is_its_point_by_point_definition_on_random_clouds():
+    rng = np.random.default_rng(3)
+    for _ in range(40):
+        path = np.cumsum(rng.normal(0.0, 0.08, (int(rng.integers(2, 25)), 2)), axis=0)
+        pts = np.column_stack([rng.uniform(-0.5, 1.5, (300, 2)), rng.uniform(0.0, 0.3, 300)])
+        _, z = height_profile(pts, path, corridor_halfwidth=0.15, ds=0.05, length=1.5)
+        np.testing.assert_allclose(z, _height_profile_by_point(pts, path, 0.15, 0.05, 1.5), rtol=0, atol=1e-12)
+
+
 def test_the_old_name_of_the_original_rule_still_works_with_a_warning():
     from awesomedog_gym.experts.detection import seed_obstacle_ahead
 
