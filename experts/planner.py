@@ -187,11 +187,11 @@ def _segment_costs(trav: np.ndarray, costmap: Costmap, a: np.ndarray, b: np.ndar
     # Zero-length pieces (corner touches, padding) repeat the previous piece.
     pos = np.where(tt[:, 1:] - tt[:, :-1] > 1e-9, np.arange(mid.shape[1]), 0)
     np.maximum.accumulate(pos, axis=1, out=pos)
-    mid = np.take_along_axis(mid, pos, axis=1)
+    mid = mid[np.arange(k_seg)[:, None], pos]
     h, w = trav.shape
-    col = np.clip(pa[:, 0:1] + mid * (pb[:, 0:1] - pa[:, 0:1]), 0, w - 1).astype(np.int64)
-    row = np.clip(pa[:, 1:2] + mid * (pb[:, 1:2] - pa[:, 1:2]), 0, h - 1).astype(np.int64)
-    return trav.reshape(-1)[row * w + col]
+    # Each piece's midpoint (K, 2, M) in cell units, x and y together, clamped to the map.
+    cell = (pa[:, :, None] + mid[:, None, :] * (pb - pa)[:, :, None]).clip(0, np.array([[w - 1], [h - 1]])).astype(np.int64)
+    return trav.reshape(-1)[cell[:, 1] * w + cell[:, 0]]
 
 
 def _valley(c: np.ndarray, tol: float) -> np.ndarray:
@@ -200,15 +200,6 @@ def _valley(c: np.ndarray, tol: float) -> np.ndarray:
     suf = np.minimum.accumulate(c[:, ::-1], axis=1)[:, ::-1]
     bound = np.maximum(pre, suf) + tol
     return np.all(c <= bound, axis=1)
-
-
-def _farthest_visible(pts: np.ndarray, i: int, cand: np.ndarray, trav: np.ndarray, costmap: Costmap, tol: float) -> int | None:
-    """Index of the farthest candidate vertex whose segment from vertex i passes the valley test, or None."""
-    if cand.size == 0:
-        return None
-    c = _segment_costs(trav, costmap, np.repeat(pts[i][None], cand.size, axis=0), pts[cand])
-    ok = np.nonzero(_valley(c, tol))[0]
-    return int(cand[ok[-1]]) if ok.size else None
 
 
 def turning_points(points: np.ndarray) -> np.ndarray:
