@@ -64,18 +64,16 @@ def _pair_or_none(current: object, value: object, where: str) -> object:
 class SpeedLimitConfig:
     """Speed limits along the path ahead."""
 
-    corner_speed: tuple[float, float] | None = (0.225, 0.775)
+    corner_speed: tuple[float, float] | None = (0.2, 0.7)
     """(at a bend of ``corner_full_bend`` or more, straight) m/s: speed limits interpolated by the
-    path's heading change over the next ``lookahead`` m; None: off. The straight limit is the law's
-    top speed (``ControllerConfig.max_speed``); the bend's is the same fraction of it, 0.29, as the
-    law's least speed was of its earlier top speed (0.2 of 0.7), both chosen together by ``tune``
-    on training courses (docs/experiments/default-speed)."""
+    path's heading change over the next ``lookahead`` m; the straight limit is the law's top speed
+    and the bend's the law's least (``ControllerConfig.min_speed``); None: off."""
     corner_full_bend: float = math.pi / 3
     """rad of heading change over ``lookahead`` at which the bend's limit applies in full (60 degrees:
     with 90 the trot still ran wide in the course's tightest corridor bends; see the expert-lap notes)."""
     lookahead: float = 1.0
-    """m of path ahead (from its point nearest the dog) that the bend and narrow checks read: 1.3 s
-    of walking at the law's 0.775 m/s, time for the slewed speed to come down before the bend."""
+    """m of path ahead (from its point nearest the dog) that the bend and narrow checks read: 1.4 s
+    of walking at the law's 0.7 m/s, time for the slewed speed to come down before the bend."""
     narrow_speed: tuple[float, float] | None = field(default=None, metadata={FROM_PLAIN: _pair_or_none})
     """(speed m/s, clearance m): the speed limit while the path over the next ``lookahead`` m passes
     within ``clearance`` of an obstacle cell of the last plan's costmap (read from its inflation
@@ -156,7 +154,7 @@ class SlewConfig:
     rates: tuple[float, float] | None = (2.0, 15.0)
     """(speed per s, turn per s): the most the speed and turn commands may change (None: off). The
     trot pitches over when its turn flips sign within a few steps at speed; at 15/s a turn goes from
-    one full turn (6) to the other in 0.8 s, and at 2/s the speed from the law's 0.775 m/s to 0 in 0.39 s."""
+    one full turn (6) to the other in 0.8 s, and at 2/s the speed from the law's 0.7 m/s to 0 in 0.35 s."""
     climb_exit_brake: bool = False
     """Leaving a climbing mode, drop the speed at once to what the path law asks instead of at the
     slew rate (a climb's fixed 1.0 carries the dog on for a few tenths of a metre while slewing down)."""

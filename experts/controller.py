@@ -122,11 +122,9 @@ class ControllerConfig:
     """1/s: speed = gain x distance to the target before clamping (the original's 8)."""
     min_speed: float = 0.2
     """m/s: the lowest speed while tracking (the original's 0.2)."""
-    max_speed: float = 0.775
-    """m/s: the highest speed while tracking (the original: 1.0, the gait's top speed). Below it so
-    that the trot, whose turning radius grows with speed, makes the bends of 0.78 m corridors; 0.775
-    is ``tune``'s choice on 60 ``train-medium`` + 60 ``train-hard`` courses among 0.7, 0.775 and 0.85
-    (docs/experiments/default-speed)."""
+    max_speed: float = 0.7
+    """m/s: the highest speed while tracking (the original: 1.0, the gait's top speed; 0.7 lets the
+    trot make the course's bends inside its corridors)."""
     stop_distance: float = 0.01
     """m: closer to the target than this, stop (the original's 0.01)."""
     turn_base: float = 4.0
