@@ -74,6 +74,15 @@ class SpeedLimitConfig:
     lookahead: float = 1.0
     """m of path ahead (from its point nearest the dog) that the bend and narrow checks read: 1.4 s
     of walking at the law's 0.7 m/s, time for the slewed speed to come down before the bend."""
+    braking: float | None = None
+    """m/s^2: with a rate, the bend limit looks past the dog's window: each path point ahead starts a
+    window of ``bend_window`` m whose bend gives a limit as ``corner_speed`` does, and the speed may
+    exceed it by what braking at this rate takes off before that point, ``sqrt(limit^2 + 2 rate
+    distance)``; the lowest over the points counts. None: the one window of ``lookahead`` m from the
+    dog, whose limit holds however far in it the bend lies (the dog crawls towards a bend 1 m off)."""
+    bend_window: float = 0.5
+    """m of path over which each point's bend is measured when ``braking`` is set: the bend the
+    trot turns through at the point, not the one a metre on."""
     narrow_speed: tuple[float, float] | None = field(default=None, metadata={FROM_PLAIN: _pair_or_none})
     """(speed m/s, clearance m): the speed limit while the path over the next ``lookahead`` m passes
     within ``clearance`` of an obstacle cell of the last plan's costmap (read from its inflation
@@ -90,6 +99,12 @@ class SpeedLimitConfig:
             and all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0 for v in ns)
         ):
             raise ValueError(f"narrow_speed must be (speed m/s, clearance m), both > 0, or None; got {ns!r}")
+        b = self.braking
+        if b is not None and not (isinstance(b, (int, float)) and not isinstance(b, bool) and math.isfinite(b) and b > 0):
+            raise ValueError(f"braking must be a rate > 0 (m/s^2) or None; got {b!r}")
+        w = self.bend_window
+        if not (isinstance(w, (int, float)) and not isinstance(w, bool) and math.isfinite(w) and w > 0):
+            raise ValueError(f"bend_window must be a length > 0 (m); got {w!r}")
 
 
 def path_window(path: np.ndarray, x: float, y: float, lookahead: float) -> np.ndarray:
@@ -101,16 +116,22 @@ def path_window(path: np.ndarray, x: float, y: float, lookahead: float) -> np.nd
     return seg[arc <= lookahead]
 
 
-def heading_spread(headings: np.ndarray) -> float:
-    """rad: the range (max - min) of a sequence of headings (rad) once unwrapped, as
-    ``np.ptp(np.unwrap(headings))`` computes it, with the same operations (this runs on every
-    control step, where ``np.unwrap``'s generality costs more than its arithmetic)."""
+def unwrap_headings(headings: np.ndarray) -> np.ndarray:
+    """A sequence of headings (rad) unwrapped, as ``np.unwrap(headings)`` computes it, with the same
+    operations (this runs on every control step, where ``np.unwrap``'s generality costs more than
+    its arithmetic)."""
     dd = headings[1:] - headings[:-1]
     ddmod = np.mod(dd + math.pi, 2 * math.pi) - math.pi
     np.copyto(ddmod, math.pi, where=(ddmod == -math.pi) & (dd > 0))
     correction = ddmod - dd
     np.copyto(correction, 0.0, where=np.abs(dd) < math.pi)
-    unwrapped = np.concatenate([headings[:1], headings[1:] + np.cumsum(correction)])
+    return np.concatenate([headings[:1], headings[1:] + np.cumsum(correction)])
+
+
+def heading_spread(headings: np.ndarray) -> float:
+    """rad: the range (max - min) of a sequence of headings (rad) once unwrapped, as
+    ``np.ptp(np.unwrap(headings))`` computes it."""
+    unwrapped = unwrap_headings(headings)
     return float(unwrapped.max() - unwrapped.min())
 
 
@@ -124,6 +145,33 @@ def corner_speed_limit(config: SpeedLimitConfig, path: np.ndarray, x: float, y: 
     bend = heading_spread(np.arctan2(d[:, 1], d[:, 0]))
     lo, hi = config.corner_speed
     return float(hi - (hi - lo) * min(1.0, bend / config.corner_full_bend))
+
+
+def braking_corner_limit(config: SpeedLimitConfig, path: np.ndarray, x: float, y: float) -> float:
+    """m/s: the bend limit with braking (``config.braking`` set): each path point ahead of the dog's
+    nearest one starts a window of ``bend_window`` m whose heading change gives a limit as
+    :func:`corner_speed_limit`'s does; the speed may be ``sqrt(limit^2 + 2 braking s)`` for a point
+    ``s`` m on; the lowest over the points within reach of the top speed (1.0, the gait's top speed,
+    with under 3 path points ahead)."""
+    lo, hi = config.corner_speed
+    rate, window = float(config.braking), float(config.bend_window)
+    reach = max(0.0, (hi * hi - lo * lo) / (2.0 * rate)) + window  # no bend farther on can limit
+    seg = path_window(path, x, y, reach)
+    if len(seg) < 3:
+        return 1.0
+    d = np.diff(seg, axis=0)
+    headings = unwrap_headings(np.arctan2(d[:, 1], d[:, 0]))  # (M,) of the segments
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(d[:, 0], d[:, 1]))])  # (M + 1,) m from the nearest point
+    start = np.arange(len(d))
+    end = np.searchsorted(s, s[:-1] + window, side="right") - 1  # each window's last point
+    width = int((end - start).max())
+    j = start[:, None] + np.arange(width)[None, :]
+    inside = j < end[:, None]  # the segments of each point's window
+    j = np.minimum(j, len(d) - 1)
+    spread = np.where(inside, headings[j], -np.inf).max(axis=1) - np.where(inside, headings[j], np.inf).min(axis=1)
+    spread = np.where(end - start >= 2, spread, 0.0)  # a bend needs two segments
+    limit = hi - (hi - lo) * np.minimum(1.0, spread / config.corner_full_bend)
+    return float(np.sqrt(limit * limit + 2.0 * rate * s[:-1]).min())
 
 
 def narrow_ahead(
@@ -141,7 +189,12 @@ def speed_limit(
     config: SpeedLimitConfig, path: np.ndarray, x: float, y: float, costmap: Costmap | None, cost_scaling_factor: float
 ) -> float:
     """m/s: the lowest of the enabled limits at (x, y) on ``path`` (inf when none applies)."""
-    limit = corner_speed_limit(config, path, x, y) if config.corner_speed is not None else math.inf
+    if config.corner_speed is None:
+        limit = math.inf
+    elif config.braking is None:
+        limit = corner_speed_limit(config, path, x, y)
+    else:
+        limit = braking_corner_limit(config, path, x, y)
     if config.narrow_speed is not None and narrow_ahead(config, path, x, y, costmap, cost_scaling_factor):
         limit = min(limit, config.narrow_speed[0])
     return limit

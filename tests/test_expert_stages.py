@@ -10,6 +10,7 @@ import pytest
 from awesomedog_gym.control import Command
 from awesomedog_gym.experts.behaviour import ClimbExitConfig, DetectorConfig, ObstacleDetector, climb_over, path_ahead
 from awesomedog_gym.experts.control_stage import (
+    braking_corner_limit,
     ClimbSteeringConfig,
     Control,
     ControlConfig,
@@ -199,6 +200,29 @@ def test_corner_speed_limit_follows_the_bend_ahead():
     assert corner_speed_limit(config, bend_path(math.pi / 2, corner_at=1.5), 0.0, 0.0) == pytest.approx(0.7)  # beyond 1 m
     off = SpeedLimitConfig(corner_speed=None)
     assert speed_limit(off, bend_path(math.pi / 2), 0.0, 0.0, None, 2.0) == math.inf
+
+
+def test_braking_corner_limit_lets_the_dog_run_up_to_a_bend_and_brake():
+    config = SpeedLimitConfig(corner_speed=(0.2, 0.7), braking=1.0, bend_window=0.5)
+    corner = bend_path(math.pi / 2, corner_at=1.5)  # a right angle 1.5 m on
+    # The first window that holds two of the corner's segments starts 0.45 m before it, at 1.05 m.
+    assert braking_corner_limit(config, corner, 0.0, 0.0) == pytest.approx(0.7)  # beyond reach
+    old = SpeedLimitConfig(corner_speed=(0.2, 0.7))
+    assert corner_speed_limit(old, corner, 0.6, 0.0) == pytest.approx(0.2)  # the old rule crawls from 1 m off
+    assert braking_corner_limit(config, corner, 0.6, 0.0) == pytest.approx(0.7)  # 0.45 m to brake: time enough
+    assert braking_corner_limit(config, corner, 0.95, 0.0) == pytest.approx(math.sqrt(0.2**2 + 2 * 1.0 * 0.1))
+    assert braking_corner_limit(config, corner, 1.45, 0.0) == pytest.approx(0.2)  # in the bend: its limit
+    slow = SpeedLimitConfig(corner_speed=(0.2, 0.7), braking=0.25, bend_window=0.5)
+    assert braking_corner_limit(slow, corner, 0.6, 0.0) == pytest.approx(math.sqrt(0.2**2 + 2 * 0.25 * 0.45))
+    assert braking_corner_limit(config, bend_path(0.0), 0.0, 0.0) == pytest.approx(0.7)  # no bend
+    assert speed_limit(config, corner, 0.95, 0.0, None, 2.0) == braking_corner_limit(config, corner, 0.95, 0.0)
+    assert speed_limit(old, corner, 0.95, 0.0, None, 2.0) == corner_speed_limit(old, corner, 0.95, 0.0)
+
+
+@pytest.mark.parametrize("field, value", [("braking", 0.0), ("braking", -1.0), ("braking", math.inf), ("bend_window", 0.0)])
+def test_speed_limit_config_refuses_a_bad_braking_rate_or_window(field, value):
+    with pytest.raises(ValueError, match=field):
+        SpeedLimitConfig(**{field: value})
 
 
 def test_narrow_passage_check_looks_along_the_path_ahead_only():
