@@ -10,7 +10,6 @@ import pytest
 from awesomedog_gym.control import Command
 from awesomedog_gym.experts.behaviour import ClimbExitConfig, DetectorConfig, ObstacleDetector, climb_over, path_ahead
 from awesomedog_gym.experts.control_stage import (
-    braking_corner_limit,
     ClimbSteeringConfig,
     Control,
     ControlConfig,
@@ -19,6 +18,7 @@ from awesomedog_gym.experts.control_stage import (
     SpeedLimitConfig,
     StuckRecovery,
     StuckRecoveryConfig,
+    braking_corner_limit,
     corner_speed_limit,
     heading_spread,
     narrow_ahead,
