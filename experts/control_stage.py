@@ -164,7 +164,7 @@ def braking_corner_limit(config: SpeedLimitConfig, path: np.ndarray, x: float, y
     s = np.concatenate([[0.0], np.cumsum(np.hypot(d[:, 0], d[:, 1]))])  # (M + 1,) m from the nearest point
     start = np.arange(len(d))
     end = np.searchsorted(s, s[:-1] + window, side="right") - 1  # each window's last point
-    width = int((end - start).max())
+    width = max(1, int((end - start).max()))  # 0 where every segment is longer than the window
     j = start[:, None] + np.arange(width)[None, :]
     inside = j < end[:, None]  # the segments of each point's window
     j = np.minimum(j, len(d) - 1)

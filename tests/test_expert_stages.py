@@ -215,6 +215,8 @@ def test_braking_corner_limit_lets_the_dog_run_up_to_a_bend_and_brake():
     slow = SpeedLimitConfig(corner_speed=(0.2, 0.7), braking=0.25, bend_window=0.5)
     assert braking_corner_limit(slow, corner, 0.6, 0.0) == pytest.approx(math.sqrt(0.2**2 + 2 * 0.25 * 0.45))
     assert braking_corner_limit(config, bend_path(0.0), 0.0, 0.0) == pytest.approx(0.7)  # no bend
+    coarse = np.array([[0.0, 0.0], [0.6, 0.0], [1.2, 0.0], [1.2, 0.6]])  # segments longer than the window
+    assert braking_corner_limit(slow, coarse, 0.0, 0.0) == pytest.approx(0.7)  # no window holds a bend
     assert speed_limit(config, corner, 0.95, 0.0, None, 2.0) == braking_corner_limit(config, corner, 0.95, 0.0)
     assert speed_limit(old, corner, 0.95, 0.0, None, 2.0) == corner_speed_limit(old, corner, 0.95, 0.0)
 
