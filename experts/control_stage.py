@@ -79,10 +79,13 @@ class SpeedLimitConfig:
     window of ``bend_window`` m whose bend gives a limit as ``corner_speed`` does, and the speed may
     exceed it by what braking at this rate takes off before that point, ``sqrt(limit^2 + 2 rate
     distance)``; the lowest over the points counts. None: the one window of ``lookahead`` m from the
-    dog, whose limit holds however far in it the bend lies (the dog crawls towards a bend 1 m off)."""
+    dog, whose limit holds however far in it the bend lies (the dog crawls towards a bend 1 m off).
+    Off by default: at 0.5 and 1.0 m/s^2 the laps are 11-13% faster but fall more on hard courses
+    (docs/experiments/bend-braking)."""
     bend_window: float = 0.5
-    """m of path over which each point's bend is measured when ``braking`` is set: the bend the
-    trot turns through at the point, not the one a metre on."""
+    """m of path over which each point's bend is measured when ``braking`` is set: about the reach
+    of the law's waypoint (``WaypointConfig.ahead``, 0.3-0.6 m), the stretch over which the law
+    turns the dog through a bend at that point."""
     narrow_speed: tuple[float, float] | None = field(default=None, metadata={FROM_PLAIN: _pair_or_none})
     """(speed m/s, clearance m): the speed limit while the path over the next ``lookahead`` m passes
     within ``clearance`` of an obstacle cell of the last plan's costmap (read from its inflation
