@@ -110,13 +110,19 @@ class SpeedLimitConfig:
             raise ValueError(f"bend_window must be a length > 0 (m); got {w!r}")
 
 
-def path_window(path: np.ndarray, x: float, y: float, lookahead: float) -> np.ndarray:
-    """The path (N, 2) from its point nearest (x, y) over the next ``lookahead`` m."""
+def path_window_arc(path: np.ndarray, x: float, y: float, lookahead: float) -> tuple[np.ndarray, np.ndarray]:
+    """The path (K, 2) from its point nearest (x, y) over the next ``lookahead`` m, and each of its
+    points' distance along the path from the first (K,), m."""
     rel = path - (x, y)
     start = int(np.argmin(np.einsum("ij,ij->i", rel, rel)))
-    seg = path[start:]
     arc = arc_lengths(path, start)
-    return seg[arc <= lookahead]
+    inside = arc <= lookahead
+    return path[start:][inside], arc[inside]
+
+
+def path_window(path: np.ndarray, x: float, y: float, lookahead: float) -> np.ndarray:
+    """The path (K, 2) from its point nearest (x, y) over the next ``lookahead`` m."""
+    return path_window_arc(path, x, y, lookahead)[0]
 
 
 def unwrap_headings(headings: np.ndarray) -> np.ndarray:
@@ -159,12 +165,11 @@ def braking_corner_limit(config: SpeedLimitConfig, path: np.ndarray, x: float, y
     lo, hi = config.corner_speed
     rate, window = float(config.braking), float(config.bend_window)
     reach = max(0.0, (hi * hi - lo * lo) / (2.0 * rate)) + window  # no bend farther on can limit
-    seg = path_window(path, x, y, reach)
+    seg, s = path_window_arc(path, x, y, reach)  # s: (M + 1,) m from the nearest point
     if len(seg) < 3:
         return 1.0
     d = np.diff(seg, axis=0)
     headings = unwrap_headings(np.arctan2(d[:, 1], d[:, 0]))  # (M,) of the segments
-    s = np.concatenate([[0.0], np.cumsum(np.hypot(d[:, 0], d[:, 1]))])  # (M + 1,) m from the nearest point
     start = np.arange(len(d))
     end = np.searchsorted(s, s[:-1] + window, side="right") - 1  # each window's last point
     width = max(1, int((end - start).max()))  # 0 where every segment is longer than the window
