@@ -51,6 +51,11 @@ class ClimbSteeringConfig:
     corrections along the path, not turns, while the feet are on the obstacle."""
 
 
+def _positive(value: object) -> bool:
+    """Whether ``value`` is a finite number > 0 (a bool is not a number here)."""
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value) and value > 0
+
+
 def _pair_or_none(current: object, value: object, where: str) -> object:
     """A plain ``[a, b]`` as a tuple of floats (other values as given: ``SpeedLimitConfig`` checks them)."""
     if isinstance(value, list):
@@ -96,18 +101,12 @@ class SpeedLimitConfig:
         if isinstance(ns, list):
             ns = tuple(ns)
             object.__setattr__(self, "narrow_speed", ns)
-        if ns is not None and not (
-            isinstance(ns, tuple)
-            and len(ns) == 2
-            and all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0 for v in ns)
-        ):
+        if ns is not None and not (isinstance(ns, tuple) and len(ns) == 2 and all(_positive(v) for v in ns)):
             raise ValueError(f"narrow_speed must be (speed m/s, clearance m), both > 0, or None; got {ns!r}")
-        b = self.braking
-        if b is not None and not (isinstance(b, (int, float)) and not isinstance(b, bool) and math.isfinite(b) and b > 0):
-            raise ValueError(f"braking must be a rate > 0 (m/s^2) or None; got {b!r}")
-        w = self.bend_window
-        if not (isinstance(w, (int, float)) and not isinstance(w, bool) and math.isfinite(w) and w > 0):
-            raise ValueError(f"bend_window must be a length > 0 (m); got {w!r}")
+        if self.braking is not None and not _positive(self.braking):
+            raise ValueError(f"braking must be a rate > 0 (m/s^2) or None; got {self.braking!r}")
+        if not _positive(self.bend_window):
+            raise ValueError(f"bend_window must be a length > 0 (m); got {self.bend_window!r}")
 
 
 def path_window_arc(path: np.ndarray, x: float, y: float, lookahead: float) -> tuple[np.ndarray, np.ndarray]:
