@@ -57,6 +57,7 @@ def number(minimum: float | None = None, *, above: bool = False, whole: bool = F
 
 SEED = number(0, whole=True)  # numpy takes random seeds >= 0 (also indices: >= 0)
 COUNT = number(1, whole=True)  # episodes, steps, envs, threads
+COUNT_OR_ZERO = number(0, whole=True)  # allowances that may be none (extra falls)
 NON_NEGATIVE = number(0)  # seconds, metres, noise rates: finite and >= 0
 
 

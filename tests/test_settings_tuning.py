@@ -10,6 +10,8 @@ from awesomedog_gym.train.settings_tuning import (
     LAP_LIMIT_S,
     check_training_suites,
     clean_lap_cost,
+    fall_guard,
+    format_tuning,
     lap_cost,
     load_candidates,
     pick_best,
@@ -73,7 +75,7 @@ def test_tune_picks_the_setting_with_the_cheaper_clean_laps_and_writes_it(run_cl
     out, chosen, png = tmp_path / "tune.json", tmp_path / "chosen.json", tmp_path / "tune.png"
     code, stdout, err = run_cli(
         ["tune", "scripted", "--suite", "train-easy", "--courses", "1", "--workers", "2", "--candidates", candidates]
-        + ["--json", out, "--write-config", chosen, "--plot", png, "--quiet"]
+        + ["--json", out, "--write-config", chosen, "--plot", png, "--max-extra-falls", "0", "--quiet"]
     )
     assert code == 0, err
     result = json.loads(out.read_text())
@@ -82,7 +84,46 @@ def test_tune_picks_the_setting_with_the_cheaper_clean_laps_and_writes_it(run_cl
     assert crawl_row["records"][0]["finished"] and default_row["records"][0]["finished"]
     assert crawl_row["clean_lap_cost"] > default_row["clean_lap_cost"]  # 0.3 m/s laps are slower
     assert result["chosen"] == {"name": "defaults", "overrides": {}}
+    assert result["fall_guard"] == {"max_extra_falls": 0, "reference": "crawl", "eligible": ["crawl", "defaults"]}
     assert json.loads(chosen.read_text()) == {}
     assert result["meta"]["provenance"]["versions"]["mujoco"]
     assert "chosen: defaults" in stdout
     assert png.stat().st_size > 10_000
+
+
+def _row(name, falls_by_suite, cost):
+    """A tune row: ``falls_by_suite`` suite -> list of fell flags, one lap each."""
+    records = [
+        {"course": {"suite": suite, "index": k}, "fell": fell, "finished": not fell, "lap_time": 40.0, "cones_hit": 0}
+        for suite, flags in falls_by_suite.items()
+        for k, fell in enumerate(flags)
+    ]
+    falls = sum(r["fell"] for r in records)
+    rates = {"success_rate": 1 - falls / len(records), "clean_rate": 1 - falls / len(records), "mean_lap_time": 40.0}
+    return {"agent": name, "records": records, "clean_lap_cost": cost, "falls": falls, **rates}
+
+
+def test_the_fall_guard_keeps_a_cheaper_setting_that_falls_more_on_one_suite_from_being_chosen():
+    defaults = _row("defaults", {"train-medium": [False] * 4, "train-hard": [True, False, False, False]}, 80.0)
+    # cheaper, with the same total falls, but one more on train-hard: a per-suite guard must see it
+    faster = _row("faster", {"train-medium": [False] * 4, "train-hard": [True, True, False, False]}, 70.0)
+    cautious = _row("cautious", {"train-medium": [False] * 4, "train-hard": [False] * 4}, 75.0)
+    rows = [defaults, faster, cautious]
+    assert pick_best(rows) == 1  # no guard: the lowest cost
+    assert fall_guard(rows, 0) == [True, False, True]
+    assert pick_best(rows, fall_guard(rows, 0)) == 2
+    assert fall_guard(rows, 1) == [True, True, True]
+    assert pick_best(rows, fall_guard(rows, 1)) == 1
+    assert pick_best([faster], fall_guard([faster], 0)) == 0  # the reference itself is always eligible
+    table = format_tuning(rows, 2, fall_guard(rows, 0), 0)
+    assert "x faster" in table and "* cautious" in table and "(train-medium / train-hard)" in table
+    assert "1 (0 / 1)" in table.splitlines()[2] and "2 (0 / 2)" in table.splitlines()[3]
+    with pytest.raises(ValueError, match="whole number"):
+        fall_guard(rows, -1)
+    with pytest.raises(ValueError, match="other suites"):
+        fall_guard([defaults, _row("easy", {"train-easy": [False]}, 1.0)], 0)
+
+
+def test_tune_refuses_a_negative_fall_allowance(run_cli):
+    code, _, err = run_cli(["tune", "scripted", "--suite", "train-easy", "--max-extra-falls", "-1"])
+    assert code != 0 and "--max-extra-falls" in err and "Traceback" not in err

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import argparse
 
-from awesomedog_gym.cli_args import COUNT, SEED, existing_dir, number, output_dir, output_file
+from awesomedog_gym.cli_args import COUNT, COUNT_OR_ZERO, SEED, existing_dir, number, output_dir, output_file
 from awesomedog_gym.train.parkour_trainer import PARKOUR_ALGOS  # light, as the trainer below
 from awesomedog_gym.train.trainer import VEC_KINDS  # light: the trainer imports torch and SB3 only when it trains
 
@@ -244,6 +244,14 @@ def add_tune_parser(subparsers) -> argparse.ArgumentParser:
     t.add_argument("--seed", type=SEED, default=0)
     t.add_argument("--workers", type=COUNT, default=None, metavar="N", help="worker processes (default: the usable cores)")
     t.add_argument("--max-steps", type=COUNT, default=None, help="cap each lap at this many steps (a capped lap costs the limit)")
+    t.add_argument(
+        "--max-extra-falls",
+        type=COUNT_OR_ZERO,
+        default=None,
+        metavar="N",
+        help="choose only among candidates that fall at most N times more than the first (the defaults) on each suite "
+        "(default: no such guard)",
+    )
     t.add_argument("--json", type=output_file, default=None, help="write every candidate's laps and the choice as JSON")
     t.add_argument("--plot", type=output_file, default=None, help="write a PNG of the candidates' costs and rates")
     t.add_argument("--write-config", type=output_file, default=None, metavar="FILE", help="write the chosen overrides here")

@@ -10,6 +10,13 @@ the lap time of a lap finished without a cone, and the lap limit (:data:`LAP_LIM
 other lap. A failure thus costs what the benchmark's time limit costs, so safety and speed are one
 number in seconds and no weight between them is chosen by hand.
 
+That cost charges a fall no more than a cone, and on hard courses a faster setting can buy its lower
+cost with a few more falls (docs/experiments/default-speed: chosen on 60 + 60 training courses, it
+then fell 17 times on 100 ``test-hard`` courses against the defaults' 8). ``--max-extra-falls N``
+guards that (:func:`fall_guard`): a candidate may be chosen only if on every suite it falls at most
+``N`` times more than the first candidate (the reference: the candidate files list the defaults
+first); ``0`` is the rule of docs/experiments/bend-braking. Without it every candidate may be chosen.
+
 Only ``train-*`` suites: the ``test-*`` suites are for reporting, never for tuning (a
 :class:`~awesomedog_gym.errors.UsageError`). ``--json FILE`` writes every candidate's leaderboard
 row (with its laps) and the choice; ``--plot FILE`` a PNG of the candidates; ``--write-config FILE`` the chosen overrides as a JSON object, for
@@ -83,12 +90,43 @@ def clean_lap_cost(records: list[dict[str, Any]], limit_s: float = LAP_LIMIT_S) 
     return sum(lap_cost(r, limit_s) for r in records) / len(records)
 
 
-def pick_best(rows: list[dict[str, Any]]) -> int:
-    """The index of the row with the lowest ``clean_lap_cost``; a tie goes to the earlier candidate (the
-    file's order: the defaults first)."""
+def pick_best(rows: list[dict[str, Any]], eligible: list[bool] | None = None) -> int:
+    """The index of the row with the lowest ``clean_lap_cost`` among the ``eligible`` ones (None: all); a
+    tie goes to the earlier candidate (the file's order: the defaults first)."""
     if not rows:
         raise ValueError("no candidates to pick from")
-    return min(range(len(rows)), key=lambda k: (rows[k]["clean_lap_cost"], k))
+    allowed = [k for k in range(len(rows)) if eligible is None or eligible[k]]
+    if not allowed:
+        raise ValueError("no eligible candidate to pick from")
+    return min(allowed, key=lambda k: (rows[k]["clean_lap_cost"], k))
+
+
+def falls_by_suite(row: dict[str, Any]) -> dict[str, int]:
+    """Suite name -> the falls of one candidate's row (its ``records``, each naming its course's suite)."""
+    counts: dict[str, int] = {}
+    for record in row["records"]:
+        suite = str(record["course"]["suite"])
+        counts[suite] = counts.get(suite, 0) + int(bool(record.get("fell")))
+    return counts
+
+
+def fall_guard(rows: list[dict[str, Any]], max_extra_falls: int) -> list[bool]:
+    """Which rows may be chosen: those that fall at most ``max_extra_falls`` times more than the first row
+    (the reference, always eligible) on every suite of its laps. The rows must come from the same
+    courses and seeds (:func:`awesomedog_gym.train.leaderboard.run_agents`), so the counts are paired."""
+    if not rows:
+        raise ValueError("no candidates to guard")
+    if isinstance(max_extra_falls, bool) or not isinstance(max_extra_falls, int) or max_extra_falls < 0:
+        raise ValueError(f"max_extra_falls must be a whole number >= 0, got {max_extra_falls!r}")
+    reference = falls_by_suite(rows[0])
+    eligible = []
+    for row in rows:
+        falls = falls_by_suite(row)
+        if set(falls) != set(reference):
+            raise ValueError(f"candidate {row.get('agent')!r} ran other suites than the reference's ({sorted(reference)})")
+        eligible.append(all(falls[s] <= reference[s] + max_extra_falls for s in reference))
+    eligible[0] = True
+    return eligible
 
 
 def gait_policy(gait: str, fallback: str | None) -> str:
@@ -113,23 +151,36 @@ def check_training_suites(suites: tuple[str, ...]) -> None:
         raise UsageError(f"--suite {','.join(held_out)}: tune on train-* suites only (test-* suites report results)")
 
 
-def format_tuning(rows: list[dict[str, Any]], best: int) -> str:
-    """The candidates' table: clean-lap cost, success, clean laps, falls, mean lap; the chosen one marked."""
+def format_tuning(rows: list[dict[str, Any]], best: int, eligible: list[bool] | None = None, max_extra_falls: int | None = None) -> str:
+    """The candidates' table: clean-lap cost, success, clean laps, falls (in total and per suite), mean
+    lap; the chosen one marked ``*``, one the fall guard ruled out ``x``."""
     name_w = max(9, *(len(r["agent"]) for r in rows))
-    head = f"  {'candidate':<{name_w}} {'cost[s]':>8} {'finished':>9} {'clean':>6} {'falls':>6} {'lap[s]':>7}"
+    suites = list(falls_by_suite(rows[0]))
+    per_suite = len(suites) > 1
+    falls_head = "falls" + (f" ({' / '.join(suites)})" if per_suite else "")
+    head = f"  {'candidate':<{name_w}} {'cost[s]':>8} {'finished':>9} {'clean':>6} {'lap[s]':>7}  {falls_head}"
     lines = [head, "-" * len(head)]
     for k, r in enumerate(rows):
         lap = f"{r['mean_lap_time']:.2f}" if r["mean_lap_time"] is not None else "-"
+        mark = "*" if k == best else ("x" if eligible is not None and not eligible[k] else " ")
+        falls = str(r["falls"])
+        if per_suite:
+            by = falls_by_suite(r)
+            falls += f" ({' / '.join(str(by[s]) for s in suites)})"
         lines.append(
-            f"{'*' if k == best else ' '} {r['agent']:<{name_w}} {r['clean_lap_cost']:>8.2f} {100 * r['success_rate']:>8.1f}% "
-            f"{100 * r['clean_rate']:>5.1f}% {r['falls']:>6} {lap:>7}"
+            f"{mark} {r['agent']:<{name_w}} {r['clean_lap_cost']:>8.2f} {100 * r['success_rate']:>8.1f}% "
+            f"{100 * r['clean_rate']:>5.1f}% {lap:>7}  {falls}"
         )
-    lines.append(f"* lowest clean-lap cost (a lap not finished clean costs {LAP_LIMIT_S:.0f} s)")
+    rule = "" if max_extra_falls is None else f" of those with at most {max_extra_falls} more falls than {rows[0]['agent']} on each suite"
+    lines.append(f"* lowest clean-lap cost{rule} (a lap not finished clean costs {LAP_LIMIT_S:.0f} s)")
+    if eligible is not None and not all(eligible):
+        lines.append(f"x ruled out by --max-extra-falls {max_extra_falls}")
     return "\n".join(lines)
 
 
-def plot_tuning(rows: list[dict[str, Any]], best: int, path: str | Path, title: str) -> Path:
-    """Per candidate: the clean-lap cost (the chosen one darker), and the finished, clean and fall rates."""
+def plot_tuning(rows: list[dict[str, Any]], best: int, path: str | Path, title: str, eligible: list[bool] | None = None) -> Path:
+    """Per candidate: the clean-lap cost (the chosen one darker, one the fall guard ruled out hatched), and
+    the finished, clean and fall rates."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -142,8 +193,12 @@ def plot_tuning(rows: list[dict[str, Any]], best: int, path: str | Path, title: 
     names = [r["agent"] for r in rows]
     fig, axes = plt.subplots(1, 2, figsize=(12, 3.8))
     colours = ["tab:blue" if k == best else "tab:gray" for k in range(len(rows))]
-    axes[0].bar(x, [r["clean_lap_cost"] for r in rows], color=colours)
-    axes[0].set_title(f"clean-lap cost (s; a lap not finished clean = {LAP_LIMIT_S:.0f} s)")
+    hatches = ["//" if eligible is not None and not eligible[k] else "" for k in range(len(rows))]
+    for bar, hatch in zip(axes[0].bar(x, [r["clean_lap_cost"] for r in rows], color=colours), hatches):
+        bar.set_hatch(hatch)
+    axes[0].set_title(
+        f"clean-lap cost (s; a lap not finished clean = {LAP_LIMIT_S:.0f} s)" + ("; hatched: too many falls" if any(hatches) else "")
+    )
     width = 0.27
     for i, (key, label, colour) in enumerate(
         (("success_rate", "finished", "tab:green"), ("clean_rate", "clean", "tab:olive"), ("fall_rate", "fell", "tab:red"))
@@ -174,12 +229,14 @@ def tune_main(args: argparse.Namespace) -> int:
         agents, suites, args.courses, args.seed, env_id, {}, args.max_steps, args.workers, args.quiet, "awesomedog tune"
     )
     rows = [{**r, "clean_lap_cost": clean_lap_cost(r["records"])} for r in measured.rows]
-    best = pick_best(rows)
+    guard = args.max_extra_falls
+    eligible = fall_guard(rows, guard) if guard is not None else None
+    best = pick_best(rows, eligible)
     print(
         f"the expert driving {args.gait} on {', '.join(suites)}: {measured.courses} courses each, "
         f"seeds {args.seed} + course index, {len(candidates)} candidates"
     )
-    print(format_tuning(rows, best))
+    print(format_tuning(rows, best, eligible, guard))
     chosen = candidates[best]
     print(f"chosen: {chosen.name} {json.dumps(chosen.overrides)}")
     if args.json:
@@ -192,12 +249,15 @@ def tune_main(args: argparse.Namespace) -> int:
             "max_steps": args.max_steps,
             "lap_limit_s": LAP_LIMIT_S,
             "chosen": {"name": chosen.name, "overrides": chosen.overrides},
+            "fall_guard": None
+            if eligible is None
+            else {"max_extra_falls": guard, "reference": rows[0]["agent"], "eligible": [r["agent"] for r, ok in zip(rows, eligible) if ok]},
             "candidates": rows,
         }
         print(f"wrote {write_result_json(args.json, payload)}")
     if args.plot:
         title = f"the expert driving {args.gait} on {', '.join(suites)}, {measured.courses} courses"
-        print(f"wrote {plot_tuning(rows, best, args.plot, title)}")
+        print(f"wrote {plot_tuning(rows, best, args.plot, title, eligible)}")
     if args.write_config:
         from awesomedog_gym.json_object import write_json_atomic
 
