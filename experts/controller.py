@@ -28,7 +28,10 @@ rad/s at |turn| 6 and whose turning radius at full speed is over 1.5 m) replaces
 DEFAULT-mode law by a heading P-law that slows down in turns, so the dog does not run
 wide into the cone walls at corners:
 
-* theta = signed angle from the heading to the target (positive = target to the left);
+* theta = atan2(heading x offset, cos of the angle between them), positive = target to the left:
+  the cross product is not divided by the target's distance, so theta is the angle to the target
+  only for a target 1 m away; for the waypoint's 0.3-0.6 m it is compressed, atan2(d sin a, cos a)
+  for a target at distance d and angle a (and times the speed with ``heading_source="velocity"``);
 * turn = clamp(-turn_gain * theta, -max_turn, max_turn);
 * speed = max_speed * clamp((cos theta - slow_cos) / (1 - slow_cos), 0, 1), at least
   ``min_speed`` when the target is within 60 degrees of the heading, else 0 (turn on the spot).
@@ -145,8 +148,10 @@ class ControllerConfig:
     """m/s: with ``heading_source="velocity"``, slower than this the yaw steers (the velocity's
     direction is noise when standing)."""
     turn_gain: float = 12.0
-    """Turn command per rad of heading error (tuned law): 12 saturates at ``max_turn`` from 0.5 rad
-    (29 degrees), so the trot turns at its full rate into any real bend."""
+    """Turn command per rad of the tuned law's theta (the module docstring): with the waypoint 0.3-0.6
+    m ahead that is 3.6-7.2 per rad of the true heading error near zero, and ``max_turn`` is reached
+    from 61-42 degrees (it would be 0.5 rad, 29 degrees, were theta the angle itself, as intended
+    when 12 was chosen; every measured lap since ran with this law, so it is kept and documented)."""
     max_turn: float = 6.0
     """The tuned law's largest turn command: the gait's turn-on-the-spot rate (6)."""
     fixed_commands: dict[Mode, Command] = field(

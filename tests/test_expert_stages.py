@@ -331,3 +331,17 @@ def test_heading_spread_is_the_range_of_the_unwrapped_headings():
             assert heading_spread(h) == float(np.ptp(np.unwrap(h)))
     # A bend through the +-pi cut is a small spread, not a near full turn.
     assert heading_spread(np.array([3.0, -3.0])) == pytest.approx(2 * math.pi - 6.0)
+
+
+def test_the_tuned_law_turns_by_the_compressed_angle_its_docstring_gives():
+    """The tuned law's theta is atan2(d sin a, cos a) for a target d m away at angle a (controller.py's
+    module docstring): the turn at a waypoint 0.3 m ahead is a third of what the angle itself would give."""
+    from awesomedog_gym.experts.controller import Controller, ControllerConfig
+
+    law = Controller(ControllerConfig())
+    for distance in (0.3, 0.6, 1.0):
+        for angle in (0.05, 0.3, 0.6):
+            target = (distance * math.cos(angle), distance * math.sin(angle))  # the dog at 0 heading east
+            turn = law.track((0.0, 0.0), target, (1.0, 0.0)).turn
+            theta = math.atan2(distance * math.sin(angle), math.cos(angle))
+            assert turn == pytest.approx(max(-law.turn_gain * theta, -law.max_turn))
