@@ -136,3 +136,21 @@ def get_suite(name: str) -> Suite:
     if split in ("train", "test") and level:
         hint = f" (unknown difficulty {level!r}; difficulties: {', '.join(difficulties())})"
     raise SuiteError(f"unknown suite {name!r}; suites: {', '.join(suite_names())}{hint}")
+
+
+def parse_course_selection(text: str) -> list[int]:
+    """Course indices from ``"N"`` (the first N: 0..N-1), ``"A-B"`` (A..B, both included) or ``"i,j,k"``
+    (parts may be ranges: ``"0-2,5"``); a ``ValueError`` names a malformed selection."""
+    try:
+        if "," not in text and "-" not in text:
+            return list(range(int(text)))
+        out: list[int] = []
+        for part in text.split(","):
+            lo, dash, hi = part.partition("-")
+            first, last = int(lo), int(hi) if dash else int(lo)
+            if first < 0 or last < first:
+                raise ValueError
+            out.extend(range(first, last + 1))
+        return out
+    except ValueError:
+        raise ValueError(f"course selection {text!r}: expected 'N' (the first N), 'A-B' or 'i,j,k'") from None

@@ -22,6 +22,7 @@ import numpy as np
 from tqdm import tqdm
 
 from awesomedog_gym.provenance import write_result_json
+from awesomedog_gym.suites import parse_course_selection
 
 
 def _nearest_block(track: Any, x: float, y: float) -> dict[str, Any] | None:
@@ -70,16 +71,6 @@ def census_job(args: tuple[str, int, dict[str, Any], int, float]) -> dict[str, A
     return out
 
 
-def parse_courses(text: str) -> list[int]:
-    """``"20-59"``, ``"0,3,7"`` or ``"20"`` (the first 20)."""
-    if "-" in text:
-        lo, hi = (int(v) for v in text.split("-"))
-        return list(range(lo, hi + 1))
-    if "," in text:
-        return [int(v) for v in text.split(",")]
-    return list(range(int(text)))
-
-
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--suite", default="train-medium")
@@ -91,7 +82,11 @@ def main() -> None:
     p.add_argument("--json", default=None)
     args = p.parse_args()
     config = json.loads(args.expert_config)
-    jobs = [(args.suite, i, config, args.seed, args.odometry_noise) for i in parse_courses(args.courses)]
+    try:
+        courses = parse_course_selection(args.courses)
+    except ValueError as exc:
+        p.error(str(exc))
+    jobs = [(args.suite, i, config, args.seed, args.odometry_noise) for i in courses]
     with Pool(args.workers) as pool:  # a bar on stderr: a census of 40 hard courses takes minutes
         laps = list(tqdm(pool.imap(census_job, jobs, chunksize=1), total=len(jobs), desc="laps", unit="lap", file=sys.stderr))
     for lap in laps:

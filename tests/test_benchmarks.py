@@ -127,3 +127,43 @@ def test_climb_outcomes_passes_the_obstacles_before_a_fall_and_not_those_after()
     assert {out for _, out in climbs.outcomes(finished, track)} == {"passed"}
     stopped = {"finished": False, "fell": False, "progress": obstacles[1].start - 0.2}
     assert [out for _, out in climbs.outcomes(stopped, track)][:3] == ["passed", "stopped at", "not reached"]
+
+
+def _row(t, state, x, y, yaw=90.0, pitch=0.0, roll=0.0, turn=0.0):
+    return {"t": t, "state": state, "x": x, "y": y, "yaw": yaw, "pitch": pitch, "roll": roll, "turn": turn}
+
+
+def test_climb_tilt_cuts_a_lap_into_climbs_with_their_approach_tilt_and_fall():
+    """A walk north onto a block yawed 10 degrees: one climb, approached 10 degrees off its face normal,
+    its largest tilt and turn; a second climb at the trace's end carries the lap's fall, the first not."""
+    import math
+
+    from awesomedog_gym.track import Box
+
+    tilt = _load_script("climb_tilt")
+    block = Box("ob0_step", -1.0, 1.0, 1.0, 2.0, 0.09, yaw=math.radians(10.0))
+    rows = [_row(0.04 * k, 3, 0.0, 0.02 * k) for k in range(40)]  # FOLLOW_PATH up to y = 0.78
+    rows += [_row(0.04 * k, 4, 0.0, 0.02 * k, pitch=-5.0 * (k - 39), turn=0.5) for k in range(40, 80)]  # onto it
+    rows += [_row(0.04 * k, 3, 0.0, 0.02 * k) for k in range(80, 100)]
+    rows += [_row(0.04 * k, 6, 0.0, 1.0 + 0.02 * k, roll=-70.0) for k in range(100, 110)]  # a ramp-like climb, off the block
+    climbs = tilt.climbs_of_lap(rows, [block], fell=True)
+    assert len(climbs) == 2
+    first, last = climbs
+    assert first["block"] == "ob0_step" and first["height"] == 0.09
+    assert first["approach_deg"] == pytest.approx(10.0, abs=0.2) and first["yaw_off_deg"] == pytest.approx(10.0, abs=0.2)
+    assert first["entry_speed"] == pytest.approx(0.5) and first["max_pitch"] == 200.0 and first["max_turn"] == 0.5
+    assert not first["fell"] and last["fell"] and last["block"] is None and last["max_roll"] == 70.0
+    assert not any(c["fell"] for c in tilt.climbs_of_lap(rows, [block], fell=False))
+    table = tilt.tables([{"finished": False, "fell": True, "climbs": climbs}])
+    assert "1 climbs over a block, 0 of the falls in one" in table and "| 5-10 |" not in table and "| 10-15 | 1 | 0 |" in table
+
+
+def test_a_course_selection_is_parsed_or_named():
+    from awesomedog_gym.suites import parse_course_selection
+
+    assert parse_course_selection("3") == [0, 1, 2]
+    assert parse_course_selection("20-23") == [20, 21, 22, 23]
+    assert parse_course_selection("0-2,7,9") == [0, 1, 2, 7, 9]
+    for bad in ("5-x", "9-3", "", "-2"):
+        with pytest.raises(ValueError, match="course selection"):
+            parse_course_selection(bad)

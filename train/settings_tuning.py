@@ -151,7 +151,9 @@ def check_training_suites(suites: tuple[str, ...]) -> None:
         raise UsageError(f"--suite {','.join(held_out)}: tune on train-* suites only (test-* suites report results)")
 
 
-def format_tuning(rows: list[dict[str, Any]], best: int, eligible: list[bool] | None = None, max_extra_falls: int | None = None) -> str:
+def format_tuning(
+    rows: list[dict[str, Any]], best: int, eligible: list[bool] | None = None, max_extra_falls: int | None = None
+) -> str:
     """The candidates' table: clean-lap cost, success, clean laps, falls (in total and per suite), mean
     lap; the chosen one marked ``*``, one the fall guard ruled out ``x``."""
     name_w = max(9, *(len(r["agent"]) for r in rows))
@@ -171,7 +173,11 @@ def format_tuning(rows: list[dict[str, Any]], best: int, eligible: list[bool] | 
             f"{mark} {r['agent']:<{name_w}} {r['clean_lap_cost']:>8.2f} {100 * r['success_rate']:>8.1f}% "
             f"{100 * r['clean_rate']:>5.1f}% {lap:>7}  {falls}"
         )
-    rule = "" if max_extra_falls is None else f" of those with at most {max_extra_falls} more falls than {rows[0]['agent']} on each suite"
+    rule = (
+        ""
+        if max_extra_falls is None
+        else f" of those with at most {max_extra_falls} more falls than {rows[0]['agent']} on each suite"
+    )
     lines.append(f"* lowest clean-lap cost{rule} (a lap not finished clean costs {LAP_LIMIT_S:.0f} s)")
     if eligible is not None and not all(eligible):
         lines.append(f"x ruled out by --max-extra-falls {max_extra_falls}")
@@ -197,7 +203,8 @@ def plot_tuning(rows: list[dict[str, Any]], best: int, path: str | Path, title: 
     for bar, hatch in zip(axes[0].bar(x, [r["clean_lap_cost"] for r in rows], color=colours), hatches):
         bar.set_hatch(hatch)
     axes[0].set_title(
-        f"clean-lap cost (s; a lap not finished clean = {LAP_LIMIT_S:.0f} s)" + ("; hatched: too many falls" if any(hatches) else "")
+        f"clean-lap cost (s; a lap not finished clean = {LAP_LIMIT_S:.0f} s)"
+        + ("; hatched: too many falls" if any(hatches) else "")
     )
     width = 0.27
     for i, (key, label, colour) in enumerate(
@@ -251,7 +258,11 @@ def tune_main(args: argparse.Namespace) -> int:
             "chosen": {"name": chosen.name, "overrides": chosen.overrides},
             "fall_guard": None
             if eligible is None
-            else {"max_extra_falls": guard, "reference": rows[0]["agent"], "eligible": [r["agent"] for r, ok in zip(rows, eligible) if ok]},
+            else {
+                "max_extra_falls": guard,
+                "reference": rows[0]["agent"],
+                "eligible": [r["agent"] for r, ok in zip(rows, eligible) if ok],
+            },
             "candidates": rows,
         }
         print(f"wrote {write_result_json(args.json, payload)}")
