@@ -401,7 +401,11 @@ def map1_rules_table(root: Path) -> str:
 
 
 #: The leaderboard's JSONs, newest study first: each suite is read from the newest study that ran it.
-LEADERBOARD = ("trot-height/leaderboard_{suite}.json", "finish-line/leaderboard_{suite}.json")
+LEADERBOARD = (
+    "student-lower-trot/leaderboard_{suite}.json",
+    "trot-height/leaderboard_{suite}.json",
+    "finish-line/leaderboard_{suite}.json",
+)
 LEADERBOARD_SUITES = ("test-easy", "test-medium")
 
 
