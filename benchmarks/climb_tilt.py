@@ -37,8 +37,10 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-#: The FSM states that climb (state_machine.State: UPSTAIR, DOWN_STAIR, SLOPE).
-CLIMB_STATES = (4, 5, 6)
+from awesomedog_gym.experts.state_machine import State
+
+#: The FSM states that climb.
+CLIMB_STATES = (State.UPSTAIR, State.DOWN_STAIR, State.SLOPE)
 #: s between trace rows (simulated): two control steps.
 TRACE_EVERY = 0.04
 #: Trace rows (of TRACE_EVERY) over which the approach direction and the entry speed are measured.

@@ -100,7 +100,8 @@ def _row(name, falls_by_suite, cost):
     ]
     falls = sum(r["fell"] for r in records)
     rates = {"success_rate": 1 - falls / len(records), "clean_rate": 1 - falls / len(records), "mean_lap_time": 40.0}
-    return {"agent": name, "records": records, "clean_lap_cost": cost, "falls": falls, **rates}
+    by_suite = {suite: {"falls": sum(flags)} for suite, flags in falls_by_suite.items()}
+    return {"agent": name, "records": records, "by_suite": by_suite, "clean_lap_cost": cost, "falls": falls, **rates}
 
 
 def test_the_fall_guard_keeps_a_cheaper_setting_that_falls_more_on_one_suite_from_being_chosen():

@@ -102,12 +102,8 @@ def pick_best(rows: list[dict[str, Any]], eligible: list[bool] | None = None) ->
 
 
 def falls_by_suite(row: dict[str, Any]) -> dict[str, int]:
-    """Suite name -> the falls of one candidate's row (its ``records``, each naming its course's suite)."""
-    counts: dict[str, int] = {}
-    for record in row["records"]:
-        suite = str(record["course"]["suite"])
-        counts[suite] = counts.get(suite, 0) + int(bool(record.get("fell")))
-    return counts
+    """Suite name -> the falls of one candidate's row (the leaderboard row's per-suite summaries)."""
+    return {suite: int(summary["falls"]) for suite, summary in row["by_suite"].items()}
 
 
 def fall_guard(rows: list[dict[str, Any]], max_extra_falls: int) -> list[bool]:
