@@ -688,14 +688,32 @@ class LapRecording:
             self.rec.flush()
 
     def serve_until_interrupted(self) -> None:
-        """Keep the web viewer's data server up until Ctrl-C (only with ``serve``)."""
+        """Keep the web viewer's data server up until Ctrl-C or SIGTERM (only with ``serve``).
+
+        A process started in the background by a non-interactive shell (``cmd &``, ``nohup``, CI)
+        inherits SIGINT ignored, and Python then leaves it ignored: Ctrl-C would never end the serving.
+        So while serving, SIGINT gets Python's own handler back and SIGTERM stops the serving the same
+        way (the recording is then finished, not lost); both handlers are restored afterwards.
+        """
+        import signal
+        import threading
         import time
 
+        def interrupt(signum: int, frame: object) -> None:
+            raise KeyboardInterrupt
+
+        saved: dict[int, Any] = {}
+        if threading.current_thread() is threading.main_thread():  # signal.signal works only there
+            for signum, handler in ((signal.SIGINT, signal.default_int_handler), (signal.SIGTERM, interrupt)):
+                saved[signum] = signal.signal(signum, handler)
         try:
             while True:
                 time.sleep(0.5)
         except KeyboardInterrupt:
             pass
+        finally:
+            for signum, handler in saved.items():
+                signal.signal(signum, handler)
 
     def finish(self, echo: Callable[[str], None] = print) -> Path | None:
         """After the lap: when serving, keep serving until Ctrl-C; then :meth:`close`. ``echo`` is told both."""

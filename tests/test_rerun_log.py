@@ -274,8 +274,17 @@ def test_a_suite_record_replays_into_a_recording(tmp_path, capsys):
     assert len(times["/world/cloud"]) == math.ceil(60 / ExpertConfig().perception.map_every)
 
 
+def _ignore_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # as a background job of a non-interactive shell starts
+
+
 @needs_rerun
-def test_serving_streams_the_lap_to_the_web_viewer_until_ctrl_c(tmp_path):
+@pytest.mark.parametrize(
+    ("stop_signal", "inherit_sigint_ignored"),
+    [(signal.SIGINT, True), (signal.SIGTERM, False)],
+    ids=["ctrl-c-started-in-background", "sigterm"],
+)
+def test_serving_streams_the_lap_to_the_web_viewer_until_ctrl_c(tmp_path, stop_signal, inherit_sigint_ignored):
     import socket
 
     with socket.socket() as s:
@@ -306,6 +315,7 @@ def test_serving_streams_the_lap_to_the_web_viewer_until_ctrl_c(tmp_path):
         stderr=subprocess.PIPE,
         text=True,
         env={**os.environ, "RERUN_STRICT": "0", "PYTHONFAULTHANDLER": "1"},  # SIGABRT dumps every thread's stack
+        preexec_fn=_ignore_sigint if inherit_sigint_ignored else None,
     )
     try:
         lines = []
@@ -319,14 +329,13 @@ def test_serving_streams_the_lap_to_the_web_viewer_until_ctrl_c(tmp_path):
         with urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=30) as page:
             assert page.status == 200 and b"<html" in page.read().lower()
         assert not out.exists()  # still serving: the file is finished after Ctrl-C
-        proc.send_signal(signal.SIGINT)
+        proc.send_signal(stop_signal)
         try:
             rest, err = proc.communicate(timeout=60)
         except subprocess.TimeoutExpired:
-            # Seen only inside the full suite on a fresh clone (2026-12-25, three times; alone it exits
-            # in 3 s): the process hung in the recording's shutdown after Ctrl-C. The serving itself was
-            # checked above; the hang is an open problem, reported rather than failing CI, with where
-            # each thread of the hung process was (faulthandler's dump on SIGABRT) for finding it.
+            # The hang this test once reported as an xfail: started in the background, the process had
+            # SIGINT ignored and kept serving (its main thread in the serving loop). Where each thread
+            # is (faulthandler's dump on SIGABRT) says where a new hang is.
             proc.send_signal(signal.SIGABRT)
             try:
                 rest, err = proc.communicate(timeout=10)
@@ -335,10 +344,7 @@ def test_serving_streams_the_lap_to_the_web_viewer_until_ctrl_c(tmp_path):
                 rest, err = proc.communicate()
             start, end = err.find("Fatal Python error"), err.find("Extension modules")
             threads = err[max(start, 0) : end if end > 0 else len(err)][-3000:]
-            pytest.xfail(
-                "evaluate --rerun-serve did not exit within 60 s of Ctrl-C (intermittent shutdown hang); "
-                f"its stdout: {rest[-500:]!r}; its threads: {threads!r}"
-            )
+            pytest.fail(f"evaluate --rerun-serve did not exit within 60 s of {stop_signal!r}; its threads: {threads!r}")
     finally:
         if proc.poll() is None:
             proc.kill()
