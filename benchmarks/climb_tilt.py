@@ -169,6 +169,7 @@ def main() -> int:
     from awesomedog_gym.json_object import parse_json_object
     from awesomedog_gym.provenance import write_result_json
     from awesomedog_gym.suites import parse_course_selection
+    from awesomedog_gym.train.policies import expert_config
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--suite", default="train-hard")
@@ -194,6 +195,7 @@ def main() -> int:
     try:
         courses = parse_course_selection(args.courses)
         config = parse_json_object(args.expert_config, "--expert-config") if args.expert_config else {}
+        expert_config(config)  # a bad field is refused here, in one line, not in every worker
     except ValueError as exc:
         p.error(str(exc))
     jobs = [(args.suite, i, config) for i in courses]

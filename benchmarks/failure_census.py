@@ -13,7 +13,6 @@ The summary line counts finished, clean, falls and time-outs. Tune on ``train-*`
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from multiprocessing import Pool
 from typing import Any
@@ -21,8 +20,10 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from awesomedog_gym.json_object import parse_json_object
 from awesomedog_gym.provenance import write_result_json
 from awesomedog_gym.suites import parse_course_selection
+from awesomedog_gym.train.policies import expert_config
 
 
 def _nearest_block(track: Any, x: float, y: float) -> dict[str, Any] | None:
@@ -81,8 +82,9 @@ def main() -> None:
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--json", default=None)
     args = p.parse_args()
-    config = json.loads(args.expert_config)
     try:
+        config = parse_json_object(args.expert_config, "--expert-config")
+        expert_config(config)  # a bad field is refused here, in one line, not in every worker
         courses = parse_course_selection(args.courses)
     except ValueError as exc:
         p.error(str(exc))

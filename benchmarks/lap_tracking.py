@@ -26,7 +26,6 @@ it means the gait loses time; close to it means the expert's commands set the pa
 from __future__ import annotations
 
 import argparse
-import json
 import math
 
 import gymnasium as gym
@@ -36,6 +35,7 @@ import awesomedog_gym  # noqa: F401  (registers the envs)
 from awesomedog_gym.experts.expert_policy import ExpertConfig, ExpertPolicy
 from awesomedog_gym.experts.state_machine import wrap_angle
 from awesomedog_gym.gait import ScriptedGait
+from awesomedog_gym.json_object import parse_json_object
 
 MODES = ("walk", "slope", "climb", "turn/stop")
 
@@ -137,9 +137,14 @@ def main() -> None:
     ap.add_argument("--expert-config", default=None, metavar="JSON", help="ExpertConfig overrides, as for awesomedog evaluate")
     ap.add_argument("--gait-fallback", default="", metavar="FIELDS", help="as for awesomedog evaluate (e.g. amplitude)")
     args = ap.parse_args()
-    overrides = json.loads(args.expert_config) if args.expert_config else None
-    laps = [lap(int(s), args.gait, overrides, args.gait_fallback) for s in args.seeds.split(",")]
-    for s, r in zip(args.seeds.split(","), laps):
+    try:
+        overrides = parse_json_object(args.expert_config, "--expert-config") if args.expert_config else None
+        ExpertConfig().with_overrides(overrides or {})  # a bad field is named here, before any lap
+        seeds = [int(s) for s in args.seeds.split(",")]
+    except ValueError as exc:
+        ap.error(str(exc))
+    laps = [lap(seed, args.gait, overrides, args.gait_fallback) for seed in seeds]
+    for s, r in zip(seeds, laps):
         print(f"seed {s}: finished {r['finished']}, lap {r['lap_time']:.1f} s, cones hit {r['cones']}")
     print(table(laps))
     print()

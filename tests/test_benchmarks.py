@@ -81,6 +81,24 @@ def test_the_approach_climb_table_refuses_a_bad_command_in_one_line(tmp_path):
     assert "speed:turn:amplitude" in out.stderr and "Traceback" not in out.stderr
 
 
+@pytest.mark.parametrize("script", ["failure_census", "climb_tilt", "lap_tracking"])
+@pytest.mark.parametrize(
+    ("config", "named"),
+    [("{control: 1", "--expert-config: not valid JSON"), ('{"control": {"no_such_field": 1}}', "no_such_field")],
+)
+def test_a_bad_expert_config_is_refused_in_one_line_before_any_lap(tmp_path, script, config, named):
+    suite = ["--suite", "train-hard"] if script != "lap_tracking" else []
+    out = subprocess.run(
+        [sys.executable, str(BENCHMARKS / f"{script}.py"), *suite, "--expert-config", config],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert out.returncode == 2, out.stderr
+    assert named in out.stderr and "Traceback" not in out.stderr
+
+
 def test_the_lap_stage_clock_takes_the_inner_stages_out_and_restores_the_methods():
     """expert_lap's stage table: an outer stage's time excludes the inner stage it calls; after the
     block every timed method is the original again."""
