@@ -46,9 +46,11 @@ class ClimbSteeringConfig:
     enabled: bool = True
     """Keep the mode's speed and amplitude but steer along the path, instead of the original's fixed
     zero turn (the dog then walks off the side of a ramp it meets at an angle)."""
-    max_turn: float = 2.0
-    """The largest turn command while climbing: a third of the gait's turn-on-the-spot rate (6), for
-    corrections along the path, not turns, while the feet are on the obstacle."""
+    max_turn: float = 6.0
+    """The largest turn command while climbing: the gait's full turn rate (6, as in FOLLOW_PATH), so
+    the law can hold the heading against the yaw a step gives the trunk while the hind feet are still
+    below its edge (a stalled climb turned by the step cannot be steered back at a smaller cap).
+    The original steered not at all (``enabled=False``); the limit is the gait's, not the course's."""
 
 
 def _positive(value: object) -> bool:

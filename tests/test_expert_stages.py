@@ -310,7 +310,9 @@ def test_control_turns_on_the_spot_stops_without_target_and_steers_climbs():
     left = np.column_stack([np.zeros(40), 0.05 * np.arange(40)])  # the path goes north, the dog faces east
     climb = FsmOutput(State.UPSTAIR, Mode.UPSTAIR_FORWARD)
     steered = control.step(climb, 0, 0, 0.0, np.zeros(2), left, None, 2)
-    assert steered.command == Command(1.0, -2.0, 1.4) and steered.target is not None  # turn capped at 2
+    assert steered.command == Command(1.0, -6.0, 1.4) and steered.target is not None  # the gait's full turn
+    capped = Control(ControlConfig(slew=SlewConfig(rates=None), climb_steering=ClimbSteeringConfig(max_turn=2.0)), DT, 2.0)
+    assert capped.step(climb, 0, 0, 0.0, np.zeros(2), left, None, 0).command == Command(1.0, -2.0, 1.4)  # at the cap
     straight = Control(ControlConfig(slew=SlewConfig(rates=None), climb_steering=ClimbSteeringConfig(enabled=False)), DT, 2.0)
     assert straight.step(climb, 0, 0, 0.0, np.zeros(2), left, None, 0).command == Command(1.0, 0.0, 1.4)
     follow = control.step(FsmOutput(State.FOLLOW_PATH, Mode.DEFAULT), 0, 0, NORTH, np.zeros(2), left, None, 3)
