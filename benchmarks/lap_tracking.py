@@ -32,8 +32,8 @@ import gymnasium as gym
 import numpy as np
 
 import awesomedog_gym  # noqa: F401  (registers the envs)
+from awesomedog_gym.angles import wrap_angle
 from awesomedog_gym.experts.expert_policy import ExpertConfig, ExpertPolicy
-from awesomedog_gym.experts.state_machine import wrap_angle
 from awesomedog_gym.gait import ScriptedGait
 from awesomedog_gym.json_object import parse_json_object
 

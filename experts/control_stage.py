@@ -14,11 +14,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from awesomedog_gym.angles import wrap_angle
 from awesomedog_gym.control import Command
 from awesomedog_gym.experts.controller import Controller, ControllerConfig
 from awesomedog_gym.experts.costmap import Costmap, passes_near_obstacle
 from awesomedog_gym.experts.path_arc import arc_lengths
-from awesomedog_gym.experts.state_machine import FsmOutput, Mode, State, wrap_angle
+from awesomedog_gym.experts.state_machine import FsmOutput, Mode, State
 from awesomedog_gym.experts.trajectory import select_waypoint
 from awesomedog_gym.experts.typed_config import FROM_PLAIN
 

@@ -45,8 +45,9 @@ from typing import Any, Literal
 
 import numpy as np
 
+from awesomedog_gym.angles import wrap_angle
 from awesomedog_gym.control import Command
-from awesomedog_gym.experts.state_machine import Mode, turn_mode, wrap_angle
+from awesomedog_gym.experts.state_machine import Mode, turn_mode
 from awesomedog_gym.experts.typed_config import FROM_PLAIN, TO_PLAIN
 from awesomedog_gym.renamed import module_getattr, renamed_value
 

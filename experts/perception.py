@@ -14,7 +14,8 @@ import numpy as np
 from awesomedog_gym.experts.mapper import Mapper, MapperConfig
 from awesomedog_gym.experts.occupancy_grid import OccupancyGrid
 from awesomedog_gym.experts.pointcloud import CameraMount, depth_to_world, valid_depth_mask
-from awesomedog_gym.experts.registration import Registration, RegistrationConfig, image_normals
+from awesomedog_gym.experts.registration import Registration, RegistrationConfig
+from awesomedog_gym.experts.surfaces import image_normals
 from awesomedog_gym.experts.voxel_map import BoundsLike
 from awesomedog_gym.sensors import CameraIntrinsics
 from awesomedog_gym.track import ConeShape

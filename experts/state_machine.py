@@ -40,6 +40,7 @@ from typing import Literal
 
 import numpy as np
 
+from awesomedog_gym.angles import wrap_angle
 from awesomedog_gym.experts.detection import ObstacleKind
 from awesomedog_gym.experts.path_arc import arc_lengths
 from awesomedog_gym.renamed import renamed_value, warn_renamed
@@ -130,11 +131,6 @@ TRANSITIONS_FORWARD_CLIMB: dict[tuple[State, Condition], Transition] = {
 }
 
 del S, C
-
-
-def wrap_angle(a: float) -> float:
-    """Angle wrapped to [-pi, pi)."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def turn_mode(yaw_error: float) -> Mode:

@@ -6,19 +6,11 @@ import math
 import numpy as np
 import pytest
 
+from awesomedog_gym.experts.cone_landmarks import ConeMap, fit_cone, fit_cones, fit_cones_batch
 from awesomedog_gym.experts.expert_config import ExpertConfig
-from awesomedog_gym.experts.registration import (
-    ConeMap,
-    Registration,
-    RegistrationConfig,
-    align_se2,
-    apply_se2,
-    fit_cone,
-    fit_cones,
-    fit_cones_batch,
-    fit_floor_height,
-    image_normals,
-)
+from awesomedog_gym.experts.registration import Registration, RegistrationConfig
+from awesomedog_gym.experts.se2 import align_se2, apply_se2
+from awesomedog_gym.experts.surfaces import fit_floor_height, image_normals
 from awesomedog_gym.track import ConeShape
 from awesomedog_gym.world import CONE_SIDES
 

@@ -6,6 +6,7 @@ import math
 import numpy as np
 import pytest
 
+from awesomedog_gym.angles import wrap_angle
 from awesomedog_gym.experts.detection import ObstacleKind
 from awesomedog_gym.experts.state_machine import (
     ORIGINAL_STATE_MACHINE,
@@ -16,7 +17,6 @@ from awesomedog_gym.experts.state_machine import (
     Mode,
     State,
     StateMachine,
-    wrap_angle,
 )
 
 NORTH = math.pi / 2
