@@ -9,6 +9,11 @@
 - ``lap:course``: the expert's laps as ``awesomedog evaluate --policy expert --track course
   --episodes 2 --seed 0 --start-jitter 0.1 --start-jitter-deg 10`` writes them;
 - ``lap:suite``: the expert's lap on the first course of ``suite:test-medium`` (seed 0);
+- ``laps:<suite>[:drift]``: the expert's laps on the first ``--suite-laps`` courses (default 10) of
+  ``train-medium``, ``train-hard`` and ``train-medium`` with odometry drift 0.03 m/m, start jitter
+  0.1 m / 10 deg, one hash per lap (so ``compare`` names the courses that moved): the climbs, the
+  stair and the registration that the course's two laps do not all reach (four laps once hashed
+  the same while a suite lap moved in its last bits);
 - ``expert_actions:*``: the largest amplitude the expert commanded on those laps (the action
   box and the gait's clip must agree on every command it sends);
 - ``walk:*``: 300 steps of Walk-v0 under seeded random actions, in four configurations that
@@ -27,7 +32,8 @@
   the hash of every policy tensor of ``model.zip``.
 
 ``compare`` prints one row per entry (same / DIFFERENT) and exits 1 if any differs.
-``--skip-laps`` and ``--skip-train`` leave out the slow parts (about 10 and 2 minutes on 2 cores).
+``--skip-laps`` and ``--skip-train`` leave out the slow parts (about 10 and 2 minutes on 2 cores;
+the suite laps about 1 minute per 10 laps on 2 cores, ``--suite-laps 0`` leaves them out).
 """
 
 from __future__ import annotations
@@ -311,6 +317,44 @@ def record_laps(tmp: Path) -> dict[str, Any]:
     return out
 
 
+#: (suite, odometry drift m/m) of the ``laps:*`` entries.
+SUITE_LAPS = (("train-medium", 0.0), ("train-hard", 0.0), ("train-medium", 0.03))
+
+
+def record_suite_laps(tmp: Path, courses: int, workers: int) -> dict[str, Any]:
+    """One entry per (suite, drift) of :data:`SUITE_LAPS`: the hash of each of its first ``courses``
+    laps (the lap's JSON record without wall times), keyed by course index."""
+    out = {}
+    for suite, drift in SUITE_LAPS:
+        name = f"laps:{suite}" + (":drift" if drift else "")
+        path = tmp / f"{name.replace(':', '_')}.json"
+        noise = ["--odometry-noise", str(drift)] if drift else []
+        _cli(
+            "evaluate",
+            "--policy",
+            "expert",
+            "--suite",
+            suite,
+            "--courses",
+            str(courses),
+            "--workers",
+            str(workers),
+            "--seed",
+            "0",
+            "--start-jitter",
+            "0.1",
+            "--start-jitter-deg",
+            "10",
+            *noise,
+            "--quiet",
+            "--json",
+            str(path),
+        )
+        episodes = _strip_wall(json.loads(path.read_text())["episodes"])
+        out[name] = {str(e["course"]["index"]): _digest([json.dumps(e, sort_keys=True)]) for e in episodes}
+    return out
+
+
 def record_expert_amplitude() -> dict[str, Any]:
     """The largest and smallest command the expert sent on the two lap settings (raw, before any clip)."""
     import math
@@ -372,7 +416,7 @@ def record_train(tmp: Path) -> dict[str, Any]:
     return out
 
 
-def record(path: Path, skip_laps: bool, skip_train: bool) -> None:
+def record(path: Path, skip_laps: bool, skip_train: bool, suite_laps: int = 10, workers: int = 2) -> None:
     result: dict[str, Any] = {}
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
@@ -385,6 +429,9 @@ def record(path: Path, skip_laps: bool, skip_train: bool) -> None:
         if not skip_laps:
             print("recording expert laps ...", file=sys.stderr)
             result.update(record_laps(tmp))
+        if suite_laps and not skip_laps:
+            print(f"recording {suite_laps} laps on each of {len(SUITE_LAPS)} suite settings ...", file=sys.stderr)
+            result.update(record_suite_laps(tmp, suite_laps, workers))
     from awesomedog_gym.provenance import provenance
 
     result["_provenance"] = provenance()
@@ -424,12 +471,16 @@ def main() -> int:
     r.add_argument("out", type=Path)
     r.add_argument("--skip-laps", action="store_true")
     r.add_argument("--skip-train", action="store_true")
+    r.add_argument("--suite-laps", type=int, default=10, help="courses per suite setting of the laps:* entries (0: none)")
+    r.add_argument("--workers", type=int, default=2, help="processes for the suite laps")
     c = sub.add_parser("compare")
     c.add_argument("before", type=Path)
     c.add_argument("after", type=Path)
     args = p.parse_args()
     if args.cmd == "record":
-        record(args.out, args.skip_laps, args.skip_train)
+        if args.suite_laps < 0 or args.workers < 1:
+            p.error(f"--suite-laps must be >= 0 and --workers >= 1, got {args.suite_laps} and {args.workers}")
+        record(args.out, args.skip_laps, args.skip_train, args.suite_laps, args.workers)
         return 0
     return compare(args.before, args.after)
 
