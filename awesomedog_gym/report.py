@@ -244,12 +244,12 @@ EXPERT_ROWS = [
     LapRow(
         "expert, start jitter 0.1 m, 10 deg",
         f"awesomedog evaluate --policy expert --episodes 20 --seed 100 {JITTER}",
-        ("trot-height/course_jitter.json",),
+        ("climb-margin/course_jitter.json",),
     ),
     LapRow(
         "expert, jitter + odometry drift 0.03 m/m",
         f"awesomedog evaluate --policy expert --episodes 20 --seed 100 {JITTER} --odometry-noise 0.03",
-        ("trot-height/course_drift.json",),
+        ("climb-margin/course_drift.json",),
     ),
 ]
 
@@ -363,6 +363,7 @@ def newest_study(root: Path, patterns: tuple[str, ...], **fields: str) -> str | 
 #: The expert's suite JSONs, newest study first: a suite re-measured by a later study (only those a
 #: change could move) is read from it, the others from the study before.
 ANY_COURSE = (
+    "climb-margin/expert_{rule}_{suite}.json",
     "trot-height/expert_{rule}_{suite}.json",
     "finish-line/expert_{rule}_{suite}.json",
     "climb-integrals/expert_{rule}_{suite}.json",
@@ -402,6 +403,7 @@ def map1_rules_table(root: Path) -> str:
 
 #: The leaderboard's JSONs, newest study first: each suite is read from the newest study that ran it.
 LEADERBOARD = (
+    "climb-margin/leaderboard_{suite}.json",
     "student-lower-trot/leaderboard_{suite}.json",
     "trot-height/leaderboard_{suite}.json",
     "finish-line/leaderboard_{suite}.json",
