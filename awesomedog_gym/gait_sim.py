@@ -20,6 +20,7 @@ from typing import Callable
 import mujoco
 import numpy as np
 
+from awesomedog_gym.angles import wrap_angle
 from awesomedog_gym.control import CONTROL_DT, FRAME_SKIP
 from awesomedog_gym.height_scan import HeightScanner
 from awesomedog_gym.physics import FALL_HEIGHT, DogPhysics, yaw_quat  # noqa: F401  (FALL_HEIGHT, yaw_quat re-exported)
@@ -107,7 +108,7 @@ def line_follower(
     def command(t: float, state: RobotState, pose: np.ndarray) -> np.ndarray:
         e_left = d[0] * (pose[1] - point[1]) - d[1] * (pose[0] - point[0])  # + when left of the line
         desired = face - math.atan(gain * e_left)
-        err = (desired - pose[2] + math.pi) % (2 * math.pi) - math.pi
+        err = wrap_angle(desired - pose[2])
         return np.array([speed, float(np.clip(-turn_gain * err, -max_turn, max_turn)), amplitude])
 
     return command

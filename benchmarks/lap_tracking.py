@@ -36,6 +36,7 @@ from awesomedog_gym.angles import wrap_angle
 from awesomedog_gym.experts.expert_policy import ExpertConfig, ExpertPolicy
 from awesomedog_gym.gait import ScriptedGait
 from awesomedog_gym.json_object import parse_json_object
+from awesomedog_gym.train.policies import expert_config
 
 MODES = ("walk", "slope", "climb", "turn/stop")
 
@@ -139,7 +140,7 @@ def main() -> None:
     args = ap.parse_args()
     try:
         overrides = parse_json_object(args.expert_config, "--expert-config") if args.expert_config else None
-        ExpertConfig().with_overrides(overrides or {})  # a bad field is named here, before any lap
+        expert_config(overrides)  # a bad field is refused here, in one line, before any lap
         seeds = [int(s) for s in args.seeds.split(",")]
     except ValueError as exc:
         ap.error(str(exc))

@@ -121,6 +121,7 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
+from awesomedog_gym.angles import wrap_angle
 from awesomedog_gym.control import COMMAND_HIGH, COMMAND_LOW, FRAME_SKIP, PHYSICS_TIMESTEP, slew_command
 from awesomedog_gym.course_pool import CoursePool, LRUCache, course_key
 from awesomedog_gym.envs.base import DogEnv
@@ -530,7 +531,7 @@ class ParkourEnv(DogEnv):
         """The observation; ``pose``: :meth:`true_pose` now, if the caller has it."""
         x, y, z, yaw = (self.true_pose() if pose is None else pose).tolist()
         ox, oy, oyaw = self._odom_offset.tolist()
-        yaw = (yaw + oyaw + math.pi) % (2 * math.pi) - math.pi
+        yaw = wrap_angle(yaw + oyaw)
         obs = {
             "proprio": pack_proprio(self._state, self._prev_action, self._proprio).copy(),
             "pose": np.array((x + ox, y + oy, z + self._odom_z, yaw), dtype=np.float32),

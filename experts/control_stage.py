@@ -50,7 +50,8 @@ class ClimbSteeringConfig:
     max_turn: float = 6.0
     """The largest turn command while climbing: the gait's full turn rate (6, as in FOLLOW_PATH), so
     the law can hold the heading against the yaw a step gives the trunk while the hind feet are still
-    below its edge (a stalled climb turned by the step cannot be steered back at a smaller cap).
+    below its edge (in the traced falls of docs/experiments/climb-margin the step turned a stalled
+    climb round against a turn held at the old cap of 2).
     The original steered not at all (``enabled=False``); the limit is the gait's, not the course's."""
 
 
